@@ -1,0 +1,58 @@
+# vehicle_sim: `make demo` (live demo) and `make test` (whole suite), from a fresh clone.
+# Setup is idempotent: pip runs again only when setup.py / setup.cfg / pyproject.toml /
+# package.xml change (stamp file), so a second run starts straight away.
+# Everything that starts DDS participants runs under tools/hermetic (loopback only).
+
+PYTHON  ?= python3
+VENV    ?= .venv
+PY      := $(VENV)/bin/python
+STAMP   := $(VENV)/.installed-stamp
+HERMETIC := sh tools/hermetic
+EXTRAS  := ros,plot,test
+
+.PHONY: all setup sysdeps demo test clean
+
+all: test
+
+setup: $(STAMP)
+
+# System tools the setup and tools/hermetic need; installed only if missing, only as root
+# (CI runs as root on a fresh Debian 12).
+sysdeps:
+	@missing=""; \
+	command -v ip >/dev/null 2>&1 || missing="$$missing iproute2"; \
+	command -v unshare >/dev/null 2>&1 || missing="$$missing util-linux"; \
+	$(PYTHON) -c 'import ensurepip, venv' >/dev/null 2>&1 || missing="$$missing python3-venv"; \
+	if [ -n "$$missing" ]; then \
+	    if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	        echo "installing:$$missing"; \
+	        apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; \
+	    else \
+	        echo "warning: missing system packages:$$missing (install them as root)" >&2; \
+	    fi; \
+	fi
+
+$(PY):
+	@$(MAKE) --no-print-directory sysdeps
+	$(PYTHON) -m venv $(VENV)
+
+$(STAMP): setup.py setup.cfg pyproject.toml package.xml | $(PY)
+	@$(MAKE) --no-print-directory sysdeps
+	$(PY) -m pip install -q --upgrade 'setuptools>=70.1' wheel
+	$(PY) -m pip install -q -e '.[$(EXTRAS)]'
+	@touch $@
+
+demo: setup
+	@if [ -f vehicle_sim/demo.py ]; then \
+	    $(HERMETIC) --keep-discovery $(PY) -m vehicle_sim.demo; \
+	else \
+	    echo "vehicle_sim/demo.py does not exist yet. What is installed:"; \
+	    echo "  commands: $$($(PY) -c 'from vehicle_sim.cli import available_commands as a; print(" ".join(a()) or "(none)")')"; \
+	    echo "  scripts:  $(VENV)/bin/vehicle-sim, $(VENV)/bin/vehicle_sim_node"; \
+	fi
+
+test: setup
+	$(HERMETIC) $(PY) -m pytest test -q
+
+clean:
+	rm -rf build install log *.egg-info .pytest_cache

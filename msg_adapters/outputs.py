@@ -1,0 +1,256 @@
+"""ModelOutputs -> preallocated ROS messages, plus serialization helpers for the bag writer.
+
+Messages are allocated once (OutputMessages.__init__) and refilled in place, so the 2 ms loop
+allocates nothing but the CDR bytes. Stamps are simulation time (integer ns, exact:
+step_count * step_ns). Frames: odom -> base_link (REP-105), imu_link with base_link axes.
+
+Topics and layouts:
+- odom (nav_msgs/Odometry): header.frame_id 'odom', child_frame_id 'base_link'; pose of
+  base_link (the sprung-mass CG) in odom; twist in base_link axes. Covariances: the plant's
+  state is exact, so the diagonals are a small variance (`pose_variance`, `twist_variance`,
+  default 1e-9 m^2 / rad^2 / (m/s)^2 / (rad/s)^2) rather than 0: consumers that invert
+  covariances (robot_localization, EKFs) do not divide by zero, and 0 or -1 (= unknown in
+  REP-145) would say the opposite of "ground truth". Off-diagonals 0.
+- imu (sensor_msgs/Imu): frame 'imu_link' (axes = base_link axes, at the configured IMU
+  point), linear_acceleration = specific force (+9.81 on z at rest, REP-145),
+  angular_velocity, orientation = base_link in odom; diagonal covariances (`imu_variance`).
+- wheel_states (sensor_msgs/JointState), 12 joints:
+  `<corner>_wheel` x4: position spin angle (rad), velocity spin rate (rad/s), effort net
+  applied wheel torque = drive + brake torque (N m; the model's brake torque is signed,
+  opposing spin, so this is "drive - |brake|" while rolling forward);
+  `<corner>_steer` x4: position road-wheel steer angle (rad, + left), velocity its backward
+  difference over the publish interval, effort NaN (not modelled as a joint torque);
+  `<corner>_suspension` x4: position travel (m, + bump), velocity backward difference,
+  effort NaN.  Corners: front_left, front_right, rear_left, rear_right.
+- tire_states (sensor_msgs/JointState used as a stamped, named value list): 24 entries
+  `<corner>_<quantity>` in `name`, the values in `position`, velocity/effort empty.
+  Quantities (units): normal_load (N), slip_ratio (-, + driving), slip_angle (rad),
+  fx, fy (N, contact frame), mz (N m). Chosen over Float64MultiArray (no stamp, labels only
+  per dimension) and DiagnosticArray (values as strings): it is stamped with sim time, every
+  value is named, values stay exact float64, and echo/PlotJuggler/Foxglove plot it by name.
+- applied_inputs (std_msgs/Float64MultiArray): [steering_wheel_angle rad, throttle, brake]
+  used by a step; one dim labelled 'steering_wheel_angle_rad,throttle,brake'. In bags it is
+  written every step at the step's START time (t_k = k * step): replay applies the message
+  logged at t_k before the step from t_k to t_k+1.
+- clock (rosgraph_msgs/Clock), diagnostics (diagnostic_msgs/DiagnosticArray, see
+  diagnostics_message()).
+"""
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+CORNERS = ('front_left', 'front_right', 'rear_left', 'rear_right')
+WHEEL_JOINTS = tuple(f'{c}_wheel' for c in CORNERS)
+STEER_JOINTS = tuple(f'{c}_steer' for c in CORNERS)
+SUSPENSION_JOINTS = tuple(f'{c}_suspension' for c in CORNERS)
+WHEEL_STATE_NAMES = WHEEL_JOINTS + STEER_JOINTS + SUSPENSION_JOINTS
+TIRE_QUANTITIES = ('normal_load', 'slip_ratio', 'slip_angle', 'fx', 'fy', 'mz')
+TIRE_FIELDS = ('tire_normal_load', 'tire_slip_ratio', 'tire_slip_angle', 'tire_fx', 'tire_fy', 'tire_mz')
+TIRE_STATE_NAMES = tuple(f'{c}_{q}' for c in CORNERS for q in TIRE_QUANTITIES)
+APPLIED_INPUTS_LABEL = 'steering_wheel_angle_rad,throttle,brake'
+
+_NS = 1_000_000_000
+
+
+def set_stamp(stamp, t_ns):
+    """Fill a builtin_interfaces/Time from integer nanoseconds (exact)."""
+    t_ns = int(t_ns)
+    stamp.sec = t_ns // _NS
+    stamp.nanosec = t_ns % _NS
+    return stamp
+
+
+def time_msg(t_ns):
+    return set_stamp(Time(), t_ns)
+
+
+def _diag(n, variance):
+    cov = np.zeros((n, n))
+    np.fill_diagonal(cov, variance)
+    return cov.ravel()
+
+
+class OutputMessages:
+    """Preallocated output messages filled from a ModelOutputs.
+
+    fill_<key>(out, t_ns) refills and returns the message for topic key <key> (see
+    vehicle_sim.recording.topics): odom, imu, wheel_states, tire_states, applied_inputs,
+    clock. `fill(key, out, t_ns)` dispatches by key.
+    """
+
+    def __init__(self, odom_frame='odom', base_frame='base_link', imu_frame='imu_link',
+                 pose_variance=1e-9, twist_variance=1e-9, imu_variance=1e-9):
+        self.odom = Odometry()
+        self.odom.header.frame_id = odom_frame
+        self.odom.child_frame_id = base_frame
+        self.odom.pose.covariance = _diag(6, pose_variance)
+        self.odom.twist.covariance = _diag(6, twist_variance)
+
+        self.imu = Imu()
+        self.imu.header.frame_id = imu_frame
+        self.imu.orientation_covariance = _diag(3, imu_variance)
+        self.imu.angular_velocity_covariance = _diag(3, imu_variance)
+        self.imu.linear_acceleration_covariance = _diag(3, imu_variance)
+
+        self.wheel_states = JointState()
+        self.wheel_states.header.frame_id = base_frame
+        self.wheel_states.name = list(WHEEL_STATE_NAMES)
+        self._ws_pos = np.zeros(12)
+        self._ws_vel = np.zeros(12)
+        self._ws_eff = np.full(12, math.nan)
+        self._ws_prev = None          # (t_ns, steer+suspension positions) for backward differences
+
+        self.tire_states = JointState()
+        self.tire_states.header.frame_id = base_frame
+        self.tire_states.name = list(TIRE_STATE_NAMES)
+        self._tire = np.zeros((4, len(TIRE_QUANTITIES)))
+
+        self.applied_inputs = Float64MultiArray()
+        self.applied_inputs.layout.dim = [MultiArrayDimension(label=APPLIED_INPUTS_LABEL, size=3, stride=3)]
+        self.applied_inputs.data = [0.0, 0.0, 0.0]
+
+        self.clock = Clock()
+        self._fill = {'odom': self.fill_odom, 'imu': self.fill_imu,
+                      'wheel_states': self.fill_wheel_states, 'tire_states': self.fill_tire_states,
+                      'applied_inputs': self.fill_applied_inputs, 'clock': self.fill_clock}
+
+    def fill(self, key, out, t_ns):
+        return self._fill[key](out, t_ns)
+
+    def reset(self):
+        """Forget the previous sample used for backward differences (after a model reset)."""
+        self._ws_prev = None
+
+    def fill_odom(self, out, t_ns):
+        m = self.odom
+        set_stamp(m.header.stamp, t_ns)
+        p, q = m.pose.pose.position, m.pose.pose.orientation
+        pos, quat = out.position, out.orientation
+        p.x, p.y, p.z = float(pos[0]), float(pos[1]), float(pos[2])
+        q.x, q.y, q.z, q.w = float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])
+        lin, ang = m.twist.twist.linear, m.twist.twist.angular
+        v, w = out.velocity, out.angular_velocity
+        lin.x, lin.y, lin.z = float(v[0]), float(v[1]), float(v[2])
+        ang.x, ang.y, ang.z = float(w[0]), float(w[1]), float(w[2])
+        return m
+
+    def fill_imu(self, out, t_ns):
+        m = self.imu
+        set_stamp(m.header.stamp, t_ns)
+        quat, f, w = out.orientation, out.imu_specific_force, out.imu_angular_velocity
+        o = m.orientation
+        o.x, o.y, o.z, o.w = float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])
+        a = m.linear_acceleration
+        a.x, a.y, a.z = float(f[0]), float(f[1]), float(f[2])
+        g = m.angular_velocity
+        g.x, g.y, g.z = float(w[0]), float(w[1]), float(w[2])
+        return m
+
+    def fill_wheel_states(self, out, t_ns):
+        m = self.wheel_states
+        set_stamp(m.header.stamp, t_ns)
+        pos, vel = self._ws_pos, self._ws_vel
+        pos[0:4] = out.wheel_spin_angle
+        pos[4:8] = out.steer_angle
+        pos[8:12] = out.suspension_travel
+        vel[0:4] = out.wheel_spin_rate
+        prev = self._ws_prev
+        t_ns = int(t_ns)
+        if prev is not None and t_ns > prev[0]:
+            vel[4:12] = (pos[4:12] - prev[1]) * (_NS / (t_ns - prev[0]))
+        else:
+            vel[4:12] = 0.0
+            prev = self._ws_prev = [t_ns, np.zeros(8)]
+        prev[0] = t_ns
+        prev[1][:] = pos[4:12]
+        self._ws_eff[0:4] = out.wheel_drive_torque
+        self._ws_eff[0:4] += out.wheel_brake_torque
+        m.position = pos.tolist()
+        m.velocity = vel.tolist()
+        m.effort = self._ws_eff.tolist()
+        return m
+
+    def fill_tire_states(self, out, t_ns):
+        m = self.tire_states
+        set_stamp(m.header.stamp, t_ns)
+        tire = self._tire
+        for j, field in enumerate(TIRE_FIELDS):
+            tire[:, j] = getattr(out, field)
+        m.position = tire.ravel().tolist()    # corner-major: matches TIRE_STATE_NAMES
+        return m
+
+    def fill_applied_inputs(self, out, t_ns=None):
+        self.applied_inputs.data = [float(out.applied_steering_wheel_angle),
+                                    float(out.applied_throttle), float(out.applied_brake)]
+        return self.applied_inputs
+
+    def set_applied_inputs(self, steering_wheel_angle, throttle, brake):
+        self.applied_inputs.data = [float(steering_wheel_angle), float(throttle), float(brake)]
+        return self.applied_inputs
+
+    def fill_clock(self, out, t_ns):
+        set_stamp(self.clock.clock, t_ns)
+        return self.clock
+
+
+def applied_inputs_from_msg(msg):
+    """(steering_wheel_angle, throttle, brake) from an applied_inputs message (duck-typed)."""
+    data = list(msg.data)
+    if len(data) != 3:
+        raise ValueError(f'applied_inputs needs 3 values, got {len(data)}')
+    return float(data[0]), float(data[1]), float(data[2])
+
+
+# -- diagnostics -----------------------------------------------------------------------------
+OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
+                          DiagnosticStatus.STALE)
+
+
+def diagnostics_message(t_ns, statuses, hardware_id='vehicle_sim'):
+    """DiagnosticArray from [(name, level, message, {key: value}), ...]; values str()'d
+    (floats with repr precision trimmed to 6 significant digits)."""
+    arr = DiagnosticArray()
+    set_stamp(arr.header.stamp, t_ns)
+    for name, level, message, values in statuses:
+        st = DiagnosticStatus(level=bytes([int(level)]) if isinstance(level, int) else level,
+                              name=name, message=message, hardware_id=hardware_id)
+        st.values = [KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items()]
+        arr.status.append(st)
+    return arr
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return f'{v:.6g}'
+    return str(v)
+
+
+# -- serialization ---------------------------------------------------------------------------
+def serialize(msg):
+    """CDR bytes of an rclpy message (works without rclpy.init(): the offline run uses it)."""
+    return serialize_message(msg)
+
+
+def deserialize(data, msg_class):
+    return deserialize_message(data, msg_class)
+
+
+def type_name(msg_or_class):
+    """'pkg/msg/Name' of an rclpy message instance or class."""
+    cls = msg_or_class if isinstance(msg_or_class, type) else type(msg_or_class)
+    module = cls.__module__.split('.')        # e.g. nav_msgs.msg._odometry
+    return f'{module[0]}/msg/{cls.__name__}'
+
+
+def message_class(type_name_):
+    """rclpy message class from 'pkg/msg/Name'."""
+    import importlib
+    pkg, kind, name = type_name_.split('/')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)

@@ -1,0 +1,74 @@
+"""vehicle_sim: ament_python package that also installs with plain pip.
+
+colcon (ROS 2 Jazzy): `colcon build --packages-select vehicle_sim`; setup.cfg puts the
+console scripts in lib/vehicle_sim so `ros2 run vehicle_sim vehicle_sim_node` finds them.
+pip: `pip install -e '.[ros,plot,test]'`; the `ros` extra brings rclpy and the common
+message packages as PyPI wheels for machines without a ROS install.
+"""
+import os
+import re
+
+from setuptools import find_packages, setup
+
+PACKAGE_NAME = 'vehicle_sim'
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def _package_xml_version():
+    # package.xml is the single source of the version (colcon/bloom read it from there).
+    with open(os.path.join(HERE, 'package.xml'), encoding='utf-8') as f:
+        match = re.search(r'<version>\s*([^<\s]+)\s*</version>', f.read())
+    if not match:
+        raise RuntimeError('package.xml has no <version>')
+    return match.group(1)
+
+
+def _config_data_files():
+    """Every file under config/ (recursively) -> share/vehicle_sim/config/..., same layout."""
+    entries = []
+    for dirpath, dirnames, filenames in os.walk(os.path.join(HERE, 'config')):
+        dirnames[:] = sorted(d for d in dirnames if not d.startswith('.') and d != '__pycache__')
+        files = sorted(
+            os.path.relpath(os.path.join(dirpath, name), HERE)
+            for name in filenames if not name.startswith('.'))
+        if files:
+            rel_dir = os.path.relpath(dirpath, HERE)
+            entries.append((os.path.join('share', PACKAGE_NAME, rel_dir), files))
+    return entries
+
+
+setup(
+    name=PACKAGE_NAME,
+    version=_package_xml_version(),
+    description='Real-time 15-DOF multibody vehicle plant as a ROS 2 node (SAE 953763)',
+    license='Apache-2.0',
+    python_requires='>=3.10',
+    packages=find_packages(include=['vehicle_sim', 'vehicle_sim.*',
+                                    'msg_adapters', 'msg_adapters.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE_NAME]),
+        ('share/' + PACKAGE_NAME, ['package.xml']),
+    ] + _config_data_files(),
+    install_requires=[
+        'setuptools',
+        'numpy',
+        'pyyaml',
+        'mcap',
+        'mcap-ros2-support',
+        'rosbags',
+    ],
+    extras_require={
+        # ROS 2 Jazzy from PyPI wheels, for machines without /opt/ros/jazzy.
+        'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
+        'plot': ['matplotlib'],
+        'validation': ['scipy', 'commonroad-vehicle-models'],
+        'test': ['pytest', 'scipy'],
+    },
+    zip_safe=False,
+    entry_points={
+        'console_scripts': [
+            'vehicle_sim_node = vehicle_sim.node:main',
+            'vehicle-sim = vehicle_sim.cli:main',
+        ],
+    },
+)

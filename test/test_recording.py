@@ -1,0 +1,163 @@
+"""rosbag2 MCAP writer: readers open it, output is deterministic, SIGKILL loses <= ~1 s."""
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+from mcap.records import Message
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from vehicle_sim.recording import topics
+from vehicle_sim.recording.writer import AsyncBagWriter, BagWriter, is_complete, repair
+
+ROOT = Path(__file__).resolve().parent.parent
+TS = get_typestore(Stores.ROS2_JAZZY)
+
+
+def _float64(v):
+    return TS.serialize_cdr(TS.types['std_msgs/msg/Float64'](data=v), 'std_msgs/msg/Float64')
+
+
+def _write_sample(path, n=200, cls=BagWriter, **kw):
+    w = cls(path, **kw)
+    h1 = w.add_topic('/vehicle/cmd/steering', 'std_msgs/msg/Float64', topics.QOS_RECORDED)
+    h2 = w.add_topic('/vehicle/applied_inputs', 'std_msgs/msg/Float64MultiArray', [topics.QOS_RECORDED])
+    arr = TS.types['std_msgs/msg/Float64MultiArray']
+    layout = TS.types['std_msgs/msg/MultiArrayLayout'](dim=[], data_offset=0)
+    import numpy as np
+    for k in range(n):
+        t = k * 2_000_000
+        w.write(h1, t, _float64(0.01 * k))
+        w.write(h2, t, TS.serialize_cdr(arr(layout=layout, data=np.array([0.01 * k, 0.5, 0.0])),
+                                        'std_msgs/msg/Float64MultiArray'))
+    w.close()
+    return w
+
+
+def test_rosbags_and_mcap_read_it(tmp_path):
+    bag = tmp_path / 'bag'
+    _write_sample(bag)
+    assert (bag / 'metadata.yaml').is_file() and (bag / 'bag_0.mcap').is_file()
+    with AnyReader([bag], default_typestore=TS) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts == {'/vehicle/cmd/steering': 200, '/vehicle/applied_inputs': 200}
+        msgs = [(c.topic, t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages()]
+    steer = [m for topic, t, m in msgs if topic == '/vehicle/cmd/steering']
+    assert steer[10].data == pytest.approx(0.1)
+    with open(bag / 'bag_0.mcap', 'rb') as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == 'ros2'
+        summary = reader.get_summary()
+        schemas = {s.name: s for s in summary.schemas.values()}
+        assert schemas['std_msgs/msg/Float64MultiArray'].encoding == 'ros2msg'
+        assert b'MultiArrayDimension' in schemas['std_msgs/msg/Float64MultiArray'].data
+        assert {c.message_encoding for c in summary.channels.values()} == {'cdr'}
+        assert sum(summary.statistics.channel_message_counts.values()) == 400
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
+    assert meta['message_count'] == 400 and meta['duration']['nanoseconds'] == 199 * 2_000_000
+
+
+def test_same_messages_give_identical_bytes(tmp_path):
+    _write_sample(tmp_path / 'a')
+    _write_sample(tmp_path / 'b')
+    # the directory name is part of the file name, not of the content
+    assert (tmp_path / 'a/a_0.mcap').read_bytes() == (tmp_path / 'b/b_0.mcap').read_bytes()
+    assert (tmp_path / 'a/metadata.yaml').read_text().replace('a_0', 'X') == \
+        (tmp_path / 'b/metadata.yaml').read_text().replace('b_0', 'X')
+
+
+def test_async_writer_same_bytes_as_sync(tmp_path):
+    _write_sample(tmp_path / 's')
+    w = _write_sample(tmp_path / 'async_', cls=AsyncBagWriter, flush_period=10.0)
+    assert w.dropped == 0 and w.written == 400
+    sync = (tmp_path / 's/s_0.mcap').read_bytes()
+    assert (tmp_path / 'async_/async__0.mcap').read_bytes() == sync
+
+
+def test_async_writer_drops_instead_of_blocking(tmp_path):
+    w = AsyncBagWriter(tmp_path / 'q', max_queue=10, poll_period=5.0)
+    h = w.add_topic('/x', 'std_msgs/msg/Float64')
+    t0 = time.perf_counter()
+    results = [w.write(h, k, _float64(1.0)) for k in range(1000)]
+    assert time.perf_counter() - t0 < 0.5
+    assert results.count(True) == 10 and w.dropped == 990
+    w.close()
+    assert w.written == 10 and is_complete(tmp_path / 'q/q_0.mcap')
+
+
+def test_refuses_existing_nonempty_directory(tmp_path):
+    (tmp_path / 'x').mkdir()
+    (tmp_path / 'x' / 'file').write_text('keep')
+    with pytest.raises(FileExistsError):
+        BagWriter(tmp_path / 'x')
+
+
+def test_unknown_type_is_a_clear_error(tmp_path):
+    w = BagWriter(tmp_path / 'u')
+    with pytest.raises(ValueError, match='unknown message type'):
+        w.add_topic('/x', 'no_pkg/msg/Nothing')
+    w.close()
+
+
+KILL_SCRIPT = textwrap.dedent('''
+    import sys, time
+    sys.path.insert(0, {root!r})
+    from rosbags.typesys import Stores, get_typestore
+    from vehicle_sim.recording.writer import AsyncBagWriter
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    w = AsyncBagWriter(sys.argv[1], flush_period=0.2)
+    h = w.add_topic('/vehicle/cmd/throttle', 'std_msgs/msg/Float64')
+    k = 0
+    t_next = time.monotonic()
+    while True:
+        w.write(h, k * 2_000_000, ts.serialize_cdr(ts.types['std_msgs/msg/Float64'](data=float(k)),
+                                                   'std_msgs/msg/Float64'))
+        k += 1
+        if k % 100 == 0:
+            print(k, flush=True)
+        t_next += 0.002
+        time.sleep(max(0.0, t_next - time.monotonic()))
+''')
+
+
+def test_sigkill_leaves_readable_bag_and_repair_completes_it(tmp_path):
+    bag = tmp_path / 'killed'
+    proc = subprocess.Popen([sys.executable, '-c', KILL_SCRIPT.format(root=str(ROOT)), str(bag)],
+                            stdout=subprocess.PIPE, text=True)
+    written = 0
+    try:
+        for line in proc.stdout:          # ~1.5 s of 500 Hz messages
+            written = int(line)
+            if written >= 700:
+                break
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    mcap_file = bag / 'killed_0.mcap'
+    assert not is_complete(mcap_file)
+    # the mcap stream reader reads every flushed record, then hits the truncated end
+    seen = []
+    with open(mcap_file, 'rb') as f:
+        try:
+            for rec in StreamReader(f).records:
+                if isinstance(rec, Message):
+                    seen.append(rec.log_time)
+        except Exception:
+            pass
+    assert len(seen) >= written - 0.3 * 500 - 100   # flush every 0.2 s: lost < ~0.5 s
+    assert seen == sorted(seen)
+    kept = repair(bag)
+    assert kept == len(seen) and is_complete(mcap_file)
+    with AnyReader([bag], default_typestore=TS) as reader:
+        values = [reader.deserialize(raw, c.msgtype).data for c, t, raw in reader.messages()]
+    assert values == [float(k) for k in range(len(values))]
+    assert repair(bag) == kept          # a complete bag is left alone

@@ -1,0 +1,70 @@
+"""`vehicle-sim bench`: cost of one model step per integrator (offline), or the live node (--live).
+
+A benchmark, not a test: it reports figures. The offline part times every step of
+a straight 80 km/h cruise with a small steering sine (so the tires work) on the
+default vehicle and prints median / p99 step cost and the real-time factor at
+the chosen step (step size / median cost).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import numpy as np
+
+from ..model.integrators import INTEGRATORS
+
+
+def add_arguments(p):
+    p.add_argument("--vehicle", default="sedan_macpherson", help="vehicle config name or path")
+    p.add_argument("--integrator", action="append", choices=sorted(INTEGRATORS),
+                   help="integrator(s) to time (default: all)")
+    p.add_argument("--step", type=float, default=0.002, help="step size, s (default 0.002)")
+    p.add_argument("--steps", type=int, default=3000, help="timed steps per integrator (default 3000)")
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.add_argument("--live", action="store_true",
+                   help="benchmark the live node instead (timer jitter, drift, CPU; see vehicle_sim.live_bench)")
+    try:
+        from .. import live_bench
+        live_bench.add_arguments(p)
+    except ImportError:
+        pass
+
+
+def bench_model(vehicle, integrator, step, steps):
+    from ..model import VehicleModel
+    model = VehicleModel(vehicle, integrator=integrator, step=step, initial_speed=80.0 / 3.6)
+    cost = np.zeros(steps)
+    warm = 200
+    clock = time.perf_counter_ns
+    for i in range(steps + warm):
+        model.set_inputs(0.3 * math.sin(2.0 * math.pi * 0.5 * model.time), 0.2, 0.0)
+        t0 = clock()
+        model.step()
+        dt = clock() - t0
+        if i >= warm:
+            cost[i - warm] = dt * 1e-9
+    med = float(np.median(cost))
+    return {"integrator": integrator, "step": step, "steps": steps,
+            "evaluations_per_step": model._integ.evaluations_per_step,
+            "median_step_s": med, "p99_step_s": float(np.percentile(cost, 99)),
+            "max_step_s": float(cost.max()), "real_time_factor": step / med}
+
+
+def main(args) -> int:
+    if args.live:
+        from .. import live_bench
+        return live_bench.run(args)
+    rows = [bench_model(args.vehicle, name, args.step, args.steps)
+            for name in (args.integrator or list(INTEGRATORS))]
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    print(f"vehicle {args.vehicle}, step {args.step * 1e3:g} ms, {args.steps} timed steps each")
+    print(f"{'integrator':<10} {'f/step':>6} {'median us':>10} {'p99 us':>9} {'max us':>9} {'RTF':>8}")
+    for r in rows:
+        print(f"{r['integrator']:<10} {r['evaluations_per_step']:>6} {r['median_step_s'] * 1e6:>10.1f} "
+              f"{r['p99_step_s'] * 1e6:>9.1f} {r['max_step_s'] * 1e6:>9.1f} {r['real_time_factor']:>8.1f}")
+    return 0

@@ -1,0 +1,453 @@
+"""Vehicle configuration: load, validate and default-fill a vehicle YAML (docs/CONFIG.md).
+
+``load_vehicle_config(name_or_path)`` returns a plain nested dict; any problem raises
+``VehicleConfigError`` whose message starts with the key path, e.g.
+``axles.front.suspension.spring.rate: must be > 0, got -3.0``.  The schema is the single
+table ``SCHEMA`` below (key -> Field(kind, check, default, doc)); suspension hardpoint names
+come from the suspension registry (each type declares its ``required_hardpoints``).
+Units: SI (m, kg, s, rad, N, N m), engine speeds in rpm.
+"""
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+REQUIRED = object()   # Field default meaning "must be given"
+
+
+class VehicleConfigError(ValueError):
+    """Bad vehicle configuration; the message starts with the key path (or file:line)."""
+
+    def __init__(self, path, reason):
+        self.key_path = path
+        self.reason = reason
+        super().__init__(f'{path}: {reason}')
+
+
+class Field:
+    """One leaf of the schema.
+
+    kind: 'float' | 'int' | 'bool' | 'str' | 'vec3' | 'floats' (list of numbers) |
+          'enum' (str, values in ``choices``) | 'hardpoints' (dict name -> vec3, per type)
+    check: optional callable(value) -> error text or None (after type conversion)
+    default: REQUIRED, None (optional, left None) or a value (filled when absent)
+    length: fixed list length for 'floats', or None
+    """
+    __slots__ = ('kind', 'check', 'default', 'doc', 'length', 'choices')
+
+    def __init__(self, kind, check=None, default=REQUIRED, doc='', length=None, choices=None):
+        self.kind, self.check, self.default, self.doc = kind, check, default, doc
+        self.length, self.choices = length, choices
+
+
+class Section(dict):
+    """A mapping of key -> Field | Section.  ``optional``: the whole section may be absent
+    (then every field takes its default)."""
+
+    def __init__(self, fields, optional=False, doc=''):
+        super().__init__(fields)
+        self.optional = optional
+        self.doc = doc
+
+
+# ---------------------------------------------------------------------------- checks
+def _fmt(v):
+    return repr(v) if not isinstance(v, float) else f'{v!r}'
+
+
+def positive(v):
+    return None if v > 0 else f'must be > 0, got {_fmt(v)}'
+
+
+def nonneg(v):
+    return None if v >= 0 else f'must be >= 0, got {_fmt(v)}'
+
+
+def in_range(lo, hi):
+    def check(v):
+        return None if lo <= v <= hi else f'must be in [{lo}, {hi}], got {_fmt(v)}'
+    return check
+
+
+def all_of(*checks):
+    def check(v):
+        for c in checks:
+            msg = c(v)
+            if msg:
+                return msg
+        return None
+    return check
+
+
+def each(check_one):
+    def check(v):
+        for i, x in enumerate(v):
+            msg = check_one(x)
+            if msg:
+                return f'element {i}: {msg}'
+        return None
+    return check
+
+
+def increasing(v):
+    for i in range(1, len(v)):
+        if not v[i] > v[i - 1]:
+            return f'must be strictly increasing, but element {i} ({v[i]!r}) <= element {i - 1} ({v[i - 1]!r})'
+    return None
+
+
+def min_len(n):
+    def check(v):
+        return None if len(v) >= n else f'needs at least {n} values, got {len(v)}'
+    return check
+
+
+def starts_at_zero(v):
+    return None if v and v[0] == 0.0 else f'must start at 0, got {v[0] if v else "nothing"}'
+
+
+def interval(v):
+    return None if v[0] < 0.0 < v[1] else f'must be [lo, hi] with lo < 0 < hi, got {list(v)}'
+
+
+# ---------------------------------------------------------------------------- schema
+def _inertia(doc, products=True):
+    fields = {'ixx': Field('float', positive, doc=f'{doc}, kg m^2'),
+              'iyy': Field('float', positive, doc=f'{doc}, kg m^2'),
+              'izz': Field('float', positive, doc=f'{doc}, kg m^2')}
+    if products:
+        fields.update({k: Field('float', default=0.0, doc='product of inertia, kg m^2')
+                       for k in ('ixy', 'ixz', 'iyz')})
+    return Section(fields)
+
+
+def _damper_curve(doc):
+    return Section({
+        'velocities': Field('floats', all_of(min_len(2), starts_at_zero, each(nonneg), increasing),
+                            doc=f'{doc} speed breakpoints, m/s, from 0, strictly increasing'),
+        'forces': Field('floats', all_of(each(nonneg), increasing),
+                        doc='damper force at each speed (resisting), N, strictly increasing'),
+    })
+
+
+_SUSPENSION = Section({
+    'type': Field('enum', doc='suspension type (registry in vehicle_sim.model.suspension)'),
+    'hardpoints': Field('hardpoints', doc='LEFT-side hardpoints, design frame, m; names per type'),
+    'travel_range': Field('floats', interval, length=2,
+                          doc='x0 fit range: wheel travel (independent) or axle bounce (solid), m, bump +'),
+    'steer_range': Field('floats', interval, default=[-0.7, 0.7], length=2,
+                         doc='x1 fit range of steered types (macpherson, double_wishbone), rad'),
+    'roll_range': Field('floats', interval, default=[-0.12, 0.12], length=2,
+                        doc='x1 fit range of solid_axle: axle roll, rad, + = left wheel up'),
+    'static_toe': Field('float', in_range(-0.05, 0.05), default=0.0,
+                        doc='static toe per wheel, rad, + = toe-in (front of wheel towards centre line)'),
+    'static_camber': Field('float', in_range(-0.1, 0.1), default=0.0,
+                           doc='static camber, rad, - = top of wheel towards centre line'),
+    'spring': Section({
+        'rate': Field('float', positive, doc='coil spring rate along its axis, N/m'),
+        'free_length': Field('float', positive, doc='unloaded length (seat to seat), m'),
+    }),
+    'damper': Section({'bump': _damper_curve('compression'), 'rebound': _damper_curve('extension')}),
+    'bump_stop': Section({
+        'clearance': Field('float', positive, doc='damper compression from design before contact, m'),
+        'rate': Field('float', nonneg, doc='linear rate once engaged, N/m'),
+        'cubic_rate': Field('float', nonneg, default=0.0, doc='cubic term, N/m^3'),
+    }),
+    'rebound_stop': Section({
+        'clearance': Field('float', positive, doc='damper extension from design before contact, m'),
+        'rate': Field('float', nonneg, doc='linear rate once engaged, N/m'),
+        'cubic_rate': Field('float', nonneg, default=0.0, doc='cubic term, N/m^3'),
+    }),
+    'antiroll_bar': Section({
+        'rate': Field('float', nonneg, default=0.0,
+                      doc='N/m of wheel-centre vertical travel difference L-R, at the wheel'),
+    }, optional=True),
+})
+
+_TIRE = Section({
+    'unloaded_radius': Field('float', positive, doc='m'),
+    'width': Field('float', positive, doc='m'),
+    'vertical_stiffness': Field('float', positive, doc='N/m'),
+    'vertical_damping': Field('float', nonneg, doc='N s/m'),
+    'longitudinal_stiffness': Field('float', positive, doc='CSLIP, dFx/dslip at zero slip, N'),
+    'cornering_stiffness': Field('float', positive, doc='CALPHA, dFy/dalpha, N/rad'),
+    'camber_stiffness': Field('float', nonneg, doc='CGAMMA, N/rad'),
+    'rolling_resistance': Field('float', in_range(0.0, 0.1), doc='C_rr, -'),
+    'friction_static': Field('float', in_range(0.05, 3.0), doc='U0, mu at zero slip'),
+    'friction_sliding': Field('float', in_range(0.05, 3.0), doc='U1, mu at full slide'),
+    'relaxation_length_longitudinal': Field('float', positive, doc='m'),
+    'relaxation_length_lateral': Field('float', positive, doc='m'),
+})
+
+_AXLE = Section({
+    'steered': Field('bool', doc='steered by the rack (front)'),
+    'suspension': _SUSPENSION,
+    'unsprung': Section({
+        'mass': Field('float', positive, doc='per corner: carrier + wheel + brake + half the links, kg'),
+        'inertia': _inertia('carrier+wheel non-spin part about the wheel centre', products=False),
+    }),
+    'wheel': Section({'spin_inertia': Field('float', positive, doc='wheel+tire+disc (+driveline), kg m^2')}),
+    'tire': _TIRE,
+})
+
+SCHEMA = Section({
+    'name': Field('str', doc='vehicle name'),
+    'description': Field('str', default='', doc='free text'),
+    'source_path': Field('str', default=None, doc='set by load_vehicle_config: the file it came from'),
+    'chassis': Section({
+        'mass': Field('float', positive, doc='sprung mass, kg'),
+        'cg': Field('vec3', doc='sprung CG in the design frame, m'),
+        'inertia': _inertia('about the sprung CG, design-frame axes'),
+    }),
+    'imu': Section({'position': Field('vec3', default=None, doc='IMU point, design frame, m (default: chassis.cg)')},
+                   optional=True),
+    'axles': Section({'front': _AXLE, 'rear': _AXLE}),
+    'steering': Section({
+        'pinion_radius': Field('float', positive, doc='rack travel per pinion radian, m/rad'),
+        'pinion_inertia': Field('float', positive, doc='pinion + column, kg m^2'),
+        'rack_mass': Field('float', nonneg, doc='kg'),
+        'column_stiffness': Field('float', positive, doc='column torsion spring, N m/rad'),
+        'column_damping': Field('float', nonneg, doc='N m s/rad'),
+        'steering_wheel_lock': Field('float', positive, doc='max |steering-wheel angle|, rad'),
+    }),
+    'powertrain': Section({
+        'drive': Field('enum', choices=('fwd', 'rwd', 'awd'), doc='driven axle(s)'),
+        'awd_front_share': Field('float', in_range(0.0, 1.0), default=0.5, doc='front torque share (awd only)'),
+        'engine': Section({
+            'speed': Field('floats', all_of(min_len(2), each(positive), increasing), doc='rpm, increasing'),
+            'torque': Field('floats', each(nonneg), doc='full-throttle torque at each speed, N m'),
+            'idle_speed': Field('float', positive, doc='rpm'),
+            'drag_torque': Field('float', nonneg, doc='engine braking at zero throttle, N m'),
+        }),
+        'gear_ratios': Field('floats', all_of(min_len(1), each(positive)), doc='gearbox ratios, 1st first'),
+        'final_drive': Field('float', positive, doc='-'),
+        'efficiency': Field('float', all_of(positive, in_range(0.0, 1.0)), doc='driveline efficiency, -'),
+        'shift_up_speed': Field('float', positive, doc='rpm'),
+        'shift_down_speed': Field('float', positive, doc='rpm'),
+    }),
+    'brakes': Section({
+        'max_torque_front': Field('float', nonneg, doc='per wheel at full pedal, N m'),
+        'max_torque_rear': Field('float', nonneg, doc='per wheel at full pedal, N m'),
+    }),
+})
+
+
+# ---------------------------------------------------------------------------- validation
+def _is_number(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _number(path, v, integer=False):
+    if not _is_number(v):
+        raise VehicleConfigError(path, f'must be a number, got {type(v).__name__} {v!r}')
+    if not math.isfinite(v):
+        raise VehicleConfigError(path, f'must be finite, got {v!r}')
+    if integer:
+        if int(v) != v:
+            raise VehicleConfigError(path, f'must be an integer, got {v!r}')
+        return int(v)
+    return float(v)
+
+
+def _convert(path, field, value, suspension_type=None):
+    kind = field.kind
+    if kind == 'float':
+        return _number(path, value)
+    if kind == 'int':
+        return _number(path, value, integer=True)
+    if kind == 'bool':
+        if not isinstance(value, bool):
+            raise VehicleConfigError(path, f'must be true or false, got {value!r}')
+        return value
+    if kind in ('str', 'enum'):
+        if not isinstance(value, str):
+            raise VehicleConfigError(path, f'must be a string, got {type(value).__name__} {value!r}')
+        choices = field.choices if kind == 'enum' and field.choices else None
+        if choices and value not in choices:
+            raise VehicleConfigError(path, f'must be one of {", ".join(choices)}, got {value!r}')
+        return value
+    if kind in ('vec3', 'floats'):
+        n = 3 if kind == 'vec3' else field.length
+        if not isinstance(value, (list, tuple)):
+            raise VehicleConfigError(path, f'must be a list of {n or "some"} numbers, got {type(value).__name__} {value!r}')
+        if n is not None and len(value) != n:
+            raise VehicleConfigError(path, f'must have {n} elements, got {len(value)}')
+        return [_number(f'{path}[{i}]', x) for i, x in enumerate(value)]
+    raise AssertionError(f'schema kind {kind!r}')
+
+
+def _validate_section(path, schema, data):
+    """Check ``data`` against ``schema``; return a new dict with defaults filled."""
+    if data is None and schema.optional:
+        data = {}
+    if not isinstance(data, dict):
+        raise VehicleConfigError(path or '<top>', f'must be a mapping, got {type(data).__name__} {data!r}')
+    unknown = sorted(set(map(str, data)) - set(schema))
+    if unknown:
+        raise VehicleConfigError(_join(path, unknown[0]),
+                                 f'unknown key (typo?); allowed here: {", ".join(schema)}')
+    out = {}
+    for key, spec in schema.items():
+        sub = _join(path, key)
+        if isinstance(spec, Section):
+            if key not in data and not spec.optional:
+                raise VehicleConfigError(sub, 'missing section')
+            out[key] = _validate_section(sub, spec, data.get(key))
+            continue
+        if key not in data or data[key] is None:
+            if spec.default is REQUIRED:
+                raise VehicleConfigError(sub, f'missing required key ({spec.doc})' if spec.doc else 'missing required key')
+            out[key] = _copy(spec.default)
+            continue
+        if spec.kind == 'hardpoints':
+            out[key] = data[key]          # checked per suspension type afterwards
+            continue
+        value = _convert(sub, spec, data[key])
+        if spec.check is not None:
+            msg = spec.check(value)
+            if msg:
+                raise VehicleConfigError(sub, msg)
+        out[key] = value
+    return out
+
+
+def _join(path, key):
+    return f'{path}.{key}' if path else str(key)
+
+
+def _copy(v):
+    return list(v) if isinstance(v, list) else v
+
+
+def _check_suspension(path, axle):
+    from .suspension import SUSPENSION_TYPES, KinematicsError, make_suspension
+    susp = axle['suspension']
+    type_name = susp['type']
+    if type_name not in SUSPENSION_TYPES:
+        raise VehicleConfigError(f'{path}.suspension.type',
+                                 f'must be one of {", ".join(sorted(SUSPENSION_TYPES))}, got {type_name!r}')
+    cls = SUSPENSION_TYPES[type_name]
+    hp_path = f'{path}.suspension.hardpoints'
+    hps = susp['hardpoints']
+    if not isinstance(hps, dict):
+        raise VehicleConfigError(hp_path, f'must be a mapping of point name -> [x, y, z], got {hps!r}')
+    unknown = sorted(set(map(str, hps)) - set(cls.required_hardpoints))
+    if unknown:
+        raise VehicleConfigError(f'{hp_path}.{unknown[0]}',
+                                 f'unknown hardpoint for {type_name} (typo?); expected: {", ".join(cls.required_hardpoints)}')
+    checked = {}
+    for name in cls.required_hardpoints:
+        if name not in hps:
+            raise VehicleConfigError(f'{hp_path}.{name}', f'missing hardpoint (required by {type_name})')
+        checked[name] = _convert(f'{hp_path}.{name}', Field('vec3'), hps[name])
+    susp['hardpoints'] = checked
+    if checked['wheel_center'][1] <= 0.0:
+        raise VehicleConfigError(f'{hp_path}.wheel_center',
+                                 f'hardpoints are for the LEFT side: y must be > 0, got {checked["wheel_center"][1]}')
+    if axle['steered'] and not cls.can_steer:
+        raise VehicleConfigError(f'{path}.steered', f'{type_name} cannot be steered')
+    # geometry check: the loop must close over the whole fit range
+    try:
+        kin = make_suspension(axle, {'axle': path.rsplit('.', 1)[-1]})
+        r0, r1 = kin.variable_ranges(0)
+        for x0 in (r0[0], 0.0, r0[1]):
+            for x1 in ((r1[0], 0.0, r1[1]) if r1 else (0.0,)):
+                kin.pose(0, x0, x1)
+    except (KinematicsError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        raise VehicleConfigError(hp_path, f'{type_name} linkage does not close over the travel/steer range: {exc}') from None
+
+
+def validate_vehicle_config(data, source='<config>'):
+    """Validate a parsed YAML document; return the completed dict (raises VehicleConfigError)."""
+    if not isinstance(data, dict):
+        raise VehicleConfigError(source, f'top level must be a mapping, got {type(data).__name__}')
+    cfg = _validate_section('', SCHEMA, data)
+    for axle in ('front', 'rear'):
+        path = f'axles.{axle}'
+        for curve in ('bump', 'rebound'):
+            c = cfg['axles'][axle]['suspension']['damper'][curve]
+            if len(c['forces']) != len(c['velocities']):
+                raise VehicleConfigError(f'{path}.suspension.damper.{curve}.forces',
+                                         f'must have as many values as velocities ({len(c["velocities"])}), got {len(c["forces"])}')
+        _check_suspension(path, cfg['axles'][axle])
+    if not cfg['axles']['front']['steered']:
+        raise VehicleConfigError('axles.front.steered', 'the front axle must be steered (rack and pinion)')
+    if cfg['axles']['rear']['steered']:
+        raise VehicleConfigError('axles.rear.steered', 'rear steering is not modelled')
+    eng = cfg['powertrain']['engine']
+    if len(eng['torque']) != len(eng['speed']):
+        raise VehicleConfigError('powertrain.engine.torque',
+                                 f'must have as many values as speed ({len(eng["speed"])}), got {len(eng["torque"])}')
+    pt = cfg['powertrain']
+    if not pt['shift_down_speed'] < pt['shift_up_speed']:
+        raise VehicleConfigError('powertrain.shift_down_speed',
+                                 f'must be < shift_up_speed ({pt["shift_up_speed"]}), got {pt["shift_down_speed"]}')
+    if cfg['imu']['position'] is None:
+        cfg['imu']['position'] = list(cfg['chassis']['cg'])
+    return cfg
+
+
+def _resolve(name_or_path):
+    try:
+        from vehicle_sim.paths import vehicle_config_path
+    except ImportError:
+        vehicle_config_path = None
+    if vehicle_config_path is not None:
+        return Path(vehicle_config_path(name_or_path))
+    p = Path(os.fspath(name_or_path)).expanduser()
+    if p.is_file():
+        return p
+    candidate = Path(__file__).resolve().parents[2] / 'config' / 'vehicles' / f'{p}.yaml'
+    if candidate.is_file():
+        return candidate
+    raise FileNotFoundError(f'unknown vehicle {name_or_path!r} (no file, no {candidate})')
+
+
+def load_vehicle_config(name_or_path):
+    """Load ``config/vehicles/<name>.yaml`` (or a path): validated dict with defaults filled.
+
+    Raises FileNotFoundError for an unknown name and VehicleConfigError for a bad file.
+    """
+    path = _resolve(name_or_path)
+    try:
+        text = path.read_text(encoding='utf-8')
+    except OSError as exc:
+        raise VehicleConfigError(str(path), f'cannot read: {exc}') from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f'{path}:{mark.line + 1}' if mark is not None else str(path)
+        problem = getattr(exc, 'problem', None) or str(exc)
+        raise VehicleConfigError(where, f'YAML syntax error: {problem}') from None
+    cfg = validate_vehicle_config(data, str(path))
+    cfg['source_path'] = str(path)
+    return cfg
+
+
+def list_vehicles():
+    """Names of the shipped vehicle configurations."""
+    try:
+        from vehicle_sim.paths import vehicle_names
+    except ImportError:
+        folder = Path(__file__).resolve().parents[2] / 'config' / 'vehicles'
+        return sorted(p.stem for p in folder.glob('*.yaml'))
+    return vehicle_names()
+
+
+def schema_table():
+    """(key path, kind, default, doc) rows of the schema, for docs and `vehicle-sim validate`."""
+    rows = []
+
+    def walk(prefix, sec):
+        for key, spec in sec.items():
+            path = _join(prefix, key)
+            if isinstance(spec, Section):
+                walk(path, spec)
+            else:
+                default = 'required' if spec.default is REQUIRED else spec.default
+                rows.append((path, spec.kind, default, spec.doc))
+    walk('', SCHEMA)
+    return rows

@@ -1,0 +1,63 @@
+"""Model outputs: preallocated arrays, refreshed in place after every step.
+
+Frames (docs/ARCHITECTURE.md): ``odom`` world frame (z up), ``base_link`` at the
+sprung-mass CG with chassis axes, corners ordered FL, FR, RL, RR. SI units.
+Scalars are 0-d arrays so consumers holding a reference see the update.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+CORNER_NAMES = ("front_left", "front_right", "rear_left", "rear_right")
+
+_VECTORS = {
+    "position": 3,               # m, base_link origin in odom
+    "orientation": 4,            # quaternion x y z w, base_link -> odom
+    "rpy": 3,                    # rad, roll pitch yaw (z-y-x)
+    "velocity": 3,               # m/s, base_link axes
+    "angular_velocity": 3,       # rad/s, base_link axes
+    "acceleration": 3,           # m/s^2, absolute, base_link axes
+    "angular_acceleration": 3,   # rad/s^2
+    "imu_specific_force": 3,     # m/s^2, at the IMU point (acceleration minus gravity)
+    "imu_angular_velocity": 3,   # rad/s
+    "wheel_spin_angle": 4,       # rad
+    "wheel_spin_rate": 4,        # rad/s, + rolling forward
+    "wheel_drive_torque": 4,     # N m, from the driveline
+    "wheel_brake_torque": 4,     # N m, applied brake torque (signed, opposing spin)
+    "steer_angle": 4,            # rad, road-wheel heading relative to the chassis, + left
+    "suspension_travel": 4,      # m, wheel-centre vertical displacement, + bump
+    "tire_normal_load": 4,       # N
+    "tire_slip_ratio": 4,        # -, + driving
+    "tire_slip_angle": 4,        # rad
+    "tire_fx": 4,                # N, contact frame
+    "tire_fy": 4,                # N, contact frame
+    "tire_mz": 4,                # N m, aligning moment
+}
+_SCALARS = ("time", "speed", "pinion_angle", "applied_steering_wheel_angle",
+            "applied_throttle", "applied_brake")
+
+
+class ModelOutputs:
+    """Named output arrays (see module docstring for units and frames)."""
+
+    __slots__ = tuple(_VECTORS) + _SCALARS
+
+    def __init__(self):
+        for name, size in _VECTORS.items():
+            setattr(self, name, np.zeros(size))
+        for name in _SCALARS:
+            setattr(self, name, np.zeros(()))
+        self.orientation[3] = 1.0
+
+    @classmethod
+    def field_names(cls):
+        return tuple(_SCALARS) + tuple(_VECTORS)
+
+    def as_dict(self) -> dict:
+        """A copy of every field (floats and lists), for logs and tests."""
+        d = {}
+        for name in self.field_names():
+            v = getattr(self, name)
+            d[name] = float(v) if v.ndim == 0 else v.tolist()
+        return d

@@ -1,0 +1,273 @@
+"""Offline test manoeuvres (paper sections 4-5 and a launch/stop check).
+
+A scenario is a driver (a function of time and the model outputs returning the
+steering-wheel angle, throttle and brake), a road, an initial speed and a
+duration. ``run_scenario`` integrates it and returns the time histories and the
+headline metrics; ``vehicle-sim run`` adds the bag. No ROS here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .vehicle import ModelDiverged, VehicleModel
+
+KMH = 1.0 / 3.6
+
+
+class SpeedController:
+    """PI cruise control on forward speed -> (throttle, brake) pedals."""
+
+    def __init__(self, target: float, kp: float = 0.6, ki: float = 0.15, brake_gain: float = 0.15):
+        self.target = float(target)
+        self.kp, self.ki, self.brake_gain = kp, ki, brake_gain
+        self.integral = 0.0
+
+    def __call__(self, speed: float, h: float):
+        err = self.target - speed
+        self.integral = min(1.0, max(-0.3, self.integral + self.ki * err * h))
+        u = self.kp * err + self.integral
+        if u >= 0.0:
+            return min(1.0, u), 0.0
+        return 0.0, min(1.0, -self.brake_gain * u / max(self.kp, 1e-9))
+
+
+@dataclass
+class Scenario:
+    """One manoeuvre: road spec, initial speed (m/s), duration (s) and a driver factory."""
+
+    name: str
+    description: str
+    road: object
+    initial_speed: float
+    duration: float
+    make_driver: object                      # (model) -> driver(t, outputs, h) -> (sw, th, br)
+    params: dict = field(default_factory=dict)
+
+
+# ---------------------------------------------------------------------- drivers
+def _cruise_driver(speed):
+    def make(model):
+        pi = SpeedController(speed)
+
+        def drive(t, out, h):
+            th, br = pi(float(out.velocity[0]), h)
+            return 0.0, th, br
+        return drive
+    return make
+
+
+def _step_steer_driver(speed, angle, t_start=1.0, rate=math.radians(200.0)):
+    def make(model):
+        pi = SpeedController(speed)
+
+        def drive(t, out, h):
+            th, br = pi(float(out.velocity[0]), h)
+            sw = 0.0 if t < t_start else min(angle, rate * (t - t_start)) if angle >= 0 else \
+                max(angle, -rate * (t - t_start))
+            return sw, th, br
+        return drive
+    return make
+
+
+def _launch_and_stop_driver(top_speed=60.0 * KMH, brake_pedal=0.6):
+    def make(model):
+        state = {"phase": "launch", "t_stop": None}
+
+        def drive(t, out, h):
+            vx = float(out.velocity[0])
+            if state["phase"] == "launch" and vx >= top_speed:
+                state["phase"] = "brake"
+            if state["phase"] == "brake" and abs(vx) < 0.05 and state["t_stop"] is None:
+                state["t_stop"] = t
+            if state["phase"] == "launch":
+                return 0.0, 1.0, 0.0
+            return 0.0, 0.0, brake_pedal
+        drive.state = state
+        return drive
+    return make
+
+
+# ---------------------------------------------------------------------- catalogue
+def make_scenario(name: str, steering_wheel_angle: float | None = None, **kw) -> Scenario:
+    if name == "bump":
+        return Scenario("bump", "paper section 4: 40 km/h, circular bump 0.5 m wide 0.05 m high 10 m ahead",
+                        {"type": "bump", "start": 10.0, "width": 0.5, "height": 0.05},
+                        40.0 * KMH, 2.5, _cruise_driver(40.0 * KMH))
+    if name == "bump-large":
+        return Scenario("bump-large", "paper section 5: 36 km/h for 2.5 s, bump 1 m wide 0.15 m high 3 m ahead",
+                        {"type": "bump", "start": 3.0, "width": 1.0, "height": 0.15},
+                        36.0 * KMH, 2.5, _cruise_driver(36.0 * KMH))
+    if name == "step-steer":
+        angle = steering_wheel_angle if steering_wheel_angle is not None else kw.get("angle")
+        return Scenario("step-steer", "paper section 5: 80 km/h, 1 s straight, 200 deg/s ramp to the "
+                        "angle giving 4 m/s^2 steady lateral acceleration, 5 s",
+                        "flat", 80.0 * KMH, 5.0,
+                        _step_steer_driver(80.0 * KMH, angle if angle is not None else 0.0),
+                        {"steering_wheel_angle": angle, "target_lateral_acceleration": 4.0})
+    if name == "launch-and-stop":
+        return Scenario("launch-and-stop", "from rest, full throttle to 60 km/h, brake to a stop, stand 5 s",
+                        "flat", 0.0, 25.0, _launch_and_stop_driver())
+    raise ValueError(f"unknown scenario {name!r}; choose one of {', '.join(SCENARIOS)}")
+
+
+SCENARIOS = ("bump", "bump-large", "step-steer", "launch-and-stop")
+
+
+@dataclass
+class RunResult:
+    scenario: str
+    integrator: str
+    step: float
+    time: np.ndarray
+    signals: dict
+    metrics: dict
+    diverged: str | None = None
+    wall_time: float = 0.0
+
+
+#: signals kept for metrics, plots and validation: name -> getter on ModelOutputs
+_SIGNALS = {
+    "x": lambda o: o.position[0], "y": lambda o: o.position[1], "z": lambda o: o.position[2],
+    "roll": lambda o: o.rpy[0], "pitch": lambda o: o.rpy[1], "yaw": lambda o: o.rpy[2],
+    "vx": lambda o: o.velocity[0], "vy": lambda o: o.velocity[1], "vz": lambda o: o.velocity[2],
+    "yaw_rate": lambda o: o.angular_velocity[2], "pitch_rate": lambda o: o.angular_velocity[1],
+    "roll_rate": lambda o: o.angular_velocity[0],
+    "ax": lambda o: o.acceleration[0], "ay": lambda o: o.acceleration[1], "az": lambda o: o.acceleration[2],
+    "steering_wheel_angle": lambda o: o.applied_steering_wheel_angle[()],
+    "throttle": lambda o: o.applied_throttle[()], "brake": lambda o: o.applied_brake[()],
+    "speed": lambda o: o.speed[()],
+}
+
+
+def run_scenario(scenario: Scenario, vehicle="sedan_macpherson", integrator="ab2", step=0.002,
+                 on_step=None, model: VehicleModel | None = None) -> RunResult:
+    """Integrate a scenario; ``on_step(model, driver_inputs)`` is called after every step."""
+    import time as _time
+    if model is None:
+        model = VehicleModel(vehicle, integrator=integrator, step=step, road=scenario.road,
+                             initial_speed=scenario.initial_speed)
+    drive = scenario.make_driver(model)
+    n = int(round(scenario.duration / model.step_size))
+    t = np.zeros(n + 1)
+    sig = {k: np.zeros(n + 1) for k in _SIGNALS}
+    sig["fz"] = np.zeros((n + 1, 4))
+    out = model.outputs
+
+    def sample(i):
+        t[i] = model.time
+        for k, get in _SIGNALS.items():
+            sig[k][i] = get(out)
+        sig["fz"][i] = out.tire_normal_load
+
+    sample(0)
+    diverged = None
+    wall0 = _time.perf_counter()
+    last = 0
+    for i in range(1, n + 1):
+        cmd = drive(model.time, out, model.step_size)
+        model.set_inputs(*cmd)
+        try:
+            model.step()
+        except ModelDiverged as exc:
+            diverged = str(exc)
+            break
+        sample(i)
+        last = i
+        if on_step is not None:
+            on_step(model, cmd)
+    wall = _time.perf_counter() - wall0
+    t, sig = t[:last + 1], {k: v[:last + 1] for k, v in sig.items()}
+    res = RunResult(scenario.name, model.integrator_name, model.step_size, t, sig, {}, diverged, wall)
+    res.metrics = scenario_metrics(scenario, res, model)
+    return res
+
+
+def scenario_metrics(scenario: Scenario, res: RunResult, model: VehicleModel) -> dict:
+    t, s = res.time, res.signals
+    m = {"simulated_time": float(t[-1]) if len(t) else 0.0, "wall_time": res.wall_time,
+         "real_time_factor": (float(t[-1]) / res.wall_time) if res.wall_time > 0 else float("inf"),
+         "diverged": res.diverged is not None}
+    if res.diverged or len(t) < 3:
+        return m
+    if scenario.name in ("bump", "bump-large"):
+        z0 = s["z"][0]
+        m.update(peak_cg_displacement=float(np.max(np.abs(s["z"] - z0))),
+                 peak_vertical_acceleration=float(np.max(np.abs(s["az"]))),
+                 peak_pitch=float(np.max(np.abs(s["pitch"] - s["pitch"][0]))),
+                 min_tire_load=float(s["fz"].min()))
+    elif scenario.name == "step-steer":
+        last = t >= t[-1] - 1.0
+        m.update(steering_wheel_angle=float(scenario.params.get("steering_wheel_angle") or 0.0),
+                 steady_lateral_acceleration=float(np.mean(s["ay"][last])),
+                 steady_yaw_rate=float(np.mean(s["yaw_rate"][last])),
+                 peak_yaw_rate=float(np.max(np.abs(s["yaw_rate"]))),
+                 steady_roll=float(np.mean(s["roll"][last])))
+        m.update(iso7401_metrics(t, s["steering_wheel_angle"], s["yaw_rate"], s["ay"]))
+    elif scenario.name == "launch-and-stop":
+        vx = s["vx"]
+        reach = np.nonzero(vx >= 60.0 * KMH)[0]
+        m["time_to_60_kmh"] = float(t[reach[0]]) if len(reach) else None
+        stopped = np.nonzero((t > (t[reach[0]] if len(reach) else 0.0)) & (np.abs(vx) < 0.05))[0]
+        if len(stopped):
+            i0 = stopped[0]
+            m["stop_time"] = float(t[i0])
+            m["stopping_distance"] = float(s["x"][i0] - s["x"][reach[0]]) if len(reach) else None
+            m["final_speed"] = float(abs(vx[-1]))
+            m["drift_after_stop"] = float(abs(s["x"][-1] - s["x"][i0]))
+    return m
+
+
+def iso7401_metrics(t, steer, yaw_rate, ay) -> dict:
+    """ISO 7401 step-steer response metrics (time zero at 50 % steering-wheel angle)."""
+    sw_final = steer[-1]
+    if abs(sw_final) < 1e-9:
+        return {}
+    i50 = int(np.argmax(np.abs(steer) >= 0.5 * abs(sw_final)))
+    t0 = t[i50]
+    last = t >= t[-1] - 1.0
+    r_ss = float(np.mean(yaw_rate[last]))
+    after = t >= t0
+    r = yaw_rate[after]
+    tt = t[after] - t0
+    i90 = int(np.argmax(np.abs(r) >= 0.9 * abs(r_ss)))
+    ipk = int(np.argmax(np.abs(r)))
+    return {"iso7401_time_zero": float(t0),
+            "yaw_rate_response_time": float(tt[i90]),
+            "yaw_rate_peak_response_time": float(tt[ipk]),
+            "yaw_rate_overshoot": float((abs(r[ipk]) - abs(r_ss)) / abs(r_ss)) if r_ss else None,
+            "yaw_rate_gain": float(r_ss / sw_final),
+            "lateral_acceleration_gain": float(np.mean(ay[last]) / sw_final)}
+
+
+def find_step_steer_angle(vehicle="sedan_macpherson", target=4.0, integrator="ab2", step=0.002,
+                          tol=0.02, max_iter=8) -> float:
+    """Steering-wheel angle (rad) giving ``target`` m/s^2 steady lateral acceleration at 80 km/h.
+
+    Secant iteration on short steady-state runs (3 s ramp-and-hold), from a
+    linear first guess (16:1 ratio, neutral steer on a 2.7 m wheelbase).
+    """
+    V = 80.0 * KMH
+
+    def lateral(angle):
+        sc = make_scenario("step-steer", steering_wheel_angle=angle)
+        sc.duration = 3.5
+        res = run_scenario(sc, vehicle, integrator, step)
+        if res.diverged:
+            raise ModelDiverged(res.time[-1], res.diverged)
+        return res.metrics["steady_lateral_acceleration"]
+
+    a0 = 16.0 * 2.7 * target / V ** 2
+    y0 = lateral(a0)
+    a1 = a0 * target / y0 if abs(y0) > 1e-6 else 2.0 * a0
+    for _ in range(max_iter):
+        y1 = lateral(a1)
+        if abs(y1 - target) <= tol * target:
+            return float(a1)
+        if y1 == y0:
+            break
+        a0, y0, a1 = a1, y1, a1 + (target - y1) * (a1 - a0) / (y1 - y0)
+    return float(a1)

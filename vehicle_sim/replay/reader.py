@@ -1,0 +1,221 @@
+"""Read rosbag2 (MCAP, sqlite3) and ROS 1 bags with `rosbags` for replay.
+
+`open_bag(path)` accepts a rosbag2 directory (``metadata.yaml`` + storage files), a bare
+``.mcap`` or ``.db3`` file, or a ROS 1 ``.bag`` file. Messages are deserialized with
+``rosbags.highlevel.AnyReader``: rosbag2 bags use the message definitions they carry and fall
+back to the ROS 2 Jazzy typestore for types they carry none for; ROS 1 bags always use the
+definitions stored in the bag. The message objects are rosbags dataclasses, which the
+duck-typed converters in ``msg_adapters.inputs`` accept like rclpy messages.
+
+Every problem (missing file, unreadable or truncated storage, undecodable message, unknown
+type, time going backwards on a topic) is raised as a one-line `BagError`.
+"""
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import BagError, describe_exception
+
+ROSBAG2_SUFFIXES = ('.mcap', '.db3')
+ROS1_SUFFIX = '.bag'
+
+
+@dataclass
+class TopicData:
+    """All messages of one topic, in log-time order.
+
+    log_ns: int64 array of log (receive) times, ns since the epoch of the bag clock.
+    stamp_ns: int64 array of header stamps (ns) where the type has a header, else None.
+    messages: the deserialized messages (rosbags dataclasses).
+    """
+
+    topic: str
+    msgtype: str
+    log_ns: np.ndarray
+    stamp_ns: object
+    messages: list = field(repr=False)
+
+    def __len__(self):
+        return len(self.messages)
+
+
+def stamp_to_ns(stamp):
+    """builtin_interfaces/Time (or ROS 1 time, same fields in rosbags) -> int ns."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _resolve_path(path):
+    path = Path(path)
+    if not path.exists():
+        raise BagError(path, 'no such file or directory')
+    if path.is_dir():
+        if (path / 'metadata.yaml').is_file():
+            return path, 'rosbag2'
+        storage = sorted(p for p in path.iterdir() if p.suffix in ROSBAG2_SUFFIXES)
+        if len(storage) == 1:
+            return storage[0], 'rosbag2'
+        raise BagError(path, 'directory is not a rosbag2 bag (no metadata.yaml'
+                       + (', several storage files)' if storage else ', no .mcap/.db3 file)'))
+    if path.suffix == ROS1_SUFFIX:
+        return path, 'ros1'
+    if path.suffix in ROSBAG2_SUFFIXES:
+        return path, 'rosbag2'
+    raise BagError(path, f'unrecognised bag format {path.suffix or "(no suffix)"!r}: '
+                         'expected a rosbag2 directory, .mcap, .db3 or a ROS 1 .bag')
+
+
+def _storage_name(path, kind):
+    if kind == 'ros1':
+        return 'ros1'
+    if path.is_dir():
+        try:
+            import yaml
+            meta = yaml.safe_load((path / 'metadata.yaml').read_text(encoding='utf-8'))
+            return str(meta['rosbag2_bagfile_information']['storage_identifier'])
+        except Exception:  # the reader itself reports a broken metadata.yaml
+            return 'rosbag2'
+    return 'mcap' if path.suffix == '.mcap' else 'sqlite3'
+
+
+def _custom_data(path):
+    """rosbag2 metadata.yaml ``custom_data`` (str -> str), {} where absent."""
+    if not path.is_dir():
+        return {}
+    try:
+        import yaml
+        meta = yaml.safe_load((path / 'metadata.yaml').read_text(encoding='utf-8'))
+        data = meta['rosbag2_bagfile_information'].get('custom_data') or {}
+        return {str(k): str(v) for k, v in data.items()}
+    except Exception:
+        return {}
+
+
+class Bag:
+    """An open bag. Use as a context manager, or call `close()`.
+
+    Attributes: path (as given), storage ('mcap', 'sqlite3' or 'ros1'), start_ns, end_ns,
+    topics (name -> message type name, ROS 2 spelling ``pkg/msg/Type``), custom_data.
+    """
+
+    def __init__(self, path):
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+
+        self.path = Path(path)
+        resolved, kind = _resolve_path(self.path)
+        self.storage = _storage_name(resolved, kind)
+        self.custom_data = _custom_data(resolved)
+        self._is_ros2 = kind == 'rosbag2'
+        self._jazzy = get_typestore(Stores.ROS2_JAZZY)
+        try:
+            self._reader = AnyReader([resolved], default_typestore=self._jazzy)
+            self._reader.open()
+        except BagError:
+            raise
+        except Exception as err:  # rosbags raises many types for damaged files
+            raise BagError(self.path, f'cannot open bag: {describe_exception(err)}') from None
+        try:
+            self.start_ns = int(self._reader.start_time) if self._reader.message_count else 0
+            self.end_ns = int(self._reader.end_time) if self._reader.message_count else 0
+            self.message_count = int(self._reader.message_count)
+            self.topics = {}
+            for conn in self._reader.connections:
+                self.topics.setdefault(conn.topic, conn.msgtype)
+        except Exception as err:
+            self.close()
+            raise BagError(self.path, f'cannot read bag index: {describe_exception(err)}') from None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def close(self):
+        reader, self._reader = getattr(self, '_reader', None), None
+        if reader is not None:
+            try:
+                reader.close()
+            except Exception:
+                pass
+
+    def _ensure_type(self, topic, msgtype):
+        """Make sure ``msgtype`` can be deserialized; fill in from Jazzy where the bag lacks it."""
+        store = self._reader.typestore
+        if msgtype in store.fielddefs:
+            return
+        if self._is_ros2 and msgtype in self._jazzy.fielddefs:
+            missing = {k: v for k, v in self._jazzy.fielddefs.items() if k not in store.fielddefs}
+            store.register(missing)
+            return
+        raise BagError(self.path, f'unknown message type {msgtype!r} on topic {topic} '
+                                  '(no definition in the bag, not a ROS 2 Jazzy type)')
+
+    def read(self, topics):
+        """Deserialize every message of ``topics`` (names present in the bag).
+
+        Returns {topic: TopicData}. Raises BagError on undecodable data or on a log time or
+        header stamp that goes backwards within a topic.
+        """
+        wanted = [t for t in topics if t in self.topics]
+        for topic in wanted:
+            self._ensure_type(topic, self.topics[topic])
+        conns = [c for c in self._reader.connections if c.topic in wanted]
+        collected = {t: ([], [], []) for t in wanted}
+        if not conns:
+            return {}
+        try:
+            for conn, log_ns, raw in self._reader.messages(connections=conns):
+                log_list, stamp_list, msgs = collected[conn.topic]
+                if log_list and log_ns < log_list[-1]:
+                    raise BagError(self.path, _backwards('log time', conn.topic, log_list[-1],
+                                                         log_ns, self.start_ns))
+                msg = self._reader.deserialize(raw, conn.msgtype)
+                header = getattr(msg, 'header', None)
+                if header is not None and hasattr(header, 'stamp'):
+                    stamp = stamp_to_ns(header.stamp)
+                    if stamp_list and stamp < stamp_list[-1]:
+                        raise BagError(self.path, _backwards('header stamp', conn.topic,
+                                                             stamp_list[-1], stamp, 0))
+                    stamp_list.append(stamp)
+                log_list.append(int(log_ns))
+                msgs.append(msg)
+        except BagError:
+            raise
+        except Exception as err:
+            raise BagError(self.path, f'cannot read messages (truncated or corrupt?): '
+                                      f'{describe_exception(err)}') from None
+        result = {}
+        for topic, (log_list, stamp_list, msgs) in collected.items():
+            if not msgs:
+                continue
+            stamps = np.asarray(stamp_list, dtype=np.int64) if len(stamp_list) == len(msgs) else None
+            result[topic] = TopicData(topic, self.topics[topic],
+                                      np.asarray(log_list, dtype=np.int64), stamps, msgs)
+        return result
+
+    def iter_raw(self, topics=None):
+        """Yield (topic, msgtype, log_ns, raw bytes, is_ros1) in log-time order (for `play`)."""
+        conns = [c for c in self._reader.connections if topics is None or c.topic in topics]
+        try:
+            for conn, log_ns, raw in self._reader.messages(connections=conns):
+                yield conn.topic, conn.msgtype, int(log_ns), raw, not self._is_ros2
+        except Exception as err:
+            raise BagError(self.path, f'cannot read messages (truncated or corrupt?): '
+                                      f'{describe_exception(err)}') from None
+
+    def ros1_to_cdr(self, raw, msgtype):
+        """Convert a ROS 1 serialized message to CDR (for publishing on ROS 2)."""
+        return bytes(self._reader.typestore.ros1_to_cdr(raw, msgtype))
+
+
+def _backwards(what, topic, previous, current, origin):
+    return (f'time jumps backwards on {topic}: {what} {(current - origin) / 1e9:.6f} s after '
+            f'{(previous - origin) / 1e9:.6f} s')
+
+
+def open_bag(path):
+    """Open a bag for reading; see `Bag`. Raises BagError."""
+    return Bag(path)

@@ -1,0 +1,118 @@
+"""Comparison tolerances for `vehicle-sim replay` (YAML; defaults in config/replay_tolerances.yaml).
+
+File layout (every key optional except `rules` entries' `match`)::
+
+    version: 1
+    default: {rms: ..., max: ..., nrms: ..., atol: ...}   # for signals no rule matches
+    rules:                                               # first match wins
+      - match: "*:twist.twist.linear.x"                  # shell pattern over '<topic>:<path>'
+        rms: 0.02          # limit on the RMS error, signal units
+        max: 0.10          # limit on the largest absolute error, signal units
+        nrms: 0.05         # limit on RMS error / reference range (peak-to-peak), dimensionless
+        atol: 1.0e-9       # noise floor: a signal whose max error <= atol passes outright
+      - match: "/vehicle/imu:orientation.*"
+        skip: true         # not compared
+
+A signal passes when every limit that is given (not null) holds, or when its largest error is
+within `atol`. `nrms` is not applied where the reference range is 0.
+"""
+import fnmatch
+from dataclasses import dataclass
+from pathlib import Path
+
+LIMIT_KEYS = ('rms', 'max', 'nrms', 'atol')
+RULE_KEYS = frozenset(LIMIT_KEYS + ('match', 'skip', 'note'))
+
+
+class ToleranceError(ValueError):
+    """The tolerance file is unusable; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    rms: object = None
+    max: object = None
+    nrms: object = None
+    atol: float = 0.0
+    skip: bool = False
+    rule: str = 'default'
+
+    def as_dict(self):
+        return {'rule': self.rule, 'rms': self.rms, 'max': self.max, 'nrms': self.nrms,
+                'atol': self.atol}
+
+
+def default_tolerances_path():
+    """config/replay_tolerances.yaml of the installed package (see vehicle_sim.paths)."""
+    from vehicle_sim.paths import config_dir
+    return config_dir() / 'replay_tolerances.yaml'
+
+
+def _limits(source, where, entry):
+    values = {}
+    for key in LIMIT_KEYS:
+        value = entry.get(key)
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+            raise ToleranceError(f'{source}: {where}.{key} must be a number >= 0, got {value!r}')
+        values[key] = float(value)
+    return values
+
+
+class Tolerances:
+    """Parsed tolerance rules; `lookup(name)` gives the Tolerance for a signal name."""
+
+    def __init__(self, data, source='<tolerances>'):
+        self.source = str(source)
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            raise ToleranceError(f'{source}: top level must be a mapping')
+        unknown = set(data) - {'version', 'default', 'rules'}
+        if unknown:
+            raise ToleranceError(f'{source}: unknown key(s) {sorted(unknown)}')
+        if data.get('version', 1) != 1:
+            raise ToleranceError(f'{source}: version must be 1, got {data.get("version")!r}')
+        default = data.get('default') or {}
+        if not isinstance(default, dict):
+            raise ToleranceError(f'{source}: default must be a mapping')
+        bad = set(default) - set(LIMIT_KEYS)
+        if bad:
+            raise ToleranceError(f'{source}: default: unknown key(s) {sorted(bad)}')
+        self.default = Tolerance(**_limits(source, 'default', default), rule='default')
+        rules = data.get('rules') or []
+        if not isinstance(rules, list):
+            raise ToleranceError(f'{source}: rules must be a list')
+        self.rules = []
+        for i, entry in enumerate(rules):
+            where = f'rules[{i}]'
+            if not isinstance(entry, dict) or not isinstance(entry.get('match'), str):
+                raise ToleranceError(f'{source}: {where} needs a string "match"')
+            bad = set(entry) - RULE_KEYS
+            if bad:
+                raise ToleranceError(f'{source}: {where}: unknown key(s) {sorted(bad)}')
+            tol = Tolerance(**_limits(source, where, entry), skip=bool(entry.get('skip', False)),
+                            rule=entry['match'])
+            self.rules.append((entry['match'], tol))
+
+    def lookup(self, name):
+        for pattern, tol in self.rules:
+            if fnmatch.fnmatchcase(name, pattern):
+                return tol
+        return self.default
+
+
+def load_tolerances(path=None):
+    """Load a tolerance file (None: the shipped defaults). Raises ToleranceError."""
+    import yaml
+    path = Path(path) if path is not None else default_tolerances_path()
+    try:
+        text = path.read_text(encoding='utf-8')
+    except OSError as err:
+        raise ToleranceError(f'{path}: cannot read tolerance file: {err.strerror or err}') from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ToleranceError(f'{path}: not valid YAML: {" ".join(str(err).split())}') from None
+    return Tolerances(data, source=path)

@@ -9,7 +9,17 @@ import math
 
 import numpy as np
 
-from vehicle_sim.model.outputs import ModelOutputs
+try:
+    from vehicle_sim.model.outputs import ModelOutputs
+except ImportError:  # model package mid-construction: load outputs.py on its own (no deps)
+    import importlib.util
+    from pathlib import Path
+    _spec = importlib.util.spec_from_file_location(
+        '_vehicle_sim_model_outputs',
+        Path(__file__).resolve().parent.parent / 'vehicle_sim' / 'model' / 'outputs.py')
+    _mod = importlib.util.module_from_spec(_spec)
+    _spec.loader.exec_module(_mod)
+    ModelOutputs = _mod.ModelOutputs
 
 
 class ModelDiverged(RuntimeError):

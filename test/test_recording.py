@@ -67,20 +67,19 @@ def test_rosbags_and_mcap_read_it(tmp_path):
 
 
 def test_same_messages_give_identical_bytes(tmp_path):
-    _write_sample(tmp_path / 'a')
-    _write_sample(tmp_path / 'b')
-    # the directory name is part of the file name, not of the content
-    assert (tmp_path / 'a/a_0.mcap').read_bytes() == (tmp_path / 'b/b_0.mcap').read_bytes()
-    assert (tmp_path / 'a/metadata.yaml').read_text().replace('a_0', 'X') == \
-        (tmp_path / 'b/metadata.yaml').read_text().replace('b_0', 'X')
+    # same bag name (it is part of the content: file name in the metadata), other places
+    _write_sample(tmp_path / 'a' / 'bag')
+    _write_sample(tmp_path / 'b' / 'bag')
+    for name in ('bag_0.mcap', 'metadata.yaml'):
+        assert (tmp_path / 'a/bag' / name).read_bytes() == (tmp_path / 'b/bag' / name).read_bytes()
 
 
 def test_async_writer_same_bytes_as_sync(tmp_path):
-    _write_sample(tmp_path / 's')
-    w = _write_sample(tmp_path / 'async_', cls=AsyncBagWriter, flush_period=10.0)
+    # chunking follows message time (flush every 0.1 s of it), not the thread's timing
+    _write_sample(tmp_path / 's' / 'bag', flush_every_ns=100_000_000)
+    w = _write_sample(tmp_path / 'a' / 'bag', cls=AsyncBagWriter, flush_period=0.1, poll_period=0.001)
     assert w.dropped == 0 and w.written == 400
-    sync = (tmp_path / 's/s_0.mcap').read_bytes()
-    assert (tmp_path / 'async_/async__0.mcap').read_bytes() == sync
+    assert (tmp_path / 'a/bag/bag_0.mcap').read_bytes() == (tmp_path / 's/bag/bag_0.mcap').read_bytes()
 
 
 def test_async_writer_drops_instead_of_blocking(tmp_path):

@@ -9,12 +9,28 @@ Units: SI (m, kg, s, rad, N, N m), engine speeds in rpm.
 """
 import math
 import os
+import re
 from pathlib import Path
 
 import numpy as np
 import yaml
 
 REQUIRED = object()   # Field default meaning "must be given"
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that also reads YAML 1.2 floats such as ``5.0e6`` and ``1e-3`` (PyYAML's
+    YAML 1.1 resolver would make them strings)."""
+
+
+_Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'''^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                |\.[0-9_]+(?:[eE][-+][0-9]+)?
+                |[-+]?\.(?:inf|Inf|INF)
+                |\.(?:nan|NaN|NAN))$''', re.X),
+    list('-+0123456789.'))
 
 
 class VehicleConfigError(ValueError):
@@ -416,7 +432,7 @@ def load_vehicle_config(name_or_path):
     except OSError as exc:
         raise VehicleConfigError(str(path), f'cannot read: {exc}') from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f'{path}:{mark.line + 1}' if mark is not None else str(path)

@@ -208,7 +208,10 @@ class AntiRollBar:
         return cls(rates[0], rates[2])
 
     def forces(self, dz_left, dz_right, out=None):
-        """Wheel forces (4) FL, FR, RL, RR for travels dz_left, dz_right = [front, rear] (m)."""
+        """Wheel forces for travels dz_left, dz_right = [front, rear] (m).
+
+        Returns (left, right): views (2,) = [front, rear] into ``out`` (4,) which holds
+        FL, FR, RL, RR (default: an internal buffer)."""
         out = self._out if out is None else out
         d0 = self.rate[0] * (dz_left[0] - dz_right[0])
         d1 = self.rate[1] * (dz_left[1] - dz_right[1])
@@ -216,7 +219,7 @@ class AntiRollBar:
         out[1] = d0
         out[2] = -d1
         out[3] = d1
-        return out
+        return out[0::2], out[1::2]
 
     def energy(self, dz_left, dz_right) -> float:
         d = np.asarray(dz_left, dtype=float) - np.asarray(dz_right, dtype=float)

@@ -72,3 +72,16 @@ def vee_skew(M: np.ndarray, out: np.ndarray) -> np.ndarray:
     out[..., 1] = 0.5 * (M[..., 0, 2] - M[..., 2, 0])
     out[..., 2] = 0.5 * (M[..., 1, 0] - M[..., 0, 1])
     return out
+
+
+def cross(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Row-wise cross product of (..., 3) arrays; numpy.cross without its axis handling
+    overhead (which dominates for the model's small stacks)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    if out is None:
+        out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out

@@ -25,6 +25,7 @@ Nothing here knows about ROS.
 
 from __future__ import annotations
 
+import json
 import os
 
 import numpy as np
@@ -36,7 +37,7 @@ from .integrators import make_integrator
 from .outputs import ModelOutputs
 from .powertrain import Powertrain
 from .road import road_from_spec
-from .spatial import quat_from_rpy, quat_rate, quat_to_matrix, rpy_from_matrix, skew_batch, vee_skew
+from .spatial import cross, quat_from_rpy, quat_rate, quat_to_matrix, rpy_from_matrix, skew_batch, vee_skew
 from .steering import SteeringSystem
 from .suspension import make_suspension
 from .suspension.surrogate import CornerSurrogates
@@ -49,6 +50,18 @@ _WC, _ROT, _SPRING, _DAMPER, _TIEROD = slice(0, 3), slice(3, 12), slice(12, 15),
 
 N_CARRIER, N_WHEEL = 0, 4        # body index offsets: carriers 0-3, wheels 4-7
 B_RACK, B_PINION, N_BODIES = 8, 9, 10
+
+
+_SURROGATE_CACHE: dict = {}
+
+
+def _surrogates(axles, front, rear) -> CornerSurrogates:
+    """Fit the suspension surrogates once per distinct pair of axle sections (per process)."""
+    key = json.dumps(axles, sort_keys=True, default=str)
+    sur = _SURROGATE_CACHE.get(key)
+    if sur is None:
+        sur = _SURROGATE_CACHE[key] = CornerSurrogates(front, rear)
+    return sur    # shared: evaluate() is re-entrant only in the sense of sequential calls
 
 
 class ModelDiverged(RuntimeError):
@@ -128,7 +141,7 @@ class VehicleModel:
         axles = config["axles"]
         self.front = make_suspension(axles["front"], {"axle": "front"})
         self.rear = make_suspension(axles["rear"], {"axle": "rear"})
-        self.surrogates = CornerSurrogates(self.front, self.rear)
+        self.surrogates = _surrogates(axles, self.front, self.rear)
         self.tire = GimTire.from_config(config)
         self.suspension_forces = SuspensionForces.from_config(config)
         self.antiroll = AntiRollBar.from_config(config)
@@ -231,6 +244,7 @@ class VehicleModel:
         self._gamma = np.zeros(2)
         self._Mg = np.zeros((6, 6))
         self._Fg = np.zeros(6)
+        self._Pg = np.zeros((L.nq, 6))
         self._F = np.zeros((nb, 3))     # applied forces on bodies, chassis axes
         self._N = np.zeros((nb, 3))     # applied torques about body reference points
         self._Jp_local = self.pinion_inertia * np.outer(self.pinion_axis, self.pinion_axis)
@@ -335,7 +349,7 @@ class VehicleModel:
 
     def _far_out_of_range(self, x) -> bool:
         q = x[self.L.q]
-        lo, hi = self.surrogates.ranges[..., 0], self.surrogates.ranges[..., 1]
+        lo, hi = self.surrogates.lo, self.surrogates.hi
         X = np.where(self.L.var_used, np.append(q, 0.0)[self.L.var], 0.0)
         span = hi - lo
         return bool(np.any((X < lo - 0.5 * span) | (X > hi + 0.5 * span)))
@@ -412,15 +426,15 @@ class VehicleModel:
         # --- velocities and quadratic-velocity terms D (eq. 5)
         Tqd = Tq @ qd                                          # (nb,3) relative linear velocities
         Rqd = Rq @ qd                                          # (nb,3) relative angular velocities
-        w_x_rho = np.cross(w, rho)
+        w_x_rho = cross(w, rho)
         vel_b = v + w_x_rho + Tqd                              # absolute, chassis axes
         omega_b = w + Rqd
-        D_t = 2.0 * np.cross(w, Tqd) + np.cross(w, w_x_rho)
+        D_t = 2.0 * cross(w, Tqd) + cross(w, w_x_rho)
         D_t[0:8] += np.concatenate((acc_pos, acc_pos))
-        D_r = np.cross(w, Rqd)
+        D_r = cross(w, Rqd)
         D_r[0:4] += acc_rot
         spin_rate = qd[L.spin0:L.spin0 + 4]
-        D_r[4:8] += acc_rot + np.cross(Rqd[0:4], u) * spin_rate[:, None]
+        D_r[4:8] += acc_rot + cross(Rqd[0:4], u) * spin_rate[:, None]
 
         # --- inertia of each body in chassis axes
         J, m = self._J, self._m
@@ -439,22 +453,19 @@ class VehicleModel:
         r_world = x[L.r]
         wc_world = r_world + rho_c @ A.T
         u_world = u @ A.T
-        c = self.road.contact(wc_world, u_world, self.tire.unloaded_radius, self._contact_buffers())
-        n_world = c.normal
-        x_c = np.cross(u_world, n_world)
-        x_c /= np.linalg.norm(x_c, axis=1)[:, None]
-        y_c = np.cross(n_world, x_c)
+        c = self.road.contact(wc_world, u_world, self.tire.R0, self._contact_buffers())
+        n_world, x_c, y_c = c.normal, c.forward, c.lateral
         v_wc_world = vel_b[0:4] @ A.T
         arm_world = c.contact_point - wc_world
-        v_cp_world = v_wc_world + np.cross(omega_b[0:4] @ A.T, arm_world)
+        v_cp_world = v_wc_world + cross(omega_b[0:4] @ A.T, arm_world)
         v_x = np.einsum("ki,ki->k", v_wc_world, x_c)
         v_y = np.einsum("ki,ki->k", v_cp_world, y_c)
         defl_rate = -np.einsum("ki,ki->k", v_wc_world, n_world)
-        camber = np.arcsin(np.clip(-np.einsum("ki,ki->k", u_world, n_world), -1.0, 1.0))
+        camber = c.inclination
         tr = self.tire.evaluate(c.deflection, defl_rate, v_x, v_y, spin_rate, camber,
                                 tire_state, self.step_size)
         f_world = tr.fx[:, None] * x_c + tr.fy[:, None] * y_c + tr.fz[:, None] * n_world
-        m_world = np.cross(arm_world, f_world) + tr.mz[:, None] * n_world + tr.my[:, None] * u_world
+        m_world = cross(arm_world, f_world) + tr.mz[:, None] * n_world + tr.my[:, None] * u_world
         F[0:4] += f_world @ A                                  # world -> chassis: A^T f
         Nt[4:8] += m_world @ A
 
@@ -521,18 +532,19 @@ class VehicleModel:
         mr2 = np.einsum("b,bi,bi->b", m, rho, rho)
         Mg[3:, 3:] = (self.J_chassis + J.sum(axis=0) + np.eye(3) * mr2.sum()
                       - np.einsum("b,bi,bj->ij", m, rho, rho))
-        mT = m[:, None, None] * Tq
-        RtJ = np.einsum("bin,bij->nj", Rq, J)
-        Pg = np.empty((nq, 6))
+        mT = m[:, None, None] * Tq                            # (nb,3,nq)
+        JR = J @ Rq                                           # (nb,3,nq)
+        Pg = self._Pg
         Pg[:, :3] = mT.sum(axis=0).T
-        Pg[:, 3:] = -np.einsum("bin,bij->nj", mT, rho_sk) + RtJ
-        Mp = np.einsum("bin,bim->nm", mT, Tq) + np.einsum("bin,bjm,bij->nm", Rq, Rq, J, optimize=True)
+        Pg[:, 3:] = (np.swapaxes(JR, 1, 2) - np.swapaxes(mT, 1, 2) @ rho_sk).sum(axis=0)
+        nb3 = 3 * N_BODIES
+        Mp = Tq.reshape(nb3, nq).T @ mT.reshape(nb3, nq) + Rq.reshape(nb3, nq).T @ JR.reshape(nb3, nq)
         Jw = np.einsum("bij,bj->bi", J, omega_b)
         f_b = F - m[:, None] * D_t
-        n_b = Nt - np.einsum("bij,bj->bi", J, D_r) - np.cross(omega_b, Jw)
+        n_b = Nt - np.einsum("bij,bj->bi", J, D_r) - cross(omega_b, Jw)
         Fg = self._Fg
         Fg[:3] = self.m_chassis * g_c + f_b.sum(axis=0)
-        Fg[3:] = -np.cross(w, self.J_chassis @ w) + (np.cross(rho, f_b) + n_b).sum(axis=0)
+        Fg[3:] = -cross(w, self.J_chassis @ w) + (cross(rho, f_b) + n_b).sum(axis=0)
         tau = Q[:nq] + np.einsum("bin,bi->n", Tq, f_b) + np.einsum("bin,bi->n", Rq, n_b)
 
         # --- reduction (eq. 8-9): 6x6 for the chassis, then the relative accelerations
@@ -553,7 +565,7 @@ class VehicleModel:
         out[L.r] = A @ v
         quat_rate(x[L.p], w, out[L.p])
         out[L.q] = qd
-        out[L.v] = Y1[:3] - np.cross(w, v)
+        out[L.v] = Y1[:3] - cross(w, v)
         out[L.w] = Y1[3:]
         out[L.qd] = qdd
         out[L.tire] = tr.state_derivative.ravel()
@@ -571,8 +583,44 @@ class VehicleModel:
         last["steer"][:] = np.arctan2(heading[:, 1], heading[:, 0])
         last["travel"][:] = dz
         self.last_acc[:] = Y1
+        self._D_t, self._D_r = D_t, D_r
+        self._spring_length, self._tire_deflection = l_s, c.deflection
         self.last_wheel_center_world[:] = wc_world
         self._last_rolling_radius = tr.effective_rolling_radius
+
+    def body_motion(self, x: np.ndarray | None = None) -> dict:
+        """Kinematics of every body at state x, from the velocity transformation (eq. 4-5).
+
+        For verification (finite differences of positions against B matrices and D
+        terms). Returns world-frame arrays over the 10 bodies (4 carriers, 4 wheels,
+        rack, pinion): ``position`` (10,3), ``rotation`` (10,3,3) body -> world (the
+        wheels include their spin angle; rack/pinion rotations are the chassis'),
+        ``velocity``, ``angular_velocity``, ``acceleration``, ``angular_acceleration``.
+        """
+        x = self._x if x is None else x
+        L = self.L
+        xdot = np.zeros(L.n)
+        self._derivative(x, xdot)
+        A = self._A.copy()
+        w = x[L.w]
+        q, qd, qdd = x[L.q], x[L.qd], xdot[L.qd]
+        Y1 = self.last_acc
+        rho = self._rho
+        Tq, Rq = self._T[:, :, :L.nq], self._R[:, :, :L.nq]
+        vel = x[L.v] + cross(w, rho) + Tq @ qd
+        omega = w + Rq @ qd
+        acc = Y1[:3] + cross(Y1[3:], rho) + Tq @ qdd + self._D_t
+        alpha = Y1[3:] + Rq @ qdd + self._D_r
+        C = self._sur_val[:, _ROT].reshape(4, 3, 3)
+        rot = np.repeat(A[None], N_BODIES, axis=0)
+        rot[0:4] = A @ C
+        spin = q[L.spin0:L.spin0 + 4]
+        for k in range(4):   # wheel = carrier rotated by the spin angle about its y axis
+            c, s = np.cos(spin[k]), np.sin(spin[k])
+            rot[4 + k] = rot[k] @ np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+        return {"position": x[L.r] + rho @ A.T, "rotation": rot, "velocity": vel @ A.T,
+                "angular_velocity": omega @ A.T, "acceleration": acc @ A.T,
+                "angular_acceleration": alpha @ A.T}
 
     def _contact_buffers(self):
         if self._contact is None:
@@ -594,7 +642,7 @@ class VehicleModel:
         o.acceleration[:] = self.last_acc[:3]
         o.angular_acceleration[:] = self.last_acc[3:]
         w, alpha, r = x[L.w], self.last_acc[3:], self.imu_offset
-        a_imu = self.last_acc[:3] + np.cross(alpha, r) + np.cross(w, np.cross(w, r))
+        a_imu = self.last_acc[:3] + cross(alpha, r) + cross(w, cross(w, r))
         o.imu_specific_force[:] = a_imu + GRAVITY * A[2]      # minus gravity (in chassis axes)
         o.imu_angular_velocity[:] = w
         o.speed[()] = np.sqrt(x[L.v] @ x[L.v])
@@ -618,40 +666,60 @@ class VehicleModel:
         o.applied_brake[()] = self._inputs_eval[2]
 
     # ------------------------------------------------------------------ static equilibrium
-    def _static_equilibrium(self, max_steps: int = 6000) -> np.ndarray:
-        """Settle from the design position with the brakes on (dynamic relaxation).
+    def _static_equilibrium(self) -> np.ndarray:
+        """Static equilibrium at rest with the brakes on (Newton on the accelerations).
 
-        The car is dropped at design ride height with tires just touching, then
-        integrated with RK4 while the velocities are damped (kinetic damping) until
-        the accelerations vanish. Returns the state vector at rest.
+        Unknowns: chassis height, roll, pitch and every relative position except the
+        spins (travel, steer, pinion); equations: the matching accelerations of eq. 7-9
+        at zero velocity (the tie-rod constraints close through gamma's Baumgarte
+        term, so zero steer accelerations also mean Phi = 0). x, y and yaw are free.
+        The Jacobian is by central differences; a few kinetic-damping steps polish the
+        result if Newton stalls. Returns the state vector at rest.
         """
         L = self.L
         x = np.zeros(L.n)
         x[L.p] = (1.0, 0.0, 0.0, 0.0)
-        # chassis CG above the ground at design: cg z is already in the design frame (ground z = 0)
         x[2] = self.cg[2]
-        if self.front.steered:
-            pass  # steer 0 at rack centre satisfies the tie-rod constraints by construction
         self._inputs[:] = (0.0, 0.0, 1.0)
+        spin = set(range(L.spin0, L.spin0 + 4))
+        rel = [i for i in range(L.nq) if i not in spin]
         f = np.zeros(L.n)
-        integ = make_integrator("rk4", self._derivative, self._project, L.n, self.step_size)
-        integ.start(x)
-        vel = np.r_[np.arange(L.v.start, L.qd.stop)]
-        for i in range(max_steps):
-            integ.step(x)
-            x[vel] *= 0.97
-            x[L.tire] *= 0.97
-            x[0:2] = 0.0
-            if i % 50 == 49:
-                self._derivative(x, f)
-                res = max(np.abs(f[L.v]).max(), np.abs(f[L.w]).max(),
-                          np.abs(f[L.qd][:L.spin0]).max(), np.abs(x[vel]).max() * 10)
-                if res < 1e-6:
+        acc_idx = np.r_[L.v.start + 2, L.w.start, L.w.start + 1, [L.qd.start + i for i in rel]]
+
+        def put(xv, z):
+            xv[2] = z[0]
+            xv[L.p] = quat_from_rpy(z[1], z[2], 0.0)
+            xv[L.q.start + np.array(rel)] = z[3:]
+
+        def residual(z):
+            put(x, z)
+            self._derivative(x, f)
+            return f[acc_idx].copy()
+
+        z = np.zeros(3 + len(rel))
+        z[0] = self.cg[2]
+        r = residual(z)
+        eps = 1e-6
+        J = np.zeros((len(z), len(z)))
+        for _ in range(30):
+            if np.abs(r).max() < 1e-9:
+                break
+            for j in range(len(z)):
+                dz = np.zeros_like(z)
+                dz[j] = eps
+                J[:, j] = (residual(z + dz) - residual(z - dz)) / (2 * eps)
+            step = np.linalg.lstsq(J, -r, rcond=None)[0]
+            lam = 1.0
+            for _ in range(20):          # backtracking line search
+                r_new = residual(z + lam * step)
+                if np.abs(r_new).max() < np.abs(r).max() or lam < 1e-3:
                     break
+                lam *= 0.5
+            z += lam * step
+            r = r_new
+        put(x, z)
         self._derivative(x, f)
-        self._static_residual = float(max(np.abs(f[L.v]).max(), np.abs(f[L.w]).max()))
-        x[vel] = 0.0
-        x[L.tire] = 0.0
+        self._static_residual = float(np.abs(f[acc_idx]).max())
         self._rolling_radius_static = float(np.mean(self._last_rolling_radius))
         self._static_loads = self.last["fz"].copy()
         self._inputs[:] = 0.0

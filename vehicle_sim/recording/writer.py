@@ -76,8 +76,14 @@ def _qos_list(qos_profiles):
     return list(qos_profiles)
 
 
+class _NoAliasDumper(yaml.SafeDumper):
+    def ignore_aliases(self, data):   # repeated QoS dicts are written out, no &id anchors
+        return True
+
+
 def _dump_yaml(data):
-    return yaml.safe_dump(data, default_flow_style=False, sort_keys=True, width=1 << 16)
+    return yaml.dump(data, Dumper=_NoAliasDumper, default_flow_style=False, sort_keys=True,
+                     width=1 << 16)
 
 
 class BagWriter:
@@ -86,10 +92,13 @@ class BagWriter:
     path: bag directory to create (must not exist, or be an empty directory). The MCAP file is
       ``<path>/<dirname>_0.mcap`` as rosbag2 names it.
     compression: 'zstd' (chunk compression, default; deterministic) or 'none'.
+    flush_every_ns: if set, write() calls flush() whenever the message time has advanced this
+      much since the last flush. Chunk boundaries then depend on message times only, so the
+      file stays deterministic while a crash loses at most that much (message) time.
     """
 
     def __init__(self, path, storage='mcap', compression='zstd', chunk_size=_CHUNK_SIZE,
-                 file_name=None):
+                 file_name=None, flush_every_ns=None):
         if storage != 'mcap':
             raise ValueError(f"storage {storage!r} not supported (only 'mcap')")
         comp = {'zstd': CompressionType.ZSTD, 'none': CompressionType.NONE,
@@ -113,6 +122,9 @@ class BagWriter:
         self._t_max = None
         self._closed = False
         self._metadata_dirty = True
+        self.flush_every_ns = int(flush_every_ns) if flush_every_ns else None
+        self._next_flush_ns = None
+        self.flush_count = 0
         self._write_metadata_yaml()
 
     # -- API ------------------------------------------------------------------------------
@@ -147,11 +159,18 @@ class BagWriter:
         if self._t_max is None or t > self._t_max:
             self._t_max = t
         self._metadata_dirty = True
+        if self.flush_every_ns:
+            if self._next_flush_ns is None:
+                self._next_flush_ns = t + self.flush_every_ns
+            elif t >= self._next_flush_ns:
+                self.flush()
+                self._next_flush_ns = t + self.flush_every_ns
 
     def flush(self):
         """Close the current chunk, write it out and refresh metadata.yaml (crash point)."""
         self._check_open()
         self._writer.flush()
+        self.flush_count += 1
         if self._metadata_dirty:
             self._write_metadata_yaml()
 
@@ -226,14 +245,18 @@ class AsyncBagWriter:
 
     write() appends (handle, t, bytes) to a deque; if `max_queue` messages are waiting the
     message is dropped and counted (`dropped`) -- the real-time loop must never wait on disk.
-    The thread drains the queue every `poll_period` s and flushes (closes a chunk, crash
-    point) every `flush_period` s. close() drains everything, then closes the bag.
+    The thread drains the queue every `poll_period` s. Flushes (chunk close = crash point)
+    happen every `flush_period` s of MESSAGE time (deterministic chunking: same messages,
+    same bytes as a BagWriter with flush_every_ns), and also after 2 * flush_period s of wall
+    time without one (paused simulation still receiving inputs). close() drains everything,
+    then closes the bag.
     Disk errors stop recording (`error` holds the text); later writes count as dropped.
     """
 
     def __init__(self, path, storage='mcap', max_queue=50000, flush_period=0.5,
                  poll_period=0.02, **writer_kwargs):
-        self._bag = BagWriter(path, storage=storage, **writer_kwargs)
+        self._bag = BagWriter(path, storage=storage, flush_every_ns=int(flush_period * 1e9),
+                              **writer_kwargs)
         self.path = self._bag.path
         self.max_queue = int(max_queue)
         self.flush_period = float(flush_period)
@@ -311,25 +334,29 @@ class AsyncBagWriter:
                 self.dropped += 1
                 continue
             try:
-                write(handle, t, data)
+                write(handle, t, data)     # may flush on message time (see BagWriter)
                 self.written += 1
             except Exception as exc:
                 self.error = f'write: {exc}'
                 self.dropped += 1
 
     def _run(self):
-        next_flush = time.monotonic() + self.flush_period
+        wall_period = 2.0 * self.flush_period
+        last_flush_wall = time.monotonic()
+        seen = 0
         while not self._stop.wait(self.poll_period):
             with self._lock:
                 self._drain()
-                if time.monotonic() >= next_flush:
-                    next_flush += self.flush_period
-                    if self.error is None:
-                        try:
-                            self._bag.flush()
-                            self.flushes += 1
-                        except Exception as exc:
-                            self.error = f'flush: {exc}'
+                now = time.monotonic()
+                if self._bag.flush_count != seen:     # the bag flushed on message time
+                    last_flush_wall = now
+                elif now - last_flush_wall >= wall_period and self.error is None:
+                    last_flush_wall = now
+                    try:
+                        self._bag.flush()
+                    except Exception as exc:
+                        self.error = f'flush: {exc}'
+                seen = self.flushes = self._bag.flush_count
 
 
 # -- recovery -------------------------------------------------------------------------------

@@ -104,7 +104,11 @@ def compare_topics(reference_series, replay_series, tolerances):
         tol = tolerances.lookup(name)
         if tol.skip:
             continue
-        result, trace = compare_series(reference_series[name], replay_series.get(name), tol)
+        replay = replay_series.get(name)
+        if not np.any(np.isfinite(reference_series[name].values)) and (
+                replay is None or not np.any(np.isfinite(replay.values))):
+            continue   # not a value on either side (e.g. NaN = not modelled by design)
+        result, trace = compare_series(reference_series[name], replay, tol)
         results.append(result)
         if trace is not None:
             traces[name] = trace

@@ -35,6 +35,7 @@ class TopicData:
     log_ns: np.ndarray
     stamp_ns: object
     messages: list = field(repr=False)
+    raw: object = field(default=None, repr=False)   # serialized payloads, when asked for
 
     def __len__(self):
         return len(self.messages)
@@ -107,6 +108,7 @@ class Bag:
         self.storage = _storage_name(resolved, kind)
         self.custom_data = _custom_data(resolved)
         self._is_ros2 = kind == 'rosbag2'
+        self._resolved = resolved
         self._jazzy = get_typestore(Stores.ROS2_JAZZY)
         try:
             self._reader = AnyReader([resolved], default_typestore=self._jazzy)
@@ -114,7 +116,8 @@ class Bag:
         except BagError:
             raise
         except Exception as err:  # rosbags raises many types for damaged files
-            raise BagError(self.path, f'cannot open bag: {describe_exception(err)}') from None
+            raise BagError(self.path, f'cannot open bag (truncated or corrupt?): '
+                                      f'{describe_exception(err)}') from None
         try:
             self.start_ns = int(self._reader.start_time) if self._reader.message_count else 0
             self.end_ns = int(self._reader.end_time) if self._reader.message_count else 0
@@ -153,8 +156,10 @@ class Bag:
         raise BagError(self.path, f'unknown message type {msgtype!r} on topic {topic} '
                                   '(no definition in the bag, not a ROS 2 Jazzy type)')
 
-    def read(self, topics):
+    def read(self, topics, keep_raw=()):
         """Deserialize every message of ``topics`` (names present in the bag).
+
+        Topics in ``keep_raw`` also keep their serialized payloads (TopicData.raw, ROS 2 only).
 
         Returns {topic: TopicData}. Raises BagError on undecodable data or on a log time or
         header stamp that goes backwards within a topic.
@@ -163,7 +168,9 @@ class Bag:
         for topic in wanted:
             self._ensure_type(topic, self.topics[topic])
         conns = [c for c in self._reader.connections if c.topic in wanted]
+        keep_raw = set(keep_raw) if self._is_ros2 else set()
         collected = {t: ([], [], []) for t in wanted}
+        raws = {t: [] for t in wanted if t in keep_raw}
         if not conns:
             return {}
         try:
@@ -172,7 +179,7 @@ class Bag:
                 if log_list and log_ns < log_list[-1]:
                     raise BagError(self.path, _backwards('log time', conn.topic, log_list[-1],
                                                          log_ns, self.start_ns))
-                msg = self._reader.deserialize(raw, conn.msgtype)
+                msg = self.deserialize(raw, conn.msgtype)
                 header = getattr(msg, 'header', None)
                 if header is not None and hasattr(header, 'stamp'):
                     stamp = stamp_to_ns(header.stamp)
@@ -182,19 +189,45 @@ class Bag:
                     stamp_list.append(stamp)
                 log_list.append(int(log_ns))
                 msgs.append(msg)
+                if conn.topic in raws:
+                    raws[conn.topic].append(bytes(raw))
         except BagError:
             raise
         except Exception as err:
             raise BagError(self.path, f'cannot read messages (truncated or corrupt?): '
                                       f'{describe_exception(err)}') from None
+        self._check_recording_order(wanted)
         result = {}
         for topic, (log_list, stamp_list, msgs) in collected.items():
             if not msgs:
                 continue
             stamps = np.asarray(stamp_list, dtype=np.int64) if len(stamp_list) == len(msgs) else None
             result[topic] = TopicData(topic, self.topics[topic],
-                                      np.asarray(log_list, dtype=np.int64), stamps, msgs)
+                                      np.asarray(log_list, dtype=np.int64), stamps, msgs,
+                                      raws.get(topic))
         return result
+
+    def _check_recording_order(self, topics):
+        """Log times must not go backwards within a topic in the order they were recorded.
+
+        rosbags returns messages sorted by log time, which would silently interleave the two
+        halves of a recording whose clock jumped back (e.g. a restarted sim time).
+        """
+        if not self._is_ros2 or not topics:
+            return
+        last = {}
+        try:
+            for topic, log_ns in _storage_order(_storage_files(self._resolved), topics):
+                prev = last.get(topic)
+                if prev is not None and log_ns < prev:
+                    raise BagError(self.path, _backwards('log time', topic, prev, log_ns,
+                                                         self.start_ns))
+                last[topic] = log_ns
+        except BagError:
+            raise
+        except Exception as err:
+            raise BagError(self.path, f'cannot read messages (truncated or corrupt?): '
+                                      f'{describe_exception(err)}') from None
 
     def iter_raw(self, topics=None):
         """Yield (topic, msgtype, log_ns, raw bytes, is_ros1) in log-time order (for `play`)."""
@@ -206,14 +239,75 @@ class Bag:
             raise BagError(self.path, f'cannot read messages (truncated or corrupt?): '
                                       f'{describe_exception(err)}') from None
 
-    def ros1_to_cdr(self, raw, msgtype):
-        """Convert a ROS 1 serialized message to CDR (for publishing on ROS 2)."""
-        return bytes(self._reader.typestore.ros1_to_cdr(raw, msgtype))
+    def deserialize(self, raw, msgtype):
+        """Decode one message of this bag (its own serialization: CDR or ROS 1).
+
+        CDR payloads with up to 8 bytes of trailing alignment padding (Fast-CDR writes them
+        after a trailing empty sequence of 8-byte elements, e.g. a JointState with no effort)
+        are accepted: rosbags alone refuses more than 3.
+        """
+        if not self._is_ros2:
+            return self._reader.deserialize(raw, msgtype)
+        return deserialize_cdr(self._reader.typestore, raw, msgtype)
+
+
+def deserialize_cdr(store, raw, msgtype):
+    """rosbags ``store.deserialize_cdr`` that also accepts up to 8 bytes of trailing padding."""
+    from rosbags.serde import SerdeError
+    try:
+        return store.deserialize_cdr(raw, msgtype)
+    except SerdeError as err:
+        if 'size mismatch' not in str(err):
+            raise
+        for cut in (4, 8):
+            try:
+                return store.deserialize_cdr(raw[:len(raw) - cut], msgtype)
+            except SerdeError:
+                continue
+        raise
+
+
+def _storage_files(path):
+    """The storage files of a rosbag2 bag (directory or file), in recording order."""
+    if not path.is_dir():
+        return [path]
+    try:
+        import yaml
+        meta = yaml.safe_load((path / 'metadata.yaml').read_text(encoding='utf-8'))
+        names = meta['rosbag2_bagfile_information']['relative_file_paths']
+        return [path / Path(n).name for n in names]
+    except Exception:
+        return sorted(p for p in path.iterdir() if p.suffix in ROSBAG2_SUFFIXES)
+
+
+def _storage_order(files, topics):
+    """Yield (topic, log_ns) in the order the recorder wrote them (not sorted by time)."""
+    for file in files:
+        if file.suffix == '.mcap':
+            from mcap.reader import make_reader
+            with open(file, 'rb') as f:
+                reader = make_reader(f)
+                for _, channel, message in reader.iter_messages(topics=list(topics),
+                                                                log_time_order=False):
+                    yield channel.topic, message.log_time
+        elif file.suffix == '.db3':
+            import sqlite3
+            con = sqlite3.connect(f'file:{file}?mode=ro', uri=True)
+            try:
+                marks = ','.join('?' * len(topics))
+                rows = con.execute(
+                    'SELECT topics.name, messages.timestamp FROM messages JOIN topics '
+                    f'ON messages.topic_id = topics.id WHERE topics.name IN ({marks}) '
+                    'ORDER BY messages.id', list(topics))
+                yield from rows
+            finally:
+                con.close()
 
 
 def _backwards(what, topic, previous, current, origin):
-    return (f'time jumps backwards on {topic}: {what} {(current - origin) / 1e9:.6f} s after '
-            f'{(previous - origin) / 1e9:.6f} s')
+    since = ' since the bag start' if origin else ''
+    return (f'time jumps backwards on {topic}: {what} {(previous - origin) / 1e9:.6f} s '
+            f'then {(current - origin) / 1e9:.6f} s{since}')
 
 
 def open_bag(path):

@@ -99,7 +99,11 @@ def matplotlib_status():
 
 
 class Plotter:
-    """Draws reference vs replay and the error of one signal into one PNG (Agg, reused figure)."""
+    """Draws reference vs replay and the error of one signal into one PNG.
+
+    One Agg figure is reused for every signal (lines updated in place, fixed layout): a new
+    figure plus tight_layout per signal costs several times more.
+    """
 
     def __init__(self):
         import matplotlib
@@ -108,33 +112,40 @@ class Plotter:
         self._plt = plt
         self.fig, (self.ax_val, self.ax_err) = plt.subplots(
             2, 1, sharex=True, figsize=(8, 5), dpi=80, gridspec_kw={'height_ratios': (3, 2)})
-
-    def plot(self, path, result, trace):
+        self.fig.subplots_adjust(left=0.11, right=0.97, top=0.93, bottom=0.10, hspace=0.28)
         ax_val, ax_err = self.ax_val, self.ax_err
-        ax_val.clear()
-        ax_err.clear()
-        t = trace['t_ref_s']
-        ax_val.plot(t, trace['reference'], color='0.2', lw=1.6, label='reference')
-        ax_val.plot(t, trace['replay'], color='tab:orange', lw=1.0, ls='--', label='replay')
+        (self.line_ref,) = ax_val.plot([], [], color='0.2', lw=1.6, label='reference')
+        (self.line_rep,) = ax_val.plot([], [], color='tab:orange', lw=1.0, ls='--', label='replay')
+        (self.line_err,) = ax_err.plot([], [], color='tab:red', lw=1.0)
+        self.tol_lines = [ax_err.axhline(0.0, color='0.5', ls=':', lw=1.0) for _ in range(2)]
+        self.t_max_line = ax_err.axvline(0.0, color='0.6', lw=0.8)
         ax_val.set_ylabel('value (SI)')
-        ax_val.legend(loc='best', fontsize=8)
-        ax_val.grid(True, alpha=0.3)
-        verdict = result['verdict'].upper()
-        ax_val.set_title(f"{result['name']}  [{verdict}]", fontsize=9)
-        ax_err.plot(t, trace['error'], color='tab:red', lw=1.0)
-        tol = result['tolerance']
-        if tol.get('max') is not None:
-            for sign in (1, -1):
-                ax_err.axhline(sign * tol['max'], color='0.5', ls=':', lw=1.0)
-        if result['t_max_error_s'] is not None:
-            ax_err.axvline(result['t_max_error_s'], color='0.6', lw=0.8)
-        rms = result['rms']
+        ax_val.legend(loc='upper left', fontsize=8)
         ax_err.set_ylabel('replay - ref')
         ax_err.set_xlabel('time (s)')
-        ax_err.grid(True, alpha=0.3)
-        ax_err.set_title(f"RMS {_fmt(rms)}  max {_fmt(result['max_abs_error'])} "
-                         f"at {_fmt(result['t_max_error_s'])} s", fontsize=8)
-        self.fig.tight_layout()
+        for ax in (ax_val, ax_err):
+            ax.grid(True, alpha=0.3)
+
+    def plot(self, path, result, trace):
+        t = trace['t_ref_s']
+        self.line_ref.set_data(t, trace['reference'])
+        self.line_rep.set_data(t, trace['replay'])
+        self.line_err.set_data(t, trace['error'])
+        tol_max = result['tolerance'].get('max')
+        for sign, line in zip((1, -1), self.tol_lines):
+            line.set_visible(tol_max is not None)
+            if tol_max is not None:
+                line.set_ydata([sign * tol_max] * 2)
+        t_max = result['t_max_error_s']
+        self.t_max_line.set_visible(t_max is not None)
+        if t_max is not None:
+            self.t_max_line.set_xdata([t_max] * 2)
+        for ax in (self.ax_val, self.ax_err):
+            ax.relim(visible_only=True)
+            ax.autoscale_view()
+        self.ax_val.set_title(f"{result['name']}  [{result['verdict'].upper()}]", fontsize=9)
+        self.ax_err.set_title(f"RMS {_fmt(result['rms'])}  max {_fmt(result['max_abs_error'])} "
+                              f"at {_fmt(t_max)} s", fontsize=8)
         self.fig.savefig(path, metadata={'Software': None})
 
     def close(self):

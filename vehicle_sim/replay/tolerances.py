@@ -5,7 +5,7 @@ File layout (every key optional except `rules` entries' `match`)::
     version: 1
     default: {rms: ..., max: ..., nrms: ..., atol: ...}   # for signals no rule matches
     rules:                                               # first match wins
-      - match: "*:twist.twist.linear.x"                  # shell pattern over '<topic>:<path>'
+      - match: "*:twist.twist.linear.x"                  # pattern over '<topic>:<path>'
         rms: 0.02          # limit on the RMS error, signal units
         max: 0.10          # limit on the largest absolute error, signal units
         nrms: 0.05         # limit on RMS error / reference range (peak-to-peak), dimensionless
@@ -13,10 +13,14 @@ File layout (every key optional except `rules` entries' `match`)::
       - match: "/vehicle/imu:orientation.*"
         skip: true         # not compared
 
+Patterns: ``*`` matches any run of characters, ``?`` any one character, everything else
+(brackets included, so ``position[front_left_wheel]`` is literal) matches itself; ``match`` may
+also be a list of such patterns.
+
 A signal passes when every limit that is given (not null) holds, or when its largest error is
 within `atol`. `nrms` is not applied where the reference range is 0.
 """
-import fnmatch
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,6 +50,14 @@ def default_tolerances_path():
     """config/replay_tolerances.yaml of the installed package (see vehicle_sim.paths)."""
     from vehicle_sim.paths import config_dir
     return config_dir() / 'replay_tolerances.yaml'
+
+
+def compile_pattern(pattern):
+    """Pattern (``*`` and ``?`` wildcards, all else literal) -> compiled full-match regex."""
+    parts = []
+    for ch in pattern:
+        parts.append('.*' if ch == '*' else '.' if ch == '?' else re.escape(ch))
+    return re.compile(''.join(parts) + r'\Z', re.DOTALL)
 
 
 def _limits(source, where, entry):
@@ -87,18 +99,21 @@ class Tolerances:
         self.rules = []
         for i, entry in enumerate(rules):
             where = f'rules[{i}]'
-            if not isinstance(entry, dict) or not isinstance(entry.get('match'), str):
-                raise ToleranceError(f'{source}: {where} needs a string "match"')
+            match = entry.get('match') if isinstance(entry, dict) else None
+            patterns = [match] if isinstance(match, str) else match
+            if (not isinstance(patterns, list) or not patterns
+                    or not all(isinstance(p, str) and p for p in patterns)):
+                raise ToleranceError(f'{source}: {where} needs "match": a pattern or a list of them')
             bad = set(entry) - RULE_KEYS
             if bad:
                 raise ToleranceError(f'{source}: {where}: unknown key(s) {sorted(bad)}')
             tol = Tolerance(**_limits(source, where, entry), skip=bool(entry.get('skip', False)),
-                            rule=entry['match'])
-            self.rules.append((entry['match'], tol))
+                            rule=' | '.join(patterns))
+            self.rules.append(([compile_pattern(p) for p in patterns], tol))
 
     def lookup(self, name):
-        for pattern, tol in self.rules:
-            if fnmatch.fnmatchcase(name, pattern):
+        for patterns, tol in self.rules:
+            if any(p.match(name) for p in patterns):
                 return tol
         return self.default
 

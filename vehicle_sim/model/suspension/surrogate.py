@@ -19,6 +19,8 @@ derivative basis a single power table.
 import numpy as np
 from numpy.polynomial import chebyshev as npcheb
 
+from .base import IndependentSuspension, mirror_pose
+
 N_CHANNELS = 21
 CHANNELS = {'wheel_center': slice(0, 3), 'rotation': slice(3, 12), 'spring_lower': slice(12, 15),
             'damper_lower': slice(15, 18), 'tie_rod_outer': slice(18, 21)}
@@ -40,6 +42,7 @@ def pose_channels(pose, out=None):
 def _cheb_nodes(n, lo, hi):
     k = np.arange(n)
     t = np.cos(np.pi * (2 * k + 1) / (2 * n))[::-1]
+    t = 0.5 * (t - t[::-1])          # exactly antisymmetric (mirror reuse in _fit_axle)
     return t, 0.5 * (lo + hi) + 0.5 * (hi - lo) * t
 
 
@@ -103,8 +106,8 @@ class CornerSurrogates:
         self._clip_lo = np.where(self.has_x1[:, None] | (np.arange(2) == 0), self.lo, -np.inf)
         self._clip_hi = np.where(self.has_x1[:, None] | (np.arange(2) == 0), self.hi, np.inf)
         self.coefficients = np.zeros((4, N_CHANNELS, n0 * n1))
-        for c in range(4):
-            self.coefficients[c] = self._fit_corner(c)
+        for c in (0, 2):
+            self.coefficients[c:c + 2] = self._fit_axle(c)
         # monomial form, padded to n x n
         cheb = np.zeros((4, N_CHANNELS, n, n))
         cheb[:, :, :n0, :n1] = self.coefficients.reshape(4, N_CHANNELS, n0, n1)
@@ -127,27 +130,56 @@ class CornerSurrogates:
         self._q0t = self._q[:, 0].transpose(0, 2, 1)[:, None]         # (4, 1, n, 3) view
         self._a4 = self._a.reshape(4, N_CHANNELS, n, 3).transpose(0, 1, 3, 2)  # (4,21,3,n) view
         self.out_of_range = np.zeros(4, dtype=bool)
+        # fixed views of the work buffers (built once: view creation costs per call)
+        self._t3 = self._t[:, :, None]
+        self._p = self._q[:, :, 0, :]
+        self._p_lo1, self._p_lo2 = self._p[:, :, :-1], self._p[:, :, :-2]
+        self._dp, self._ddp = self._q[:, :, 1, 1:], self._q[:, :, 2, 2:]
+        r = self._r
+        self._r00, self._r01, self._r10 = r[:, :, 0, 0], r[:, :, 0, 1], r[:, :, 1, 0]
+        self._r02, self._r11, self._r20 = r[:, :, 0, 2], r[:, :, 1, 1], r[:, :, 2, 0]
 
     # ---------------------------------------------------------------------------- fit
     def _exact(self, c, x0, x1):
         kin, side = self.axles[c // 2], c % 2
         return pose_channels(kin.pose(side, x0, x1 if self.has_x1[c] else 0.0))
 
-    def _fit_corner(self, c):
-        m0 = self.grid[0]
-        t0, x0s = _cheb_nodes(m0, self.lo[c, 0], self.hi[c, 0])
+    def _fit_axle(self, c):
+        """Fit both corners (c, c + 1) of one axle on the same Chebyshev grid.
+
+        The right corner's samples are mirrored left samples where the mirror relation of
+        base.py holds (independent: right(z, d) = M left(z, -d); the x1 grid is symmetric
+        when its range is), else solved directly; solid axles share each axle solve between
+        the corners.  Halves the fit time and makes the two fits exact mirrors.
+        """
+        kin = self.axles[c // 2]
+        t0, x0s = _cheb_nodes(self.grid[0], self.lo[c, 0], self.hi[c, 0])
         if self.has_x1[c]:
             t1, x1s = _cheb_nodes(self.grid[1], self.lo[c, 1], self.hi[c, 1])
             d1 = self.degree[1]
         else:
             t1, x1s, d1 = np.zeros(1), np.zeros(1), 0
-        tt0, tt1 = np.meshgrid(t0, t1, indexing='ij')
-        vals = np.array([self._exact(c, a, b) for a in x0s for b in x1s])     # (m0*m1, 21)
-        vander = npcheb.chebvander2d(tt0.ravel(), tt1.ravel(), [self.degree[0], d1])
-        coef, *_ = np.linalg.lstsq(vander, vals, rcond=None)                 # (n0*(d1+1), 21)
-        full = np.zeros((self.n0, self.n1, N_CHANNELS))
-        full[:, :d1 + 1, :] = coef.reshape(self.n0, d1 + 1, N_CHANNELS)
-        return full.reshape(self.n0 * self.n1, N_CHANNELS).T
+        mirrored = isinstance(kin, IndependentSuspension) and np.allclose(x1s, -x1s[::-1], rtol=0, atol=1e-15)
+        m0, m1 = len(x0s), len(x1s)
+        vals = np.zeros((2, m0, m1, N_CHANNELS))
+        for i, a in enumerate(x0s):
+            for j, b in enumerate(x1s):
+                left = kin.pose(0, a, b)
+                pose_channels(left, vals[0, i, j])
+                if mirrored:
+                    pose_channels(mirror_pose(left), vals[1, i, m1 - 1 - j])
+                else:
+                    pose_channels(kin.pose(1, a, b), vals[1, i, j])
+        # least squares on the tensor grid separates: C = pinv(V0) Y pinv(V1)^T (kron identity);
+        # tiny 1-D pseudo-inverses instead of one big lstsq (which threads badly on busy CPUs)
+        p0 = np.linalg.pinv(npcheb.chebvander(t0, self.degree[0]))     # (n0, m0)
+        p1 = np.linalg.pinv(npcheb.chebvander(t1, d1))                 # (d1+1, m1)
+        out = np.zeros((2, N_CHANNELS, self.n0 * self.n1))
+        for side in (0, 1):
+            full = np.zeros((N_CHANNELS, self.n0, self.n1))
+            full[:, :, :d1 + 1] = np.einsum('ai,bj,ijk->kab', p0, p1, vals[side])
+            out[side] = full.reshape(N_CHANNELS, self.n0 * self.n1)
+        return out
 
     # ---------------------------------------------------------------------------- evaluate
     def evaluate(self, x, val, d1, d2):
@@ -156,27 +188,27 @@ class CornerSurrogates:
         x (4, 2): each corner's (x0, x1) (x1 ignored where unused; must be finite).  x is
         clamped to the fit range; ``out_of_range[c]`` tells whether corner c was clamped.
         """
-        xc, t, q = self._xc, self._t, self._q
+        xc, t = self._xc, self._t
         np.clip(x, self._clip_lo, self._clip_hi, out=xc)
         np.not_equal(xc, x, out=self._neq)
-        np.any(self._neq, axis=1, out=self.out_of_range)
+        np.logical_or(self._neq[:, 0], self._neq[:, 1], out=self.out_of_range)
         np.subtract(xc, self._mid, out=t)
         np.multiply(t, self._scale, out=t)
-        p = q[:, :, 0, :]
-        np.power(t[:, :, None], self._exps, out=p)
-        np.multiply(p[:, :, :-1], self._exps[1:], out=q[:, :, 1, 1:])
-        np.multiply(p[:, :, :-2], self._mm1[2:], out=q[:, :, 2, 2:])
+        p = self._p
+        np.power(self._t3, self._exps, out=p)                  # t^m
+        np.multiply(self._p_lo1, self._exps[1:], out=self._dp)   # m t^(m-1)
+        np.multiply(self._p_lo2, self._mm1[2:], out=self._ddp)   # m (m-1) t^(m-2)
         np.matmul(self._mono, self._q1t, out=self._a)          # sum over x1 powers
         r = self._r
         np.matmul(self._a4, self._q0t, out=r)                  # sum over x0 powers
         np.multiply(r, self._chain, out=r)                     # d/dt -> d/dx
-        val[...] = r[:, :, 0, 0]
-        d1[:, :, 0] = r[:, :, 0, 1]
-        d1[:, :, 1] = r[:, :, 1, 0]
-        d2[:, :, 0, 0] = r[:, :, 0, 2]
-        d2[:, :, 0, 1] = r[:, :, 1, 1]
-        d2[:, :, 1, 0] = r[:, :, 1, 1]
-        d2[:, :, 1, 1] = r[:, :, 2, 0]
+        val[...] = self._r00
+        d1[:, :, 0] = self._r01
+        d1[:, :, 1] = self._r10
+        d2[:, :, 0, 0] = self._r02
+        d2[:, :, 0, 1] = self._r11
+        d2[:, :, 1, 0] = self._r11
+        d2[:, :, 1, 1] = self._r20
 
     def evaluate_corner(self, corner, x0, x1=0.0):
         """Convenience (allocating): (val (21,), d1 (21, 2), d2 (21, 2, 2)) of one corner."""

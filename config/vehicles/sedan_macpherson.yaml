@@ -1,0 +1,150 @@
+# Mid-size FWD sedan: MacPherson strut front / 4-link solid axle rear.
+# The car of SAE 953763 section 5 (bump and step-steer runs). The paper gives no numbers, so
+# every value below is a plausible mid-size sedan value (source or derivation in the comment).
+# Frames (docs/ARCHITECTURE.md): design frame x forward, y left, z up, origin on the ground
+# midway between the front wheel centres, at design ride height; hardpoints LEFT side, metres.
+# Targets: total mass 1450 kg, 61/39 static front/rear, wheelbase 2.70 m, track 1.50 m,
+# ride frequency 1.25 Hz front / 1.45 Hz rear, damping ratio 0.30, steering ratio 16:1.
+name: sedan_macpherson
+description: "Mid-size FWD sedan, MacPherson front / 4-link solid axle rear (SAE 953763 section 5 car)"
+
+chassis:
+  # sprung = 1450 total - 2 x 42 (front unsprung) - 2 x 50 (rear unsprung) = 1266 kg
+  mass: 1266.0                  # sprung mass, kg
+  # x: front sprung load 0.61*1450 - 84 = 800.5 kg -> x_cg = -2.70*(1 - 800.5/1266) = -0.993 m
+  # z: 0.58 m sprung -> 0.54 m total CG height with the unsprung masses at wheel-centre height
+  cg: [-0.993, 0.0, 0.58]       # sprung CG in design frame, m
+  # radii of gyration ~0.62 / 1.21 / 1.27 m (typical sedan values; cf. CommonRoad BMW 320i
+  # 207/1566/1792 kg m^2 for a 966 kg sprung mass, scaled by mass)
+  inertia: {ixx: 480.0, iyy: 1850.0, izz: 2050.0, ixy: 0.0, ixz: 0.0, iyz: 0.0}   # about sprung CG, kg m^2
+
+imu:
+  position: [-0.993, 0.0, 0.58] # IMU at the sprung CG, design frame, m
+
+axles:
+  front:
+    steered: true               # rack and pinion
+    suspension:
+      type: macpherson
+      hardpoints:               # LEFT side, design frame, m
+        lower_arm_front:  [ 0.020, 0.360, 0.120]   # lower arm front bush (chassis)
+        lower_arm_rear:   [-0.300, 0.380, 0.130]   # lower arm rear bush (chassis)
+        lower_ball_joint: [ 0.005, 0.700, 0.130]   # L: arm outer ball joint
+        # T: strut top mount. Kingpin L->T: 12.2 deg inclination, 3.5 deg caster,
+        # scrub radius +22 mm at the ground, mechanical trail ~8 mm
+        strut_top:        [-0.035, 0.560, 0.780]
+        # rack behind the axle (rear steer). Inner point placed (Nelder-Mead on the exact
+        # kinematics) for small bump steer: toe change ~0.1 deg over +-50 mm
+        tie_rod_inner:    [-0.150, 0.345, 0.150]   # rack end, rack centred
+        tie_rod_outer:    [-0.130, 0.680, 0.160]   # steering-arm ball joint (knuckle)
+        wheel_center:     [ 0.000, 0.750, 0.277]   # track 1.50 m; z = 0.3008 - 4340 N / 176.4 kN/m (static tire deflection)
+        spring_lower:     [-0.0147, 0.6311, 0.450] # spring seat on the strut (on the L->T axis)
+        spring_upper:     [-0.0338, 0.5643, 0.760] # spring upper seat at the top mount (chassis)
+        damper_lower:     [-0.00546, 0.66338, 0.300]  # damper body at the knuckle (on the L->T axis)
+        damper_upper:     [-0.035, 0.560, 0.780]   # damper rod at the top mount = strut_top
+      travel_range: [-0.10, 0.10]   # x0 fit range, m (bump +); beyond both stops
+      steer_range: [-0.70, 0.70]    # x1 fit range, rad (inner wheel at lock ~0.6 rad)
+      static_toe: 0.001             # rad per wheel, toe-in + (0.06 deg)
+      static_camber: -0.005         # rad, top of wheel inward (-0.29 deg)
+      # wheel rate for 1.25 Hz ride with 400 kg sprung per corner, in series with the tire:
+      # K_ride = (2 pi 1.25)^2 400 = 24.7 kN/m -> K_wheel = 28.7 kN/m; motion ratio
+      # dl/dz = 0.967 (exact kinematics at design) -> rate = 28.7e3 / 0.967^2 = 30.7 kN/m.
+      # free length = design length 0.31769 + static force (400.25*9.81/0.967 = 4060 N) / rate
+      spring: {rate: 30700.0, free_length: 0.4499}   # N/m along its axis, m
+      # linear equivalent c = 2 * 0.30 * sqrt(28.7e3 * 400) / 0.967^2 = 2174 N s/m at the damper;
+      # bump 0.6 c, rebound 1.4 c up to 0.1 m/s, digressive above (knee at 0.1 m/s)
+      damper:
+        bump:    {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 65, 130, 300, 500, 750]}      # m/s compression, N
+        rebound: {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 152, 304, 700, 1150, 1700]}  # m/s extension, N
+      bump_stop: {clearance: 0.070, rate: 50000.0, cubic_rate: 5.0e6}   # m of damper compression, N/m, N/m^3
+      rebound_stop: {clearance: 0.080, rate: 80000.0}                   # m of damper extension, N/m
+      # roll stiffness from the bar = rate * track^2 = 12000 * 1.5^2 = 27 kN m/rad
+      # (springs give 28.7e3 * 1.5^2 / 2 = 32 kN m/rad): front-biased roll stiffness
+      antiroll_bar: {rate: 12000.0}   # N/m of wheel-centre travel difference L-R
+    unsprung:
+      mass: 42.0                # per corner: wheel+tire 19, brake 9, knuckle/strut 10, half arm+driveshaft 4, kg
+      inertia: {ixx: 1.2, iyy: 1.4, izz: 1.2}   # carrier+wheel non-spin part about the wheel centre, kg m^2
+    wheel:
+      spin_inertia: 1.1         # 14" wheel+tire 0.9 + disc 0.05 + driveshaft/diff share, kg m^2
+    tire: &tire_205_60R14       # THEORY.md UA-tire sample 205/60R14
+      unloaded_radius: 0.3008   # m
+      width: 0.205              # m
+      vertical_stiffness: 176400.0    # N/m
+      vertical_damping: 500.0         # N s/m (light carcass damping)
+      longitudinal_stiffness: 30000.0 # CSLIP, N
+      cornering_stiffness: 73600.0    # CALPHA, N/rad
+      camber_stiffness: 8094.0        # CGAMMA, N/rad
+      rolling_resistance: 0.01        # C_rr, -
+      friction_static: 1.0            # U0
+      friction_sliding: 0.8           # U1
+      relaxation_length_longitudinal: 0.10   # m
+      relaxation_length_lateral: 0.30        # m (about one tire radius)
+  rear:
+    steered: false
+    suspension:
+      type: solid_axle
+      hardpoints:               # LEFT side, design frame, m (wheelbase 2.70 m)
+        # lower trailing links sloping down forward: the bump side moves forward ->
+        # roll understeer -0.06 rad axle yaw per rad of axle roll (exact kinematics)
+        lower_link_chassis: [-2.200, 0.580, 0.170]
+        lower_link_axle:    [-2.720, 0.580, 0.200]
+        # upper links angled inward to the diff housing: lateral location of the axle;
+        # nearly parallel to the lower links in side view -> pinion pitch 0.003 rad per 50 mm
+        upper_link_chassis: [-2.320, 0.450, 0.390]
+        upper_link_axle:    [-2.620, 0.220, 0.400]
+        wheel_center:       [-2.700, 0.750, 0.285]   # z = 0.3008 - 2774 N / 176.4 kN/m
+        spring_lower:       [-2.760, 0.550, 0.250]   # coil seat on the axle tube
+        spring_upper:       [-2.760, 0.550, 0.550]   # coil upper seat (body)
+        damper_lower:       [-2.860, 0.620, 0.210]   # damper eye on the axle
+        damper_upper:       [-2.920, 0.600, 0.600]   # damper top (body)
+      travel_range: [-0.10, 0.10]   # axle bounce fit range, m
+      roll_range: [-0.12, 0.12]     # axle roll fit range, rad (+ = left wheel up)
+      static_toe: 0.0
+      static_camber: 0.0
+      # 1.45 Hz with 232.75 kg sprung per corner: K_ride = 19.3 kN/m -> K_wheel = 21.7 kN/m;
+      # spring dl/d(bounce) = 0.993 -> rate 22.0 kN/m;
+      # free length = 0.30000 + (232.75*9.81/0.993 = 2300 N) / 22000
+      spring: {rate: 22000.0, free_length: 0.4045}   # N/m, m
+      # c = 2 * 0.30 * sqrt(21.7e3 * 232.75) / 0.960^2 = 1464 N s/m at the damper
+      damper:
+        bump:    {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 44, 88, 205, 340, 510]}
+        rebound: {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 102, 205, 475, 780, 1150]}
+      bump_stop: {clearance: 0.080, rate: 50000.0, cubic_rate: 5.0e6}
+      rebound_stop: {clearance: 0.090, rate: 80000.0}
+      antiroll_bar: {rate: 0.0}     # none: the axle's spring base gives the rear roll stiffness
+    unsprung:
+      mass: 50.0                # per corner: half the axle beam+diff (~60 kg) + wheel, tire, brake, kg
+      inertia: {ixx: 1.2, iyy: 1.4, izz: 1.2}   # kg m^2 (the axle's own roll inertia is lumped here)
+    wheel:
+      spin_inertia: 0.95        # wheel+tire+drum, kg m^2
+    tire: *tire_205_60R14
+
+steering:
+  # rack gain d(mean road-wheel angle)/d(rack travel) = 7.69 rad/m at centre (exact kinematics,
+  # steer_for_rack; rack +y steers the wheels RIGHT in this rear-steer layout) ->
+  # pinion_radius = 1 / (16 * 7.69) = 0.00812 m/rad for a 16:1 overall ratio
+  pinion_radius: 0.00812        # rack travel per pinion radian, m/rad
+  pinion_inertia: 0.03          # pinion + column + steering wheel, kg m^2
+  rack_mass: 2.5                # kg
+  column_stiffness: 115.0       # torsion bar ~2 N m/deg, N m/rad
+  column_damping: 1.5           # N m s/rad
+  steering_wheel_lock: 7.5      # rad (~1.2 turns each way): mean road wheel ~0.47 rad
+
+powertrain:
+  drive: fwd                    # front-wheel drive
+  awd_front_share: 0.5          # unused (fwd)
+  engine:                       # 2.0 L NA petrol, full-load curve
+    speed:  [800, 1500, 2500, 3500, 4500, 5500, 6200, 6600]   # rpm
+    torque: [110, 160, 182, 190, 186, 172, 150, 0]             # N m
+    idle_speed: 800             # rpm
+    drag_torque: 25.0           # engine braking at closed throttle, N m
+  gear_ratios: [3.45, 1.94, 1.29, 0.97, 0.78]   # 5-speed manual
+  final_drive: 4.06
+  efficiency: 0.90
+  shift_up_speed: 5800          # rpm
+  shift_down_speed: 1800        # rpm
+
+brakes:
+  # 1 g stop: 1450*9.81*0.30 m = 4270 N m total, ~70/30 split -> 1500 / 640 N m; capacity a bit above
+  max_torque_front: 1800.0      # per wheel at full pedal, N m
+  max_torque_rear: 750.0        # per wheel at full pedal, N m

@@ -1,0 +1,161 @@
+"""ROS shell of the node (parameters, services, validation, timeout, recording) against the
+kinematic stand-in (test/fake_model.py): these tests are about the shell, not the physics."""
+import math
+import time
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+rclpy = pytest.importorskip('rclpy')
+
+from fake_model import FakeModel  # noqa: E402
+from node_harness import Harness, wait_for  # noqa: E402
+
+
+def fake_factory(vehicle, integrator, step, road, initial_speed, initial_pose):
+    model = FakeModel(step=step, initial_speed=initial_speed, initial_pose=initial_pose)
+    fake_factory.last = model
+    return model, FakeModel.steering_wheel_lock
+
+
+@pytest.fixture
+def sim(request):
+    params = getattr(request, 'param', {})
+    h = Harness(params, model_factory=fake_factory)
+    assert h.connected(), 'node and client did not connect'
+    yield h
+    h.close()
+
+
+def test_parameters_describe_themselves_and_validate(sim):
+    from rcl_interfaces.srv import DescribeParameters, SetParameters
+    from rclpy.parameter import Parameter
+    resp = sim.call(DescribeParameters, '/vehicle/vehicle_sim/describe_parameters',
+                    DescribeParameters.Request(names=['step_size', 'odom_rate', 'vehicle', 'command_timeout']))
+    d = {x.name: x for x in resp.descriptors}
+    assert d['step_size'].read_only and d['vehicle'].read_only and not d['odom_rate'].read_only
+    assert d['step_size'].floating_point_range[0].to_value > 0.002 and 'step' in d['step_size'].description
+    assert d['command_timeout'].description
+
+    def set_param(name, value):
+        req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+        return sim.call(SetParameters, '/vehicle/vehicle_sim/set_parameters', req).results[0]
+    assert not set_param('step_size', 0.001).successful           # read-only
+    bad = set_param('odom_rate', 30.0)                             # 500 Hz / 30 is not an integer
+    assert not bad.successful and 'divide' in bad.reason
+    assert not set_param('odom_rate', 5000.0).successful           # outside the declared range
+    assert wait_for(lambda: len(sim.odom_stamps) >= 3)
+    assert min(b - a for a, b in zip(sim.odom_stamps, list(sim.odom_stamps)[1:])) == 10_000_000
+    assert set_param('odom_rate', 50.0).successful
+    sim.odom_stamps.clear()
+    assert wait_for(lambda: len(sim.odom_stamps) >= 4)
+    stamps = list(sim.odom_stamps)[1:]
+    assert min(b - a for a, b in zip(stamps, stamps[1:])) == 20_000_000   # sim-time stamps, 50 Hz
+
+
+def test_commands_are_applied_and_recorded_per_step(sim):
+    sim.drive(0.4, steering=1.6, throttle=0.5)
+    ai = sim.last['applied_inputs']
+    assert list(ai.data) == [1.6, 0.5, 0.0]
+    assert sim.last['odom'].twist.twist.linear.x > 0.5
+    assert sim.last['odom'].twist.twist.angular.z > 0.0                 # + steering = left
+
+
+def test_bad_messages_are_rejected_counted_and_harmless(sim):
+    from std_msgs.msg import Float64
+    sim.drive(0.2, throttle=0.3)
+    pub = sim.pub['throttle']
+    for bad in (math.nan, math.inf, -math.inf):
+        pub.publish(Float64(data=bad))
+    sim.pub['steering'].publish(Float64(data=1e12))                     # clamped to the lock
+    raw_pub = sim.client.create_publisher(Float64, 'cmd/brake', 10)
+    wait_for(lambda: raw_pub.get_subscription_count() > 0)
+    raw_pub.publish(b'\x00\x01\x00\x00\xff')                            # truncated CDR
+    node = sim.node
+    counts = node.inputs.counts
+    assert wait_for(lambda: counts['throttle']['nan'] >= 1 and counts['throttle']['inf'] >= 2
+                    and counts['steering']['clamped'] >= 1 and counts['brake']['deserialize'] >= 1)
+    t0 = time.monotonic()
+    for k in range(3000):                                               # a burst
+        pub.publish(Float64(data=0.3))
+    burst_s = time.monotonic() - t0
+    steps = node.total_steps
+    time.sleep(0.3)
+    assert node.total_steps > steps + 50 and node.diverged is None      # still stepping
+    assert node.inputs.throttle == 0.3 and node.inputs.steering == 8.0
+    assert all(math.isfinite(v) for v in node.model.outputs.position)
+    print(f'burst of 3000 in {burst_s:.2f} s; rate rejections {counts["throttle"]["rate"]}')
+    sim.drive(1.2, throttle=0.3)
+    diag = sim.diag_values('vehicle_sim: commands')
+    assert int(diag['count_throttle.nan']) >= 1 and int(diag['rejected_total']) >= 4
+
+
+@pytest.mark.parametrize('sim', [{'command_timeout': 0.3, 'timeout_brake': 0.7}], indirect=True)
+def test_timeout_applies_safe_state(sim):
+    sim.drive(0.3, throttle=0.8)
+    assert list(sim.last['applied_inputs'].data)[1] == 0.8
+    assert wait_for(lambda: list(sim.last['applied_inputs'].data)[1:] == [0.0, 0.7], timeout=1.5)
+    assert sim.node._timed_out
+    sim.drive(0.1, throttle=0.2)
+    assert wait_for(lambda: list(sim.last['applied_inputs'].data)[1:] == [0.2, 0.0], timeout=1.0)
+
+
+@pytest.mark.parametrize('sim', [{'initial_speed': 10.0}], indirect=True)
+def test_reset_and_pause(sim):
+    from std_srvs.srv import SetBool, Trigger
+    time.sleep(0.3)
+    assert sim.last['odom'].pose.pose.position.x > 1.0
+    r = sim.call(SetBool, '/vehicle/vehicle_sim/pause', SetBool.Request(data=True))
+    assert r.success
+    t_paused = sim.node.sim_time_ns
+    time.sleep(0.3)
+    assert sim.node.sim_time_ns == t_paused
+    r = sim.call(SetBool, '/vehicle/vehicle_sim/pause', SetBool.Request(data=False))
+    assert wait_for(lambda: sim.node.sim_time_ns > t_paused)
+    t_before = sim.node.sim_time_ns
+    r = sim.call(Trigger, '/vehicle/vehicle_sim/reset', Trigger.Request())
+    assert r.success
+    assert sim.node.model.step_count * sim.node.step_size < 0.1
+    assert sim.node.sim_time_ns >= t_before                              # time never runs backwards
+    assert wait_for(lambda: sim.last['odom'].pose.pose.position.x < 0.5, timeout=1.0)
+
+
+def test_divergence_stops_stepping_reports_error_and_reset_recovers(sim):
+    from std_srvs.srv import Trigger
+    model = sim.node.model
+    model.diverge_at_step = model.step_count + 10
+    assert wait_for(lambda: sim.node.diverged is not None)
+    steps = model.step_count
+    time.sleep(0.2)
+    assert model.step_count == steps
+    assert wait_for(lambda: (sim.diag_values('vehicle_sim: model') or {}).get('_level') == b'\x02',
+                    timeout=2.5)
+    model.diverge_at_step = None
+    assert sim.call(Trigger, '/vehicle/vehicle_sim/reset', Trigger.Request()).success
+    assert wait_for(lambda: model.step_count > 20)
+
+
+def test_recording_opens_with_rosbags(tmp_path):
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    bag = tmp_path / 'rec'
+    h = Harness({'record': str(bag), 'publish_clock': True, 'clock_rate': 100.0},
+                model_factory=fake_factory)
+    try:
+        assert h.connected()
+        h.drive(1.3, steering=0.5, throttle=0.4)
+    finally:
+        h.close()
+    steps = h.node.total_steps                                            # final (thread stopped)
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        first_odom = next(reader.deserialize(raw, c.msgtype) for c, t, raw in reader.messages()
+                          if c.topic == '/vehicle/odom')
+    assert set(counts) >= {'/vehicle/cmd/steering', '/vehicle/cmd/throttle', '/vehicle/cmd/brake',
+                           '/vehicle/odom', '/vehicle/imu', '/vehicle/wheel_states',
+                           '/vehicle/tire_states', '/vehicle/applied_inputs', '/clock', '/diagnostics'}
+    assert counts['/vehicle/applied_inputs'] == steps                    # every step
+    assert abs(counts['/vehicle/odom'] - steps / 5) <= 1                 # 100 Hz of 500
+    assert counts['/vehicle/cmd/throttle'] >= 40 and counts['/diagnostics'] >= 1
+    assert first_odom.header.frame_id == 'odom' and first_odom.child_frame_id == 'base_link'

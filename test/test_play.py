@@ -1,0 +1,112 @@
+"""`vehicle-sim play`: a bag's messages arrive live, in order, with their timing and /clock.
+
+Starts DDS participants: run under tools/hermetic (make test) or the conftest LOCALHOST net.
+"""
+import os
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+
+from vehicle_sim.replay import samples
+
+pytestmark = pytest.mark.ros
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _bag(tmp_path, topic, n=20, period_ms=20, storage='mcap'):
+    times = [1_000_000_000 + i * period_ms * 1_000_000 for i in range(n)]
+    msgs = samples.scalar_messages(topic, 'std_msgs/msg/Float64', times, [float(i) for i in range(n)])
+    return samples.write_bag(tmp_path / f'bag_{storage}', msgs, storage=storage)
+
+
+def _play(bag, *extra, timeout=60):
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    return subprocess.Popen([sys.executable, '-m', 'vehicle_sim.cli', 'play', str(bag), '--wait', '10',
+                             *extra], cwd=REPO, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def _subscribe(context, topics):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64
+    node = Node(f'play_test_{uuid.uuid4().hex[:6]}', context=context)
+    received = {t: [] for t in topics}
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    for topic in topics:
+        cls = Clock if topic == '/clock' else Float64
+        node.create_subscription(cls, topic, lambda m, t=topic: received[t].append((time.monotonic(), m)), qos)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    return node, executor, received
+
+
+def _spin_until_exit(executor, proc, timeout=60):
+    deadline = time.monotonic() + timeout
+    while proc.poll() is None and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.01)
+    for _ in range(50):            # drain what is still in flight
+        executor.spin_once(timeout_sec=0.01)
+    out, err = proc.communicate(timeout=10)
+    return proc.returncode, out, err
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_play_publishes_in_order_with_timing_and_clock(ros_context, tmp_path, storage):
+    topic = f'/play_{uuid.uuid4().hex[:6]}/cmd'
+    bag = _bag(tmp_path, topic, storage=storage)
+    node, executor, received = _subscribe(ros_context, [topic, '/clock'])
+    try:
+        proc = _play(bag, '--clock')
+        rc, out, err = _spin_until_exit(executor, proc)
+    finally:
+        node.destroy_node()
+    assert rc == 0, err
+    values = [m.data for _, m in received[topic]]
+    assert values == [float(i) for i in range(20)]
+    arrival = [t for t, _ in received[topic]]
+    span = arrival[-1] - arrival[0]
+    assert 0.25 < span < 1.5          # 19 gaps of 20 ms recorded: 0.38 s at rate 1
+    clocks = [m.clock.sec * 1_000_000_000 + m.clock.nanosec for _, m in received['/clock']]
+    assert clocks and clocks == sorted(clocks)
+    assert 1_000_000_000 <= clocks[0] and clocks[-1] <= 1_380_000_000
+    assert 'published 20 message(s)' in err
+
+
+def test_play_rate_and_topic_filter(ros_context, tmp_path):
+    topic = f'/play_{uuid.uuid4().hex[:6]}/a'
+    other = topic.replace('/a', '/b')
+    msgs = (samples.scalar_messages(topic, 'std_msgs/msg/Float64',
+                                    [i * 50_000_000 for i in range(10)], range(10))
+            + samples.scalar_messages(other, 'std_msgs/msg/Float64', [0], [1.0]))
+    msgs.sort(key=lambda m: m[2])
+    bag = samples.write_bag(tmp_path / 'two', msgs)
+    node, executor, received = _subscribe(ros_context, [topic, other])
+    try:
+        proc = _play(bag, '--rate', '5', '--topics', topic)
+        rc, out, err = _spin_until_exit(executor, proc)
+    finally:
+        node.destroy_node()
+    assert rc == 0, err
+    assert len(received[topic]) == 10 and received[other] == []
+    arrival = [t for t, _ in received[topic]]
+    assert arrival[-1] - arrival[0] < 0.3     # 0.45 s of bag time at 5x = 0.09 s
+
+
+def test_play_bad_bag_and_unknown_topic_exit_2(tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    bad = tmp_path / 'x.mcap'
+    bad.write_bytes(b'not a bag')
+    good = _bag(tmp_path, '/t')
+    for args in ([str(bad)], [str(good), '--topics', '/nope'], [str(tmp_path / 'missing')]):
+        proc = subprocess.run([sys.executable, '-m', 'vehicle_sim.cli', 'play', *args, '--wait', '0'],
+                              cwd=REPO, env=env, capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 2, args
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and 'Traceback' not in proc.stderr, proc.stderr

@@ -1,0 +1,136 @@
+"""`vehicle-sim replay BAG...`: drive the model open loop from recorded bags and compare.
+
+Exit code: 0 every bag passed (or had no reference to compare), 1 a comparison failed,
+2 a bag (or the options) could not be used. See docs/REPLAY.md.
+"""
+import argparse
+import sys
+from pathlib import Path
+
+CHANNEL_NAMES = ('steering', 'throttle', 'brake', 'joy')
+
+
+def add_arguments(parser):
+    parser.add_argument('bags', nargs='+', metavar='BAG',
+                        help='rosbag2 directory, .mcap, .db3, or ROS 1 .bag')
+    parser.add_argument('--out', default='replay_out', metavar='DIR',
+                        help='directory for the response bags, one <bag>_replay/ each '
+                             '(default: %(default)s)')
+    parser.add_argument('--report', metavar='DIR', default=None,
+                        help='directory for report.json, report.md and plots/ (default: --out)')
+    parser.add_argument('--vehicle', metavar='V', default=None,
+                        help='vehicle config name or YAML path (default: the one recorded in '
+                             'the bag metadata, else sedan_macpherson)')
+    parser.add_argument('--integrator', default=None, help='override the integrator (default: as recorded, else ab2)')
+    parser.add_argument('--step', type=float, default=None, help='override the step, s (default: as recorded, else 0.002)')
+    parser.add_argument('--map', action='append', default=[], metavar='NAME=TOPIC',
+                        help='read command NAME (steering, throttle, brake, joy) from TOPIC; '
+                             'repeatable, e.g. --map steering=/ecu/steer_cmd')
+    parser.add_argument('--convention', action='append', default=[], metavar='NAME=CONV',
+                        help='input convention of a command: steering=angle|normalized '
+                             '(normalized -1..1 maps to +-steering_wheel_lock), or joy')
+    parser.add_argument('--inputs', choices=('auto', 'applied', 'commands'), default='auto',
+                        help='auto (default): the recorded /vehicle/applied_inputs if present and '
+                             'no --map/--convention is given, else the command topics')
+    parser.add_argument('--namespace', default='/vehicle', help='node namespace of the default topics')
+    parser.add_argument('--tolerances', metavar='FILE', default=None,
+                        help='tolerance YAML (default: config/replay_tolerances.yaml)')
+    parser.add_argument('--plots', choices=('all', 'failed', 'none'), default='all',
+                        help='PNG plots per compared signal (default: %(default)s)')
+    parser.add_argument('--jobs', type=int, default=1, metavar='N',
+                        help='replay bags in N processes (results in input order)')
+    # Tests swap in a stand-in model: MODULE:CALLABLE or FILE.py:CALLABLE.
+    parser.add_argument('--model-factory', default=None, help=argparse.SUPPRESS)
+
+
+def _pairs(items, option):
+    result = {}
+    for item in items:
+        name, sep, value = item.partition('=')
+        name = name.strip().lower()
+        if not sep and option == '--convention' and name == 'joy':
+            name, value = 'joy', 'joy'
+        elif not sep or not value.strip():
+            raise ValueError(f'{option} {item!r}: expected NAME=VALUE')
+        if name not in CHANNEL_NAMES:
+            raise ValueError(f'{option} {item!r}: NAME must be one of {", ".join(CHANNEL_NAMES)}')
+        result[name] = value.strip()
+    return result
+
+
+def _labels(bags):
+    """Unique, stable names for the bags of a batch (output dir and plot dir names)."""
+    from vehicle_sim.replay.report import safe_name
+    labels, seen = [], {}
+    for bag in bags:
+        p = Path(bag.rstrip('/'))
+        stem = safe_name(p.stem if p.suffix in ('.mcap', '.db3', '.bag') else p.name)
+        n = seen.get(stem, 0) + 1
+        seen[stem] = n
+        labels.append(stem if n == 1 else f'{stem}_{n}')
+    return labels
+
+
+def _error(message):
+    print(f'vehicle-sim replay: error: {message}', file=sys.stderr)
+
+
+def main(args):
+    from vehicle_sim.replay.errors import one_line
+    from vehicle_sim.replay.tolerances import ToleranceError, default_tolerances_path, load_tolerances
+    try:
+        maps = _pairs(args.map, '--map')
+        conventions = _pairs(args.convention, '--convention')
+        from vehicle_sim.replay.pipeline import _parse_convention
+        for ch, value in conventions.items():
+            _parse_convention(ch, value)
+        if args.jobs < 1:
+            raise ValueError(f'--jobs must be >= 1, got {args.jobs}')
+        tolerances = args.tolerances or str(default_tolerances_path())
+        load_tolerances(tolerances)      # fail early, once, on a bad file
+    except (ValueError, ToleranceError, FileNotFoundError) as err:
+        _error(one_line(err))
+        return 2
+
+    from vehicle_sim.replay.batch import run_batch
+    from vehicle_sim.replay.pipeline import ReplayJob
+    from vehicle_sim.replay.report import build_report, matplotlib_status, write_report
+
+    out_dir = Path(args.out)
+    report_dir = Path(args.report) if args.report else out_dir
+    plots_ok, plots_note = (False, None)
+    if args.plots != 'none':
+        plots_ok, plots_note = matplotlib_status()
+    jobs = [ReplayJob(input=bag, output=str(out_dir / f'{label}_replay'), label=label,
+                      report_dir=str(report_dir), vehicle=args.vehicle,
+                      integrator=args.integrator, step=args.step, inputs=args.inputs,
+                      maps=maps, conventions=conventions, namespace=args.namespace,
+                      tolerances=tolerances, plots=args.plots if plots_ok else 'none',
+                      model_factory=args.model_factory,
+                      progress=args.jobs == 1 and sys.stderr.isatty())
+            for bag, label in zip(args.bags, _labels(args.bags))]
+
+    def on_done(index, entry):
+        if entry['status'] == 'error':
+            _error(f"{entry['input']}: {entry['error']}")
+            return
+        detail = ''
+        if entry['status'] in ('pass', 'fail'):
+            detail = f" ({entry['signals_failed']} of {entry['signals_compared']} signals failed)"
+        rate = entry.get('sim_seconds_per_wall_second')
+        speed = f', {rate:.1f} sim s/wall s' if rate else ''
+        print(f"{entry['status'].upper()} {entry['input']}{detail} -> {entry['output']}"
+              f" [{entry['sim_duration_s']:.3f} s simulated{speed}]", flush=True)
+
+    results = run_batch(jobs, workers=args.jobs, on_done=on_done)
+    report = build_report(results, tolerances, plots_enabled=plots_ok and args.plots != 'none',
+                          plots_note=plots_note)
+    try:
+        json_path, md_path = write_report(report_dir, report)
+    except OSError as err:
+        _error(f'cannot write the report to {report_dir}: {err.strerror or err}')
+        return 2
+    s = report['summary']
+    print(f"{s['bags']} bag(s): {s['pass']} pass, {s['fail']} fail, {s['no_reference']} no "
+          f"reference, {s['error']} error; report {json_path} and {md_path}", flush=True)
+    return report['exit_code']

@@ -1,0 +1,132 @@
+"""`vehicle-sim run SCENARIO`: an offline manoeuvre, written as a rosbag2 MCAP bag.
+
+The bag carries the live node's topics and types (vehicle_sim.recording.topics):
+the commands the scenario driver sent (`/vehicle/cmd/*`, std_msgs/Float64), the
+inputs the model applied each step (`/vehicle/applied_inputs`) and the outputs
+(`odom`, `imu`, `wheel_states`, `tire_states`), one message per step unless
+``--decimate N``. Exit codes: 0 done, 1 the run diverged (the bag holds the
+messages up to the last good step), 2 bad arguments.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+from ..model.integrators import INTEGRATORS
+from ..model.scenarios import SCENARIOS, find_step_steer_angle, make_scenario, run_scenario
+
+NS_PER_S = 1_000_000_000
+
+
+def add_arguments(p):
+    p.add_argument("scenario", choices=SCENARIOS, help="manoeuvre to run")
+    p.add_argument("--vehicle", default="sedan_macpherson", help="vehicle config name or YAML path")
+    p.add_argument("--integrator", default="ab2", choices=sorted(INTEGRATORS), help="default ab2")
+    p.add_argument("--step", type=float, default=0.002, help="fixed step, s (default 0.002)")
+    p.add_argument("--out", type=Path, default=None, help="bag directory to write (default: no bag)")
+    p.add_argument("--decimate", type=int, default=1,
+                   help="write the outputs every N steps (default 1: every step)")
+    p.add_argument("--steering-wheel-angle", type=float, default=None,
+                   help="step-steer: final steering-wheel angle, rad (default: solve for 4 m/s^2)")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+
+
+class BagSink:
+    """Writes one offline run with the node's topic table and message adapters."""
+
+    def __init__(self, path: Path, step: float, decimate: int = 1, namespace: str = "/vehicle"):
+        from msg_adapters.outputs import OutputMessages, serialize
+        from std_msgs.msg import Float64
+
+        from ..recording.topics import OUTPUT_TOPICS, command_topics, resolve
+        from ..recording.writer import BagWriter
+        self._serialize = serialize
+        self.writer = BagWriter(path)
+        self.msgs = OutputMessages()
+        self.step_ns = int(round(step * NS_PER_S))
+        self.decimate = max(1, int(decimate))
+        self.cmd = {}
+        for spec in command_topics("float64"):
+            self.cmd[spec.key] = (self.writer.add_topic(resolve(spec.name, namespace), spec.type_name,
+                                                        [spec.qos]), Float64())
+        self.out = {}
+        for spec in OUTPUT_TOPICS:
+            if spec.key in ("clock", "diagnostics"):
+                continue
+            self.out[spec.key] = self.writer.add_topic(resolve(spec.name, namespace), spec.type_name, [spec.qos])
+        self._prev_cmd = None
+
+    def write_initial(self, model):
+        self._write_outputs(model, 0)
+
+    def on_step(self, model, cmd):
+        k = model.step_count
+        t_start = (k - 1) * self.step_ns
+        w, ser = self.writer, self._serialize
+        if cmd != self._prev_cmd:     # commands as a driver node would send them: on change
+            for key, value in zip(("cmd_steering", "cmd_throttle", "cmd_brake"), cmd):
+                handle, msg = self.cmd[key]
+                msg.data = float(value)
+                w.write(handle, t_start, ser(msg))
+            self._prev_cmd = tuple(cmd)
+        o = model.outputs
+        w.write(self.out["applied_inputs"], t_start,
+                ser(self.msgs.set_applied_inputs(o.applied_steering_wheel_angle, o.applied_throttle,
+                                                 o.applied_brake)))
+        if k % self.decimate == 0:
+            self._write_outputs(model, k)
+
+    def _write_outputs(self, model, k):
+        t_ns = k * self.step_ns
+        for key in ("odom", "imu", "wheel_states", "tire_states"):
+            self.writer.write(self.out[key], t_ns, self._serialize(self.msgs.fill(key, model.outputs, t_ns)))
+
+    def close(self):
+        self.writer.close()
+
+
+def main(args) -> int:
+    if not (math.isfinite(args.step) and 0.0 < args.step <= 0.05):
+        print(f"vehicle-sim run: --step must be in (0, 0.05] s, got {args.step}", file=sys.stderr)
+        return 2
+    angle = args.steering_wheel_angle
+    if args.scenario == "step-steer" and angle is None:
+        angle = find_step_steer_angle(args.vehicle, 4.0, args.integrator, args.step)
+        print(f"step-steer: steering-wheel angle for 4 m/s^2 steady lateral acceleration at 80 km/h: "
+              f"{angle:.4f} rad ({math.degrees(angle):.1f} deg)")
+    scenario = make_scenario(args.scenario, steering_wheel_angle=angle)
+    sink = None
+    from ..model import VehicleModel
+    model = VehicleModel(args.vehicle, integrator=args.integrator, step=args.step, road=scenario.road,
+                         initial_speed=scenario.initial_speed)
+    if args.out is not None:
+        try:
+            sink = BagSink(args.out, args.step, args.decimate)
+        except (FileExistsError, OSError) as exc:
+            print(f"vehicle-sim run: cannot write {args.out}: {exc}", file=sys.stderr)
+            return 2
+        sink.write_initial(model)
+    try:
+        res = run_scenario(scenario, model=model, on_step=sink.on_step if sink else None)
+    finally:
+        if sink is not None:
+            sink.close()
+    m = res.metrics
+    if args.json:
+        print(json.dumps({"scenario": args.scenario, "vehicle": args.vehicle, "integrator": args.integrator,
+                          "step": args.step, "diverged": res.diverged, "metrics": m,
+                          "bag": str(args.out) if args.out else None}, indent=2))
+    else:
+        print(f"{args.scenario}: {scenario.description}")
+        print(f"vehicle {args.vehicle}, {args.integrator} at {args.step * 1e3:g} ms")
+        for k, v in m.items():
+            print(f"  {k:32s} {v:.6g}" if isinstance(v, float) else f"  {k:32s} {v}")
+        if args.out:
+            print(f"bag: {args.out}")
+    if res.diverged:
+        print(f"vehicle-sim run: DIVERGED: {res.diverged}", file=sys.stderr)
+        return 1
+    return 0

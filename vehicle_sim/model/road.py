@@ -1,0 +1,438 @@
+"""Road surfaces and the rigid-disc tire contact (paper section 4: straight run over a
+circular bump).
+
+Units: m. World frame = odom: z up; the road is z = height(x, y).
+
+Roads:
+* ``FlatRoad()``: z = 0.
+* ``CircularBumpRoad(start_x, width, height)``: a transverse circular-arc bump across
+  the road (independent of y), chord ``width`` along x starting at ``start_x``, top
+  ``height`` at x = start_x + width/2 (the paper's bumps: 0.5 m x 0.05 m and 1 m x 0.15 m).
+* ``ProfileRoad``: height table from a CSV file (``ProfileRoad.from_file``):
+    - 2 columns ``x,h`` (one row per x, strictly increasing; an optional header row of
+      text such as ``x,h``): height independent of y, linear in x;
+    - a grid: the first row is a label then the y values (``x\\y,-2.0,0.0,2.0``), each
+      following row is x then the heights at those y (x and y strictly increasing):
+      bilinear interpolation.
+  Lines starting with ``#`` are comments. Outside the table the edge values hold.
+* ``road_from_spec(spec)``: 'flat' | 'bump:start=10,width=0.5,height=0.05' |
+  'profile:PATH' | a dict {'type': 'flat'|'bump'|'profile', ...same keys..., 'path': ...}
+  | None (flat) | a Road instance (returned as is).
+
+Contact (``Road.contact``): the tire is a rigid disc of radius R in the wheel plane
+(normal = spin axis). The radial compression is measured along rays from the wheel
+centre in the wheel plane. Flat road: exact closed form (the lowest point of a
+cambered disc; deflection = R - z_c / cos(gamma)). Other roads: rays every 5 degrees
+within +-70 degrees of the downward in-plane direction; each ray's road intersection
+(one fixed-point refinement) gives a penetration; the deflection is the maximum
+penetration (parabolically refined over the neighbouring rays, exact where the peak is
+a ray), the contact direction is the penetration-weighted mean ray (so the normal
+turns smoothly as the wheel climbs a bump edge, instead of jumping from the ground
+to the edge) and the normal is from the contact point toward the wheel centre,
+with its component along the spin axis taken from the road's own gradient (lateral
+slope). Cost: see test_road.py (microseconds per call printed with -s).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+_NS = 29                         # rays per wheel for non-flat roads
+_THETA_MAX = math.radians(70.0)
+
+
+class ContactResult:
+    """Outputs of Road.contact, preallocated, updated in place (world frame).
+
+    contact_point (4,3); normal (4,3) unit road normal at the contact; deflection (4)
+    radial compression (m, <= 0 airborne); forward (4,3) = wheel heading in the road
+    plane (spin_axis x normal, normalised); lateral (4,3) = normal x forward (left);
+    inclination (4) = camber angle, rad, + when the top of the wheel leans to its left
+    (asin(-spin_axis . normal)); height (4) road height under the contact point."""
+
+    __slots__ = ('contact_point', 'normal', 'deflection', 'forward', 'lateral', 'inclination')
+
+    def __init__(self):
+        self.contact_point = np.zeros((4, 3))
+        self.normal = np.zeros((4, 3))
+        self.normal[:, 2] = 1.0
+        self.deflection = np.zeros(4)
+        self.forward = np.zeros((4, 3))
+        self.forward[:, 0] = 1.0
+        self.lateral = np.zeros((4, 3))
+        self.lateral[:, 1] = 1.0
+        self.inclination = np.zeros(4)
+
+
+def _cross_rows(a, b, out):
+    """Row-wise cross product a x b into out (n, 3) (np.cross has no ``out``)."""
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def _normalise_rows(v):
+    n = np.sqrt(np.einsum('ij,ij->i', v, v))
+    v /= np.maximum(n, 1e-300)[:, None]
+    return v
+
+
+class Road:
+    """Base class: subclasses give height(x, y) and gradient(x, y) (vectorised)."""
+
+    is_flat = False
+
+    def __init__(self):
+        self._res = ContactResult()
+        th = np.linspace(-_THETA_MAX, _THETA_MAX, _NS)
+        self._cos = np.cos(th)
+        self._sin = np.sin(th)
+        self._dtheta = th[1] - th[0]
+        self._rows = np.arange(4)
+
+    def make_contact_buffers(self) -> ContactResult:
+        """A fresh ContactResult to pass as ``out`` (one per caller)."""
+        return ContactResult()
+
+    def height(self, x, y):
+        raise NotImplementedError
+
+    def gradient(self, x, y):
+        """(dh/dx, dh/dy), arrays like x."""
+        raise NotImplementedError
+
+    def spec(self) -> str:
+        raise NotImplementedError
+
+    def flat_reach(self, wheel_center, radius):
+        """Bool (4): True where the road is z = 0 within the wheel's reach (fast path)."""
+        return np.zeros(4, dtype=bool)
+
+    # -------------------------------------------------------------- contact
+    def contact(self, wheel_center, spin_axis, radius, out=None) -> ContactResult:
+        """Contact of four rigid discs with the road (see module doc).
+
+        wheel_center (4,3) world m; spin_axis (4,3) unit, pointing to the wheel's left;
+        radius (4,) m. Returns ``out`` (default: the road's own ContactResult)."""
+        r = self._res if out is None else out
+        c = wheel_center
+        a = spin_axis
+        ax, ay, az = a[:, 0], a[:, 1], a[:, 2]
+        cg = np.sqrt(np.maximum(1.0 - az * az, 1e-12))   # cos(inclination)
+        if self.is_flat or self.flat_reach(c, radius).all():
+            # closed form: downward in-plane direction d = (az ax, az ay, az^2 - 1)/cg
+            dist = c[:, 2] / cg                           # ray length to z = 0 along d
+            np.subtract(radius, dist, out=r.deflection)
+            k = dist * az / cg
+            cp = r.contact_point
+            cp[:, 0] = c[:, 0] + k * ax
+            cp[:, 1] = c[:, 1] + k * ay
+            cp[:, 2] = 0.0
+            n = r.normal
+            n[:, 0:2] = 0.0
+            n[:, 2] = 1.0
+            f = r.forward
+            f[:, 0] = ay / cg
+            f[:, 1] = -ax / cg
+            f[:, 2] = 0.0
+            lat = r.lateral
+            lat[:, 0] = ax / cg
+            lat[:, 1] = ay / cg
+            lat[:, 2] = 0.0
+            np.arcsin(-az, out=r.inclination)
+            return r
+        d = np.empty((4, 3))
+        d[:, 0] = az * ax / cg
+        d[:, 1] = az * ay / cg
+        d[:, 2] = (az * az - 1.0) / cg
+        self._contact_sampled(c, a, d, radius, r)
+        _cross_rows(a, r.normal, r.forward)
+        _normalise_rows(r.forward)
+        _cross_rows(r.normal, r.forward, r.lateral)
+        r.inclination[:] = np.arcsin(np.minimum(np.maximum(-np.einsum('ij,ij->i', a, r.normal), -1.0), 1.0))
+        return r
+
+    def _contact_sampled(self, c, a, d, R, r):
+        f = np.empty((4, 3))
+        _cross_rows(a, -d, f)                         # forward in the wheel plane
+        C = self._cos
+        S = self._sin
+        # ray directions e = cos(theta) d + sin(theta) f, components (4, NS)
+        ex = d[:, 0:1] * C + f[:, 0:1] * S
+        ey = d[:, 1:2] * C + f[:, 1:2] * S
+        ez = np.minimum(d[:, 2:3] * C + f[:, 2:3] * S, -1e-6)
+        cx = c[:, 0:1]
+        cy = c[:, 1:2]
+        cz = c[:, 2:3]
+        inv_ez = -1.0 / ez
+        # first guess: road height under the rim point, then one refinement at the hit
+        dist = np.repeat(np.asarray(R, dtype=float)[:, None], _NS, axis=1)
+        for _ in range(2):
+            h = self.height(cx + dist * ex, cy + dist * ey)
+            dist = (cz - h) * inv_ez
+        pen = R[:, None] - dist                       # (4, NS)
+        j = np.argmax(pen, axis=1)
+        rows = self._rows
+        jm = np.minimum(np.maximum(j, 1), _NS - 2)
+        p0 = pen[rows, jm - 1]
+        p1 = pen[rows, jm]
+        p2 = pen[rows, jm + 1]
+        curv = p0 - 2.0 * p1 + p2
+        curv_ok = curv < -1e-15
+        off = np.where(curv_ok, 0.5 * (p0 - p2) / np.where(curv_ok, curv, -1.0), 0.0)
+        off = np.minimum(np.maximum(off, -0.5), 0.5)
+        peak = p1 - 0.25 * (p0 - p2) * off
+        defl = np.where(j == jm, np.maximum(peak, pen[rows, j]), pen[rows, j])
+        r.deflection[:] = defl
+        # penetration-weighted mean direction (falls back to the deepest ray)
+        wts = np.maximum(pen, 0.0)
+        ebar = np.empty((4, 3))
+        ebar[:, 0] = np.sum(wts * ex, axis=1)
+        ebar[:, 1] = np.sum(wts * ey, axis=1)
+        ebar[:, 2] = np.sum(wts * ez, axis=1)
+        none = defl <= 0.0
+        if none.any():
+            ebar[none, 0] = ex[none, j[none]]
+            ebar[none, 1] = ey[none, j[none]]
+            ebar[none, 2] = ez[none, j[none]]
+        _normalise_rows(ebar)
+        dist_c = R - defl
+        r.contact_point[:] = c + dist_c[:, None] * ebar
+        # normal: in-plane part from the envelope, spin-axis part from the road slope
+        gx, gy = self.gradient(r.contact_point[:, 0], r.contact_point[:, 1])
+        nr = np.empty((4, 3))
+        nr[:, 0] = -gx
+        nr[:, 1] = -gy
+        nr[:, 2] = 1.0
+        _normalise_rows(nr)
+        na = np.einsum('ij,ij->i', nr, a)
+        perp = np.sqrt(np.maximum(1.0 - na * na, 0.0))
+        r.normal[:] = na[:, None] * a - perp[:, None] * ebar
+        _normalise_rows(r.normal)
+
+
+class FlatRoad(Road):
+    """z = 0 everywhere."""
+
+    is_flat = True
+
+    def height(self, x, y):
+        return np.zeros(np.broadcast(np.asarray(x), np.asarray(y)).shape)
+
+    def gradient(self, x, y):
+        z = self.height(x, y)
+        return z, z.copy()
+
+    def spec(self) -> str:
+        return 'flat'
+
+
+class CircularBumpRoad(Road):
+    """Transverse circular-arc bump: chord ``width`` (m) along x from ``start_x`` (m),
+    peak ``height`` (m); flat (z = 0) elsewhere. Arc radius (w^2/4 + h^2)/(2 h)."""
+
+    def __init__(self, start_x: float, width: float, height: float):
+        super().__init__()
+        start_x, width, height = float(start_x), float(width), float(height)
+        if not (math.isfinite(start_x) and math.isfinite(width) and math.isfinite(height)):
+            raise ValueError(f'bump parameters must be finite, got {start_x}, {width}, {height}')
+        if width <= 0.0 or height <= 0.0:
+            raise ValueError(f'bump width and height must be > 0, got width={width}, height={height}')
+        if height > 0.5 * width:
+            raise ValueError(f'bump height must be <= width/2 (a circular segment), got {height} > {width / 2}')
+        self.start_x, self.width, self.bump_height = start_x, width, height
+        self.arc_radius = (0.25 * width * width + height * height) / (2.0 * height)
+        self.center_x = start_x + 0.5 * width
+        self._zc = height - self.arc_radius          # arc centre height (<= 0)
+
+    def height(self, x, y):
+        dx = np.asarray(x, dtype=float) - self.center_x
+        inside = np.abs(dx) < 0.5 * self.width
+        h = np.sqrt(np.maximum(self.arc_radius ** 2 - dx * dx, 0.0)) + self._zc
+        h = np.where(inside, np.maximum(h, 0.0), 0.0)
+        return h + 0.0 * np.asarray(y, dtype=float)
+
+    def gradient(self, x, y):
+        dx = np.asarray(x, dtype=float) - self.center_x
+        inside = np.abs(dx) < 0.5 * self.width
+        root = np.sqrt(np.maximum(self.arc_radius ** 2 - dx * dx, 1e-12))
+        gx = np.where(inside, -dx / root, 0.0)
+        return gx + 0.0 * np.asarray(y, dtype=float), np.zeros(np.broadcast(dx, np.asarray(y)).shape)
+
+    def flat_reach(self, wheel_center, radius):
+        return np.abs(wheel_center[:, 0] - self.center_x) > 0.5 * self.width + radius
+
+    def spec(self) -> str:
+        return f'bump:start={self.start_x!r},width={self.width!r},height={self.bump_height!r}'
+
+
+class ProfileRoad(Road):
+    """Height table h(x) (linear) or h(x, y) (bilinear); edge values hold outside."""
+
+    def __init__(self, x, heights, y=None, source=None):
+        super().__init__()
+        self.x = np.asarray(x, dtype=float).ravel()
+        self.h = np.asarray(heights, dtype=float)
+        self.y = None if y is None else np.asarray(y, dtype=float).ravel()
+        self.source = source
+        if self.x.size < 2 or np.any(np.diff(self.x) <= 0.0):
+            raise ValueError(f'road profile {source or ""}: needs >= 2 strictly increasing x values')
+        if self.y is None:
+            self.h = self.h.ravel()
+            if self.h.shape != self.x.shape:
+                raise ValueError(f'road profile {source or ""}: {self.x.size} x values but {self.h.size} heights')
+        else:
+            if self.y.size < 2 or np.any(np.diff(self.y) <= 0.0):
+                raise ValueError(f'road profile {source or ""}: needs >= 2 strictly increasing y values')
+            if self.h.shape != (self.x.size, self.y.size):
+                raise ValueError(f'road profile {source or ""}: height grid {self.h.shape} does not match '
+                                 f'{self.x.size} x by {self.y.size} y')
+        if not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.h))
+                and (self.y is None or np.all(np.isfinite(self.y)))):
+            raise ValueError(f'road profile {source or ""}: non-finite value')
+
+    @classmethod
+    def from_file(cls, path) -> 'ProfileRoad':
+        """Read a CSV profile (format in the module doc). ValueError on a bad file."""
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ValueError(f'road profile {path}: cannot read ({exc})') from None
+        rows = [row for row in csv.reader(line for line in text.splitlines()
+                                          if line.strip() and not line.lstrip().startswith('#'))]
+        rows = [[c.strip() for c in row if c.strip() != ''] for row in rows]
+        rows = [row for row in rows if row]
+        if not rows:
+            raise ValueError(f'road profile {path}: empty')
+
+        def num(v, where):
+            try:
+                return float(v)
+            except ValueError:
+                raise ValueError(f'road profile {path}: {where}: not a number: {v!r}') from None
+
+        first_is_header = any(not _is_number(v) for v in rows[0])
+        if len(rows[0]) > 2:
+            # grid: header = label (ignored) + y values
+            header = rows[0]
+            ys = [num(v, 'header') for v in header[1:]]
+            xs, grid = [], []
+            for i, row in enumerate(rows[1:], start=2):
+                if len(row) != len(ys) + 1:
+                    raise ValueError(f'road profile {path}: row {i}: expected {len(ys) + 1} values, got {len(row)}')
+                xs.append(num(row[0], f'row {i}'))
+                grid.append([num(v, f'row {i}') for v in row[1:]])
+            return cls(xs, np.array(grid), y=ys, source=str(path))
+        body = rows[1:] if first_is_header else rows
+        xs, hs = [], []
+        for i, row in enumerate(body, start=1):
+            if len(row) != 2:
+                raise ValueError(f'road profile {path}: row {i}: expected 2 values (x, h), got {len(row)}')
+            xs.append(num(row[0], f'row {i}'))
+            hs.append(num(row[1], f'row {i}'))
+        return cls(xs, hs, source=str(path))
+
+    def _locate(self, grid, v):
+        i = np.clip(np.searchsorted(grid, v, side='right') - 1, 0, grid.size - 2)
+        t = (v - grid[i]) / (grid[i + 1] - grid[i])
+        return i, np.clip(t, 0.0, 1.0), (v >= grid[0]) & (v <= grid[-1])
+
+    def height(self, x, y):
+        x = np.asarray(x, dtype=float)
+        if self.y is None:
+            return np.interp(x, self.x, self.h) + 0.0 * np.asarray(y, dtype=float)
+        x, y = np.broadcast_arrays(x, np.asarray(y, dtype=float))
+        i, tx, _ = self._locate(self.x, x)
+        j, ty, _ = self._locate(self.y, y)
+        h = self.h
+        return ((1 - tx) * (1 - ty) * h[i, j] + tx * (1 - ty) * h[i + 1, j]
+                + (1 - tx) * ty * h[i, j + 1] + tx * ty * h[i + 1, j + 1])
+
+    def gradient(self, x, y):
+        x = np.asarray(x, dtype=float)
+        if self.y is None:
+            i, _, inside = self._locate(self.x, x)
+            gx = np.where(inside, (self.h[i + 1] - self.h[i]) / (self.x[i + 1] - self.x[i]), 0.0)
+            return gx + 0.0 * np.asarray(y, dtype=float), np.zeros(np.broadcast(x, np.asarray(y)).shape)
+        x, y = np.broadcast_arrays(x, np.asarray(y, dtype=float))
+        i, tx, inx = self._locate(self.x, x)
+        j, ty, iny = self._locate(self.y, y)
+        h = self.h
+        dx = self.x[i + 1] - self.x[i]
+        dy = self.y[j + 1] - self.y[j]
+        gx = ((1 - ty) * (h[i + 1, j] - h[i, j]) + ty * (h[i + 1, j + 1] - h[i, j + 1])) / dx
+        gy = ((1 - tx) * (h[i, j + 1] - h[i, j]) + tx * (h[i + 1, j + 1] - h[i + 1, j])) / dy
+        return np.where(inx, gx, 0.0), np.where(iny, gy, 0.0)
+
+    def spec(self) -> str:
+        return f'profile:{self.source}' if self.source else 'profile:<in memory>'
+
+
+def _is_number(v) -> bool:
+    try:
+        float(v)
+        return True
+    except ValueError:
+        return False
+
+
+def _parse_kv(text, where):
+    out = {}
+    for part in filter(None, (p.strip() for p in text.split(','))):
+        if '=' not in part:
+            raise ValueError(f'road spec {where!r}: expected key=value, got {part!r}')
+        k, v = part.split('=', 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def road_from_spec(spec) -> Road:
+    """Road from a spec string, dict, None (flat) or Road (see module doc).
+    ValueError with the offending text on a bad spec."""
+    if spec is None:
+        return FlatRoad()
+    if isinstance(spec, Road):
+        return spec
+    if isinstance(spec, dict):
+        kind = str(spec.get('type', '')).strip().lower()
+        params = {k: v for k, v in spec.items() if k != 'type'}
+    elif isinstance(spec, str):
+        s = spec.strip()
+        kind, _, rest = s.partition(':')
+        kind = kind.strip().lower()
+        if kind == 'profile':
+            params = {'path': rest.strip()}
+        else:
+            params = _parse_kv(rest, spec)
+    else:
+        raise ValueError(f'road spec must be a string, dict or None, got {type(spec).__name__}')
+    if kind == 'flat':
+        if params:
+            raise ValueError(f'road spec {spec!r}: flat takes no parameters')
+        return FlatRoad()
+    if kind == 'bump':
+        allowed = {'start', 'width', 'height'}
+        extra = set(params) - allowed
+        if extra:
+            raise ValueError(f'road spec {spec!r}: unknown bump parameter {sorted(extra)[0]!r} '
+                             f'(allowed: start, width, height)')
+        vals = {}
+        for k, default in (('start', 10.0), ('width', 0.5), ('height', 0.05)):
+            v = params.get(k, default)
+            try:
+                vals[k] = float(v)
+            except (TypeError, ValueError):
+                raise ValueError(f'road spec {spec!r}: bump {k} is not a number: {v!r}') from None
+        return CircularBumpRoad(vals['start'], vals['width'], vals['height'])
+    if kind == 'profile':
+        path = params.get('path')
+        if not path:
+            raise ValueError(f'road spec {spec!r}: profile needs a path (profile:PATH)')
+        return ProfileRoad.from_file(path)
+    raise ValueError(f'road spec {spec!r}: unknown road type {kind!r} (flat, bump, profile)')

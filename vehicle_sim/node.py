@@ -1,0 +1,664 @@
+"""vehicle_sim_node: the rclpy shell around VehicleModel (SPEC section 4; docs/NODE.md).
+
+Threads:
+- the rclpy executor (main thread): command subscriptions (raw, so the bytes are recorded as
+  received), services, parameter callbacks, the 1 Hz diagnostics timer;
+- the stepping thread (`Stepper`): one model step per `step_size` of wall clock on absolute
+  deadlines (sleep to deadline - spin_margin, then spin), bounded catch-up, publishing of the
+  outputs from the same thread right after the step that produced them;
+- the bag writer thread (recording.writer.AsyncBagWriter), so the stepping never waits on disk.
+Why a thread and not an rclpy timer: measured on this machine (2 cores, shared), 12 s at
+500 Hz: rclpy wall timer p99 period error 0.28-0.39 ms and a few ticks lost per 6000; the
+deadline thread p99 0.006-0.02 ms and no lost ticks, for ~+8 % of a core (spinning).
+
+Simulation time = total steps * step_size, exactly (integer nanoseconds). It never runs
+backwards: ~/reset returns the vehicle to its initial state but stamps keep increasing.
+"""
+import gc
+import json
+import math
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
+from std_srvs.srv import SetBool, Trigger
+
+from msg_adapters import outputs as mo
+from msg_adapters.inputs import CONVENTIONS, CommandInputs, JoyMapping
+from vehicle_sim.recording import topics as tp
+
+NODE_NAME = 'vehicle_sim'
+DEFAULT_NAMESPACE = '/vehicle'
+_NS = 1_000_000_000
+PERIODIC_KEYS = ('odom', 'imu', 'wheel_states', 'tire_states', 'applied_inputs', 'clock')
+
+
+def default_model_factory(vehicle, integrator, step, road, initial_speed, initial_pose):
+    """Build the physics model; returns (model, steering_wheel_lock rad)."""
+    from vehicle_sim.model import VehicleModel, load_vehicle_config, road_from_spec
+    cfg = load_vehicle_config(vehicle)
+    model = VehicleModel(cfg, integrator=integrator, step=step,
+                         road=road_from_spec(road) if road else None,
+                         initial_speed=initial_speed, initial_pose=initial_pose)
+    try:
+        lock = float(cfg['steering']['steering_wheel_lock'])
+    except (KeyError, TypeError, ValueError):
+        lock = 8.0
+    return model, lock
+
+
+class TickStats:
+    """Per-tick timing samples in preallocated ring buffers (seconds)."""
+
+    def __init__(self, capacity=1 << 19):
+        self.capacity = capacity
+        self.period = np.zeros(capacity)     # tick start - previous tick start
+        self.late = np.zeros(capacity)       # tick start - its deadline
+        self.work = np.zeros(capacity)       # time spent stepping + publishing in the tick
+        self.n = 0
+
+    def add(self, period, late, work):
+        i = self.n % self.capacity
+        self.period[i] = period
+        self.late[i] = late
+        self.work[i] = work
+        self.n += 1
+
+    def since(self, start):
+        """Arrays (period, late, work) for ticks start..n-1 (at most `capacity`)."""
+        start = max(start, self.n - self.capacity)
+        idx = np.arange(start, self.n) % self.capacity
+        return self.period[idx], self.late[idx], self.work[idx]
+
+
+class VehicleSimNode(Node):
+    """Node `vehicle_sim` (default namespace /vehicle). See docs/NODE.md."""
+
+    def __init__(self, model_factory=None, autostart=True, **node_kwargs):
+        node_kwargs.setdefault('namespace', DEFAULT_NAMESPACE)
+        super().__init__(NODE_NAME, **node_kwargs)
+        self._declare_parameters()
+        p = self._params = {name: self.get_parameter(name).value for name in self._param_names}
+        self.step_size = float(p['step_size'])
+        self.step_ns = int(round(self.step_size * _NS))
+        self.step_rate = _NS / self.step_ns
+        factory = model_factory or default_model_factory
+        self.model, steering_lock = factory(
+            p['vehicle'], p['integrator'], self.step_size, p['road'], float(p['initial_speed']),
+            (float(p['initial_x']), float(p['initial_y']), float(p['initial_yaw'])))
+        self.inputs = CommandInputs(
+            convention=p['input_convention'], steering_lock=steering_lock,
+            out_of_range=p['out_of_range'], max_rate=float(p['max_command_rate']),
+            safe_brake=float(p['timeout_brake']),
+            joy=JoyMapping(steering_axis=p['joy_steering_axis'], throttle_axis=p['joy_throttle_axis'],
+                           brake_axis=p['joy_brake_axis'],
+                           steering_range=tuple(p['joy_steering_range']),
+                           throttle_range=tuple(p['joy_throttle_range']),
+                           brake_range=tuple(p['joy_brake_range']),
+                           deadband=float(p['joy_deadband']), deadman_button=p['joy_deadman_button']))
+        self.messages = mo.OutputMessages(
+            pose_variance=p['pose_variance'], twist_variance=p['twist_variance'],
+            imu_variance=p['imu_variance'])
+        self._divisors = {}
+        for key in PERIODIC_KEYS:
+            self._divisors[key] = self._rate_divisor(float(p[f'{key}_rate']))
+        self._publish_clock = bool(p['publish_clock'])
+        self._lock = threading.Lock()         # model access: stepping thread vs reset
+        self._step_offset = 0                 # steps before the last reset (time keeps going)
+        self._paused = False
+        self._diverged = None                 # error text once the model diverged
+        self._timed_out = None
+        self.overruns = 0                     # ticks that started >= one period late
+        self.dropped_steps = 0                # steps skipped beyond the catch-up bound
+        self.step_errors = 0                  # unexpected errors outside the model step
+        self.tick_stats = TickStats()
+        self.step_time_sum = 0.0
+        self.step_time_max = 0.0
+        self.step_time_n = 0
+        self._wall_start = None
+        self._paused_wall = 0.0
+        self._paused_since = None
+        self._steps_run = 0                   # steps executed while running (drift reference)
+        self._diag_prev = None
+
+        # -- publishers (reliable, volatile; see recording.topics) --
+        self._pubs = {}
+        self._topic_names = {}
+        for spec in tp.OUTPUT_TOPICS:
+            cls = mo.message_class(spec.type_name)
+            self._pubs[spec.key] = self.create_publisher(cls, spec.name, tp.qos_profile(spec.qos))
+            self._topic_names[spec.key] = self.resolve_topic_name(spec.name)
+
+        # -- recording --
+        self.recorder = None
+        self._rec = {}
+        if p['record']:
+            from vehicle_sim.recording.writer import AsyncBagWriter
+            self.recorder = AsyncBagWriter(os.path.expanduser(p['record']))
+            for spec in tp.command_topics(p['input_convention']) + tp.OUTPUT_TOPICS:
+                if spec.key == 'clock' and not self._publish_clock:
+                    continue
+                self._rec[spec.key] = self.recorder.add_topic(
+                    self.resolve_topic_name(spec.name), spec.type_name, [tp.QOS_RECORDED])
+
+        # -- command subscriptions: raw bytes (recorded as received), best effort depth 10 --
+        self._subs = []
+        for spec in tp.command_topics(p['input_convention']):
+            cls = mo.message_class(spec.type_name)
+            channel = spec.key[len('cmd_'):]
+            handler = self.inputs.handler(spec.key)
+            self._subs.append(self.create_subscription(
+                cls, spec.name, self._make_command_callback(spec.key, channel, cls, handler),
+                tp.qos_profile(spec.qos), raw=True))
+
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(SetBool, '~/pause', self._on_pause)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+
+        self._stop = threading.Event()
+        self._reset_request = threading.Event()
+        self._reset_done = threading.Event()
+        self._thread = None
+        self._shut = False
+        self.get_logger().info(
+            f"vehicle '{p['vehicle']}', integrator {p['integrator']}, step {self.step_size * 1e3:g} ms, "
+            f"inputs {p['input_convention']}, recording {'to ' + str(self.recorder.path) if self.recorder else 'off'}")
+        if autostart:
+            self.start()
+
+    # ------------------------------------------------------------------------- parameters
+    def _declare_parameters(self):
+        self._param_names = []
+        step_default = 0.002
+        d = self._declare
+        d('vehicle', 'sedan_macpherson', 'vehicle config: name in config/vehicles or a YAML path', True)
+        d('integrator', 'ab2', 'fixed-step integrator: euler, ab2, ab3, rk4, am-pece', True)
+        d('step_size', step_default, 'model step, s (one step per step_size of wall clock)', True,
+          frange=(0.0005, 0.02))
+        d('road', '', "road spec for road_from_spec ('' = flat ground)", True)
+        d('initial_speed', 0.0, 'initial forward speed, m/s', True, frange=(0.0, 100.0))
+        d('initial_x', 0.0, 'initial x of base_link in odom, m', True, frange=(-1e6, 1e6))
+        d('initial_y', 0.0, 'initial y of base_link in odom, m', True, frange=(-1e6, 1e6))
+        d('initial_yaw', 0.0, 'initial yaw, rad', True, frange=(-math.pi, math.pi))
+        for key, default in (('odom', 100.0), ('imu', 100.0), ('wheel_states', 100.0),
+                             ('tire_states', 100.0), ('applied_inputs', 100.0), ('clock', 500.0)):
+            extra = (' (bags hold applied_inputs at every step regardless)' if key == 'applied_inputs'
+                     else ' (only when publish_clock)' if key == 'clock' else '')
+            d(f'{key}_rate', default, f'{key} publish rate, Hz; 0 = off; must divide the step rate '
+              f'(1/step_size){extra}', frange=(0.0, 2000.0))
+        d('publish_clock', False, 'publish simulation time on /clock')
+        d('command_timeout', 0.5, 'seconds without any valid command before the safe state '
+          '(throttle 0, brake timeout_brake) is applied; 0 = never', frange=(0.0, 3600.0))
+        d('timeout_brake', 0.5, 'brake pedal applied on command timeout (and Joy deadman release), 0..1',
+          frange=(0.0, 1.0))
+        d('record', '', 'bag directory to record to (rosbag2 MCAP); empty = no recording', True)
+        d('input_convention', 'float64', 'command message convention: ' + ', '.join(CONVENTIONS), True,
+          additional='one of ' + ', '.join(CONVENTIONS))
+        d('out_of_range', 'clamp', "out-of-range commands: 'clamp' (apply the limit) or 'reject'", True)
+        d('max_command_rate', 1000.0, 'per command topic, messages/s beyond which messages are '
+          'rejected (counted)', True, frange=(1.0, 1e6))
+        d('joy_steering_axis', 0, 'Joy axis index for steering (-1 = unused)', True, irange=(-1, 64))
+        d('joy_throttle_axis', 5, 'Joy axis index for throttle (-1 = unused)', True, irange=(-1, 64))
+        d('joy_brake_axis', 2, 'Joy axis index for brake (-1 = unused)', True, irange=(-1, 64))
+        d('joy_steering_range', [0.0, 1.0], 'Joy steering axis [value at centre, value at full left]',
+          True)
+        d('joy_throttle_range', [1.0, -1.0], 'Joy throttle axis [value released, value fully pressed]',
+          True)
+        d('joy_brake_range', [1.0, -1.0], 'Joy brake axis [value released, value fully pressed]', True)
+        d('joy_deadband', 0.0, 'Joy normalized steering deadband', True, frange=(0.0, 0.99))
+        d('joy_deadman_button', -1, 'Joy button that must be held (-1 = none)', True, irange=(-1, 64))
+        d('max_catchup_steps', 5, 'max model steps run in one tick when behind (more are dropped '
+          'and counted)', irange=(1, 100))
+        d('spin_margin', 0.0003, 'the stepping thread sleeps until this long before a deadline, '
+          'then spins, s (jitter vs CPU)', frange=(0.0, 0.002))
+        d('pose_variance', 1e-9, 'odom pose covariance diagonal (exact state; not zero so EKFs can '
+          'invert it)', True, frange=(0.0, 1e6))
+        d('twist_variance', 1e-9, 'odom twist covariance diagonal', True, frange=(0.0, 1e6))
+        d('imu_variance', 1e-9, 'imu covariance diagonals', True, frange=(0.0, 1e6))
+        d('timing_report', '', 'write timing statistics as JSON to this file at shutdown ('' = no)',
+          True)
+
+    def _declare(self, name, default, description, read_only=False, frange=None, irange=None,
+                 additional=''):
+        ptype = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+                 float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING,
+                 list: ParameterType.PARAMETER_DOUBLE_ARRAY}[type(default)]
+        desc = ParameterDescriptor(name=name, type=ptype, description=description,
+                                   read_only=read_only, additional_constraints=additional)
+        if frange is not None:
+            desc.floating_point_range = [FloatingPointRange(from_value=float(frange[0]),
+                                                            to_value=float(frange[1]), step=0.0)]
+        if irange is not None:
+            desc.integer_range = [IntegerRange(from_value=irange[0], to_value=irange[1], step=1)]
+        # `-p initial_speed:=10` arrives as an integer: accept it for a double parameter
+        override = self._parameter_overrides.get(name)
+        if override is not None:
+            if ptype == ParameterType.PARAMETER_DOUBLE and override.type_ == Parameter.Type.INTEGER:
+                self._parameter_overrides[name] = Parameter(name, Parameter.Type.DOUBLE,
+                                                            float(override.value))
+            elif (ptype == ParameterType.PARAMETER_DOUBLE_ARRAY
+                  and override.type_ == Parameter.Type.INTEGER_ARRAY):
+                self._parameter_overrides[name] = Parameter(
+                    name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in override.value])
+        self.declare_parameter(name, default, desc)
+        self._param_names.append(name)
+
+    def _rate_divisor(self, rate):
+        """Steps between publications for `rate` Hz (0 = off); ValueError unless it divides."""
+        if rate <= 0.0:
+            return 0
+        ratio = self.step_rate / rate
+        div = int(round(ratio))
+        if div < 1 or abs(ratio - div) > 1e-6 * ratio:
+            raise ValueError(f'rate {rate:g} Hz does not divide the step rate {self.step_rate:g} Hz '
+                             f'(use {self.step_rate:g}/n)')
+        return div
+
+    def _on_set_parameters(self, params):
+        updates = {}
+        try:
+            for prm in params:
+                name = prm.name
+                if name.endswith('_rate') and name[:-5] in PERIODIC_KEYS:
+                    updates[('div', name[:-5])] = self._rate_divisor(float(prm.value))
+                elif name in ('publish_clock', 'command_timeout', 'timeout_brake',
+                              'max_catchup_steps', 'spin_margin'):
+                    updates[('param', name)] = prm.value
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        for (kind, key), value in updates.items():
+            if kind == 'div':
+                self._divisors[key] = value
+            else:
+                self._params[key] = value
+                if key == 'publish_clock':
+                    self._publish_clock = bool(value)
+                elif key == 'timeout_brake':
+                    self.inputs.safe_brake = float(value)
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------------- commands
+    def _make_command_callback(self, key, channel, cls, handler):
+        inputs = self.inputs
+        logger = self.get_logger()
+
+        def callback(raw):
+            now = time.perf_counter()
+            rec = self._rec.get(key)
+            if rec is not None:
+                self.recorder.write(rec, self.sim_time_ns, raw)
+            try:
+                msg = deserialize_message(raw, cls)
+            except Exception:  # noqa: BLE001 -- garbage bytes on the wire
+                inputs.count(channel, 'deserialize')
+                logger.warn(f'{key}: undecodable message rejected', throttle_duration_sec=2.0)
+                return
+            if not handler(msg, now):
+                logger.warn(f'{key}: command rejected ({self._last_reason(channel)}); holding the '
+                            'last valid value', throttle_duration_sec=2.0)
+        return callback
+
+    def _last_reason(self, channel):
+        counts = self.inputs.counts[channel]
+        prev = getattr(self, '_reason_prev', {})
+        snapshot = dict(counts)
+        changed = [r for r, n in snapshot.items() if n != prev.get((channel, r), 0)]
+        for r, n in snapshot.items():
+            prev[(channel, r)] = n
+        self._reason_prev = prev
+        return ', '.join(changed) or 'invalid'
+
+    # ------------------------------------------------------------------------- services
+    def _on_reset(self, request, response):
+        if self._thread is None or not self._thread.is_alive():
+            self._do_reset()
+        else:
+            self._reset_done.clear()
+            self._reset_request.set()
+            if not self._reset_done.wait(2.0):
+                response.success = False
+                response.message = 'stepping thread did not acknowledge the reset'
+                return response
+        response.success = True
+        response.message = f'reset to the initial state at sim time {self.sim_time_ns / _NS:.3f} s'
+        self.get_logger().info(response.message)
+        return response
+
+    def _do_reset(self):
+        with self._lock:
+            total = self.total_steps
+            self.model.reset()
+            self._step_offset = total - self.model.step_count
+            self.inputs.reset()
+            self.messages.reset()
+            if self._diverged:
+                self.get_logger().info('model reset after divergence; stepping again')
+            self._diverged = None
+
+    def _on_pause(self, request, response):
+        paused = bool(request.data)
+        if paused != self._paused:
+            now = time.perf_counter()
+            if paused:
+                self._paused_since = now
+            elif self._paused_since is not None:
+                self._paused_wall += now - self._paused_since
+                self._paused_since = None
+            self._paused = paused
+        response.success = True
+        response.message = (f"{'paused' if paused else 'running'} at sim time "
+                            f'{self.sim_time_ns / _NS:.3f} s')
+        return response
+
+    # ------------------------------------------------------------------------- state
+    @property
+    def total_steps(self):
+        return self._step_offset + self.model.step_count
+
+    @property
+    def sim_time_ns(self):
+        return (self._step_offset + self.model.step_count) * self.step_ns
+
+    @property
+    def paused(self):
+        return self._paused
+
+    @property
+    def diverged(self):
+        return self._diverged
+
+    # ------------------------------------------------------------------------- stepping
+    def start(self):
+        if self._thread is not None:
+            return
+        self._thread = threading.Thread(target=self._run, name='vehicle_sim-stepper', daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        h = self.step_size
+        clock = time.perf_counter
+        sleep = time.sleep
+        stats = self.tick_stats
+        self._wall_start = clock()
+        deadline = self._wall_start + h
+        prev_tick = None
+        while not self._stop.is_set():
+            margin = self._params['spin_margin']
+            remaining = deadline - clock()
+            if remaining > margin:
+                sleep(remaining - margin)
+            while clock() < deadline:     # spin the last `margin` (sleep wake-up is coarse)
+                pass
+            tick = clock()
+            late = tick - deadline
+            due = 1 + int(late / h)        # steps whose deadline has passed
+            if due > 1:
+                self.overruns += 1
+            n = min(due, self._params['max_catchup_steps'])
+            if due > n:
+                self.dropped_steps += due - n
+            deadline += due * h            # stay on the original time grid
+            if self._reset_request.is_set():
+                self._do_reset()
+                self._reset_request.clear()
+                self._reset_done.set()
+            if not self._paused and self._diverged is None:
+                try:
+                    for _ in range(n):
+                        if not self._step_once():
+                            break
+                except Exception as exc:  # noqa: BLE001 -- e.g. publish after context shutdown
+                    if not self.context.ok():
+                        break
+                    self.step_errors += 1
+                    self.get_logger().error(f'stepping thread: {type(exc).__name__}: {exc}',
+                                            throttle_duration_sec=2.0)
+            work = clock() - tick
+            stats.add(0.0 if prev_tick is None else tick - prev_tick, late, work)
+            prev_tick = tick
+
+    def _step_once(self):
+        """One model step, record applied inputs, publish what is due. False on divergence."""
+        model = self.model
+        now = time.perf_counter()
+        p = self._params
+        sw, thr, brk, timed_out = self.inputs.applied(now, p['command_timeout'], 0.0,
+                                                      p['timeout_brake'])
+        if timed_out != self._timed_out:
+            self._timed_out = timed_out
+            if timed_out:
+                self.get_logger().warn(
+                    f"no valid command for {p['command_timeout']:g} s: safe state (throttle 0, "
+                    f"brake {p['timeout_brake']:g})", throttle_duration_sec=5.0)
+            else:
+                self.get_logger().info('commands received: leaving the safe state')
+        with self._lock:
+            t_start_ns = self.sim_time_ns
+            t0 = time.perf_counter()
+            try:
+                model.set_inputs(sw, thr, brk)
+                model.step()
+            except Exception as exc:  # noqa: BLE001 -- ModelDiverged or a bug: stop, never crash
+                self._diverged = f'{type(exc).__name__}: {exc}'
+                self.get_logger().error(f'model step failed at sim time {t_start_ns / _NS:.3f} s: '
+                                        f'{self._diverged}; stepping stopped (call ~/reset)')
+                return False
+            dt = time.perf_counter() - t0
+        self.step_time_sum += dt
+        self.step_time_n += 1
+        if dt > self.step_time_max:
+            self.step_time_max = dt
+        self._steps_run += 1
+        total = self.total_steps
+        t_ns = total * self.step_ns
+        out = model.outputs
+        msgs = self.messages
+        rec = self.recorder
+        applied = None
+        if rec is not None:
+            applied = mo.serialize(msgs.fill_applied_inputs(out))
+            self.recorder.write(self._rec['applied_inputs'], t_start_ns, applied)
+        divs = self._divisors
+        for key in PERIODIC_KEYS:
+            div = divs[key]
+            if not div or total % div:
+                continue
+            if key == 'clock' and not self._publish_clock:
+                continue
+            if key == 'applied_inputs':
+                data = applied if applied is not None else mo.serialize(msgs.fill_applied_inputs(out))
+                self._pubs[key].publish(data)
+                continue
+            data = mo.serialize(msgs.fill(key, out, t_ns))
+            self._pubs[key].publish(data)
+            if rec is not None and key in self._rec:
+                rec.write(self._rec[key], t_ns, data)
+        return True
+
+    # ------------------------------------------------------------------------- diagnostics
+    def timing_summary(self, start_tick=0):
+        """Timing statistics over ticks start_tick.. (seconds unless noted)."""
+        period, late, work = self.tick_stats.since(start_tick)
+        period = period[1:] if start_tick == 0 else period
+        err = period - self.step_size if period.size else np.zeros(0)
+        wall = (time.perf_counter() - self._wall_start) if self._wall_start else 0.0
+        paused = self._paused_wall + ((time.perf_counter() - self._paused_since)
+                                      if self._paused_since is not None else 0.0)
+
+        def pct(a, q):
+            return float(np.percentile(a, q)) if a.size else 0.0
+        return {
+            'ticks': int(self.tick_stats.n),
+            'steps': int(self._steps_run),
+            'step_size': self.step_size,
+            'period_p50': pct(period, 50), 'period_p99': pct(period, 99),
+            'period_max': float(period.max()) if period.size else 0.0,
+            'period_error_p50': pct(np.abs(err), 50), 'period_error_p99': pct(np.abs(err), 99),
+            'period_error_max': float(np.abs(err).max()) if err.size else 0.0,
+            'lateness_p99': pct(late, 99), 'lateness_max': float(late.max()) if late.size else 0.0,
+            'tick_work_mean': float(work.mean()) if work.size else 0.0,
+            'tick_work_max': float(work.max()) if work.size else 0.0,
+            'step_time_mean': self.step_time_sum / self.step_time_n if self.step_time_n else 0.0,
+            'step_time_max': self.step_time_max,
+            'overruns': int(self.overruns), 'dropped_steps': int(self.dropped_steps),
+            'wall_running': wall - paused,
+            'sim_running': self._steps_run * self.step_size,
+            'drift': self._steps_run * self.step_size - (wall - paused),
+            'cpu_time': time.process_time(),
+            'wall_time': wall,
+        }
+
+    def _publish_diagnostics(self):
+        now = time.perf_counter()
+        n_ticks = self.tick_stats.n
+        prev = self._diag_prev
+        self._diag_prev = (now, n_ticks, self._steps_run, self.overruns, self.dropped_steps,
+                           self.inputs.rejected_total(), self.step_time_sum, self.step_time_n)
+        if prev is None:
+            prev = (self._wall_start or now, 0, 0, 0, 0, 0, 0.0, 0)
+        wall = max(1e-9, now - prev[0])
+        period, late, work = self.tick_stats.since(prev[1])
+        err = np.abs(period - self.step_size) if period.size else np.zeros(0)
+        rtf = (self._steps_run - prev[2]) * self.step_size / wall
+        new_overruns = self.overruns - prev[3]
+        new_dropped = self.dropped_steps - prev[4]
+        new_rejects = self.inputs.rejected_total() - prev[5]
+        n_steps = self.step_time_n - prev[7]
+        step_mean = (self.step_time_sum - prev[6]) / n_steps if n_steps else 0.0
+        timing_level = mo.WARN if (new_overruns or new_dropped) else mo.OK
+        timing = {
+            'sim_time_s': self.sim_time_ns / _NS,
+            'step_time_mean_ms': step_mean * 1e3,
+            'step_time_max_ms': self.step_time_max * 1e3,
+            'tick_work_max_ms': float(work.max()) * 1e3 if work.size else 0.0,
+            'period_error_mean_ms': float(err.mean()) * 1e3 if err.size else 0.0,
+            'period_error_max_ms': float(err.max()) * 1e3 if err.size else 0.0,
+            'overruns': self.overruns, 'overruns_last_s': new_overruns,
+            'dropped_steps': self.dropped_steps, 'dropped_steps_last_s': new_dropped,
+            'real_time_factor': rtf,
+            'drift_s': self.timing_summary_drift(),
+        }
+        ages = self.inputs.ages(now)
+        cmd = {f'age_{c}_s': ('never' if a is None else a) for c, a in ages.items()}
+        st, th, br, to = self.inputs.applied(now, self._params['command_timeout'], 0.0,
+                                             self._params['timeout_brake'])
+        cmd.update({'applied_steering_wheel_angle': st, 'applied_throttle': th, 'applied_brake': br,
+                    'timed_out': to, 'rejected_total': self.inputs.rejected_total(),
+                    'rejected_last_s': new_rejects})
+        for name, count in sorted(self.inputs.rejected_by_reason().items()):
+            cmd[f'count_{name}'] = count
+        cmd_level = mo.WARN if (to or new_rejects) else mo.OK
+        cmd_text = ('timed out: safe state' if to else
+                    f'{new_rejects} rejected in the last second' if new_rejects else 'ok')
+        if self._diverged:
+            model_status = (mo.ERROR, f'diverged, stepping stopped: {self._diverged}')
+        elif self._paused:
+            model_status = (mo.OK, 'paused')
+        else:
+            model_status = (mo.OK, 'running')
+        statuses = [
+            ('vehicle_sim: timing', timing_level,
+             f'{new_overruns} overruns, {new_dropped} dropped steps in the last second'
+             if timing_level else 'on time', timing),
+            ('vehicle_sim: commands', cmd_level, cmd_text, cmd),
+            ('vehicle_sim: model', model_status[0], model_status[1],
+             {'vehicle': self._params['vehicle'], 'integrator': self._params['integrator'],
+              'paused': self._paused, 'diverged': bool(self._diverged)}),
+        ]
+        if self.recorder is not None:
+            rs = self.recorder.stats()
+            level = mo.ERROR if rs['error'] else (mo.WARN if rs['dropped'] else mo.OK)
+            statuses.append(('vehicle_sim: recording', level,
+                             rs['error'] or (f"{rs['dropped']} messages dropped" if rs['dropped']
+                                             else 'recording'), rs))
+        else:
+            statuses.append(('vehicle_sim: recording', mo.OK, 'off', {}))
+        arr = mo.diagnostics_message(self.sim_time_ns, statuses)
+        data = mo.serialize(arr)
+        self._pubs['diagnostics'].publish(data)
+        if self.recorder is not None and 'diagnostics' in self._rec:
+            self.recorder.write(self._rec['diagnostics'], self.sim_time_ns, data)
+
+    def timing_summary_drift(self):
+        if not self._wall_start:
+            return 0.0
+        now = time.perf_counter()
+        paused = self._paused_wall + ((now - self._paused_since) if self._paused_since else 0.0)
+        return self._steps_run * self.step_size - (now - self._wall_start - paused)
+
+    # ------------------------------------------------------------------------- shutdown
+    def shutdown(self):
+        """Stop stepping, close the bag (everything queued is written), write the timing
+        report. Idempotent; safe after the rclpy context is gone."""
+        if self._shut:
+            return
+        self._shut = True
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(5.0)
+        summary = self.timing_summary()
+        if self.recorder is not None:
+            self.recorder.close()
+            rs = self.recorder.stats()
+            summary['recording'] = rs
+            print(f"[vehicle_sim] bag closed: {rs['path']} ({rs['written']} messages, "
+                  f"{rs['dropped']} dropped{', error ' + rs['error'] if rs['error'] else ''})",
+                  file=sys.stderr, flush=True)
+        summary['rejected'] = self.inputs.rejected_by_reason()
+        report = self._params.get('timing_report')
+        if report:
+            Path(report).write_text(json.dumps(summary, indent=1, sort_keys=True), encoding='utf-8')
+
+    def destroy_node(self):
+        self.shutdown()
+        return super().destroy_node()
+
+
+def tune_runtime():
+    """GIL switch interval and GC settings for the 2 ms loop (see docs/NODE.md)."""
+    sys.setswitchinterval(0.0005)       # another thread holds the GIL at most ~0.5 ms
+    gc.collect()
+    gc.freeze()                         # startup objects out of the collector's way
+    gc.set_threshold(50000, 50, 1000)   # young collections rarer; full collections much rarer
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = VehicleSimNode(autostart=False)
+    except Exception as exc:  # noqa: BLE001 -- bad parameter / config: say why, exit non-zero
+        print(f'vehicle_sim_node: {type(exc).__name__}: {exc}', file=sys.stderr)
+        if rclpy.ok():
+            rclpy.shutdown()
+        return 1
+    tune_runtime()            # before the stepping starts: gc.collect() holds the GIL
+    node.start()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.shutdown()
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

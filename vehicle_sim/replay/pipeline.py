@@ -1,0 +1,405 @@
+"""Replay one bag: read -> lockstep -> write the response bag -> compare -> plots.
+
+`replay_bag(job)` never raises for a bad bag: it returns the bag's report entry (see
+report.py) with status 'error' and a one-line message instead. It runs in a worker process
+under ``--jobs N``, so its argument and result are plain picklable data.
+"""
+import importlib
+import importlib.util
+import math
+import os
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import BagError, describe_exception, one_line
+from .lockstep import (NS, ModelDivergedDuringReplay, ScheduledTopic, inputs_from_applied,
+                       inputs_from_commands, run_lockstep, step_ns, step_start_times)
+
+CHANNELS = ('steering', 'throttle', 'brake')
+REFERENCE_KEYS = ('odom', 'imu', 'wheel_states', 'tire_states')
+DEFAULT_VEHICLE = 'sedan_macpherson'
+DEFAULT_INTEGRATOR = 'ab2'
+DEFAULT_STEP = 0.002
+DEFAULT_NAMESPACE = '/vehicle'
+# Used only where recording.topics has no rate table and the input bag has no reference for a
+# topic; the node's defaults (docs/NODE.md).
+FALLBACK_RATES_HZ = {'odom': 100.0, 'imu': 100.0, 'wheel_states': 100.0, 'tire_states': 100.0}
+# metadata.yaml custom_data keys a recorder may set (all optional)
+META_PREFIX = 'vehicle_sim.'
+
+
+@dataclass
+class ReplayJob:
+    """Everything needed to replay one bag (picklable)."""
+
+    input: str
+    output: str                      # output bag directory
+    label: str                       # unique name within the batch (plots/<label>/)
+    report_dir: str
+    vehicle: object = None           # name/path; None: bag metadata or DEFAULT_VEHICLE
+    integrator: object = None
+    step: object = None
+    inputs: str = 'auto'             # 'auto', 'applied', 'commands'
+    maps: dict = field(default_factory=dict)          # channel -> topic
+    conventions: dict = field(default_factory=dict)   # channel -> 'angle'|'normalized'|'joy'
+    namespace: str = DEFAULT_NAMESPACE
+    tolerances: str = None           # tolerance file path (None: shipped defaults)
+    plots: str = 'all'               # 'all', 'failed', 'none'
+    model_factory: str = None        # 'module:callable' or 'file.py:callable' (tests)
+    progress: bool = False
+
+
+# -- helpers ---------------------------------------------------------------------------------
+def load_factory(spec):
+    """Callable from 'package.module:name' or 'path/to/file.py:name'."""
+    module_name, _, attr = spec.rpartition(':')
+    if not module_name or not attr:
+        raise ValueError(f'model factory {spec!r}: expected MODULE:CALLABLE or FILE.py:CALLABLE')
+    if module_name.endswith('.py'):
+        path = Path(module_name).resolve()
+        mod_spec = importlib.util.spec_from_file_location(f'_replay_factory_{path.stem}', path)
+        if mod_spec is None or mod_spec.loader is None:
+            raise ValueError(f'model factory {spec!r}: cannot load {path}')
+        module = importlib.util.module_from_spec(mod_spec)
+        mod_spec.loader.exec_module(module)
+    else:
+        module = importlib.import_module(module_name)
+    return getattr(module, attr)
+
+
+def default_model_factory(vehicle, integrator, step, road, initial_speed, initial_pose):
+    from vehicle_sim.model import VehicleModel, load_vehicle_config
+    cfg = load_vehicle_config(vehicle)
+    return VehicleModel(cfg, integrator=integrator, step=step, road=road,
+                        initial_speed=initial_speed, initial_pose=initial_pose)
+
+
+def steering_lock_of(model, default=8.0):
+    """The vehicle's steering-wheel lock (rad), for normalized steering and clamping."""
+    cfg = getattr(model, 'config', None) or getattr(model, 'cfg', None)
+    try:
+        return float(cfg['steering']['steering_wheel_lock'])
+    except (TypeError, KeyError, ValueError):
+        return default
+
+
+def _metadata(custom):
+    """Run setup recorded by the recorder in metadata.yaml custom_data (strings)."""
+    import yaml
+    meta = {}
+    for key, value in custom.items():
+        if key.startswith(META_PREFIX):
+            try:
+                meta[key[len(META_PREFIX):]] = yaml.safe_load(value)
+            except yaml.YAMLError:
+                meta[key[len(META_PREFIX):]] = value
+    return meta
+
+
+def default_rates():
+    """{key: Hz} for the output topics: recording.topics' table if it has one, else fallback."""
+    from vehicle_sim.recording import topics
+    table = getattr(topics, 'DEFAULT_RATES_HZ', None) or {}
+    return {k: float(table.get(k, v)) for k, v in FALLBACK_RATES_HZ.items()}
+
+
+def _schedule_for(key, topic, type_name, reference, t0_ns, h_ns, rates):
+    """Publish period/phase: the reference's own step grid if it has one, else the default rate."""
+    if reference is not None and len(reference.messages) >= 2:
+        from .signals import message_times
+        rel = message_times(reference) - np.int64(t0_ns)
+        if np.all(rel % h_ns == 0) and np.all(rel >= 0):
+            steps = rel // h_ns
+            diffs = np.diff(steps)
+            diffs = diffs[diffs > 0]
+            if len(diffs):
+                period = int(np.median(diffs))
+                if period >= 1:
+                    return ScheduledTopic(key, topic, type_name, period, int(steps[0] % period))
+    rate = rates.get(key, 100.0)
+    period = max(1, int(round(NS / (rate * h_ns))))
+    return ScheduledTopic(key, topic, type_name, period, 0)
+
+
+def _prepare_output_dir(path):
+    path = Path(path)
+    if path.exists():
+        entries = list(path.iterdir()) if path.is_dir() else None
+        if entries is None or any(p.name != 'metadata.yaml' and p.suffix != '.mcap' for p in entries):
+            raise BagError(path, 'output path exists and is not a bag written by replay; '
+                                 'choose another --out')
+        shutil.rmtree(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+
+
+def _parse_convention(channel, value):
+    v = str(value).lower()
+    if v in ('joy',):
+        return 'joy'
+    if v.endswith('normalized') or v == 'normalised':
+        return 'normalized'
+    if v in ('angle', 'float64', 'float32', 'rad', 'pedal', 'raw'):
+        return 'angle'
+    raise ValueError(f'--convention {channel}={value}: expected angle, normalized or joy')
+
+
+# -- input resolution ------------------------------------------------------------------------
+def _resolve_commands(job, bag):
+    """[(handler key, topic)], CommandInputs convention name, description per channel."""
+    from vehicle_sim.recording.topics import resolve
+    ns = job.namespace
+    conventions = {ch: _parse_convention(ch, v) for ch, v in job.conventions.items()}
+    joy_topic = job.maps.get('joy') or resolve('cmd/joy', ns)
+    wants_joy = 'joy' in job.maps or 'joy' in conventions.values()
+    chosen = []
+    for ch in CHANNELS:
+        topic = job.maps.get(ch) or resolve(f'cmd/{ch}', ns)
+        if topic in bag.topics:
+            chosen.append((f'cmd_{ch}', topic, ch))
+        elif ch in job.maps:
+            raise BagError(bag.path, f'command topic {topic} (--map {ch}=...) is not in the bag; '
+                                     f'topics: {", ".join(sorted(bag.topics)) or "(none)"}')
+    if wants_joy or (not chosen and joy_topic in bag.topics):
+        if joy_topic not in bag.topics:
+            raise BagError(bag.path, f'joy command topic {joy_topic} is not in the bag; '
+                                     f'topics: {", ".join(sorted(bag.topics)) or "(none)"}')
+        return [('cmd_joy', joy_topic, 'joy')], 'joy'
+    if not chosen:
+        looked = ', '.join(resolve(f'cmd/{ch}', ns) for ch in CHANNELS)
+        raise BagError(bag.path, f'no command topics: none of {looked} (or {joy_topic}, '
+                                 f'{resolve("applied_inputs", ns)}) is in the bag; topics: '
+                                 f'{", ".join(sorted(bag.topics)) or "(none)"}; use --map')
+    normalized = conventions.get('steering') == 'normalized'
+    return chosen, ('float64_normalized' if normalized else 'float64')
+
+
+def _applied_inputs(path, data):
+    from msg_adapters.outputs import applied_inputs_from_msg
+    values = np.empty((len(data.messages), 3))
+    for i, msg in enumerate(data.messages):
+        try:
+            values[i] = applied_inputs_from_msg(msg)
+        except Exception as err:
+            raise BagError(path, f'{data.topic}: message {i} is not an applied-inputs '
+                                     f'record: {one_line(err)}') from None
+    if not np.all(np.isfinite(values)):
+        raise BagError(path, f'{data.topic}: non-finite applied inputs')
+    return values
+
+
+# -- main ------------------------------------------------------------------------------------
+def replay_bag(job):
+    """Replay one bag; return its report entry (dict). Never raises for bag problems."""
+    started = time.perf_counter()
+    entry = {'input': job.input, 'output': None, 'status': 'error', 'exit_code': 2,
+             'error': None, 'storage': None, 'vehicle': None, 'integrator': None, 'step_s': None,
+             'input_source': None, 'commands': {}, 't0_ns': None, 'steps': 0,
+             'sim_duration_s': 0.0, 'wall_time_s': 0.0, 'sim_seconds_per_wall_second': None,
+             'output_messages': {}, 'identical_payloads': {}, 'signals_compared': 0,
+             'signals_failed': 0, 'failed_signals': [], 'signals': []}
+    try:
+        _replay(job, entry)
+    except BagError as err:
+        entry['error'] = err.problem if str(err.path) == str(job.input) else str(err)
+    except ModelDivergedDuringReplay as err:
+        entry['error'] = one_line(err)
+    except Exception as err:  # noqa: BLE001 -- one bag's failure must not stop the batch
+        if os.environ.get('VEHICLE_SIM_DEBUG'):
+            raise
+        entry['error'] = f'internal error: {describe_exception(err)}'
+    if entry['error'] is not None:
+        entry['status'], entry['exit_code'] = 'error', 2
+    entry['wall_time_s'] = time.perf_counter() - started
+    return entry
+
+
+def _replay(job, entry):
+    from msg_adapters.inputs import CommandInputs
+    from msg_adapters.outputs import OutputMessages
+    from vehicle_sim.recording import BagWriter
+    from vehicle_sim.recording.topics import output_topic, resolve, QOS_RECORDED
+
+    from .compare import compare_topics
+    from .progress import Progress
+    from .reader import TopicData, deserialize_cdr, open_bag
+    from .signals import topic_series
+    from .tolerances import load_tolerances
+
+    tolerances = load_tolerances(job.tolerances)
+    ns = job.namespace
+    with open_bag(job.input) as bag:
+        entry['storage'] = bag.storage
+        meta = _metadata(bag.custom_data)
+        vehicle = job.vehicle or meta.get('vehicle') or DEFAULT_VEHICLE
+        integrator = job.integrator or meta.get('integrator') or DEFAULT_INTEGRATOR
+        step = float(job.step or meta.get('step') or DEFAULT_STEP)
+        h_ns = step_ns(step)
+        entry.update(vehicle=str(vehicle), integrator=str(integrator), step_s=step)
+
+        applied_topic = resolve('applied_inputs', ns)
+        use_applied = (job.inputs == 'applied' or (
+            job.inputs == 'auto' and applied_topic in bag.topics and not job.maps
+            and not job.conventions))
+        if job.inputs == 'applied' and applied_topic not in bag.topics:
+            raise BagError(bag.path, f'--inputs applied: {applied_topic} is not in the bag')
+        if use_applied:
+            command_plan, convention = [], None
+            read_topics = [applied_topic]
+        else:
+            command_plan, convention = _resolve_commands(job, bag)
+            read_topics = [topic for _, topic, _ in command_plan]
+        ref_topics = {key: resolve(output_topic(key).name, ns) for key in REFERENCE_KEYS}
+        present_refs = {k: t for k, t in ref_topics.items() if t in bag.topics}
+        data = bag.read(read_topics + list(present_refs.values()), keep_raw=present_refs.values())
+
+    # -- time base and per-step inputs -------------------------------------------------------
+    if use_applied:
+        applied = data.get(applied_topic)
+        if applied is None:
+            raise BagError(job.input, f'{applied_topic} has no messages')
+        t0 = int(applied.log_ns[0])
+        last = int(applied.log_ns[-1])
+        n_steps = (last - t0) // h_ns + 1
+        starts = step_start_times(t0, h_ns, n_steps)
+        step_inputs = inputs_from_applied(_applied_inputs(job.input, applied),
+                                          applied.log_ns, starts)
+        entry['input_source'] = 'applied_inputs'
+        entry['commands'] = {'applied_inputs': {'topic': applied_topic, 'type': applied.msgtype,
+                                                'convention': 'applied', 'samples': len(applied),
+                                                'rejected': 0}}
+    else:
+        streams = [(key, data.get(topic), ch) for key, topic, ch in command_plan]
+        empty = [topic for (key, topic, ch), (_, d, _) in zip(command_plan, streams) if d is None]
+        if len(empty) == len(streams):
+            raise BagError(job.input, f'command topics {", ".join(empty)} have no messages')
+        present = [d for _, d, _ in streams if d is not None]
+        t0 = int(min(int(d.log_ns[0]) for d in present))
+        for d in data.values():
+            t0 = min(t0, int(d.log_ns[0]))
+        last = max(int(d.log_ns[-1]) for d in data.values())
+        n_steps = max(1, -(-(last - t0) // h_ns))
+        starts = step_start_times(t0, h_ns, n_steps)
+        entry['input_source'] = 'commands'
+
+    factory = load_factory(job.model_factory) if job.model_factory else default_model_factory
+    try:
+        model = factory(vehicle, integrator, step, meta.get('road'),
+                        float(meta.get('initial_speed') or 0.0),
+                        tuple(meta.get('initial_pose') or (0.0, 0.0, 0.0)))
+    except (FileNotFoundError, ValueError, KeyError) as err:
+        raise BagError(job.input, f'cannot build the model (vehicle {vehicle!r}): '
+                                  f'{describe_exception(err)}') from None
+
+    if not use_applied:
+        cmd = CommandInputs(convention, steering_lock=steering_lock_of(model))
+        events = []
+        for key, d, ch in streams:
+            if d is None:
+                continue
+            events.extend((int(t), key, m) for t, m in zip(d.log_ns.tolist(), d.messages))
+        step_inputs = inputs_from_commands(cmd, events, starts, t0)
+        described = {}
+        for (key, topic, ch), (_, d, _) in zip(command_plan, streams):
+            counts = cmd.counts['joy' if ch == 'joy' else ch]
+            described[ch] = {'topic': topic, 'type': bag.topics.get(topic),
+                             'convention': convention, 'samples': 0 if d is None else len(d),
+                             'rejected': int(sum(n for r, n in counts.items()
+                                                 if r not in ('clamped', 'deadman')))}
+        if convention != 'joy':
+            for ch in CHANNELS:
+                described.setdefault(ch, None)   # not in the bag: held at 0
+        entry['commands'] = described
+    entry['t0_ns'] = t0
+    entry['steps'] = int(n_steps)
+    entry['sim_duration_s'] = n_steps * h_ns / NS
+
+    # -- run ---------------------------------------------------------------------------------
+    rates = default_rates()
+    out_path = Path(job.output)
+    _prepare_output_dir(out_path)
+    writer = BagWriter(out_path)
+    captured = {}
+    schedule = []
+    try:
+        applied_spec = output_topic('applied_inputs')
+        applied_handle = writer.add_topic(resolve(applied_spec.name, ns), applied_spec.type_name,
+                                          QOS_RECORDED)
+        for key in REFERENCE_KEYS:
+            spec = output_topic(key)
+            topic = resolve(spec.name, ns)
+            sched = _schedule_for(key, topic, spec.type_name, data.get(topic), t0, h_ns, rates)
+            handle = writer.add_topic(topic, spec.type_name, QOS_RECORDED)
+            schedule.append((sched, handle))
+            if topic in data:
+                captured[handle] = (topic, spec.type_name, [], [])
+        write = writer.write
+
+        def sink(handle, t_ns, payload):
+            write(handle, t_ns, payload)
+            slot = captured.get(handle)
+            if slot is not None:
+                slot[2].append(t_ns)
+                slot[3].append(payload)
+
+        progress = Progress(n_steps, label=Path(job.input).name, min_total=25_000) \
+            if job.progress else None
+        t_run = time.perf_counter()
+        try:
+            run_lockstep(model, step_inputs, schedule, OutputMessages(), sink, t0, h_ns,
+                         applied_handle=applied_handle, progress=progress)
+        finally:
+            if progress is not None:
+                progress.close()
+        run_wall = time.perf_counter() - t_run
+    finally:
+        writer.close()
+    entry['output'] = str(out_path)
+    entry['output_messages'] = writer.topic_counts()
+    entry['sim_seconds_per_wall_second'] = (n_steps * h_ns / NS) / run_wall if run_wall > 0 else None
+
+    # -- compare -----------------------------------------------------------------------------
+    if not present_refs:
+        entry['status'], entry['exit_code'] = 'no_reference', 0
+        return
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    ref_series, rep_series = {}, {}
+    for handle, (topic, type_name, times, payloads) in captured.items():
+        ref = data[topic]
+        ref_series.update(topic_series(ref, t0))
+        msgs = [deserialize_cdr(store, p, type_name) for p in payloads]
+        stamps = np.array(times, dtype=np.int64)
+        replay_data = TopicData(topic, type_name, stamps, stamps.copy(), msgs)
+        rep_series.update(topic_series(replay_data, t0))
+        entry['identical_payloads'][topic] = _identical_payloads(ref, times, payloads)
+    results, traces = compare_topics(ref_series, rep_series, tolerances)
+    entry['signals'] = results
+    entry['signals_compared'] = len(results)
+    failed = [r['name'] for r in results if r['verdict'] != 'pass']
+    entry['signals_failed'] = len(failed)
+    entry['failed_signals'] = failed
+    entry['status'], entry['exit_code'] = ('fail', 1) if failed else ('pass', 0)
+    if job.plots != 'none' and results:
+        from .report import matplotlib_status, write_plots
+        ok, _ = matplotlib_status()
+        if ok:
+            write_plots(job.report_dir, job.label, results, traces, which=job.plots)
+
+
+def _identical_payloads(ref, times, payloads):
+    """[identical, compared]: reference messages (by log time) whose CDR bytes equal the replay's."""
+    if ref.raw is None:
+        return None
+    by_time = dict(zip(times, payloads))
+    compared = identical = 0
+    for t, raw in zip(ref.log_ns.tolist(), ref.raw):
+        mine = by_time.get(t)
+        if mine is None:
+            continue
+        compared += 1
+        identical += bytes(raw) == bytes(mine)
+    return [identical, compared]

@@ -42,6 +42,8 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
+
+from .cdr import canonical
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -234,8 +236,9 @@ def _fmt(v):
 
 # -- serialization ---------------------------------------------------------------------------
 def serialize(msg):
-    """CDR bytes of an rclpy message (works without rclpy.init(): the offline run uses it)."""
-    return serialize_message(msg)
+    """Canonical CDR bytes of an rclpy message (zero padding, exact size: see cdr.py), for
+    bags. Works without rclpy.init() (the offline run uses it)."""
+    return canonical(serialize_message(msg), type_name(msg))
 
 
 def deserialize(data, msg_class):

@@ -110,3 +110,9 @@ class FakeModel:
         o.applied_steering_wheel_angle[()] = sw
         o.applied_throttle[()] = thr
         o.applied_brake[()] = brk
+
+
+def node_factory(vehicle, integrator, step, road, initial_speed, initial_pose):
+    """vehicle_sim_node `model_factory` hook: -p model_factory:=test/fake_model.py:node_factory"""
+    return (FakeModel(step=step, initial_speed=initial_speed, initial_pose=initial_pose),
+            FakeModel.steering_wheel_lock)

@@ -6,7 +6,7 @@ import time
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -47,7 +47,7 @@ class Harness:
             self.count[key] = 0
             self.client.create_subscription(mo.message_class(spec.type_name), spec.name,
                                             self._store(key), qos)
-        self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.executor.add_node(self.client)
         self._spin = threading.Thread(target=self._spin_loop, daemon=True)
@@ -70,7 +70,9 @@ class Harness:
 
     def connected(self, timeout=5.0):
         """Wait until every command publisher matched the node and odom arrives."""
-        return wait_for(lambda: all(p.get_subscription_count() > 0 for p in self.pub.values())
+        floats = self.node.inputs.convention != 'joy'
+        return wait_for(lambda: (not floats or all(p.get_subscription_count() > 0
+                                                   for p in self.pub.values()))
                         and 'odom' in self.last, timeout)
 
     def send(self, steering=None, throttle=None, brake=None):

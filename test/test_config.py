@@ -116,6 +116,12 @@ def test_unknown_keys_are_typos(base, tmp_path):
         assert str(err.value).startswith(path + ':') and 'unknown' in str(err.value)
 
 
+def test_error_pickles():
+    import pickle
+    err = pickle.loads(pickle.dumps(VehicleConfigError('a.b', 'must be > 0, got -1')))
+    assert str(err) == 'a.b: must be > 0, got -1' and err.key_path == 'a.b'
+
+
 def test_yaml_syntax_error_names_file_and_line(tmp_path):
     path = tmp_path / 'broken.yaml'
     path.write_text('name: broken\nchassis:\n  mass: 1200.0\n  cg: [0.0, 0.0, 0.5\nimu: {}\n', encoding='utf-8')

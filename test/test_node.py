@@ -14,9 +14,11 @@ from node_harness import Harness, wait_for  # noqa: E402
 @pytest.fixture(scope='module')
 def sim():
     h = Harness({'vehicle': 'sedan_macpherson', 'command_timeout': 1.0})
-    assert h.connected(timeout=20.0), 'node and client did not connect'
-    yield h
-    h.close()
+    try:
+        assert h.connected(timeout=20.0), 'node and client did not connect'
+        yield h
+    finally:
+        h.close()
 
 
 def _reset(sim):

@@ -23,9 +23,11 @@ def fake_factory(vehicle, integrator, step, road, initial_speed, initial_pose):
 def sim(request):
     params = getattr(request, 'param', {})
     h = Harness(params, model_factory=fake_factory)
-    assert h.connected(), 'node and client did not connect'
-    yield h
-    h.close()
+    try:
+        assert h.connected(), 'node and client did not connect'
+        yield h
+    finally:
+        h.close()
 
 
 def test_parameters_describe_themselves_and_validate(sim):
@@ -157,5 +159,62 @@ def test_recording_opens_with_rosbags(tmp_path):
                            '/vehicle/tire_states', '/vehicle/applied_inputs', '/clock', '/diagnostics'}
     assert counts['/vehicle/applied_inputs'] == steps                    # every step
     assert abs(counts['/vehicle/odom'] - steps / 5) <= 1                 # 100 Hz of 500
-    assert counts['/vehicle/cmd/throttle'] >= 40 and counts['/diagnostics'] >= 1
+    # every command message received is recorded, as received
+    assert counts['/vehicle/cmd/throttle'] == h.node.inputs.received['throttle'] > 5
+    assert counts['/diagnostics'] >= 1
     assert first_odom.header.frame_id == 'odom' and first_odom.child_frame_id == 'base_link'
+
+
+@pytest.mark.parametrize('signame', ['SIGINT', 'SIGTERM'])
+def test_signal_shutdown_closes_the_bag_with_nothing_lost(tmp_path, signame):
+    """The node as a process (main()): a stop signal closes the bag completely."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+    from rosbags.highlevel import AnyReader
+    from vehicle_sim.live_bench import ros_environment
+    from vehicle_sim.recording.writer import is_complete
+    fake = Path(__file__).resolve().parent / 'fake_model.py'
+    bag, report = tmp_path / 'bag', tmp_path / 'report.json'
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'vehicle_sim.node', '--ros-args', '-p', f'model_factory:={fake}:node_factory',
+         '-p', f'record:={bag}', '-p', f'timing_report:={report}', '-p', 'initial_speed:=5'],
+        env=ros_environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert wait_for(lambda: (bag / 'metadata.yaml').exists(), timeout=20.0)
+        time.sleep(1.5)
+        proc.send_signal(getattr(signal, signame))
+        out, _ = proc.communicate(timeout=15.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert is_complete(bag / 'bag_0.mcap')
+    summary = json.loads(report.read_text())
+    assert summary['recording']['dropped'] == 0
+    with AnyReader([bag]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts['/vehicle/applied_inputs'] == summary['steps'] > 100       # every step is in the bag
+    assert sum(counts.values()) == summary['recording']['written']
+
+
+@pytest.mark.parametrize('sim', [{'input_convention': 'joy', 'joy_deadman_button': 0,
+                                  'joy_throttle_axis': 1, 'joy_throttle_range': [0.0, 1.0]}],
+                         indirect=True)
+def test_joy_convention(sim):
+    from sensor_msgs.msg import Joy
+    pub = sim.client.create_publisher(Joy, 'cmd/joy', 10)
+    assert wait_for(lambda: pub.get_subscription_count() > 0)
+
+    def send(axes, buttons, seconds=0.3):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            pub.publish(Joy(axes=axes, buttons=buttons))
+            time.sleep(0.02)
+    send([0.5, 0.4, 1.0], [1])
+    assert wait_for(lambda: list(sim.last['applied_inputs'].data) == [4.0, pytest.approx(0.4), 0.0])
+    send([0.5, 0.4, 1.0], [0])                                            # deadman released
+    assert wait_for(lambda: list(sim.last['applied_inputs'].data)[1:] == [0.0, 0.5])
+    assert sim.node.inputs.counts['joy']['deadman'] > 0

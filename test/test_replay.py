@@ -193,7 +193,8 @@ def test_map_and_normalized_steering_from_sqlite3(tmp_path):
     entry = report['bags'][0]
     assert entry['status'] == 'no_reference' and entry['storage'] == 'sqlite3'
     assert entry['commands']['steering']['topic'] == '/ecu/steer_cmd'
-    assert entry['commands']['steering']['convention'] == 'float64_normalized'
+    assert entry['commands']['steering']['convention'] == 'normalized'
+    assert entry['commands']['throttle']['convention'] == 'pedal'
     t, values = _applied(entry['output'])
     assert len(t) == entry['steps']
     # normalized 0.5 -> half the steering lock (8 rad for the stand-in), from the sample at

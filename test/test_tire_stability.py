@@ -8,6 +8,8 @@
 Run with -s to see the eigenvalue table.
 """
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -39,6 +41,23 @@ def cfg():
 @pytest.fixture(scope='module')
 def tire(cfg):
     return GimTire.from_config(cfg)
+
+
+@pytest.mark.parametrize('cslip,sigma,inertia', [(30000.0, 0.1, 0.6), (80000.0, 0.1, 1.1),
+                                                 (150000.0, 0.05, 0.8), (60000.0, 0.3, 2.0)])
+def test_eigenvalues_other_tires_and_wheels(cfg, cslip, sigma, inertia):
+    """Stiffer slip stiffness, shorter relaxation length, lighter/heavier wheels."""
+    c = copy.deepcopy(cfg)
+    for a in ('front', 'rear'):
+        c['axles'][a]['tire']['longitudinal_stiffness'] = cslip
+        c['axles'][a]['tire']['relaxation_length_longitudinal'] = sigma
+        c['axles'][a]['wheel']['spin_inertia'] = inertia
+    tire = GimTire.from_config(c)
+    _, mass, fz = _corner(c, 'front')
+    for v in (0.0, 0.5, 2.0, 10.0, 30.0, 50.0):
+        z = H * rolling_eigenvalues(tire, 0, v, inertia, mass, fz)
+        for m in METHODS:
+            assert all(_amplification_ok(m, zi) for zi in z), (m, v, z)
 
 
 def _corner(cfg, axle):
@@ -172,14 +191,14 @@ def test_brake_to_stop_and_stand_still(tire, rig_params, method, brake):
 
 
 @pytest.mark.parametrize('method', METHODS)
-@pytest.mark.parametrize('v0', [1.0, 5.0, 30.0])
+@pytest.mark.parametrize('v0', [1.0, 5.0, 30.0, -3.0])
 def test_free_rolling_is_stable(tire, rig_params, method, v0):
     inertia, mass, fz = rig_params
     rig = WheelRig(tire, inertia, mass, fz)
     re = tire.R0[0] - rig.d[0] / 3
     x0 = np.array([0.0, v0, 0.0, v0 / re, 0.0, 0.0])
     traj = integrate(rig, x0, method, 2.0)
-    v = traj[:, 1]
+    v = np.abs(traj[:, 1])                                  # (also rolling backwards)
     # only rolling resistance acts: gentle, monotonic deceleration ~ C_rr g
     decel = (v[0] - v[-1]) / 2.0
     assert 0.0 <= decel < 3 * tire.crr[0] * 9.81 * fz / (mass * 9.81)

@@ -57,6 +57,24 @@ def default_model_factory(vehicle, integrator, step, road, initial_speed, initia
     return model, lock
 
 
+def load_factory(spec):
+    """'package.module:function' or 'path/to/file.py:function' -> the callable."""
+    import importlib
+    import importlib.util
+    target, sep, func = spec.rpartition(':')
+    if not sep or not target or not func:
+        raise ValueError(f"model_factory {spec!r}: expected 'module:function' or 'file.py:function'")
+    if target.endswith('.py'):
+        mod_spec = importlib.util.spec_from_file_location(Path(target).stem, target)
+        if mod_spec is None:
+            raise ValueError(f'model_factory: cannot load {target!r}')
+        module = importlib.util.module_from_spec(mod_spec)
+        mod_spec.loader.exec_module(module)
+    else:
+        module = importlib.import_module(target)
+    return getattr(module, func)
+
+
 class TickStats:
     """Per-tick timing samples in preallocated ring buffers (seconds)."""
 
@@ -92,7 +110,8 @@ class VehicleSimNode(Node):
         self.step_size = float(p['step_size'])
         self.step_ns = int(round(self.step_size * _NS))
         self.step_rate = _NS / self.step_ns
-        factory = model_factory or default_model_factory
+        factory = model_factory or (load_factory(p['model_factory']) if p['model_factory']
+                                    else default_model_factory)
         self.model, steering_lock = factory(
             p['vehicle'], p['integrator'], self.step_size, p['road'], float(p['initial_speed']),
             (float(p['initial_x']), float(p['initial_y']), float(p['initial_yaw'])))
@@ -222,11 +241,17 @@ class VehicleSimNode(Node):
           'and counted)', irange=(1, 100))
         d('spin_margin', 0.0003, 'the stepping thread sleeps until this long before a deadline, '
           'then spins, s (jitter vs CPU)', frange=(0.0, 0.002))
+        d('realtime_priority', 0, 'SCHED_FIFO priority for the stepping thread (1..98; 0 = normal '
+          'scheduling). Needs CAP_SYS_NICE / rtprio limits; refused -> warning, normal scheduling',
+          True, irange=(0, 98))
         d('pose_variance', 1e-9, 'odom pose covariance diagonal (exact state; not zero so EKFs can '
           'invert it)', True, frange=(0.0, 1e6))
         d('twist_variance', 1e-9, 'odom twist covariance diagonal', True, frange=(0.0, 1e6))
         d('imu_variance', 1e-9, 'imu covariance diagonals', True, frange=(0.0, 1e6))
-        d('timing_report', '', 'write timing statistics as JSON to this file at shutdown ('' = no)',
+        d('model_factory', '', "advanced/tests: 'module:function' or 'file.py:function' building "
+          "(model, steering_wheel_lock) from (vehicle, integrator, step, road, initial_speed, "
+          "initial_pose); '' = vehicle_sim.model.VehicleModel", True)
+        d('timing_report', '', "write timing statistics as JSON to this file at shutdown ('' = no)",
           True)
 
     def _declare(self, name, default, description, read_only=False, frange=None, irange=None,
@@ -385,7 +410,18 @@ class VehicleSimNode(Node):
         self._thread = threading.Thread(target=self._run, name='vehicle_sim-stepper', daemon=True)
         self._thread.start()
 
+    def _set_realtime_priority(self):
+        prio = int(self._params['realtime_priority'])
+        if prio <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))   # 0 = this thread
+            self.get_logger().info(f'stepping thread: SCHED_FIFO priority {prio}')
+        except (OSError, AttributeError) as exc:
+            self.get_logger().warn(f'realtime_priority {prio} refused ({exc}); normal scheduling')
+
     def _run(self):
+        self._set_realtime_priority()
         h = self.step_size
         clock = time.perf_counter
         sleep = time.sleep

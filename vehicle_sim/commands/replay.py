@@ -32,6 +32,8 @@ def add_arguments(parser):
     parser.add_argument('--inputs', choices=('auto', 'applied', 'commands'), default='auto',
                         help='auto (default): the recorded /vehicle/applied_inputs if present and '
                              'no --map/--convention is given, else the command topics')
+    parser.add_argument('--duration', type=float, default=None, metavar='S',
+                        help='replay only the first S s of each bag (compared over that span)')
     parser.add_argument('--namespace', default='/vehicle', help='node namespace of the default topics')
     parser.add_argument('--tolerances', metavar='FILE', default=None,
                         help='tolerance YAML (default: config/replay_tolerances.yaml)')
@@ -84,6 +86,8 @@ def main(args):
         from vehicle_sim.replay.pipeline import _parse_convention
         for ch, value in conventions.items():
             _parse_convention(ch, value)
+        if args.duration is not None and not args.duration > 0:
+            raise ValueError(f'--duration must be > 0, got {args.duration}')
         if args.jobs < 1:
             raise ValueError(f'--jobs must be >= 1, got {args.jobs}')
         tolerances = args.tolerances or str(default_tolerances_path())
@@ -106,6 +110,7 @@ def main(args):
                       integrator=args.integrator, step=args.step, inputs=args.inputs,
                       maps=maps, conventions=conventions, namespace=args.namespace,
                       tolerances=tolerances, plots=args.plots if plots_ok else 'none',
+                      duration=args.duration,
                       model_factory=args.model_factory,
                       progress=args.jobs == 1 and sys.stderr.isatty())
             for bag, label in zip(args.bags, _labels(args.bags))]

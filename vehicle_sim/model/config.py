@@ -41,6 +41,9 @@ class VehicleConfigError(ValueError):
         self.reason = reason
         super().__init__(f'{path}: {reason}')
 
+    def __reduce__(self):          # picklable (batch replay runs in worker processes)
+        return (type(self), (self.key_path, self.reason))
+
 
 class Field:
     """One leaf of the schema.

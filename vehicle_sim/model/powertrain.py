@@ -13,14 +13,17 @@ Units: N m, rad/s; engine speeds in rpm (as in the YAML).
   1 at coupling). So full throttle from rest gives TR_stall * T_full(stall) and the
   engine never runs below idle. Continuous in the wheel speeds.
 * Gearbox: automatic, shift up above shift_up_speed and down below shift_down_speed
-  (turbine rpm, hysteresis), at most one shift per ``min_shift_interval`` s; decided in
+  (hysteresis), at most one shift per ``min_shift_interval`` s. The schedule speed is the
+  turbine speed the mean of ALL FOUR wheel speeds would give (a vehicle-speed signal, as
+  a TCU uses), so spinning driven wheels at launch do not trigger early upshifts and
+  gear hunting; the engine itself follows the driven wheels. Decided in
   ``update()``, which the model calls ONCE per step (never in integrator stages), so
   the gear is constant within a step.
 * Driveline: wheel torque = T_e TR gear final eta (eta on traction, 1/eta on drag);
   open differential: equal torque to both wheels of a driven axle; awd: a fixed
   front share (awd_front_share) and the turbine speed from the mean of all four.
 Optional keys (defaults if absent): powertrain.converter_stall_speed (rpm, 2500),
-powertrain.converter_stall_torque_ratio (1.8), powertrain.min_shift_interval (s, 1.0).
+powertrain.converter_stall_torque_ratio (1.5), powertrain.min_shift_interval (s, 1.0).
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 class Powertrain:
     def __init__(self, drive, engine_speed_map, engine_torque_map, idle_speed, drag_torque,
                  gear_ratios, final_drive, efficiency, shift_up_speed, shift_down_speed,
-                 awd_front_share=0.5, stall_speed=2500.0, stall_torque_ratio=1.8,
+                 awd_front_share=0.5, stall_speed=2500.0, stall_torque_ratio=1.5,
                  min_shift_interval=1.0):
         if drive not in ('fwd', 'rwd', 'awd'):
             raise ValueError(f"powertrain.drive: must be fwd, rwd or awd, got {drive!r}")
@@ -80,7 +83,7 @@ class Powertrain:
                    p['gear_ratios'], p['final_drive'], p['efficiency'], p['shift_up_speed'],
                    p['shift_down_speed'], awd_front_share=p.get('awd_front_share', 0.5),
                    stall_speed=p.get('converter_stall_speed', 2500.0) or 2500.0,
-                   stall_torque_ratio=p.get('converter_stall_torque_ratio', 1.8) or 1.8,
+                   stall_torque_ratio=p.get('converter_stall_torque_ratio', 1.5) or 1.5,
                    min_shift_interval=p.get('min_shift_interval', 1.0) or 1.0)
 
     def reset(self) -> None:
@@ -99,10 +102,16 @@ class Powertrain:
         w = float(np.dot(self.speed_weights, wheel_spin_rate))
         return max(0.0, w * self.gear_ratios[gear_index] * self.final_drive * RPM_PER_RAD_S)
 
+    def schedule_speed(self, wheel_spin_rate, gear_index=None) -> float:
+        """Turbine rpm at the vehicle speed (mean of the four wheel speeds)."""
+        g = self.gear_index if gear_index is None else gear_index
+        w = 0.25 * float(wheel_spin_rate[0] + wheel_spin_rate[1] + wheel_spin_rate[2] + wheel_spin_rate[3])
+        return max(0.0, w * self.gear_ratios[g] * self.final_drive * RPM_PER_RAD_S)
+
     def update(self, wheel_spin_rate, dt: float = 0.002) -> None:
         """Gear selection (once per step). wheel_spin_rate (4) rad/s; dt: step, s."""
         self._since_shift += float(dt)
-        n_t = self._turbine_rpm(wheel_spin_rate, self.gear_index)
+        n_t = self.schedule_speed(wheel_spin_rate)
         if not math.isfinite(n_t):
             return
         if self._since_shift >= self.min_shift_interval:

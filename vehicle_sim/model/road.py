@@ -94,6 +94,9 @@ class Road:
         self._sin = np.sin(th)
         self._dtheta = th[1] - th[0]
         self._rows = np.arange(4)
+        self._ones = np.ones(_NS)
+        self._E = np.zeros((3, 4, _NS))
+        self._f = np.zeros((4, 3))
 
     def make_contact_buffers(self) -> ContactResult:
         """A fresh ContactResult to pass as ``out`` (one per caller)."""
@@ -158,62 +161,52 @@ class Road:
         return r
 
     def _contact_sampled(self, c, a, d, R, r):
-        f = np.empty((4, 3))
-        _cross_rows(a, -d, f)                         # forward in the wheel plane
-        C = self._cos
-        S = self._sin
-        # ray directions e = cos(theta) d + sin(theta) f, components (4, NS)
-        ex = d[:, 0:1] * C + f[:, 0:1] * S
-        ey = d[:, 1:2] * C + f[:, 1:2] * S
-        ez = np.minimum(d[:, 2:3] * C + f[:, 2:3] * S, -1e-6)
+        f = self._f
+        _cross_rows(d, a, f)                          # forward in the wheel plane (a x -d)
+        # ray directions e = cos(theta) d + sin(theta) f: E[k] = component k, (4, NS)
+        E = self._E
+        np.multiply(d.T[:, :, None], self._cos, out=E)
+        E += f.T[:, :, None] * self._sin
+        np.minimum(E[2], -1e-6, out=E[2])
+        inv_ez = -1.0 / E[2]
         cx = c[:, 0:1]
         cy = c[:, 1:2]
         cz = c[:, 2:3]
-        inv_ez = -1.0 / ez
         # first guess: road height under the rim point, then one refinement at the hit
-        dist = np.repeat(np.asarray(R, dtype=float)[:, None], _NS, axis=1)
+        dist = R[:, None] * self._ones
         for _ in range(2):
-            h = self.height(cx + dist * ex, cy + dist * ey)
-            dist = (cz - h) * inv_ez
+            dist = (cz - self.height(cx + dist * E[0], cy + dist * E[1])) * inv_ez
         pen = R[:, None] - dist                       # (4, NS)
-        j = np.argmax(pen, axis=1)
+        j = pen.argmax(axis=1)
         rows = self._rows
         jm = np.minimum(np.maximum(j, 1), _NS - 2)
         p0 = pen[rows, jm - 1]
         p1 = pen[rows, jm]
         p2 = pen[rows, jm + 1]
-        curv = p0 - 2.0 * p1 + p2
-        curv_ok = curv < -1e-15
-        off = np.where(curv_ok, 0.5 * (p0 - p2) / np.where(curv_ok, curv, -1.0), 0.0)
-        off = np.minimum(np.maximum(off, -0.5), 0.5)
-        peak = p1 - 0.25 * (p0 - p2) * off
-        defl = np.where(j == jm, np.maximum(peak, pen[rows, j]), pen[rows, j])
+        dp = p0 - p2
+        curv = p0 + p2 - 2.0 * p1
+        off = np.minimum(np.maximum(0.5 * dp / np.minimum(curv, -1e-15), -0.5), 0.5)
+        off *= curv < -1e-15
+        defl = np.maximum(p1 - 0.25 * dp * off, pen[rows, j])   # refined peak >= deepest ray
         r.deflection[:] = defl
-        # penetration-weighted mean direction (falls back to the deepest ray)
-        wts = np.maximum(pen, 0.0)
-        ebar = np.empty((4, 3))
-        ebar[:, 0] = np.sum(wts * ex, axis=1)
-        ebar[:, 1] = np.sum(wts * ey, axis=1)
-        ebar[:, 2] = np.sum(wts * ez, axis=1)
+        # penetration-weighted mean direction (the deepest ray when nothing penetrates)
+        ebar = (E * np.maximum(pen, 0.0)).sum(axis=2).T
         none = defl <= 0.0
         if none.any():
-            ebar[none, 0] = ex[none, j[none]]
-            ebar[none, 1] = ey[none, j[none]]
-            ebar[none, 2] = ez[none, j[none]]
+            ebar[none] = E[:, rows[none], j[none]].T
         _normalise_rows(ebar)
-        dist_c = R - defl
-        r.contact_point[:] = c + dist_c[:, None] * ebar
+        cp = r.contact_point
+        np.multiply(ebar, (R - defl)[:, None], out=cp)
+        cp += c
         # normal: in-plane part from the envelope, spin-axis part from the road slope
-        gx, gy = self.gradient(r.contact_point[:, 0], r.contact_point[:, 1])
-        nr = np.empty((4, 3))
-        nr[:, 0] = -gx
-        nr[:, 1] = -gy
-        nr[:, 2] = 1.0
-        _normalise_rows(nr)
-        na = np.einsum('ij,ij->i', nr, a)
+        gx, gy = self.gradient(cp[:, 0], cp[:, 1])
+        inv = 1.0 / np.sqrt(1.0 + gx * gx + gy * gy)
+        na = (a[:, 2] - gx * a[:, 0] - gy * a[:, 1]) * inv       # road normal . spin axis
         perp = np.sqrt(np.maximum(1.0 - na * na, 0.0))
-        r.normal[:] = na[:, None] * a - perp[:, None] * ebar
-        _normalise_rows(r.normal)
+        n = r.normal
+        np.multiply(a, na[:, None], out=n)
+        n -= ebar * perp[:, None]
+        _normalise_rows(n)
 
 
 class FlatRoad(Road):
@@ -249,20 +242,22 @@ class CircularBumpRoad(Road):
         self.arc_radius = (0.25 * width * width + height * height) / (2.0 * height)
         self.center_x = start_x + 0.5 * width
         self._zc = height - self.arc_radius          # arc centre height (<= 0)
+        self._rc2 = self.arc_radius ** 2
 
     def height(self, x, y):
+        # the arc is >= 0 exactly on the chord, so clipping at 0 gives the flat road outside
         dx = np.asarray(x, dtype=float) - self.center_x
-        inside = np.abs(dx) < 0.5 * self.width
-        h = np.sqrt(np.maximum(self.arc_radius ** 2 - dx * dx, 0.0)) + self._zc
-        h = np.where(inside, np.maximum(h, 0.0), 0.0)
-        return h + 0.0 * np.asarray(y, dtype=float)
+        h = np.maximum(np.sqrt(np.maximum(self._rc2 - dx * dx, 0.0)) + self._zc, 0.0)
+        return h if np.shape(y) == h.shape else h + 0.0 * np.asarray(y, dtype=float)
 
     def gradient(self, x, y):
         dx = np.asarray(x, dtype=float) - self.center_x
         inside = np.abs(dx) < 0.5 * self.width
-        root = np.sqrt(np.maximum(self.arc_radius ** 2 - dx * dx, 1e-12))
-        gx = np.where(inside, -dx / root, 0.0)
-        return gx + 0.0 * np.asarray(y, dtype=float), np.zeros(np.broadcast(dx, np.asarray(y)).shape)
+        root = np.sqrt(np.maximum(self._rc2 - dx * dx, 1e-12))
+        gx = -dx / root * inside
+        if np.shape(y) != gx.shape:
+            gx = gx + 0.0 * np.asarray(y, dtype=float)
+        return gx, np.zeros(gx.shape)
 
     def flat_reach(self, wheel_center, radius):
         return np.abs(wheel_center[:, 0] - self.center_x) > 0.5 * self.width + radius

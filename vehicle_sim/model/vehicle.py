@@ -306,18 +306,32 @@ class VehicleModel:
         x[L.tire] = 0.0
         self.step_count = 0
         self.powertrain.reset()
+        self._select_initial_gear(x[L.qd.start + L.spin0:L.qd.start + L.spin0 + 4])
         self._inputs[:] = (0.0, 0.0, 0.0 if V > 0.0 else 0.0)
         self._integ.start(x)
         self._inputs_eval[:] = self._inputs
         self._update_outputs()
 
+    def _select_initial_gear(self, spin_rate) -> None:
+        """Start in the gear the shift schedule picks for the initial speed (not 1st at 80 km/h)."""
+        pt = self.powertrain
+        for _ in range(len(pt.gear_ratios)):
+            gear = pt.gear
+            pt._since_shift = np.inf
+            pt.update(spin_rate, self.step_size)
+            if pt.gear == gear:
+                break
+        pt._since_shift = np.inf
+
     def step(self) -> None:
         """Advance by exactly one step; raise ModelDiverged if the state leaves the physical range."""
         x = self._x
-        if not np.array_equal(self._inputs, self._inputs_eval):
-            self._integ.refresh(x)        # inputs changed: f(x_n) with the inputs in force
+        gear = self.powertrain.gear
+        self.powertrain.update(x[self.L.qd][self.L.spin0:self.L.spin0 + 4], self.step_size)
+        if not np.array_equal(self._inputs, self._inputs_eval) or self.powertrain.gear != gear:
+            # inputs or the gear changed: f(x_n) must see what is in force during this step
             self._inputs_eval[:] = self._inputs
-        self.powertrain.update(x[self.L.qd][self.L.spin0:self.L.spin0 + 4])
+            self._integ.refresh(x)
         backup = self._backup = getattr(self, "_backup", np.zeros_like(x))
         backup[:] = x
         try:

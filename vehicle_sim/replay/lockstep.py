@@ -10,7 +10,8 @@ step k are the newest sample logged at or before t_k.
   before t_k is fed, in log-time order, through msg_adapters.inputs.CommandInputs (the same
   validation/clamping/normalisation the live node applies), then its held values are used.
   No command timeout is applied (the recording is taken as the command history).
-After step k the outputs due at step count k+1 are stamped and logged at t0 + (k+1)*h.
+After step k the outputs due at step count k+1 are stamped and logged at t0 + (k+1)*h; the
+initial state is published at t0 before the first step (as the node and `vehicle-sim run` do).
 """
 from dataclasses import dataclass
 
@@ -91,6 +92,7 @@ class ScheduledTopic:
     type_name: str
     period: int         # steps
     phase: int = 0
+    initial: bool = True   # also publish the initial state at t0, before the first step
 
 
 class ModelDivergedDuringReplay(RuntimeError):
@@ -102,8 +104,9 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
     """Step ``model`` through ``inputs``; hand serialized outputs to ``sink``.
 
     schedule: [(ScheduledTopic, handle)]; messages: msg_adapters.outputs.OutputMessages;
-    sink(handle, t_ns, cdr_bytes); applied_handle: handle for applied_inputs (written before
-    every step at its start time) or None. Raises ModelDivergedDuringReplay (message names
+    sink(handle, t_ns, cdr_bytes); applied_handle: handle for applied_inputs (the inputs each
+    step used, from the model outputs' applied_* fields, logged at the step's start time, as
+    the node records them) or None. Raises ModelDivergedDuringReplay (message names
     the simulation time).
     """
     from msg_adapters.outputs import serialize
@@ -115,18 +118,20 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
     out = model.outputs
     plan = [(spec.period, spec.phase % spec.period, spec.key, handle) for spec, handle in schedule]
     fill = messages.fill
-    set_applied = messages.set_applied_inputs
+    fill_applied = messages.fill_applied_inputs
     set_inputs, step = model.set_inputs, model.step
+    for spec, handle in schedule:
+        if spec.initial:
+            sink(handle, t0_ns, serialize(fill(spec.key, out, t0_ns)))
     for k in range(n):
-        s, th, b = steering[k], throttle[k], brake[k]
-        if applied_handle is not None:
-            sink(applied_handle, t0_ns + k * h_ns, serialize(set_applied(s, th, b)))
-        set_inputs(s, th, b)
+        set_inputs(steering[k], throttle[k], brake[k])
         try:
             step()
         except Exception as err:  # ModelDiverged, or anything numerical from the model
             raise ModelDivergedDuringReplay(
                 f'model failed at simulation time {(k + 1) * h_ns / NS:.4f} s: {one_line(err)}') from None
+        if applied_handle is not None:   # what the step used (after the model's clamping)
+            sink(applied_handle, t0_ns + k * h_ns, serialize(fill_applied(out)))
         count = k + 1
         t_ns = t0_ns + count * h_ns
         for period, phase, key, handle in plan:

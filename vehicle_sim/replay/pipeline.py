@@ -16,8 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from .errors import BagError, describe_exception, one_line
-from .lockstep import (NS, ModelDivergedDuringReplay, ScheduledTopic, inputs_from_applied,
-                       inputs_from_commands, run_lockstep, step_ns, step_start_times)
+from .lockstep import (NS, ModelDivergedDuringReplay, ScheduledTopic, StepInputs,
+                       inputs_from_applied, inputs_from_commands, run_lockstep, step_ns,
+                       step_start_times)
 
 CHANNELS = ('steering', 'throttle', 'brake')
 REFERENCE_KEYS = ('odom', 'imu', 'wheel_states', 'tire_states')
@@ -49,6 +50,7 @@ class ReplayJob:
     namespace: str = DEFAULT_NAMESPACE
     tolerances: str = None           # tolerance file path (None: shipped defaults)
     plots: str = 'all'               # 'all', 'failed', 'none'
+    duration: object = None          # replay only the first `duration` s (None: the whole bag)
     model_factory: str = None        # 'module:callable' or 'file.py:callable' (tests)
     progress: bool = False
 
@@ -119,7 +121,8 @@ def _schedule_for(key, topic, type_name, reference, t0_ns, h_ns, rates):
             if len(diffs):
                 period = int(np.median(diffs))
                 if period >= 1:
-                    return ScheduledTopic(key, topic, type_name, period, int(steps[0] % period))
+                    return ScheduledTopic(key, topic, type_name, period, int(steps[0] % period),
+                                          initial=bool(steps[0] == 0))
     rate = rates.get(key, 100.0)
     period = max(1, int(round(NS / (rate * h_ns))))
     return ScheduledTopic(key, topic, type_name, period, 0)
@@ -177,6 +180,46 @@ def _resolve_commands(job, bag):
     return chosen, ('float64_normalized' if normalized else 'float64')
 
 
+def _initial_state(path, meta, odom, t0_ns):
+    """(initial_speed, initial_pose, road, source) for the model.
+
+    From the bag metadata where the recorder wrote it; else from the reference odometry at
+    t0 (the node and `vehicle-sim run` publish the initial state at t = 0): forward speed,
+    x, y and yaw; else at rest at the origin. The road defaults to flat.
+    """
+    source = {}
+    speed, pose = meta.get('initial_speed'), meta.get('initial_pose')
+    first = None
+    if odom is not None and len(odom.messages):
+        from .signals import message_times, quaternion_to_rpy
+        if int(message_times(odom)[0]) == t0_ns:
+            first = odom.messages[0]
+    if speed is not None:
+        source['initial_speed'] = 'metadata'
+    elif first is not None:
+        speed, source['initial_speed'] = float(first.twist.twist.linear.x), 'reference odom at t0'
+    else:
+        speed, source['initial_speed'] = 0.0, 'default'
+    if pose is not None:
+        source['initial_pose'] = 'metadata'
+    elif first is not None:
+        p, q = first.pose.pose.position, first.pose.pose.orientation
+        yaw = quaternion_to_rpy(float(q.x), float(q.y), float(q.z), float(q.w))[2]
+        pose, source['initial_pose'] = (float(p.x), float(p.y), yaw), 'reference odom at t0'
+    else:
+        pose, source['initial_pose'] = (0.0, 0.0, 0.0), 'default'
+    road = meta.get('road')
+    source['road'] = 'metadata' if road is not None else 'default'
+    try:
+        speed = float(speed)
+        pose = tuple(float(v) for v in pose)
+        if len(pose) != 3 or not all(math.isfinite(v) for v in pose + (speed,)):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise BagError(path, f'bad initial state in the bag metadata: speed {speed!r}, pose {pose!r}') from None
+    return speed, pose, road, source
+
+
 def _applied_inputs(path, data):
     from msg_adapters.outputs import applied_inputs_from_msg
     values = np.empty((len(data.messages), 3))
@@ -197,7 +240,7 @@ def replay_bag(job):
     started = time.perf_counter()
     entry = {'input': job.input, 'output': None, 'status': 'error', 'exit_code': 2,
              'error': None, 'storage': None, 'vehicle': None, 'integrator': None, 'step_s': None,
-             'input_source': None, 'commands': {}, 't0_ns': None, 'steps': 0,
+             'input_source': None, 'commands': {}, 'setup': None, 't0_ns': None, 'steps': 0,
              'sim_duration_s': 0.0, 'wall_time_s': 0.0, 'sim_seconds_per_wall_second': None,
              'output_messages': {}, 'identical_payloads': {}, 'signals_compared': 0,
              'signals_failed': 0, 'failed_signals': [], 'signals': []}
@@ -285,12 +328,16 @@ def _replay(job, entry):
         starts = step_start_times(t0, h_ns, n_steps)
         entry['input_source'] = 'commands'
 
+    initial_speed, initial_pose, road, setup_source = _initial_state(
+        job.input, meta, data.get(resolve(output_topic('odom').name, ns)), t0)
+    entry['setup'] = {'vehicle': str(vehicle), 'integrator': str(integrator), 'step_s': step,
+                      'initial_speed': initial_speed, 'initial_pose': list(initial_pose),
+                      'road': road, 'source': dict(setup_source, vehicle=(
+                          'option' if job.vehicle else 'metadata' if meta.get('vehicle') else 'default'))}
     factory = load_factory(job.model_factory) if job.model_factory else default_model_factory
     try:
-        model = factory(vehicle, integrator, step, meta.get('road'),
-                        float(meta.get('initial_speed') or 0.0),
-                        tuple(meta.get('initial_pose') or (0.0, 0.0, 0.0)))
-    except (FileNotFoundError, ValueError, KeyError) as err:
+        model = factory(vehicle, integrator, step, road, initial_speed, initial_pose)
+    except (FileNotFoundError, ValueError, KeyError, TypeError) as err:
         raise BagError(job.input, f'cannot build the model (vehicle {vehicle!r}): '
                                   f'{describe_exception(err)}') from None
 
@@ -305,14 +352,22 @@ def _replay(job, entry):
         described = {}
         for (key, topic, ch), (_, d, _) in zip(command_plan, streams):
             counts = cmd.counts['joy' if ch == 'joy' else ch]
+            label = ('joy' if ch == 'joy' else 'pedal' if ch != 'steering' else
+                     'normalized' if convention.endswith('normalized') else 'angle')
             described[ch] = {'topic': topic, 'type': bag.topics.get(topic),
-                             'convention': convention, 'samples': 0 if d is None else len(d),
+                             'convention': label, 'samples': 0 if d is None else len(d),
                              'rejected': int(sum(n for r, n in counts.items()
                                                  if r not in ('clamped', 'deadman')))}
         if convention != 'joy':
             for ch in CHANNELS:
                 described.setdefault(ch, None)   # not in the bag: held at 0
         entry['commands'] = described
+    if job.duration is not None:
+        limit = max(1, int(round(float(job.duration) * NS / h_ns)))
+        if limit < n_steps:
+            n_steps = limit
+            step_inputs = StepInputs(step_inputs.steering[:n_steps], step_inputs.throttle[:n_steps],
+                                     step_inputs.brake[:n_steps])
     entry['t0_ns'] = t0
     entry['steps'] = int(n_steps)
     entry['sim_duration_s'] = n_steps * h_ns / NS

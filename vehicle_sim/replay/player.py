@@ -133,6 +133,10 @@ def play(path, options, log=print, context=None):
                         break
             except (KeyboardInterrupt, _Stop):
                 stats.interrupted = True
+            # reliable delivery of the last messages before the participant goes away
+            from rclpy.duration import Duration
+            for pub in list(pubs.values()) + ([clock_pub] if clock_pub else []):
+                pub.wait_for_all_acked(Duration(seconds=1.0))
         finally:
             if previous_sigterm is not None:
                 signal.signal(signal.SIGTERM, previous_sigterm)
@@ -171,7 +175,8 @@ def _play_once(bag, pubs, classes, clock_pub, clock_msg, options, stats, seriali
         while True:
             now = time.monotonic()
             if clock_period is not None and now >= next_clock:
-                publish_clock(start_ns + int((now - wall0) * rate * NS))
+                # never ahead of the message being waited for: /clock stays monotonic
+                publish_clock(min(log_ns, start_ns + int((now - wall0) * rate * NS)))
                 next_clock += clock_period * max(1, math.ceil((now - next_clock) / clock_period))
             if now >= target:
                 break

@@ -18,8 +18,14 @@ schema_version)::
          "vehicle": str, "integrator": str, "step_s": float,
          "input_source": "applied_inputs" | "commands",
          "commands": {"steering"|"throttle"|"brake":
-                      {"topic": str, "type": str, "convention": str, "samples": int,
-                       "rejected": int} | null},
+                      {"topic": str, "type": str, "samples": int, "rejected": int,
+                       "convention": "angle" | "normalized" | "pedal" | "joy"} | null,
+                      "joy" | "applied_inputs": {...} (same fields)},
+         "setup": {"vehicle", "integrator", "step_s", "initial_speed", "initial_pose": [x, y, yaw],
+                   "road", "source": {key: "option" | "metadata" | "reference odom at t0" |
+                                           "default"}},
+         "identical_payloads": {topic: [identical, compared] | null},   # CDR bytes equal to the
+                                         # reference message at the same log time
          "t0_ns": int,                   # bag time of simulation time 0
          "steps": int, "sim_duration_s": float,
          "wall_time_s": float, "sim_seconds_per_wall_second": float,

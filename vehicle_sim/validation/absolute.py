@@ -620,7 +620,18 @@ class AbsoluteVehicle:
         wp = self.wheel_point
         wc = P[wp]
         con = self.road.contact(wc, u, self.tire.R0, getattr(self, '_cbuf', None))
-        nrm = con.normal
+        nrm = con.normal.copy()
+        # road.py can return a degenerate normal (zero when nothing penetrates, or along the
+        # spin axis at a grazing contact on a bump edge; H7_FINDINGS.md): use the road
+        # surface normal under the contact point there (the force is ~0 in those cases)
+        bad = (np.einsum('ki,ki->k', nrm, nrm) < 0.25) | (np.abs(np.einsum('ki,ki->k', nrm, u)) > 0.5)
+        if np.any(bad):
+            cp = con.contact_point[bad]
+            gx, gy = self.road.gradient(cp[:, 0], cp[:, 1]) if hasattr(self.road, 'gradient') else (0.0, 0.0)
+            nn = np.column_stack([-np.broadcast_to(gx, cp[:, 0].shape), -np.broadcast_to(gy, cp[:, 0].shape),
+                                  np.ones(len(cp))])
+            nrm[bad] = nn / np.linalg.norm(nn, axis=1)[:, None]
+            self.degenerate_normals = getattr(self, 'degenerate_normals', 0) + int(bad.sum())
         xc = _cross(u, nrm)
         xc /= np.linalg.norm(xc, axis=1)[:, None]
         yc = _cross(nrm, xc)

@@ -150,12 +150,12 @@ class SuspensionKinematics(ABC):
     """Loop closure of one axle's suspension (both corners).
 
     Built from the axle's YAML section (``axles.front`` / ``axles.rear``, validated by
-    config.py).  Subclasses declare ``type_name``, ``required_hardpoints`` (left side) and
-    ``extra_schema`` (type-specific keys of the ``suspension`` section, config.Field rows).
+    config.py; ``side_info`` an optional dict such as ``{'axle': 'front'}``).  Subclasses
+    declare ``type_name``, ``required_hardpoints`` (left side, the names config.py accepts)
+    and ``can_steer``.
     """
     type_name = ''
     required_hardpoints = ()
-    extra_schema = {}
     can_steer = False        # the type has a steer variable (kingpin + tie rod)
 
     def __init__(self, axle_section, side_info=None):

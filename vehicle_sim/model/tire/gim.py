@@ -16,8 +16,8 @@ the road normal. Forces and moments act ON the tire at the contact point.
   wheel back toward its direction of travel).
 * my: rolling-resistance moment about the spin axis, opposing the spin.
 
-Steady-state law (brush model closed form, /work notes "Gim analytical tire")
-------------------------------------------------------------------------
+Steady-state law (the brush-model closed form Gim's model reduces to)
+--------------------------------------------------------------------
 Gim's slips are bounded 0..1: braking S_s = (V - R_e W)/V, S_a = tan(alpha);
 driving S_s = (R_e W - V)/(R_e W), S_a = (1 - S_s) tan(alpha). In kappa terms both are
 S_s = kappa / max(1, 1 + kappa), S_a = tan(alpha) / max(1, 1 + kappa) (kappa taken
@@ -29,15 +29,16 @@ relative to the direction of travel). With K_s = CSLIP, K_a = CALPHA:
      with zero slope at the critical slip (l_n = 0), continuous.
   M_z = -(l/6) K_a S_a l_n^3   (pneumatic trail l/6 at small slip, 0 when sliding)
   camber thrust F_yc = K_g gamma l_n^2 (3 - 2 l_n); the total |F| is then limited to mu F_z.
-  mu = mu0 - (mu0 - mu1) min(S, 1), S from the kinematic (sliding) slips.
+  mu = mu0 - (mu0 - mu1) min(S, 1), S = |(V_sx, v_y)| / max(|v_x|, |R_e W|, 1 m/s)
+  from the kinematic (sliding) slips; the 1 m/s floor only keeps mu defined at rest.
   M_y = -C_rr F_z R_l sgn(W), with sgn smoothed over |R_l W| < 0.1 m/s (rolling
   resistance vanishes with the rolling speed: no stick-slip chatter at rest).
   Contact length l = chord of the rigid disc at the deflection: 2 sqrt(2 R d - d^2).
   Effective rolling radius R_e = R - d/3; loaded radius R_l = R - d.
 Vertical: F_z = max(0, k_z d + c_z d'), and 0 whenever d <= 0 (loss of contact).
 
-Transient slip and low speed (the stiff mode, /work notes "Stability")
---------------------------------------------------------------------
+Transient slip and low speed (the stiff mode: wheel spin at low speed)
+---------------------------------------------------------------------
 States per corner: u, w = longitudinal and lateral deflection of the carcass (contact
 patch relative to the rim), m. Carcass springs k_x = K_s/sigma_x, k_y = K_a/sigma_y
 (sigma = relaxation length at small slip) with carcass dampers c = tau_c k, in series
@@ -63,11 +64,21 @@ displacement) and starts from rest. The decay rate of u is
 |v| k / (C_loc + c |v|) <= 1/tau_c at every speed and slip (without the carcass damper it
 is |v|/sigma, growing without bound and leaving AB2/AB3's region at high speed, and
 worse near the force peak where C_loc -> 0). tau_c = 10 ms: h lambda >= -0.2 at h = 2 ms.
+With the wheel spin inertia I known (from_config), the standstill wheel mode
+(k_x on m_w = I/R^2) is kept at omega_n <= 250 rad/s (40 Hz; sigma_x raised to
+C_s/(m_w 250^2) if needed: only for very stiff CSLIP/sigma or light wheels) and tau_c is
+reduced where needed so its damping ratio stays <= 0.8.
 Linearised wheel-spin / contact mode of a free-rolling wheel (spin inertia I, radius R,
 m_w = I/R^2, k = k_x): lambda^2 + b(|v|/sigma + c/m_w) lambda + b k/m_w = 0,
 b = 1/(1 + tau_c |v|/sigma). Explicit Euler needs c > h k at v = 0 (tau_c > h); the slow
 root tends to -K_s R^2/(I |v|), the fast one to -1/tau_c. ``rolling_eigenvalues``
 computes them; test_tire_stability checks them against each integrator's region.
+sedan_macpherson front wheel (I = 1.1 kg m^2, corner mass 362 kg, F_z = 3.56 kN), h lambda
+at h = 2 ms: wheel/contact mode -0.244 +- 0.195j at 0 m/s, -0.196 +- 0.163j at 5 m/s,
+-0.136 +- 0.077j at 30 m/s, -0.124 (+-0.03j) at 50 m/s; lateral contact mode
+-0.007 +- 0.052j at 0 m/s, real -0.09 / -0.015 at 30 m/s. All inside the regions of
+Euler, AB2 (real limit -1), AB3 (-0.545) and RK4; other limits: sliding -1/3,
+airborne relaxation -0.2, rolling-resistance ramp about -0.06.
 Full sliding: the deflection force cannot exceed mu F_z (the whole patch slides). The
 rate of q = |F_d|/(mu F_z) is limited to (1 - q)/(3h) (h = the integrator step): the state
 approaches the limit geometrically and is brought back to it when the limit shrinks
@@ -76,6 +87,10 @@ h lambda = -1/3, inside every offered method's region) instead of a hard project
 which makes the multistep methods chatter. Airborne (F_z = 0) the deflections relax to
 0 with tau_b = 10 ms. So a wheel that locks and stops springs the car back only by the
 carcass deflection mu F_z / k_x (~1 cm).
+
+Outputs slip_ratio / slip_angle are the transient slips kappa', alpha' implied by the
+deflections: equal to the kinematic slips in steady state, defined at rest (there they
+show a residual carcass deflection, e.g. after braking to a stop).
 
 Not modelled: camber moment, the Fx * lateral-deflection part of M_z, load-dependent
 stiffnesses (the Gim/UA set has constant K_s, K_a), turn slip.
@@ -91,6 +106,8 @@ from ..force_elements import per_corner
 DEFAULT_CARCASS_DAMPING_TIME = 0.010     # tau_c, s
 DEFAULT_SLIDING_RELAXATION_TIME = 0.010  # tau_b, s
 ROLLING_RESISTANCE_SPEED = 0.1           # m/s over which sgn(W) in M_y is smoothed
+MAX_WHEEL_MODE_DAMPING_RATIO = 0.8
+MAX_WHEEL_MODE_FREQUENCY = 250.0         # rad/s (40 Hz): h omega <= 0.5 at h = 2 ms
 DEFAULT_STEP = 0.002                     # s, if evaluate() is not given the step
 FRICTION_SLIP_SPEED = 1.0                # m/s: floor of the speed dividing the sliding
 #                                           velocity in the friction law (mu only)
@@ -118,7 +135,8 @@ class GimTire:
                  rolling_resistance, friction_static, friction_sliding,
                  relaxation_length_longitudinal, relaxation_length_lateral,
                  carcass_damping_time=DEFAULT_CARCASS_DAMPING_TIME,
-                 sliding_relaxation_time=DEFAULT_SLIDING_RELAXATION_TIME, width=None):
+                 sliding_relaxation_time=DEFAULT_SLIDING_RELAXATION_TIME, width=None,
+                 spin_inertia=None):
         def arr(v, name, positive=True):
             a = np.broadcast_to(np.asarray(v, dtype=float), (4,)).copy()
             bad = ~np.isfinite(a) | ((a <= 0.0) if positive else (a < 0.0))
@@ -138,6 +156,14 @@ class GimTire:
         self.sigma_x = arr(relaxation_length_longitudinal, 'relaxation_length_longitudinal')
         self.sigma_y = arr(relaxation_length_lateral, 'relaxation_length_lateral')
         self.tau_c = arr(carcass_damping_time, 'carcass_damping_time', positive=False)
+        if spin_inertia is not None:
+            # standstill wheel-spin mode = carcass spring k_x on m_w = I/R^2: bound its
+            # frequency (longitudinal relaxation length at least C_s/(m_w w_max^2)) and keep
+            # it at most moderately overdamped (tau_c <= 2 zeta_max / omega_n)
+            m_w = arr(spin_inertia, 'spin_inertia') / self.R0 ** 2
+            self.sigma_x = np.maximum(self.sigma_x, self.Ks / (m_w * MAX_WHEEL_MODE_FREQUENCY ** 2))
+            omega_n = np.sqrt(self.Ks / self.sigma_x / m_w)
+            self.tau_c = np.minimum(self.tau_c, 2.0 * MAX_WHEEL_MODE_DAMPING_RATIO / omega_n)
         self.tau_b = arr(sliding_relaxation_time, 'sliding_relaxation_time')
         self.width = None if width is None else arr(width, 'width')
         self.result = TireResult()
@@ -174,6 +200,7 @@ class GimTire:
             carcass_damping_time=p('carcass_damping_time', DEFAULT_CARCASS_DAMPING_TIME),
             sliding_relaxation_time=p('sliding_relaxation_time', DEFAULT_SLIDING_RELAXATION_TIME),
             width=p('width', 0.2),
+            spin_inertia=per_corner(cfg, 'wheel', 'spin_inertia', default=0.0) if _has_spin(cfg) else None,
         )
 
     def initial_states(self) -> np.ndarray:
@@ -193,8 +220,8 @@ class GimTire:
         v_x (4): wheel-centre velocity along the wheel heading in the road plane, m/s;
         v_y (4): lateral velocity of the contact centre in the road plane, + left, m/s;
         omega (4): spin rate, rad/s, + forward; camber (4): inclination, rad (module doc);
-        states (4, 2): [u, w]; h: integrator step (unused: the low-speed treatment
-        is step-independent). Returns ``out`` (default: the tire's own TireResult),
+        states (4, 2): [u, w]; h: integrator step, s (only sets the rate at which a
+        sliding deflection approaches the friction limit; default 2 ms). Returns ``out`` (default: the tire's own TireResult),
         state_derivative (4, 2) included."""
         r = self.result if out is None else out
         d = deflection
@@ -329,6 +356,13 @@ class GimTire:
         return out.fx.copy(), out.fy.copy(), out.mz.copy()
 
 
+def _has_spin(cfg) -> bool:
+    try:
+        return all(float(cfg['axles'][a]['wheel']['spin_inertia']) > 0 for a in ('front', 'rear'))
+    except (KeyError, TypeError, ValueError):
+        return False
+
+
 def rolling_eigenvalues(tire: GimTire, corner: int, speed: float, spin_inertia: float,
                         mass: float, fz: float, eps: float = 1e-6) -> np.ndarray:
     """Eigenvalues (1/s) of one free-rolling wheel on a point mass, linearised by finite
@@ -351,11 +385,9 @@ def rolling_eigenvalues(tire: GimTire, corner: int, speed: float, spin_inertia: 
                          -out.effective_rolling_radius[corner] * fx / spin_inertia,
                          fx / mass, fy / mass])
 
-    f0 = f(x0)
     jac = np.zeros((5, 5))
     for j in range(5):
         dx = np.zeros(5)
         dx[j] = eps * max(1.0, abs(x0[j]))
         jac[:, j] = (f(x0 + dx) - f(x0 - dx)) / (2.0 * dx[j])
-    del f0
     return np.linalg.eigvals(jac)

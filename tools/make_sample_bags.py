@@ -1,0 +1,140 @@
+#!/usr/bin/env python3
+"""Regenerate the sample bags in bags/ (deterministic: same code, same bytes).
+
+    .venv/bin/python tools/make_sample_bags.py [--out bags] [--only NAME ...]
+
+Bags (docs/REPLAY.md says how to replay each):
+  ecu_commands      sqlite3. An "ECU" log: std_msgs/Float32 commands on the ECU's own topic
+                    names (/ecu/steer_cmd normalized -1..1, /ecu/accel_pedal, /ecu/brake_pedal)
+                    at 50 Hz, epoch log times, plus the plant response recorded when it was
+                    validated (/vehicle/odom, imu, wheel_states, tire_states at 50 Hz) as the
+                    reference. Run setup (initial speed) in metadata custom_data.
+  step_steer        MCAP. `vehicle-sim run step-steer --decimate 5` (paper section 5, 80 km/h,
+                    ramp to the angle for 4 m/s^2), outputs at 100 Hz.
+  node_closed_loop  MCAP. The live node driven by the demo driver, recorded by the node
+                    (commands as received, applied inputs every step, outputs as published).
+                    Made by `--only node_closed_loop` under tools/hermetic (starts DDS).
+"""
+import argparse
+import math
+import shutil
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+ECU_T0_NS = 1_767_607_200_000_000_000      # 2026-01-05 10:00:00 UTC, the "bench" clock
+ECU_PERIOD_NS = 20_000_000                  # 50 Hz
+ECU_DURATION = 4.0                          # s
+ECU_INITIAL_SPEED = 15.0                    # m/s
+ECU_TOPICS = {'steering': '/ecu/steer_cmd', 'throttle': '/ecu/accel_pedal', 'brake': '/ecu/brake_pedal'}
+REFERENCE_RATE_HZ = 50.0
+
+
+def ecu_profile(t):
+    """(normalized steering, throttle, brake) the ECU commands at time t (s)."""
+    steer = 0.06 * math.sin(2.0 * math.pi * 0.5 * (t - 0.5)) if 0.5 <= t < 2.5 else 0.0
+    throttle = 0.25 if t < 3.0 else 0.0
+    brake = 0.3 if t >= 3.0 else 0.0
+    return steer, throttle, brake
+
+
+def make_ecu_commands(path):
+    """Commands via rosbags (a foreign logger), reference = replay of those commands."""
+    from vehicle_sim.replay import samples
+    from vehicle_sim.replay.pipeline import ReplayJob, replay_bag
+    from vehicle_sim.replay.reader import open_bag
+
+    store = samples.jazzy()
+    f32 = store.types['std_msgs/msg/Float32']
+    n = int(round(ECU_DURATION * 1e9 / ECU_PERIOD_NS))
+    commands = []
+    for i in range(n + 1):
+        t = ECU_T0_NS + i * ECU_PERIOD_NS
+        for ch, value in zip(('steering', 'throttle', 'brake'), ecu_profile(i * ECU_PERIOD_NS / 1e9)):
+            commands.append((ECU_TOPICS[ch], 'std_msgs/msg/Float32', t, f32(data=value)))
+    custom = {'vehicle_sim.vehicle': 'sedan_macpherson', 'vehicle_sim.integrator': 'ab2',
+              'vehicle_sim.step': '0.002', 'vehicle_sim.initial_speed': repr(ECU_INITIAL_SPEED),
+              'vehicle_sim.initial_pose': '[0.0, 0.0, 0.0]', 'vehicle_sim.road': 'flat'}
+    scratch = path.parent / f'.{path.name}.tmp'
+    for p in (scratch,):
+        if p.exists():
+            shutil.rmtree(p)
+    scratch.mkdir(parents=True)
+    cmd_bag = _write(scratch / 'commands', commands, custom)
+    # the plant's response to these commands, written at 50 Hz as the validated reference
+    entry = replay_bag(ReplayJob(
+        input=str(cmd_bag), output=str(scratch / 'response'), label='ecu', report_dir=str(scratch),
+        maps=dict(ECU_TOPICS), conventions={'steering': 'normalized'}, plots='none'))
+    if entry['status'] == 'error':
+        raise SystemExit(f'ecu_commands: {entry["error"]}')
+    keep = ('/vehicle/odom', '/vehicle/imu', '/vehicle/wheel_states', '/vehicle/tire_states')
+    period = int(round(1e9 / REFERENCE_RATE_HZ))
+    with open_bag(scratch / 'response') as bag:
+        data = bag.read(list(keep))
+    reference = []
+    for topic in keep:
+        d = data[topic]
+        for t, msg in zip(d.log_ns.tolist(), d.messages):
+            if (t - ECU_T0_NS) % period == 0:
+                reference.append((topic, d.msgtype, t, msg))
+    _write(path, sorted(commands + reference, key=lambda m: m[2]), custom)
+    shutil.rmtree(scratch)
+
+
+def _write(path, messages, custom):
+    """sqlite3 rosbag2 via rosbags (re-serializes: zero padding, deterministic)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from vehicle_sim.replay.samples import jazzy
+    store = jazzy()
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3)
+    for key, value in custom.items():
+        writer.set_custom_data(key, value)
+    writer.open()
+    conns = {}
+    for topic, type_name, t, msg in messages:
+        if topic not in conns:
+            conns[topic] = writer.add_connection(topic, type_name, typestore=store)
+        writer.write(conns[topic], t, bytes(store.serialize_cdr(msg, type_name)))
+    writer.close()
+    return path
+
+
+def make_step_steer(path):
+    from vehicle_sim.cli import main as cli
+    rc = cli(['run', 'step-steer', '--out', str(path), '--decimate', '5'])
+    if rc != 0:
+        raise SystemExit(f'step_steer: vehicle-sim run exited {rc}')
+
+
+def make_node_closed_loop(path):
+    script = REPO / 'vehicle_sim' / 'demo.py'
+    if not script.exists():
+        raise SystemExit('node_closed_loop: vehicle_sim/demo.py (node + demo driver) not available')
+    raise SystemExit('node_closed_loop: see docs/REPLAY.md for the recording command')
+
+
+MAKERS = {'ecu_commands': make_ecu_commands, 'step_steer': make_step_steer,
+          'node_closed_loop': make_node_closed_loop}
+DEFAULT = ('ecu_commands', 'step_steer')
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--out', type=Path, default=REPO / 'bags')
+    parser.add_argument('--only', nargs='+', choices=sorted(MAKERS), default=list(DEFAULT))
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    for name in args.only:
+        target = args.out / name
+        if target.exists():
+            shutil.rmtree(target)
+        MAKERS[name](target)
+        size = sum(p.stat().st_size for p in target.rglob('*') if p.is_file())
+        print(f'{target}: {size / 1024:.0f} KiB')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -105,6 +105,7 @@ class CommandInputs:
         self.received = dict.fromkeys(CHANNELS, 0)
         self.accepted = dict.fromkeys(CHANNELS, 0)
         self.deadman_released = False
+        self.last_reason = ''              # reason of the most recent count (for log lines)
         burst = self.max_rate / 10.0 + 1.0
         self._bucket = {c: [burst, None] for c in CHANNELS}   # [tokens, last refill time]
         self._burst = burst
@@ -244,6 +245,7 @@ class CommandInputs:
     # -- internals --------------------------------------------------------------------------
     def _count(self, channel, reason):
         self.counts[channel][reason] += 1
+        self.last_reason = reason
 
     def _accept(self, channel, now):
         self.last_time[channel] = now

@@ -1,8 +1,10 @@
-"""Measured convergence order of each integrator (issue: close to 1, 2, 3, 4 for euler,
-ab2, ab3, rk4) on a step steer at 80 km/h, by self-convergence: with solutions at h,
-h/2, h/4 the order is log2(|x_h - x_h/2| / |x_h/2 - x_h/4|), so no reference solution's
-own error enters. The steer is applied at t = 0 (on every grid) and held, so the
-inputs are the same function of time for every step size."""
+"""Measured convergence order of each integrator (close to 1, 2, 3, 4, 4 for euler, ab2,
+ab3, rk4, am-pece) on a step steer at 80 km/h on the default vehicle, by
+self-convergence: with solutions at h, h/2, h/4 the order is
+log2(|x_h - x_h/2| / |x_h/2 - x_h/4|), so no reference solution's own error enters.
+The steer is applied at t = 0 (on every grid) and held, so the inputs are the same
+function of time for every step size (a ramp sampled per step would add an O(h)
+input-sampling error common to all methods)."""
 
 import numpy as np
 import pytest
@@ -11,8 +13,8 @@ from vehicle_sim.model import VehicleModel
 from vehicle_sim.model.integrators import ORDERS
 
 
-def _final_state(integrator, h, T=0.8):
-    m = VehicleModel("sedan_macpherson", integrator=integrator, step=h, initial_speed=80 / 3.6)
+def _final_state(integrator, h, T=0.8, vehicle="sedan_macpherson"):
+    m = VehicleModel(vehicle, integrator=integrator, step=h, initial_speed=80 / 3.6)
     m.set_inputs(0.6, 0.3, 0.0)
     for _ in range(int(round(T / h))):
         m.step()
@@ -22,8 +24,8 @@ def _final_state(integrator, h, T=0.8):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("integrator,h,tolerance", [
-    ("euler", 0.002, 0.25), ("ab2", 0.002, 0.3), ("ab3", 0.002, 0.4),
-    ("rk4", 0.004, 0.8), ("am-pece", 0.004, 0.8)])
+    ("euler", 0.002, 0.25), ("ab2", 0.002, 0.25), ("ab3", 0.002, 0.3),
+    ("rk4", 0.002, 0.5), ("am-pece", 0.002, 0.5)])
 def test_measured_order(integrator, h, tolerance):
     x1, x2, x4 = (_final_state(integrator, hh) for hh in (h, h / 2, h / 4))
     scale = np.abs(x4) + 1e-3
@@ -31,5 +33,4 @@ def test_measured_order(integrator, h, tolerance):
     d2 = np.abs(x2 - x4) / scale
     k = int(np.argmax(d1))                     # the component with the largest error
     order = np.log2(d1[k] / d2[k])
-    expected = ORDERS[integrator]
-    assert abs(order - expected) <= tolerance, (integrator, order, d1, d2)
+    assert abs(order - ORDERS[integrator]) <= tolerance, (integrator, order, d1, d2)

@@ -1,6 +1,5 @@
 """The node with the real model (vehicle 'sedan_macpherson') driven over ROS topics."""
 import math
-import time
 
 import pytest
 
@@ -8,7 +7,7 @@ pytestmark = pytest.mark.ros
 
 rclpy = pytest.importorskip('rclpy')
 
-from node_harness import Harness, wait_for  # noqa: E402
+from test_node_harness import Harness  # noqa: E402
 
 
 @pytest.fixture(scope='module')

@@ -10,7 +10,7 @@ pytestmark = pytest.mark.ros
 rclpy = pytest.importorskip('rclpy')
 
 from fake_model import FakeModel  # noqa: E402
-from node_harness import Harness, wait_for  # noqa: E402
+from test_node_harness import Harness, wait_for  # noqa: E402
 
 
 def fake_factory(vehicle, integrator, step, road, initial_speed, initial_pose):
@@ -163,6 +163,12 @@ def test_recording_opens_with_rosbags(tmp_path):
     assert counts['/vehicle/cmd/throttle'] == h.node.inputs.received['throttle'] > 5
     assert counts['/diagnostics'] >= 1
     assert first_odom.header.frame_id == 'odom' and first_odom.child_frame_id == 'base_link'
+    # the ros2msg schemas are complete: mcap_ros2 (the Foxglove-style decoder) decodes everything
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(bag / 'rec_0.mcap', 'rb') as f:
+        decoded = sum(1 for _ in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages())
+    assert decoded == sum(counts.values())
 
 
 @pytest.mark.parametrize('signame', ['SIGINT', 'SIGTERM'])
@@ -218,3 +224,15 @@ def test_joy_convention(sim):
     send([0.5, 0.4, 1.0], [0])                                            # deadman released
     assert wait_for(lambda: list(sim.last['applied_inputs'].data)[1:] == [0.0, 0.5])
     assert sim.node.inputs.counts['joy']['deadman'] > 0
+
+
+def test_bad_configuration_exits_with_a_clear_error():
+    import subprocess
+    import sys
+    from vehicle_sim.live_bench import ros_environment
+    res = subprocess.run([sys.executable, '-m', 'vehicle_sim.node', '--ros-args', '-p', 'vehicle:=no_such_car'],
+                         env=ros_environment(), capture_output=True, text=True, timeout=30)
+    assert res.returncode == 1 and 'no_such_car' in res.stderr
+    res = subprocess.run([sys.executable, '-m', 'vehicle_sim.node', '--ros-args', '-p', 'step_size:=5.0'],
+                         env=ros_environment(), capture_output=True, text=True, timeout=30)
+    assert res.returncode == 1 and 'step_size' in res.stderr

@@ -113,6 +113,8 @@ def test_holds_eighty(cfg):
 
 def test_gear_constant_within_drive_torques(cfg):
     pt = Powertrain.from_config(cfg)
+    pt.update(np.zeros(4))                                # first update after reset: at rest -> 1st
+    assert pt.gear == 1
     w = np.full(4, 60.0)                                  # far above the up-shift speed in 1st
     for _ in range(5):
         pt.drive_torques(1.0, w, np.zeros(4))
@@ -123,6 +125,16 @@ def test_gear_constant_within_drive_torques(cfg):
     assert pt.gear == 2                                   # minimum interval between shifts
     pt.reset()
     assert pt.gear == 1 and pt.engine_speed == pt.idle_speed
+
+
+def test_starting_at_speed_selects_a_cruising_gear(cfg):
+    pt = Powertrain.from_config(cfg)
+    w = np.full(4, 40.0)                                  # ~42 km/h
+    pt.update(w)
+    n = pt.schedule_speed(w)
+    assert pt.gear > 1 and cfg['powertrain']['shift_down_speed'] < n < cfg['powertrain']['shift_up_speed']
+    assert pt.schedule_speed(w, pt.gear_index + 1 if pt.gear < len(pt.gear_ratios) else pt.gear_index) \
+        <= 1.1 * cfg['powertrain']['shift_down_speed'] or pt.gear == len(pt.gear_ratios)
 
 
 def test_brakes_capacity(cfg):
@@ -140,7 +152,7 @@ def test_engine_speed_follows_wheels_when_coupled(cfg):
     pt = Powertrain.from_config(cfg)
     w = np.full(4, 30.0)
     pt.update(w)
-    pt.drive_torques(1.0, w, np.zeros(4))
+    pt.drive_torques(0.1, w, np.zeros(4))                # light throttle: converter coupled
     expected = 30.0 * pt.gear_ratios[pt.gear_index] * pt.final_drive * RPM_PER_RAD_S
     assert pt.engine_speed == pytest.approx(expected)
     assert pt.torque_ratio == 1.0

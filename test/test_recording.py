@@ -160,3 +160,25 @@ def test_sigkill_leaves_readable_bag_and_repair_completes_it(tmp_path):
         values = [reader.deserialize(raw, c.msgtype).data for c, t, raw in reader.messages()]
     assert values == [float(k) for k in range(len(values))]
     assert repair(bag) == kept          # a complete bag is left alone
+
+
+def test_type_hashes_match_the_installed_interfaces():
+    """The RIHS01 hashes written into bags equal those of the installed ROS interfaces."""
+    import json
+    import re
+    from vehicle_sim.recording.writer import message_definition
+    types = {s.type_name for s in topics.OUTPUT_TOPICS}
+    for conv in ('float64', 'float32', 'joy'):
+        types |= {s.type_name for s in topics.command_topics(conv)}
+    checked = 0
+    for type_name in sorted(types):
+        pkg, _, name = type_name.split('/')
+        path = Path(sys.prefix) / 'share' / pkg / 'msg' / f'{name}.json'
+        if not path.is_file():
+            continue
+        text = path.read_text()
+        expected = re.search(r'"hash_string": "(RIHS01_[0-9a-f]+)"', text).group(1)
+        assert message_definition(type_name)[1] == expected, type_name
+        checked += 1
+    if not checked:
+        pytest.skip('no installed interface JSON files to compare with')

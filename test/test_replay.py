@@ -375,3 +375,39 @@ def test_without_matplotlib_report_says_so(reference_bag, tmp_path, monkeypatch)
                                'note': 'matplotlib not available (test); plots skipped'}
     assert not (tmp_path / 'out' / 'plots').exists()
     assert 'plots skipped' in (tmp_path / 'out' / 'report.md').read_text()
+
+
+def test_duration_and_rate_options(reference_bag, tmp_path):
+    rc, report = replay(reference_bag, '--duration', '0.5', '--rate', 'odom=50', '--rate', 'imu=250',
+                        out=tmp_path / 'out')
+    assert rc == 0
+    entry = report['bags'][0]
+    assert entry['steps'] == 250
+    counts = entry['output_messages']
+    assert counts['/vehicle/odom'] == 26          # t = 0 (initial) .. 0.5 s at 50 Hz
+    assert counts['/vehicle/imu'] == 126
+    assert counts['/vehicle/applied_inputs'] == 250
+    odom = next(s for s in entry['signals'] if s['name'] == '/vehicle/odom:twist.twist.linear.x')
+    # compared over the replayed span only; 50 Hz replay interpolated onto the 100 Hz reference
+    assert odom['n_compared'] == 51 and odom['n_excluded'] == 150
+    assert 0.0 < odom['rms'] < 1e-3 and odom['verdict'] == 'pass'
+    rc = cli_main(['replay', str(reference_bag), '--out', str(tmp_path / 'x'), '--rate', 'odom=300',
+                   '--model-factory', FAKE, '--plots', 'none'])
+    assert rc == 2                                  # 300 Hz does not divide 500 Hz
+
+
+def test_progress_bar_only_on_a_terminal():
+    import io
+    from vehicle_sim.replay.progress import Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+    tty, pipe = Tty(), io.StringIO()
+    for stream in (tty, pipe):
+        bar = Progress(100, label='bag', stream=stream, period=0.0)
+        for i in range(0, 101, 10):
+            bar.update(i)
+        bar.close()
+    assert '100.0%' in tty.getvalue() and tty.getvalue().endswith('\n')
+    assert pipe.getvalue() == ''

@@ -142,6 +142,8 @@ def test_extreme_inputs_stay_finite(tire):
                           0.002, out=TireResult())
         for name in TireResult.__slots__:
             assert np.all(np.isfinite(getattr(r, name))), name
+        assert np.all(np.hypot(r.fx, r.fy) <= tire.mu0 * r.fz * (1 + 1e-9) + 1e-9)   # any state
+        assert np.all(r.fz >= 0.0)
 
 
 def test_transient_state_converges_to_steady_slip(tire):
@@ -179,3 +181,20 @@ def test_evaluate_reuses_buffers(tire):
     r2 = tire.evaluate(np.full(4, 0.02), np.zeros(4), np.full(4, 5.0), np.zeros(4), np.full(4, 17.0),
                        np.zeros(4), tire.initial_states(), 0.002)
     assert r1 is r2 and id(r2.fx) == fx_id
+
+
+@pytest.mark.parametrize('vx,vy', [(10.0, 1.0), (10.0, 3.0), (10.0, 10.0), (2.0, 0.5), (0.0, 0.5)])
+def test_locked_wheel_sliding_force_opposes_sliding_velocity(tire, vx, vy):
+    """Locked wheel sliding with side slip: the transient states settle on the friction
+    limit with the force (nearly) opposite to the sliding velocity."""
+    d = np.full(4, FZ / tire.kz[0])
+    st = tire.initial_states()
+    r = TireResult()
+    h = 0.002
+    for _ in range(1500):
+        tire.evaluate(d, np.zeros(4), np.full(4, vx), np.full(4, vy), np.zeros(4), np.zeros(4), st, h, out=r)
+        st += h * r.state_derivative
+    assert np.hypot(r.fx[0], r.fy[0]) == pytest.approx(r.friction[0] * r.fz[0], rel=1e-3)
+    angle_force = np.degrees(np.arctan2(-r.fy[0], -r.fx[0]))
+    angle_slide = np.degrees(np.arctan2(vy, vx))
+    assert abs(angle_force - angle_slide) < 4.0

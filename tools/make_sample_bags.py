@@ -66,19 +66,15 @@ def make_ecu_commands(path):
     # the plant's response to these commands, written at 50 Hz as the validated reference
     entry = replay_bag(ReplayJob(
         input=str(cmd_bag), output=str(scratch / 'response'), label='ecu', report_dir=str(scratch),
-        maps=dict(ECU_TOPICS), conventions={'steering': 'normalized'}, plots='none'))
+        maps=dict(ECU_TOPICS), conventions={'steering': 'normalized'}, plots='none',
+        rates=dict.fromkeys(('odom', 'imu', 'wheel_states', 'tire_states'), REFERENCE_RATE_HZ)))
     if entry['status'] == 'error':
         raise SystemExit(f'ecu_commands: {entry["error"]}')
     keep = ('/vehicle/odom', '/vehicle/imu', '/vehicle/wheel_states', '/vehicle/tire_states')
-    period = int(round(1e9 / REFERENCE_RATE_HZ))
     with open_bag(scratch / 'response') as bag:
         data = bag.read(list(keep))
-    reference = []
-    for topic in keep:
-        d = data[topic]
-        for t, msg in zip(d.log_ns.tolist(), d.messages):
-            if (t - ECU_T0_NS) % period == 0:
-                reference.append((topic, d.msgtype, t, msg))
+    reference = [(topic, data[topic].msgtype, t, msg) for topic in keep
+                 for t, msg in zip(data[topic].log_ns.tolist(), data[topic].messages)]
     _write(path, sorted(commands + reference, key=lambda m: m[2]), custom)
     shutil.rmtree(scratch)
 

@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from vehicle_sim.live_bench import NodeProcess, spin_in_thread
+from vehicle_sim.live_bench import NodeProcess, spin_in_thread, stop_spinning
 
 TARGET_SPEED = 60.0 / 3.6       # m/s
 WHEELBASE = 2.7                 # m, for pure pursuit (the follower is a driver model, not the plant)
@@ -93,6 +93,8 @@ def add_arguments(parser):
     parser.add_argument('--duration', type=float, default=25.0, help='run time after the node is up, s')
     parser.add_argument('--vehicle', default='sedan_macpherson')
     parser.add_argument('--runs-dir', default='runs', help='parent of runs/<timestamp>/ (default ./runs)')
+    parser.add_argument('--realtime-priority', type=int, default=0,
+                        help="SCHED_FIFO priority for the node's stepping thread (0 = off; needs privileges)")
 
 
 def run(args):
@@ -112,7 +114,8 @@ def run(args):
     report = run_dir / 'node_timing.json'
     print(f'demo: starting vehicle_sim_node ({args.vehicle}), recording to {bag}', flush=True)
     node = NodeProcess({'vehicle': args.vehicle, 'record': str(bag), 'timing_report': str(report),
-                        'command_timeout': 1.0}, log_path=run_dir / 'node.log')
+                        'command_timeout': 1.0, 'realtime_priority': args.realtime_priority},
+                       log_path=run_dir / 'node.log')
     context = Context()
     rclpy.init(context=context)
     client = Node('demo_driver', namespace='/vehicle', context=context)
@@ -135,7 +138,7 @@ def run(args):
     pubs = {n: client.create_publisher(Float64, f'cmd/{n}', qos) for n in ('steering', 'throttle', 'brake')}
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(client)
-    spin_in_thread(executor)
+    spin_thread = spin_in_thread(executor)
     driver = Driver()
     rc = 1
     try:
@@ -164,10 +167,7 @@ def run(args):
         rc = 0
     finally:
         node_rc = node.stop()
-        executor.shutdown(timeout_sec=1.0)
-        client.destroy_node()
-        if context.ok():
-            rclpy.shutdown(context=context)
+        stop_spinning(context, executor, spin_thread, client)
     try:
         timing = json.loads(report.read_text())
     except (OSError, ValueError):

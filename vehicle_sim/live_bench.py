@@ -86,6 +86,17 @@ def spin_in_thread(executor):
     return th
 
 
+def stop_spinning(context, executor, thread, node):
+    """Shut the context down, then wait for the spin thread (a C++ executor thread still
+    alive at interpreter exit aborts the process), then release the node."""
+    import rclpy
+    if context.ok():
+        rclpy.shutdown(context=context)
+    thread.join(5.0)
+    executor.shutdown(timeout_sec=1.0)
+    node.destroy_node()
+
+
 def add_arguments(parser):
     parser.add_argument('--duration', type=float, default=60.0, help='measured run time, s (default 60)')
     parser.add_argument('--vehicle', default='sedan_macpherson', help='vehicle config name or path')
@@ -135,7 +146,7 @@ def run(args):
     pubs = {n: client.create_publisher(Float64, f'cmd/{n}', qos) for n in ('steering', 'throttle', 'brake')}
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(client)
-    spin_in_thread(executor)
+    spin_thread = spin_in_thread(executor)
     result = {}
     try:
         t_wait = time.monotonic() + 60.0
@@ -161,10 +172,7 @@ def run(args):
         result['rates_hz'] = {k: (n1[k] - n0[k]) / wall for k in counts}
     finally:
         rc = node.stop()
-        executor.shutdown(timeout_sec=1.0)
-        client.destroy_node()
-        if context.ok():
-            rclpy.shutdown(context=context)
+        stop_spinning(context, executor, spin_thread, client)
     result['node_exit_code'] = rc
     try:
         timing = json.loads(report_path.read_text())

@@ -165,8 +165,6 @@ class VehicleSimNode(Node):
             from vehicle_sim.recording.writer import AsyncBagWriter
             self.recorder = AsyncBagWriter(os.path.expanduser(p['record']))
             for spec in tp.command_topics(p['input_convention']) + tp.OUTPUT_TOPICS:
-                if spec.key == 'clock' and not self._publish_clock:
-                    continue
                 self._rec[spec.key] = self.recorder.add_topic(
                     self.resolve_topic_name(spec.name), spec.type_name, [tp.QOS_RECORDED])
 
@@ -330,19 +328,9 @@ class VehicleSimNode(Node):
                 logger.warn(f'{key}: undecodable message rejected', throttle_duration_sec=2.0)
                 return
             if not handler(msg, now):
-                logger.warn(f'{key}: command rejected ({self._last_reason(channel)}); holding the '
-                            'last valid value', throttle_duration_sec=2.0)
+                logger.warn(f'{key}: command rejected ({inputs.last_reason}); holding the last '
+                            'valid value', throttle_duration_sec=2.0)
         return callback
-
-    def _last_reason(self, channel):
-        counts = self.inputs.counts[channel]
-        prev = getattr(self, '_reason_prev', {})
-        snapshot = dict(counts)
-        changed = [r for r, n in snapshot.items() if n != prev.get((channel, r), 0)]
-        for r, n in snapshot.items():
-            prev[(channel, r)] = n
-        self._reason_prev = prev
-        return ', '.join(changed) or 'invalid'
 
     # ------------------------------------------------------------------------- services
     def _on_reset(self, request, response):
@@ -429,6 +417,8 @@ class VehicleSimNode(Node):
         self._wall_start = clock()
         deadline = self._wall_start + h
         prev_tick = None
+        next_gc = self._wall_start + 1.0
+        gc_count = 0
         while not self._stop.is_set():
             margin = self._params['spin_margin']
             remaining = deadline - clock()
@@ -463,6 +453,12 @@ class VehicleSimNode(Node):
             work = clock() - tick
             stats.add(0.0 if prev_tick is None else tick - prev_tick, late, work)
             prev_tick = tick
+            # Garbage collection on our terms: young generations once a second, everything once
+            # a minute, in the slack before the next deadline (a collection holds the GIL).
+            if tick >= next_gc and deadline - clock() > 0.0012:
+                gc_count += 1
+                gc.collect(2 if gc_count % 60 == 0 else 1)
+                next_gc = tick + 1.0
 
     def _step_once(self):
         """One model step, record applied inputs, publish what is due. False on divergence."""
@@ -572,7 +568,8 @@ class VehicleSimNode(Node):
         new_rejects = self.inputs.rejected_total() - prev[5]
         n_steps = self.step_time_n - prev[7]
         step_mean = (self.step_time_sum - prev[6]) / n_steps if n_steps else 0.0
-        timing_level = mo.WARN if (new_overruns or new_dropped) else mo.OK
+        # late ticks that were caught up are jitter; dropped steps mean sim time fell behind
+        timing_level = mo.WARN if new_dropped else mo.OK
         timing = {
             'sim_time_s': self.sim_time_ns / _NS,
             'step_time_mean_ms': step_mean * 1e3,
@@ -662,11 +659,16 @@ class VehicleSimNode(Node):
 
 
 def tune_runtime():
-    """GIL switch interval and GC settings for the 2 ms loop (see docs/NODE.md)."""
+    """GIL switch interval and GC settings for the 2 ms loop (see docs/NODE.md).
+
+    Measured (8 s, real model, recording): default thresholds (700) ran 12 young collections,
+    up to 2.6 ms each, at random points of the loop. Now the stepping thread collects in its
+    slack time (Stepper: gen 0-1 every second, all every minute) and the automatic
+    thresholds are a rarely reached safety net."""
     sys.setswitchinterval(0.0005)       # another thread holds the GIL at most ~0.5 ms
     gc.collect()
     gc.freeze()                         # startup objects out of the collector's way
-    gc.set_threshold(50000, 50, 1000)   # young collections rarer; full collections much rarer
+    gc.set_threshold(50000, 50, 1000)
 
 
 def main(args=None):

@@ -40,7 +40,7 @@ axles:
         spring_upper:     [-0.03380, 0.50770, 0.80850]
         damper_lower:     [-0.00546, 0.60678, 0.34850]
         damper_upper:     [-0.03500, 0.50340, 0.82850]
-      travel_range: [-0.10, 0.10]   # m, bump +
+      travel_range: [-0.14, 0.14]   # m, bump +
       steer_range: [-0.70, 0.70]    # rad
       static_toe: 0.001             # rad toe-in per wheel
       static_camber: -0.005         # rad
@@ -53,8 +53,8 @@ axles:
       damper:
         bump:    {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 57, 115, 229, 401, 630]}
         rebound: {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 134, 267, 535, 936, 1470]}
-      bump_stop: {clearance: 0.070, rate: 50000.0, cubic_rate: 5.0e6}   # m of damper compression, N/m, N/m^3
-      rebound_stop: {clearance: 0.080, rate: 80000.0}
+      bump_stop: {clearance: 0.070, rate: 1.0e5, cubic_rate: 2.0e8}   # m of damper compression, N/m, N/m^3
+      rebound_stop: {clearance: 0.080, rate: 1.5e5, cubic_rate: 1.0e8}
       antiroll_bar: {rate: 9000.0}  # N/m of wheel travel difference (plausible; CommonRoad's K_tsf is a DOT-model correction)
     unsprung:
       mass: 31.9                # m_uf = 4.371153 slug = 63.8 kg PER AXLE (m_s + 2*63.8 = m) -> per corner, kg
@@ -97,7 +97,7 @@ axles:
         spring_upper:     [-2.61390, 0.49200, 0.66960]
         damper_lower:     [-2.59890, 0.53200, 0.18460]
         damper_upper:     [-2.61390, 0.49200, 0.68960]
-      travel_range: [-0.10, 0.10]   # m
+      travel_range: [-0.14, 0.14]   # m
       static_toe: 0.002             # rad toe-in per wheel
       static_camber: -0.015         # rad (-0.86 deg)
       # K_sr = 1345 lbf/ft = 19629 N/m at the wheel; coil-over motion ratio 0.680 -> 19629 / 0.680^2
@@ -107,8 +107,8 @@ axles:
       damper:
         bump:    {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 107, 214, 428, 749, 1176]}
         rebound: {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 250, 499, 998, 1747, 2745]}
-      bump_stop: {clearance: 0.050, rate: 80000.0, cubic_rate: 1.0e7}
-      rebound_stop: {clearance: 0.060, rate: 120000.0}
+      bump_stop: {clearance: 0.050, rate: 1.0e5, cubic_rate: 2.0e8}
+      rebound_stop: {clearance: 0.060, rate: 1.5e5, cubic_rate: 1.0e8}
       antiroll_bar: {rate: 4000.0}  # N/m of wheel travel difference (plausible)
     unsprung:
       mass: 31.9                # m_ur per axle / 2, kg

@@ -39,7 +39,7 @@ axles:
         spring_upper:     [-0.035, 0.560, 0.620]   # coil-over top (body), through the upper arm
         damper_lower:     [-0.020, 0.600, 0.135]   # same coil-over
         damper_upper:     [-0.035, 0.560, 0.640]
-      travel_range: [-0.10, 0.10]
+      travel_range: [-0.14, 0.14]
       steer_range: [-0.70, 0.70]
       static_toe: 0.001             # rad toe-in per wheel (+0.06 deg)
       static_camber: -0.008         # rad (-0.46 deg), top of wheel inward
@@ -53,8 +53,8 @@ axles:
       damper:
         bump:    {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 118, 237, 474, 829, 1303]}    # m/s compression, N
         rebound: {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 276, 553, 1105, 1934, 3040]}  # m/s extension, N
-      bump_stop: {clearance: 0.050, rate: 80000.0, cubic_rate: 1.0e7}   # damper compression 50 mm = ~73 mm wheel travel
-      rebound_stop: {clearance: 0.060, rate: 120000.0}                  # m of damper extension, N/m
+      bump_stop: {clearance: 0.050, rate: 1.0e5, cubic_rate: 2.0e8}   # damper compression 50 mm = ~73 mm wheel travel
+      rebound_stop: {clearance: 0.060, rate: 1.5e5, cubic_rate: 1.0e8}                  # m of damper extension, N/m
       antiroll_bar: {rate: 10000.0}   # N/m of wheel travel difference: 22.5 kN m/rad roll stiffness
     unsprung:
       mass: 45.0                # per corner: wheel+tire 19, brake 9, upright+hub 11, half the arms 6, kg
@@ -81,14 +81,14 @@ axles:
       hardpoints:               # same 4-link axle as sedan_macpherson (roll steer -0.06 rad/rad: understeer)
         lower_link_chassis: [-2.200, 0.580, 0.170]
         lower_link_axle:    [-2.720, 0.580, 0.200]
-        upper_link_chassis: [-2.320, 0.450, 0.390]
+        upper_link_chassis: [-2.320, 0.450, 0.340]   # slopes down forward: side-view instant centre ~1.5 m ahead of the axle at 0.11 m -> ~36 % anti-lift under braking
         upper_link_axle:    [-2.620, 0.220, 0.400]
         wheel_center:       [-2.700, 0.750, 0.282]   # z = 0.3008 - 3411 N / 176.4 kN/m
         spring_lower:       [-2.760, 0.550, 0.250]
         spring_upper:       [-2.760, 0.550, 0.550]
         damper_lower:       [-2.860, 0.620, 0.210]
         damper_upper:       [-2.920, 0.600, 0.600]
-      travel_range: [-0.10, 0.10]
+      travel_range: [-0.14, 0.14]
       roll_range: [-0.12, 0.12]     # rad, + = left wheel up
       static_toe: 0.0
       static_camber: 0.0
@@ -99,8 +99,8 @@ axles:
       damper:
         bump:    {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 56, 111, 222, 389, 611]}
         rebound: {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 130, 259, 518, 907, 1425]}
-      bump_stop: {clearance: 0.080, rate: 50000.0, cubic_rate: 5.0e6}
-      rebound_stop: {clearance: 0.090, rate: 80000.0}
+      bump_stop: {clearance: 0.080, rate: 1.0e5, cubic_rate: 2.0e8}
+      rebound_stop: {clearance: 0.090, rate: 1.5e5, cubic_rate: 1.0e8}
       antiroll_bar: {rate: 0.0}     # none
     unsprung:
       mass: 58.0                # per corner: half of a live axle with diff (~70 kg) + wheel, tire, brake, kg

@@ -42,7 +42,7 @@ axles:
         spring_upper:     [-0.0338, 0.5643, 0.760] # spring upper seat at the top mount (chassis)
         damper_lower:     [-0.00546, 0.66338, 0.300]  # damper body at the knuckle (on the L->T axis)
         damper_upper:     [-0.035, 0.560, 0.780]   # damper rod at the top mount = strut_top
-      travel_range: [-0.10, 0.10]   # x0 fit range, m (bump +); beyond both stops
+      travel_range: [-0.14, 0.14]   # x0 fit range, m (bump +); beyond both stops
       steer_range: [-0.70, 0.70]    # x1 fit range, rad (inner wheel at lock ~0.6 rad)
       static_toe: 0.001             # rad per wheel, toe-in + (0.06 deg)
       static_camber: -0.005         # rad, top of wheel inward (-0.29 deg)
@@ -56,8 +56,8 @@ axles:
       damper:
         bump:    {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 65, 130, 300, 500, 750]}      # m/s compression, N
         rebound: {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 152, 304, 700, 1150, 1700]}  # m/s extension, N
-      bump_stop: {clearance: 0.070, rate: 50000.0, cubic_rate: 5.0e6}   # m of damper compression, N/m, N/m^3
-      rebound_stop: {clearance: 0.080, rate: 80000.0}                   # m of damper extension, N/m
+      bump_stop: {clearance: 0.070, rate: 1.0e5, cubic_rate: 2.0e8}   # m of damper compression, N/m, N/m^3
+      rebound_stop: {clearance: 0.080, rate: 1.5e5, cubic_rate: 1.0e8}                   # m of damper extension, N/m
       # roll stiffness from the bar = rate * track^2 = 12000 * 1.5^2 = 27 kN m/rad
       # (springs give 28.7e3 * 1.5^2 / 2 = 32 kN m/rad): front-biased roll stiffness
       antiroll_bar: {rate: 12000.0}   # N/m of wheel-centre travel difference L-R
@@ -89,15 +89,15 @@ axles:
         lower_link_chassis: [-2.200, 0.580, 0.170]
         lower_link_axle:    [-2.720, 0.580, 0.200]
         # upper links angled inward to the diff housing: lateral location of the axle;
-        # nearly parallel to the lower links in side view -> pinion pitch 0.003 rad per 50 mm
-        upper_link_chassis: [-2.320, 0.450, 0.390]
+        # converging forward with the lower links in side view (anti-lift, see below)
+        upper_link_chassis: [-2.320, 0.450, 0.340]   # slopes down forward: side-view instant centre ~1.5 m ahead of the axle at 0.11 m -> ~36 % anti-lift under braking
         upper_link_axle:    [-2.620, 0.220, 0.400]
         wheel_center:       [-2.700, 0.750, 0.285]   # z = 0.3008 - 2774 N / 176.4 kN/m
         spring_lower:       [-2.760, 0.550, 0.250]   # coil seat on the axle tube
         spring_upper:       [-2.760, 0.550, 0.550]   # coil upper seat (body)
         damper_lower:       [-2.860, 0.620, 0.210]   # damper eye on the axle
         damper_upper:       [-2.920, 0.600, 0.600]   # damper top (body)
-      travel_range: [-0.10, 0.10]   # axle bounce fit range, m
+      travel_range: [-0.14, 0.14]   # axle bounce fit range, m
       roll_range: [-0.12, 0.12]     # axle roll fit range, rad (+ = left wheel up)
       static_toe: 0.0
       static_camber: 0.0
@@ -109,8 +109,8 @@ axles:
       damper:
         bump:    {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 44, 88, 205, 340, 510]}
         rebound: {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 102, 205, 475, 780, 1150]}
-      bump_stop: {clearance: 0.080, rate: 50000.0, cubic_rate: 5.0e6}
-      rebound_stop: {clearance: 0.090, rate: 80000.0}
+      bump_stop: {clearance: 0.080, rate: 1.0e5, cubic_rate: 2.0e8}
+      rebound_stop: {clearance: 0.090, rate: 1.5e5, cubic_rate: 1.0e8}
       antiroll_bar: {rate: 0.0}     # none: the axle's spring base gives the rear roll stiffness
     unsprung:
       mass: 50.0                # per corner: half the axle beam+diff (~60 kg) + wheel, tire, brake, kg

@@ -42,7 +42,7 @@ axles:
         spring_upper:     [-0.0338, 0.5643, 0.760] # spring upper seat at the top mount (chassis)
         damper_lower:     [-0.00546, 0.66338, 0.300]  # damper body at the knuckle (on the L->T axis)
         damper_upper:     [-0.035, 0.560, 0.780]   # damper rod at the top mount = strut_top
-      travel_range: [-0.10, 0.10]   # x0 fit range, m (bump +); beyond both stops
+      travel_range: [-0.14, 0.14]   # x0 fit range, m (bump +); beyond both stops
       steer_range: [-0.70, 0.70]    # x1 fit range, rad (inner wheel at lock ~0.6 rad)
       static_toe: 0.001             # rad per wheel, toe-in + (0.06 deg)
       static_camber: -0.005         # rad, top of wheel inward (-0.29 deg)
@@ -56,8 +56,8 @@ axles:
       damper:
         bump:    {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 65, 130, 300, 500, 750]}      # m/s compression, N
         rebound: {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 152, 304, 700, 1150, 1700]}  # m/s extension, N
-      bump_stop: {clearance: 0.070, rate: 50000.0, cubic_rate: 5.0e6}   # m of damper compression, N/m, N/m^3
-      rebound_stop: {clearance: 0.080, rate: 80000.0}                   # m of damper extension, N/m
+      bump_stop: {clearance: 0.070, rate: 1.0e5, cubic_rate: 2.0e8}   # m of damper compression, N/m, N/m^3
+      rebound_stop: {clearance: 0.080, rate: 1.5e5, cubic_rate: 1.0e8}                   # m of damper extension, N/m
       # roll stiffness from the bar = rate * track^2 = 12000 * 1.5^2 = 27 kN m/rad
       # (springs give 28.7e3 * 1.5^2 / 2 = 32 kN m/rad): front-biased roll stiffness
       antiroll_bar: {rate: 12000.0}   # N/m of wheel-centre travel difference L-R
@@ -93,7 +93,7 @@ axles:
         spring_upper: [-2.620, 0.560, 0.540]   # body
         damper_lower: [-2.750, 0.640, 0.210]   # damper eye on the arm, behind the axle line
         damper_upper: [-2.800, 0.620, 0.600]   # body
-      travel_range: [-0.10, 0.10]   # m
+      travel_range: [-0.14, 0.14]   # m
       static_toe: 0.002             # rad toe-in per wheel
       static_camber: -0.010         # rad
       # 1.45 Hz with 244.86 kg sprung per corner: K_ride 20.3 kN/m -> K_wheel 23.0 kN/m;
@@ -105,8 +105,8 @@ axles:
       damper:
         bump:    {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 36, 72, 144, 253, 397]}
         rebound: {velocities: [0, 0.05, 0.1, 0.3, 0.6, 1.0], forces: [0, 84, 168, 337, 589, 926]}
-      bump_stop: {clearance: 0.070, rate: 50000.0, cubic_rate: 5.0e6}
-      rebound_stop: {clearance: 0.080, rate: 80000.0}
+      bump_stop: {clearance: 0.070, rate: 1.0e5, cubic_rate: 2.0e8}
+      rebound_stop: {clearance: 0.080, rate: 1.5e5, cubic_rate: 1.0e8}
       antiroll_bar: {rate: 6000.0}  # N/m of wheel travel difference: 13.5 kN m/rad
     unsprung:
       mass: 38.0                # per corner: wheel+tire 19, drum brake 6, hub 4, ~2/3 of the arm 9, kg

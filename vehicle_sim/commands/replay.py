@@ -32,6 +32,10 @@ def add_arguments(parser):
     parser.add_argument('--inputs', choices=('auto', 'applied', 'commands'), default='auto',
                         help='auto (default): the recorded /vehicle/applied_inputs if present and '
                              'no --map/--convention is given, else the command topics')
+    parser.add_argument('--rate', action='append', default=[], metavar='TOPIC=HZ',
+                        help='publish rate of an output (odom, imu, wheel_states, tire_states) in '
+                             'the response bag; default: the reference\'s own rate where the input '
+                             'bag has the topic, else the node\'s default (100 Hz)')
     parser.add_argument('--duration', type=float, default=None, metavar='S',
                         help='replay only the first S s of each bag (compared over that span)')
     parser.add_argument('--namespace', default='/vehicle', help='node namespace of the default topics')
@@ -60,6 +64,24 @@ def _pairs(items, option):
     return result
 
 
+def _rates(items):
+    keys = ('odom', 'imu', 'wheel_states', 'tire_states')
+    rates = {}
+    for item in items:
+        key, sep, value = item.partition('=')
+        key = key.strip()
+        if not sep or key not in keys:
+            raise ValueError(f'--rate {item!r}: expected TOPIC=HZ with TOPIC one of {", ".join(keys)}')
+        try:
+            hz = float(value)
+        except ValueError:
+            hz = float('nan')
+        if not hz > 0 or hz == float('inf'):
+            raise ValueError(f'--rate {item!r}: HZ must be a number > 0')
+        rates[key] = hz
+    return rates
+
+
 def _labels(bags):
     """Unique, stable names for the bags of a batch (output dir and plot dir names)."""
     from vehicle_sim.replay.report import safe_name
@@ -86,6 +108,7 @@ def main(args):
         from vehicle_sim.replay.pipeline import _parse_convention
         for ch, value in conventions.items():
             _parse_convention(ch, value)
+        rates = _rates(args.rate)
         if args.duration is not None and not args.duration > 0:
             raise ValueError(f'--duration must be > 0, got {args.duration}')
         if args.jobs < 1:
@@ -110,7 +133,7 @@ def main(args):
                       integrator=args.integrator, step=args.step, inputs=args.inputs,
                       maps=maps, conventions=conventions, namespace=args.namespace,
                       tolerances=tolerances, plots=args.plots if plots_ok else 'none',
-                      duration=args.duration,
+                      duration=args.duration, rates=rates,
                       model_factory=args.model_factory,
                       progress=args.jobs == 1 and sys.stderr.isatty())
             for bag, label in zip(args.bags, _labels(args.bags))]

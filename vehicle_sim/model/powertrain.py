@@ -16,7 +16,8 @@ Units: N m, rad/s; engine speeds in rpm (as in the YAML).
   (hysteresis), at most one shift per ``min_shift_interval`` s. The schedule speed is the
   turbine speed the mean of ALL FOUR wheel speeds would give (a vehicle-speed signal, as
   a TCU uses), so spinning driven wheels at launch do not trigger early upshifts and
-  gear hunting; the engine itself follows the driven wheels. Decided in
+  gear hunting; the engine itself follows the driven wheels. The first update()
+  after reset() picks the gear for the current speed directly. Decided in
   ``update()``, which the model calls ONCE per step (never in integrator stages), so
   the gear is constant within a step.
 * Driveline: wheel torque = T_e TR gear final eta (eta on traction, 1/eta on drag);
@@ -87,11 +88,23 @@ class Powertrain:
                    min_shift_interval=p.get('min_shift_interval', 1.0) or 1.0)
 
     def reset(self) -> None:
+        """First gear, engine at idle; the next update() selects the gear for the
+        current speed directly (a run may start at speed)."""
         self.gear_index = 0
         self.engine_speed = self.idle_speed          # rpm
         self.turbine_speed = 0.0                     # rpm
         self.torque_ratio = self.stall_torque_ratio
         self._since_shift = math.inf
+        self._fresh = True
+
+    def _initial_gear(self, wheel_spin_rate) -> int:
+        """Highest gear that keeps the schedule speed 10 % above the down-shift speed."""
+        best = 0
+        for g in range(self.gear_ratios.size):
+            n = self.schedule_speed(wheel_spin_rate, g)
+            if n > 1.1 * self.shift_down_speed and n < self.shift_up_speed:
+                best = g
+        return best
 
     @property
     def gear(self) -> int:
@@ -114,7 +127,10 @@ class Powertrain:
         n_t = self.schedule_speed(wheel_spin_rate)
         if not math.isfinite(n_t):
             return
-        if self._since_shift >= self.min_shift_interval:
+        if self._fresh:
+            self._fresh = False
+            self.gear_index = self._initial_gear(wheel_spin_rate)
+        elif self._since_shift >= self.min_shift_interval:
             if n_t > self.shift_up_speed and self.gear_index < self.gear_ratios.size - 1:
                 self.gear_index += 1
                 self._since_shift = 0.0

@@ -30,7 +30,9 @@ a ray), the contact direction is the penetration-weighted mean ray (so the norma
 turns smoothly as the wheel climbs a bump edge, instead of jumping from the ground
 to the edge) and the normal is from the contact point toward the wheel centre,
 with its component along the spin axis taken from the road's own gradient (lateral
-slope). Cost: see test_road.py (microseconds per call printed with -s).
+slope). A bump road uses the flat closed form while no wheel is within the bump's reach.
+Cost (4 wheels, CPU): flat ~10 us, sampled (near a bump, profile roads) ~100 us per
+call; test_road.py prints them with -s.
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ class ContactResult:
     radial compression (m, <= 0 airborne); forward (4,3) = wheel heading in the road
     plane (spin_axis x normal, normalised); lateral (4,3) = normal x forward (left);
     inclination (4) = camber angle, rad, + when the top of the wheel leans to its left
-    (asin(-spin_axis . normal)); height (4) road height under the contact point."""
+    (asin(-spin_axis . normal))."""
 
     __slots__ = ('contact_point', 'normal', 'deflection', 'forward', 'lateral', 'inclination')
 

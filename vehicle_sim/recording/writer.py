@@ -27,7 +27,6 @@ from mcap.records import Channel, Footer, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer as McapWriter
 
-from .topics import qos_dict
 
 ROSBAG2_VERSION = 9          # rosbag2 Jazzy metadata version
 ROS_DISTRO = 'jazzy'         # message definitions are Jazzy's (rosbags Stores.ROS2_JAZZY)

@@ -51,6 +51,7 @@ class ReplayJob:
     tolerances: str = None           # tolerance file path (None: shipped defaults)
     plots: str = 'all'               # 'all', 'failed', 'none'
     duration: object = None          # replay only the first `duration` s (None: the whole bag)
+    rates: dict = field(default_factory=dict)   # output key -> Hz (overrides reference/defaults)
     model_factory: str = None        # 'module:callable' or 'file.py:callable' (tests)
     progress: bool = False
 
@@ -109,8 +110,15 @@ def default_rates():
     return {k: float(table.get(k, v)) for k, v in FALLBACK_RATES_HZ.items()}
 
 
-def _schedule_for(key, topic, type_name, reference, t0_ns, h_ns, rates):
-    """Publish period/phase: the reference's own step grid if it has one, else the default rate."""
+def _schedule_for(key, topic, type_name, reference, t0_ns, h_ns, rates, forced=None):
+    """Publish period/phase: ``forced`` Hz if given, else the reference's own step grid if it
+    has one, else the default rate."""
+    if forced is not None:
+        period = int(round(NS / (forced * h_ns)))
+        if period < 1 or abs(period * h_ns * forced - NS) > 1e-6 * NS:
+            raise BagError(topic, f'--rate {key}={forced:g}: must divide the step rate '
+                                  f'{NS / h_ns:g} Hz')
+        return ScheduledTopic(key, topic, type_name, period, 0)
     if reference is not None and len(reference.messages) >= 2:
         from .signals import message_times
         rel = message_times(reference) - np.int64(t0_ns)
@@ -386,7 +394,8 @@ def _replay(job, entry):
         for key in REFERENCE_KEYS:
             spec = output_topic(key)
             topic = resolve(spec.name, ns)
-            sched = _schedule_for(key, topic, spec.type_name, data.get(topic), t0, h_ns, rates)
+            sched = _schedule_for(key, topic, spec.type_name, data.get(topic), t0, h_ns, rates,
+                                  job.rates.get(key))
             handle = writer.add_topic(topic, spec.type_name, QOS_RECORDED)
             schedule.append((sched, handle))
             if topic in data:

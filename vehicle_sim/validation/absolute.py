@@ -869,9 +869,10 @@ class AbsoluteVehicle:
             if not sol.success:
                 raise RuntimeError(f'absolute-coordinate reference failed at t = {sol.t[-1]:.4f}: {sol.message}')
             self.n_evaluations += sol.nfev
-            sel = (t_eval >= a) & ((t_eval < b) | ((b == duration) & (t_eval <= b)))
+            last = b >= breaks[-1]
+            sel = (t_eval >= a) & ((t_eval < b) | last)
             if np.any(sel):
-                xs[sel] = sol.sol(t_eval[sel]).T
+                xs[sel] = sol.sol(np.clip(t_eval[sel], a, b)).T
             x = sol.y[:, -1]
         out = {}
         for i, t in enumerate(t_eval):

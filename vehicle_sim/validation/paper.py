@@ -18,7 +18,7 @@ from ..model.scenarios import KMH, Scenario, make_scenario, run_scenario
 METHODS = ('euler', 'ab2', 'ab3', 'rk4', 'am-pece')
 PAPER_STEPS = (0.001, 0.002, 0.003, 0.004, 0.006)
 #: signals compared per scenario (paper Figs 7-8 / 9-10)
-SIGNALS = {'bump': ('z', 'az'), 'bump-large': ('pitch', 'az'), 'step-steer': ('yaw_rate', 'ay')}
+SIGNALS = {'bump': ('pitch', 'az'), 'bump-large': ('pitch', 'az'), 'step-steer': ('yaw_rate', 'ay')}
 #: the paper's tables: wall time (s) on an HP9000/750, 'X' = no solution
 PAPER_TABLE = {
     'bump-large': {'euler': [3.77, 1.95, 1.21, 1.08, 0.71], 'ab2': [3.72, 1.99, 1.21, 1.02, 0.71],
@@ -109,7 +109,7 @@ def find_steer_angle(vehicle='sedan_macpherson', target=4.0, guess_gain=None, to
     y0 = lateral(a0)
     hist = [(a0, y0)]
     a1 = a0 * target / y0
-    for _ in range(max_runs - 1):
+    for _ in range(max_runs - 1 if max_runs > 1 else 0):
         y1 = lateral(a1)
         hist.append((a1, y1))
         if abs(y1 - target) <= tol * target:

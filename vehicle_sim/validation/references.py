@@ -392,3 +392,21 @@ def bicycle_with_roll(p: dict, coeffs: dict, roll_gradient: float, camber_stiffn
     return dict(base, understeer_gradient=kus, understeer_gradient_deg_per_g=math.degrees(kus * GRAVITY),
                 lateral_acceleration_gain=ay_gain, yaw_rate_gain=ay_gain / u, roll_gradient=roll_gradient,
                 roll_understeer=dK)
+
+
+def quarter_car_decay(q: dict, c_bump: float, c_rebound: float, z0: float = 0.003, duration: float = 4.0):
+    """Free decay of the 2-DOF quarter car with a bilinear damper (wheel-referred slopes
+    c_bump in compression, c_rebound in extension), analysed by ``free_decay`` exactly like
+    the plant's signal, so asymmetric-damper effects on the estimator cancel out."""
+    from scipy.integrate import solve_ivp
+    ms, mu, ks, kt = q['sprung_mass'], q['unsprung_mass'], q['wheel_rate'], q['tire_rate']
+
+    def f(t, y):
+        zs, zu, vs, vu = y
+        rel = vu - vs                                  # > 0: compression (bump)
+        fd = (c_bump if rel > 0 else c_rebound) * rel
+        fs = ks * (zu - zs) + fd                       # on the body, up
+        return [vs, vu, fs / ms, (-fs - kt * zu) / mu]
+    t = np.linspace(0.0, duration, int(duration * 1000) + 1)
+    sol = solve_ivp(f, (0, duration), [z0, 0.0, 0.0, 0.0], t_eval=t, rtol=1e-9, atol=1e-12, max_step=0.002)
+    return free_decay(sol.t, sol.y[0])

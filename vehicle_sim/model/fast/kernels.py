@@ -79,7 +79,8 @@ I_NQ, I_SPIN0, I_PINION, I_DUMMY, I_STEERED, I_NPOW, I_NMAP, I_ROAD_FLAT = range
 I_VAR = 8              # var (4, 2) row-major: corner variable -> index in q (dummy if unused)
 I_BTN = 16             # damper bump table lengths per corner (4)
 I_RTN = 20             # damper rebound table lengths per corner (4)
-N_I = 24
+I_COLS = 24            # (10, 3) nonzero Jacobian columns of each body, -1 padded
+N_I = 54
 
 
 def int_index(name_offset):
@@ -172,13 +173,24 @@ def _table(xs, ys, n, v, slope):
 
 # ------------------------------------------------------------------------- suspension surrogate
 @jit
-def surrogate_evaluate(x, mono, mid, scale, clip_lo, clip_hi, npow, val, d1, d2, oor):
+def surrogate_evaluate(x, mono_t, mid, scale, clip_lo, clip_hi, npow, val, d1, d2, oor):
     """suspension.surrogate.CornerSurrogates.evaluate for the four corners.
 
-    x (4, 2) corner variables; mono (4, 21 * npow, npow) monomial coefficients in the scaled
-    variable t; fills val (4, 21), d1 (4, 21, 2), d2 (4, 21, 2, 2) and oor (4,) bool."""
+    x (4, 2) corner variables; mono_t (4, npow, npow, 21): the surrogate's monomial
+    coefficients ``_mono`` (4, 21 * npow, npow) re-ordered [corner, x1 power, x0 power,
+    channel] so both contractions run over contiguous rows (vectorisable without
+    re-associating any sum); fills val (4, 21), d1 (4, 21, 2), d2 (4, 21, 2, 2), oor (4,)."""
+    nr = 21 * npow
     pw = np.zeros((2, 3, npow))     # [variable, derivative order, power]
-    a = np.zeros((21 * npow, 3))
+    a0 = np.empty(nr)
+    a1 = np.empty(nr)
+    a2 = np.empty(nr)
+    r00 = np.empty(21)
+    r01 = np.empty(21)
+    r02 = np.empty(21)
+    r10 = np.empty(21)
+    r11 = np.empty(21)
+    r20 = np.empty(21)
     for c in range(4):
         for v in range(2):
             xv = x[c, v]
@@ -196,49 +208,55 @@ def surrogate_evaluate(x, mono, mid, scale, clip_lo, clip_hi, npow, val, d1, d2,
                 pw[v, 1, m] = pw[v, 0, m - 1] * m
             for m in range(2, npow):
                 pw[v, 2, m] = pw[v, 0, m - 2] * (m * (m - 1.0))
-        # sum over the x1 powers (all three derivative orders)
-        mc = mono[c]
-        for row in range(21 * npow):
-            s0 = 0.0
-            s1 = 0.0
-            s2 = 0.0
-            for j in range(npow):
-                cf = mc[row, j]
-                s0 += cf * pw[1, 0, j]
-                s1 += cf * pw[1, 1, j]
-                s2 += cf * pw[1, 2, j]
-            a[row, 0] = s0
-            a[row, 1] = s1
-            a[row, 2] = s2
-        # sum over the x0 powers; chain rule d/dt -> d/dx
+        # sum over the x1 powers (derivative orders 0, 1, 2), rows = (x0 power, channel)
+        mc = mono_t[c]
+        for r in range(nr):
+            a0[r] = 0.0
+            a1[r] = 0.0
+            a2[r] = 0.0
+        for j in range(npow):
+            p0 = pw[1, 0, j]
+            p1 = pw[1, 1, j]
+            p2 = pw[1, 2, j]
+            mj = mc[j]
+            for i in range(npow):
+                for k in range(21):
+                    cf = mj[i, k]
+                    r = i * 21 + k
+                    a0[r] += cf * p0
+                    a1[r] += cf * p1
+                    a2[r] += cf * p2
+        # sum over the x0 powers
+        for k in range(21):
+            r00[k] = 0.0
+            r01[k] = 0.0
+            r02[k] = 0.0
+            r10[k] = 0.0
+            r11[k] = 0.0
+            r20[k] = 0.0
+        for i in range(npow):
+            q0 = pw[0, 0, i]
+            q1 = pw[0, 1, i]
+            q2 = pw[0, 2, i]
+            for k in range(21):
+                r = i * 21 + k
+                r00[k] += a0[r] * q0
+                r01[k] += a0[r] * q1
+                r02[k] += a0[r] * q2
+                r10[k] += a1[r] * q0
+                r11[k] += a1[r] * q1
+                r20[k] += a2[r] * q0
+        # chain rule d/dt -> d/dx
         s0x = scale[c, 0]
         s1x = scale[c, 1]
         for k in range(21):
-            r00 = 0.0
-            r01 = 0.0
-            r02 = 0.0
-            r10 = 0.0
-            r11 = 0.0
-            r20 = 0.0
-            base = k * npow
-            for i in range(npow):
-                a0 = a[base + i, 0]
-                a1 = a[base + i, 1]
-                q0 = pw[0, 0, i]
-                q1 = pw[0, 1, i]
-                r00 += a0 * q0
-                r01 += a0 * q1
-                r02 += a0 * pw[0, 2, i]
-                r10 += a1 * q0
-                r11 += a1 * q1
-                r20 += a[base + i, 2] * q0
-            val[c, k] = r00
-            d1[c, k, 0] = r01 * s0x
-            d1[c, k, 1] = r10 * s1x
-            d2[c, k, 0, 0] = r02 * (s0x * s0x)
-            d2[c, k, 0, 1] = r11 * (s1x * s0x)
-            d2[c, k, 1, 0] = r11 * (s1x * s0x)
-            d2[c, k, 1, 1] = r20 * (s1x * s1x)
+            val[c, k] = r00[k]
+            d1[c, k, 0] = r01[k] * s0x
+            d1[c, k, 1] = r10[k] * s1x
+            d2[c, k, 0, 0] = r02[k] * (s0x * s0x)
+            d2[c, k, 0, 1] = r11[k] * (s1x * s0x)
+            d2[c, k, 1, 0] = r11[k] * (s1x * s0x)
+            d2[c, k, 1, 1] = r20[k] * (s1x * s1x)
 
 
 # ------------------------------------------------------------------------- road (flat)
@@ -315,18 +333,24 @@ def gim_tire(tp, h, d_, drate, vx_, vy_, omega, camber, states,
         kap = max(sd, -1.0) * g * direction
         tan_a = kasa * tp[TP_INV_KA, k] * g
         lf = vabs / max(ln2, 1e-3)
-        du = (vsx - vabs * kap) / (1.0 + tp[TP_TC_SX, k] * lf)
-        dw = (-vy - vabs * tan_a) / (1.0 + tp[TP_TC_SY, k] * lf)
+        bx = 1.0 / (1.0 + tp[TP_TC_SX, k] * lf)
+        by = 1.0 / (1.0 + tp[TP_TC_SY, k] * lf)
+        du = (vsx - vabs * kap) * bx
+        dw = (-vy - vabs * tan_a) * by
+        # full sliding: limit the rate of q = |F_d|/(mu F_z) to (1 - q)/(3h), the excess
+        # removed along m = (b_x F_dx, b_y F_dy)
         n0 = tp[TP_KX, k] * fdx
         n1 = tp[TP_KY, k] * fdy
-        nn = n0 * n0 + n1 * n1
+        m0 = bx * fdx
+        m1 = by * fdy
+        mn = m0 * n0 + m1 * n1
         g_den = math.hypot(fdx, fdy) * max(mufz, 1e-300)
         rate_q = (n0 * du + n1 * dw) / max(g_den, 1e-300)
         excess = rate_q - (1.0 - q) * inv3h
-        excess = excess * (1.0 if (excess > 0.0 and nn > 0.0) else 0.0)
-        corr = excess * g_den / max(nn, 1e-300)
-        du -= corr * n0
-        dw -= corr * n1
+        excess = excess * (1.0 if (excess > 0.0 and mn > 0.0) else 0.0)
+        corr = excess * g_den / max(mn, 1e-300)
+        du -= corr * m0
+        dw -= corr * m1
         if fz <= 0.0:                       # airborne: relax to the unstrained state
             du = -u * tp[TP_INV_TB, k]
             dw = -w * tp[TP_INV_TB, k]
@@ -465,7 +489,7 @@ def kinematics(x, W, K, I, oor):
         for j in range(2):
             X[k, j] = qx[var[k, j]]
             Xd[k, j] = qdx[var[k, j]]
-    surrogate_evaluate(X, K[c[K_MONO]:c[K_MONO] + 4 * 21 * npow * npow].reshape((4, 21 * npow, npow)),
+    surrogate_evaluate(X, K[c[K_MONO]:c[K_MONO] + 4 * 21 * npow * npow].reshape((4, npow, npow, 21)),
                        K[c[K_SMID]:c[K_SMID] + 8].reshape((4, 2)),
                        K[c[K_SSCALE]:c[K_SSCALE] + 8].reshape((4, 2)),
                        K[c[K_SCLO]:c[K_SCLO] + 8].reshape((4, 2)),
@@ -911,43 +935,47 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
                 sj += J[b, i, j]
                 smr += m[b] * rho[b, i] * rho[b, j]
             Mg[3 + i, 3 + j] = Jch[i, j] + sj + (mr2 if i == j else 0.0) - smr
-    # JR = J R_q, P_g, M_p, tau (bodies' inertia forces projected on q)
-    JR = np.empty((10, 3, nq))
-    for b in range(10):
-        for i in range(3):
-            for n in range(nq):
-                JR[b, i, n] = J[b, i, 0] * R[b, 0, n] + J[b, i, 1] * R[b, 1, n] + J[b, i, 2] * R[b, 2, n]
+    # P_g, M_p (eq. 7) over each body's nonzero Jacobian columns (<= 3: its corner's
+    # variables and spin, or the pinion), JR = J R_q
+    cols = I[ic + I_COLS:ic + I_COLS + 30].reshape((10, 3))
+    JR = np.empty((10, 3, 3))
     Mp = np.zeros((nq, nq))
     for n in range(nq):
-        for i in range(3):
-            smt = 0.0
-            for b in range(10):
-                smt += m[b] * T[b, i, n]
-            Pg[n, i] = smt
-        for i in range(3):
-            s = 0.0
-            for b in range(10):
-                # (m T)^T rho~ column i: sum_l m T[l] rho~[l, i]
-                r0 = rho[b, 0]
-                r1 = rho[b, 1]
-                r2 = rho[b, 2]
-                if i == 0:
-                    mts = m[b] * T[b, 1, n] * r2 - m[b] * T[b, 2, n] * r1
-                elif i == 1:
-                    mts = -m[b] * T[b, 0, n] * r2 + m[b] * T[b, 2, n] * r0
-                else:
-                    mts = m[b] * T[b, 0, n] * r1 - m[b] * T[b, 1, n] * r0
-                s += JR[b, i, n] - mts
-            Pg[n, 3 + i] = s
-    for a in range(nq):
-        for n in range(a, nq):
-            s = 0.0
-            for b in range(10):
-                mb = m[b]
+        for j in range(6):
+            Pg[n, j] = 0.0
+    for b in range(10):
+        mb = m[b]
+        r0 = rho[b, 0]
+        r1 = rho[b, 1]
+        r2 = rho[b, 2]
+        for ca in range(3):
+            a = cols[b, ca]
+            if a < 0:
+                continue
+            for i in range(3):
+                JR[b, i, ca] = J[b, i, 0] * R[b, 0, a] + J[b, i, 1] * R[b, 1, a] + J[b, i, 2] * R[b, 2, a]
+            t0 = mb * T[b, 0, a]
+            t1 = mb * T[b, 1, a]
+            t2 = mb * T[b, 2, a]
+            Pg[a, 0] += t0
+            Pg[a, 1] += t1
+            Pg[a, 2] += t2
+            # JR^T - (m T)^T rho~
+            Pg[a, 3] += JR[b, 0, ca] - (t1 * r2 - t2 * r1)
+            Pg[a, 4] += JR[b, 1, ca] - (-t0 * r2 + t2 * r0)
+            Pg[a, 5] += JR[b, 2, ca] - (t0 * r1 - t1 * r0)
+        for ca in range(3):
+            a = cols[b, ca]
+            if a < 0:
+                continue
+            for cn_ in range(3):
+                n = cols[b, cn_]
+                if n < 0:
+                    continue
+                s = 0.0
                 for i in range(3):
-                    s += T[b, i, a] * (mb * T[b, i, n]) + R[b, i, a] * JR[b, i, n]
-            Mp[a, n] = s
-            Mp[n, a] = s
+                    s += T[b, i, a] * (mb * T[b, i, n]) + R[b, i, a] * JR[b, i, cn_]
+                Mp[a, n] += s
     f_b = np.empty((10, 3))
     n_b = np.empty((10, 3))
     jw = np.empty(3)
@@ -985,14 +1013,17 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
     Fg[3] = -tmp[0, 0] + sn0
     Fg[4] = -tmp[0, 1] + sn1
     Fg[5] = -tmp[0, 2] + sn2
+    sT = np.zeros(nq)
+    sR = np.zeros(nq)
+    for b in range(10):
+        for ca in range(3):
+            a = cols[b, ca]
+            if a < 0:
+                continue
+            sT[a] += T[b, 0, a] * f_b[b, 0] + T[b, 1, a] * f_b[b, 1] + T[b, 2, a] * f_b[b, 2]
+            sR[a] += R[b, 0, a] * n_b[b, 0] + R[b, 1, a] * n_b[b, 1] + R[b, 2, a] * n_b[b, 2]
     for n in range(nq):
-        s = 0.0
-        sr = 0.0
-        for b in range(10):
-            for i in range(3):
-                s += T[b, i, n] * f_b[b, i]
-                sr += R[b, i, n] * n_b[b, i]
-        tau[n] = Q[n] + s + sr
+        tau[n] = Q[n] + sT[n] + sR[n]
 
     # --- reduction (eq. 8-9): M_p^-1 by Cholesky on [G^T | P_g | tau], 2x2 W, 6x6 chassis
     Lc = np.zeros((nq, nq))

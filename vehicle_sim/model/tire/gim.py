@@ -84,7 +84,8 @@ rate of q = |F_d|/(mu F_z) is limited to (1 - q)/(3h) (h = the integrator step):
 approaches the limit geometrically and is brought back to it when the limit shrinks
 (load or friction drop), with a continuous right-hand side (eigenvalue -1/(3h):
 h lambda = -1/3, inside every offered method's region) instead of a hard projection,
-which makes the multistep methods chatter. Airborne (F_z = 0) the deflections relax to
+which makes the multistep methods chatter. The excess rate is removed along the
+direction that makes the steady sliding force oppose the sliding velocity. Airborne (F_z = 0) the deflections relax to
 0 with tau_b = 10 ms. So a wheel that locks and stops springs the car back only by the
 carcass deflection mu F_z / k_x (~1 cm).
 
@@ -269,23 +270,29 @@ class GimTire:
 
         # transient deflection rates (carcass spring-damper in series with the contact)
         lf = vabs / np.maximum(ln2, 1e-3)             # |v| K / C_loc
-        du = (vsx - vabs * kap) / (1.0 + self._tc_sx * lf)
-        dw = (-v_y - vabs * tan_a) / (1.0 + self._tc_sy * lf)
+        bx = 1.0 / (1.0 + self._tc_sx * lf)
+        by = 1.0 / (1.0 + self._tc_sy * lf)
+        du = (vsx - vabs * kap) * bx
+        dw = (-v_y - vabs * tan_a) * by
 
         # full sliding: the deflection force stays within the friction limit. The rate of
         # q = |F_d|/(mu F_z) is limited to (1 - q)/(3h): the state approaches the limit
         # geometrically (continuous rate, eigenvalue -1/(3h)) and returns to it from outside.
+        # The excess is removed along m = (b_x F_dx, b_y F_dy), so that in steady sliding
+        # (remaining rate 0 <=> rate || m) the force is parallel to the sliding velocity.
         n0 = self.kx * fdx                            # gradient of |F_d|^2 / 2 in (u, w)
         n1 = self.ky * fdy
-        nn = n0 * n0 + n1 * n1
+        m0 = bx * fdx
+        m1 = by * fdy
+        mn = m0 * n0 + m1 * n1
         g_den = np.hypot(fdx, fdy) * np.maximum(mufz, 1e-300)
         rate_q = (n0 * du + n1 * dw) / np.maximum(g_den, 1e-300)
         inv3h = 1.0 / (3.0 * (h if h else DEFAULT_STEP))
         excess = rate_q - (1.0 - q) * inv3h
-        excess *= (excess > 0.0) & (nn > 0.0)
-        corr = excess * g_den / np.maximum(nn, 1e-300)
-        du -= corr * n0
-        dw -= corr * n1
+        excess *= (excess > 0.0) & (mn > 0.0)
+        corr = excess * g_den / np.maximum(mn, 1e-300)
+        du -= corr * m0
+        dw -= corr * m1
         air = fz <= 0.0                               # airborne: relax to the unstrained state
         if air.any():
             du[air] = -u[air] * self._inv_tb[air]

@@ -1,4 +1,4 @@
-"""In-process harness for the node tests: the node + a test client in one private context,
+"""Helper module (no tests) for the node tests: the node + a test client in one private context,
 spun by one executor in a background thread."""
 import collections
 import threading

@@ -1,0 +1,109 @@
+"""The compiled derivative (vehicle_sim.model.fast) equals VehicleModel._derivative.
+
+Per component to 1e-9 relative (absolute floor 1e-9 x the output's largest magnitude), on
+states from short simulations with steering, throttle and brake plus stressed copies
+(airborne, sliding, locked, beyond the fit range), for every shipped vehicle, on a flat
+road and on a bump; with numba (if installed) and as plain Python (VEHICLE_SIM_JIT=0, in
+a subprocess). A failure names the output that differs (e.g. ``xdot.qd[3]``,
+``tire.fx[0]``, ``last[steer][1]``): update kernels.py to the changed numpy code.
+The first run compiles the kernels (tens of seconds); later runs load numba's cache.
+"""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vehicle_sim.model import VehicleModel
+from vehicle_sim.model.fast import FastDerivative, JIT_ENABLED, make_derivative
+from vehicle_sim.model.fast import check
+
+ROOT = Path(__file__).resolve().parents[1]
+BUMP = "bump:start=0.6,width=0.5,height=0.05"
+VEHICLES = check.shipped_vehicles()
+
+
+def _report(problems):
+    return f"{len(problems)} mismatches; first:\n  " + "\n  ".join(problems[:12])
+
+
+@pytest.mark.parametrize("road", [None, BUMP], ids=["flat", "bump"])
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_fast_derivative_matches_numpy(vehicle, road):
+    problems = check.check_vehicle(vehicle, n=12, road=road)
+    assert not problems, _report(problems)
+
+
+def test_bump_samples_use_the_sampled_contact():
+    model = VehicleModel("sedan_macpherson", initial_speed=12.0, road=BUMP)
+    samples = check.sample_states(model, 12)
+    fast = FastDerivative(model)
+    out = np.zeros(model.L.n)
+    tilted = 0
+    for x, inputs, gear in samples:
+        model._inputs[:] = inputs
+        fast(x, out)
+        tilted += int(np.abs(model._contact_buffers().normal[:, 0]).max() > 1e-3)
+    assert tilted > 0, "no sample has a wheel on the bump: the non-flat contact path is untested"
+
+
+def test_python_mode_matches_numpy():
+    """Same kernels uncompiled (VEHICLE_SIM_JIT=0): same numbers, and make_derivative -> None."""
+    code = (
+        "import sys\n"
+        "from vehicle_sim.model.fast import check, JIT_ENABLED, make_derivative\n"
+        "from vehicle_sim.model import VehicleModel\n"
+        "assert not JIT_ENABLED\n"
+        "assert make_derivative(VehicleModel('sedan_trailing_arm')) is None\n"
+        "bad = []\n"
+        "for v, road in (('sedan_macpherson', None), ('sedan_trailing_arm', %r)):\n"
+        "    bad += check.check_vehicle(v, n=4, road=road)\n"
+        "print('\\n'.join(bad[:12]))\n"
+        "sys.exit(1 if bad else 0)\n" % BUMP)
+    env = dict(os.environ, VEHICLE_SIM_JIT="0", PYTHONPATH=str(ROOT))
+    res = subprocess.run([sys.executable, "-c", code], env=env, cwd=ROOT, capture_output=True,
+                         text=True, timeout=300)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+
+
+def test_simulation_with_fast_derivative_tracks_numpy():
+    ref = VehicleModel("sedan_double_wishbone", initial_speed=15.0)
+    fastm = VehicleModel("sedan_double_wishbone", initial_speed=15.0)
+    fastm._integ.f = FastDerivative(fastm)
+    fastm.reset()
+    for i in range(150):
+        for m in (ref, fastm):
+            m.set_inputs(1.5 if i > 20 else 0.0, 0.3, 0.0)
+            m.step()
+    assert np.allclose(fastm.state, ref.state, rtol=1e-8, atol=1e-9), np.abs(fastm.state - ref.state).max()
+    assert np.allclose(fastm.outputs.tire_fy, ref.outputs.tire_fy, rtol=1e-7, atol=1e-6)
+
+
+def test_mismatch_message_names_the_output():
+    model = VehicleModel("sedan_macpherson", initial_speed=12.0)
+    samples = check.sample_states(model, 2, steps=10)
+    fast = FastDerivative(model)
+    fast.K[fast.I[check_k_index("K_SPRATE")]] *= 1.01       # wrong FL spring rate
+    problems = check.compare(model, fast, samples)
+    assert any("_spring_force[0]" in p for p in problems), problems[:5]
+    assert any(p.split(": ")[1].startswith("xdot.") for p in problems), problems[:5]
+
+
+def check_k_index(name):
+    from vehicle_sim.model.fast import kernels
+    return kernels.N_W + getattr(kernels, name)
+
+
+@pytest.mark.skipif(not JIT_ENABLED, reason="numba not installed")
+def test_make_derivative_returns_the_compiled_path():
+    model = VehicleModel("sedan_macpherson")
+    f = make_derivative(model)
+    assert isinstance(f, FastDerivative)
+    x = model.state
+    a, b = np.zeros(model.L.n), np.zeros(model.L.n)
+    model._derivative(x, a)
+    f(x, b)
+    assert np.allclose(a, b, rtol=1e-9, atol=1e-9)

@@ -1,0 +1,104 @@
+"""Validation checks against independent references (quick-sized runs; file < 2 min).
+
+Tolerances (stated here and in vehicle_sim/validation/report.py TOL):
+* static wheel loads: plant vs lever rule on the CG within 0.5 %, plant vs the
+  absolute-coordinate DAE within 0.01 %;
+* steady yaw-rate gain in the linear range (0.05 rad steering wheel at 80 km/h): within
+  10 % of the linear bicycle model (column compliance + roll steer/camber);
+* ride frequency of the free bounce decay within 5 % of the (2-DOF) quarter car;
+* observed convergence orders on a constant-input step steer: euler 1 +- 0.4,
+  ab2 2 +- 0.3, ab3 3 +- 0.4, rk4 4 +- 0.6.
+"""
+import numpy as np
+import pytest
+
+from vehicle_sim.model import load_vehicle_config
+from vehicle_sim.validation import paper, references as refs
+from vehicle_sim.validation.absolute import AbsoluteVehicle
+from vehicle_sim.validation.report import TOL, check_bicycle, check_ride, check_static
+
+
+@pytest.fixture(scope='module')
+def cfg():
+    return load_vehicle_config('sedan_macpherson')
+
+
+@pytest.fixture(scope='module')
+def ref(cfg):
+    r = AbsoluteVehicle(cfg)
+    r.static_equilibrium()
+    return r
+
+
+def test_absolute_constraints_consistent(ref):
+    """Phi = 0 at design, G = dPhi/dY and gamma = -(dG/dt) Y by finite differences."""
+    x = ref.initial_state(20.0)
+    rng = np.random.default_rng(1)
+    x[ref.i_w] += 0.3 * rng.standard_normal(3 * ref.nb)
+    x[ref.i_thd] += rng.standard_normal(ref.ns)
+    x[ref.i_v] += 0.5 * rng.standard_normal(3 * ref.nb)
+    phi, G, gam = ref.constraints(x)
+    assert np.max(np.abs(phi)) < 1e-10
+    assert np.linalg.matrix_rank(G) == ref.nc
+    assert ref.nv - ref.nc == 15                       # the paper's 15 DOF
+    Y = np.concatenate([np.column_stack((x[ref.i_v].reshape(-1, 3), x[ref.i_w].reshape(-1, 3))).ravel(),
+                        x[ref.i_thd]])
+    eps = 1e-6
+    dphi_num = (ref.constraints(ref.displace(x, eps * Y))[0] - ref.constraints(ref.displace(x, -eps * Y))[0]) / (2 * eps)
+    np.testing.assert_allclose(dphi_num, G @ Y, atol=1e-7)
+    # d/dt (G Y) at fixed Y along the motion = -gamma
+    f = ref.derivative(0.0, x)
+    h = 1e-6
+    xp, xm = x + h * f, x - h * f
+    for xx, y in ((xp, x), (xm, x)):
+        xx[ref.i_v], xx[ref.i_w], xx[ref.i_thd] = y[ref.i_v], y[ref.i_w], y[ref.i_thd]
+    Gd = (ref.constraints(xp)[1] - ref.constraints(xm)[1]) / (2 * h)
+    np.testing.assert_allclose(Gd @ Y, -gam, atol=1e-5 * max(1.0, np.max(np.abs(gam))))
+
+
+def test_static_loads(cfg, ref):
+    s = check_static(cfg, ref)
+    assert s['plant_vs_lever_max_rel'] < TOL['static_loads_rel'], s
+    assert s['plant_vs_absolute_max_rel'] < 1e-4, s
+    assert abs(s['total_weight'] - refs.mass_properties(cfg)['mass'] * 9.80665) < 1e-6 * s['total_weight']
+
+
+def test_bicycle_linear_range(cfg, ref):
+    b = check_bicycle(cfg, ref, angle=0.05, duration=3.0, log=lambda *a: None)
+    assert not b.get('diverged')
+    assert b['gain_error_rel'] < TOL['bicycle_gain_rel'], (b['plant']['yaw_rate_gain'],
+                                                          b['bicycle_with_roll']['yaw_rate_gain'])
+    # the rigid-steering bicycle is much less understeering: the corrections matter
+    assert b['bicycle_rigid_steering']['yaw_rate_gain'] > b['plant']['yaw_rate_gain']
+
+
+def test_ride_frequency(cfg, ref):
+    r = check_ride(cfg, ref, log=lambda *a: None)
+    assert not r.get('diverged')
+    for axle in ('front', 'rear'):
+        assert r[axle]['frequency_error_rel'] < TOL['ride_frequency_rel'], (axle, r[axle])
+        assert 0.1 < r[axle]['zeta'] < 0.5
+
+
+def test_quarter_car_matches_design_intent(cfg, ref):
+    q = refs.quarter_car(cfg, ref)
+    assert abs(q['front']['ride_frequency_hz'] - 1.25) < 0.03
+    assert abs(q['rear']['ride_frequency_hz'] - 1.45) < 0.03
+    assert abs(q['front']['motion_ratio_spring'] - 0.967) < 0.005
+
+
+def test_free_decay_analysis():
+    t = np.linspace(0, 5, 5001)
+    wn, z = 2 * np.pi * 1.3, 0.25
+    wd = wn * np.sqrt(1 - z * z)
+    d = refs.free_decay(t, np.exp(-z * wn * t) * np.cos(wd * t))
+    assert abs(d['fn_hz'] - 1.3) < 0.01 and abs(d['zeta'] - z) < 0.01
+
+
+def test_convergence_orders(cfg):
+    c = paper.convergence(cfg, duration=0.4, steps=(0.004, 0.002, 0.001), reference=('rk4', 0.00025),
+                          log=lambda *a: None)
+    expect = {'euler': (1.0, 0.4), 'ab2': (2.0, 0.3), 'ab3': (3.0, 0.4), 'rk4': (4.0, 0.6)}
+    for m, (p, tol) in expect.items():
+        order = c[m]['orders'][-1]
+        assert order is not None and abs(order - p) < tol, (m, c[m])

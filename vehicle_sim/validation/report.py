@@ -1,0 +1,638 @@
+"""``vehicle-sim validate``: run every check, write report.md, results.json and figures.
+
+Sections (docs/VALIDATION.md):
+1. static loads: lever rule vs absolute-coordinate DAE vs the plant,
+2. absolute-coordinate reference vs the plant on the section-4 bump and a step steer
+   (paper Figs 5-6),
+3. paper Tables 1-2 (bump-large, step-steer) for euler/ab2/ab3/rk4/am-pece at 1-6 ms,
+   figures in the spirit of Figs 7-10, integrator convergence orders,
+4. independent references: bicycle model (steady gain, ISO 7401 metrics, ISO 4138
+   understeer gradient), quarter car vs free bounce decay.
+``quick=True`` runs a reduced set (short runs, fewer step sizes) for CI (< 2 min).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..model import VehicleModel, load_vehicle_config
+from ..model.road import CircularBumpRoad
+from ..model.scenarios import KMH, Scenario, iso7401_metrics, run_scenario
+from . import paper
+from . import references as refs
+from .absolute import AbsoluteVehicle, Driver
+
+#: pass/fail tolerances (also used by test/test_validation*.py)
+TOL = {'static_loads_rel': 0.005, 'absolute_vs_plant_peak': 0.02, 'bicycle_gain_rel': 0.10,
+       'ride_frequency_rel': 0.05}
+
+
+def _jsonable(o):
+    if isinstance(o, dict):
+        return {str(k): _jsonable(v) for k, v in o.items() if not str(k).startswith('_')}
+    if isinstance(o, (list, tuple)):
+        return [_jsonable(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _jsonable(o.tolist())
+    if isinstance(o, (np.floating, float)):
+        return None if not math.isfinite(float(o)) else float(o)
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    return o
+
+
+# ---------------------------------------------------------------------- 1. static loads
+def check_static(cfg, ref: AbsoluteVehicle) -> dict:
+    plant = VehicleModel(cfg, integrator='rk4', step=0.002, initial_speed=0.0)
+    se = plant.outputs.tire_normal_load.copy()
+    ab = ref.static_loads.copy()
+    lever = refs.static_loads_lever(cfg)
+    return {'lever_rule': lever, 'absolute': ab, 'plant': se,
+            'plant_vs_lever_max_rel': float(np.max(np.abs(se - lever) / lever)),
+            'plant_vs_absolute_max_rel': float(np.max(np.abs(se - ab) / ab)),
+            'absolute_residual': ref.static_residual, 'total_weight': float(ab.sum()),
+            'pass': bool(np.max(np.abs(se - lever) / lever) < TOL['static_loads_rel'])}
+
+
+# ---------------------------------------------------------------------- 2. absolute vs plant
+def compare_absolute(cfg, sc: Scenario, steer_angle=0.0, plant_method=('rk4', 0.001),
+                     signals=('z', 'pitch', 'az'), sample=0.01, log=print) -> dict:
+    """Run the plant and the absolute-coordinate DAE on the same manoeuvre (same driver law,
+    the plant's gear schedule replayed) and compare on a common grid."""
+    t0 = time.perf_counter()
+    res = paper.run(sc, cfg, *plant_method, record_gear=True)
+    if res.diverged:
+        return {'scenario': sc.name, 'diverged': res.diverged}
+    t_plant = time.perf_counter() - t0
+    ref = AbsoluteVehicle(cfg, road=copy.deepcopy(sc.road) if not isinstance(sc.road, (str, dict))
+                          else sc.road)
+    ref.gear_schedule = res.gear_schedule
+    drv = Driver(target_speed=sc.initial_speed, steer_angle=steer_angle or 0.0)
+    stride = max(1, int(round(sample / plant_method[1])))
+    te = res.time[::stride]
+    t0 = time.perf_counter()
+    out = ref.simulate(sc.duration, drv, sc.initial_speed, te)
+    t_ref = time.perf_counter() - t0
+    cmp_ = {}
+    for s in signals:
+        a = res.signals[s][::stride].copy()
+        b = np.asarray(out[s], float).copy()
+        if s == 'z':                      # displacement from the start (odom vs world origin)
+            a -= a[0]
+            b -= b[0]
+        peak = float(np.max(np.abs(a - a[0]))) if s != 'az' else float(np.max(np.abs(a)))
+        diff = float(np.max(np.abs(a - b)))
+        cmp_[s] = {'peak_plant': peak, 'peak_absolute': float(np.max(np.abs(b - b[0]))) if s != 'az'
+                   else float(np.max(np.abs(b))), 'max_difference': diff,
+                   'difference_pct_of_peak': 100.0 * diff / max(peak, 1e-12)}
+    log(f'  {sc.name}: plant {plant_method[0]}@{plant_method[1] * 1e3:g} ms {t_plant:.1f} s, '
+        f'absolute DAE {t_ref:.1f} s ({ref.n_evaluations} evaluations); '
+        + ', '.join(f'{s} {v["difference_pct_of_peak"]:.2f} %' for s, v in cmp_.items()))
+    worst = max(v['difference_pct_of_peak'] for v in cmp_.values())
+    return {'scenario': sc.name, 'steer_angle': steer_angle, 'plant_method': list(plant_method),
+            'signals': cmp_, 'worst_pct_of_peak': worst, 'max_constraint_violation': float(np.max(out['phi_max'])),
+            'absolute_evaluations': ref.n_evaluations, 'wall_plant': t_plant, 'wall_absolute': t_ref,
+            'pass': bool(worst < 100 * TOL['absolute_vs_plant_peak']),
+            '_t': te, '_plant': {s: res.signals[s][::stride] for s in signals},
+            '_absolute': {s: np.asarray(out[s]) for s in signals}}
+
+
+# ---------------------------------------------------------------------- 4. references
+def check_bicycle(cfg, ref, angle=0.05, duration=4.0, integrator='ab2', step=0.002, log=print) -> dict:
+    p = refs.bicycle_parameters(cfg, ref)
+    V = 80 * KMH
+    sc = paper.scenario('step-steer', angle, duration)
+    res = paper.run(sc, cfg, integrator, step)
+    if res.diverged:
+        return {'diverged': res.diverged}
+    s = res.signals
+    last = res.time >= res.time[-1] - 1.0
+    roll_gradient = float(np.mean(s['roll'][last]) / np.mean(s['ay'][last]))
+    coeffs = refs.roll_coefficients(ref)
+    kg = (float(cfg['axles']['front']['tire']['camber_stiffness']), float(cfg['axles']['rear']['tire']['camber_stiffness']))
+    rigid = refs.bicycle_response(p, V, compliant=False)
+    compl = refs.bicycle_response(p, V, compliant=True)
+    roll = refs.bicycle_with_roll(p, coeffs, roll_gradient, kg, V)
+    sim_gain = res.metrics['yaw_rate_gain']
+    sim_ay_gain = res.metrics['lateral_acceleration_gain']
+    # transient: the bicycle transfer function (compliant steering, roll-corrected steady
+    # gain) driven by the applied steering-wheel angle, ISO 7401 metrics of both
+    from scipy.signal import lsim
+    num, den = compl['num'], compl['den']
+    scale = roll['yaw_rate_gain'] / compl['yaw_rate_gain']
+    u_in = s['steering_wheel_angle'] / p['steering_ratio']
+    r_bic = lsim(([scale * num[0], scale * num[1]], den), u_in, res.time)[1]
+    ay_bic = r_bic * V                                          # steady-state approximation
+    iso_sim = iso7401_metrics(res.time, s['steering_wheel_angle'], s['yaw_rate'], s['ay'])
+    iso_bic = iso7401_metrics(res.time, s['steering_wheel_angle'], r_bic, ay_bic)
+    fit = refs.fit_second_order(res.time, s['steering_wheel_angle'], s['yaw_rate'], t0=0.9)
+    err = abs(sim_gain - roll['yaw_rate_gain']) / abs(roll['yaw_rate_gain'])
+    log(f'  bicycle: yaw gain plant {sim_gain:.4f} 1/s per rad, bicycle rigid {rigid["yaw_rate_gain"]:.4f}, '
+        f'+column compliance {compl["yaw_rate_gain"]:.4f}, +roll steer/camber {roll["yaw_rate_gain"]:.4f} '
+        f'({100 * err:.1f} %)')
+    return {'steering_wheel_angle': angle, 'parameters': {k: v for k, v in p.items() if k != 'geometry'},
+            'geometry': p['geometry'], 'roll_coefficients': coeffs, 'roll_gradient_measured': roll_gradient,
+            'plant': {'yaw_rate_gain': sim_gain, 'lateral_acceleration_gain': sim_ay_gain, 'iso7401': iso_sim,
+                      'second_order_fit': fit},
+            'bicycle_rigid_steering': rigid, 'bicycle_compliant_steering': compl, 'bicycle_with_roll': roll,
+            'bicycle_iso7401': iso_bic, 'gain_error_rel': err, 'pass': bool(err < TOL['bicycle_gain_rel']),
+            '_t': res.time, '_r_plant': s['yaw_rate'], '_r_bicycle': r_bic}
+
+
+def ride_config(cfg):
+    """Copy of the vehicle with the sprung pitch inertia set to m_s a_s b_s (dynamic index
+    1): front and rear ride decouple, so each axle's body motion is its quarter car."""
+    c = copy.deepcopy(cfg)
+    ms = float(c['chassis']['mass'])
+    x = float(c['chassis']['cg'][0])
+    xf = float(c['axles']['front']['suspension']['hardpoints']['wheel_center'][0])
+    xr = float(c['axles']['rear']['suspension']['hardpoints']['wheel_center'][0])
+    c['chassis']['inertia']['iyy'] = ms * (xf - x) * (x - xr)
+    return c, xf - x, x - xr
+
+
+def check_ride(cfg, ref, speed=1.0, rear=True, log=print) -> dict:
+    """Free bounce decay after a small bump (1 cm x 0.3 m) crept over at 1 m/s by the
+    dynamic-index-1 car: the front axle's body motion is analysed after the front wheels
+    leave the bump and before the rear ones reach it, the rear's after the rear wheels
+    leave it; frequency from zero crossings, damping from the log decrement."""
+    qc = refs.quarter_car(cfg, ref)
+    c, a_s, b_s = ride_config(cfg)
+    start, width = 1.2, 0.3
+    road = CircularBumpRoad(start, width, 0.01)
+    mp = refs.mass_properties(cfg)
+    L = mp['wheelbase']
+    x_front0 = a_s                                   # front wheel centre at t = 0 (CG at x = 0)
+    R0 = float(cfg['axles']['front']['tire']['unloaded_radius'])
+    t_front_clear = (start + width + R0 - x_front0) / speed
+    t_rear_reach = (start - R0 - (x_front0 - L)) / speed
+    t_rear_clear = t_front_clear + L / speed
+    duration = t_rear_clear + 2.2 if rear else t_rear_reach
+    sc = Scenario('ride-decay', 'free decay after a 1 cm bump at 1 m/s', road, speed, duration,
+                  _cruise(speed))
+    res = run_scenario(sc, c, 'ab2', 0.002)
+    if res.diverged:
+        return {'diverged': res.diverged, 'quarter_car': qc}
+    s = res.signals
+    t = res.time
+    zf = s['z'] - a_s * np.sin(s['pitch'])
+    zr = s['z'] + b_s * np.sin(s['pitch'])
+    out = {'quarter_car': qc, 'dynamic_index_pitch_inertia': c['chassis']['inertia']['iyy'], 'speed': speed}
+    windows = {'front': (t_front_clear + 0.05, t_rear_reach - 0.05), 'rear': (t_rear_clear + 0.05, duration)}
+    for axle, y in (('front', zf), ('rear', zr))[:2 if rear else 1]:
+        a, b = windows[axle]
+        sel = (t >= a) & (t <= b)
+        d = refs.free_decay(t[sel], y[sel])
+        q = qc[axle]
+        d['window'] = [a, b]
+        d['quarter_car_ride_hz'] = q['ride_frequency_hz']
+        d['quarter_car_2dof_hz'] = q['two_dof_body_frequency_hz']
+        d['quarter_car_damping'] = q['damping_ratio']
+        d['quarter_car_2dof_damping'] = q['two_dof_body_damping']
+        d['frequency_error_rel'] = abs(d['fn_hz'] - q['two_dof_body_frequency_hz']) / q['two_dof_body_frequency_hz']
+        d['frequency_error_vs_formula_rel'] = abs(d['fn_hz'] - q['ride_frequency_hz']) / q['ride_frequency_hz']
+        sec = cfg['axles'][axle]
+        mr2 = q['motion_ratio_damper'] ** 2
+        qd = refs.quarter_car_decay(q, refs._table_slope(sec, 'bump') * mr2, refs._table_slope(sec, 'rebound') * mr2)
+        d['quarter_car_bilinear_decay'] = qd
+        d['pass'] = bool(d['frequency_error_rel'] < TOL['ride_frequency_rel'])
+        out[axle] = d
+        log(f'  ride {axle}: decay fn {d["fn_hz"]:.3f} Hz zeta {d["zeta"]:.3f}; quarter car '
+            f'{q["ride_frequency_hz"]:.3f} Hz (2-DOF {q["two_dof_body_frequency_hz"]:.3f} Hz) zeta '
+            f'{q["damping_ratio"]:.3f} (2-DOF linear {q["two_dof_body_damping"]:.3f}, 2-DOF bilinear decay '
+            f'{qd["zeta"]:.3f} at {qd["fn_hz"]:.3f} Hz)')
+    out['_t'] = t
+    out['_zf'], out['_zr'] = zf, zr
+    return out
+
+
+def _cruise(speed):
+    from ..model.scenarios import SpeedController
+
+    def make(model):
+        pi = SpeedController(speed)
+
+        def drive(t, out, h):
+            th, br = pi(float(out.velocity[0]), h)
+            return 0.0, th, br
+        return drive
+    return make
+
+
+def check_understeer(cfg, ref, bicycle: dict, sw_max=1.0, duration=20.0, log=print) -> dict:
+    """ISO 4138 constant-speed method: 80 km/h, steering wheel ramped slowly (quasi-steady)."""
+    V = 80 * KMH
+    rate = sw_max / (duration - 1.0)
+    sc = paper.scenario('step-steer', sw_max, duration)
+    sc.make_driver = _slow_ramp_driver(V, sw_max, rate)
+    res = run_scenario(sc, cfg, 'ab2', 0.002)
+    s = res.signals
+    p = bicycle['parameters']
+    ug = refs.understeer_gradient_from_sweep(s['steering_wheel_angle'], s['ay'], V, p['wheelbase'],
+                                             p['steering_ratio'])
+    sel = (np.abs(s['ay']) > 0.3) & (np.abs(s['ay']) < 3.0)
+    roll_grad = float(np.polyfit(s['ay'][sel], s['roll'][sel], 1)[0]) if np.count_nonzero(sel) > 5 else float('nan')
+    kg = (float(cfg['axles']['front']['tire']['camber_stiffness']), float(cfg['axles']['rear']['tire']['camber_stiffness']))
+    pp = refs.bicycle_parameters(cfg, ref)
+    bic = refs.bicycle_with_roll(pp, bicycle['roll_coefficients'], roll_grad, kg, V)
+    ug['bicycle_understeer_gradient_deg_per_g'] = bic['understeer_gradient_deg_per_g']
+    ug['bicycle_no_roll_deg_per_g'] = math.degrees(refs.bicycle_response(pp, V)['understeer_gradient'] * 9.80665)
+    ug['bicycle_rigid_deg_per_g'] = math.degrees(refs.bicycle_response(pp, V, False)['understeer_gradient'] * 9.80665)
+    ug['roll_gradient_deg_per_g'] = math.degrees(roll_grad * 9.80665)
+    ug['max_lateral_acceleration'] = float(np.max(np.abs(s['ay'])))
+    ug['diverged'] = res.diverged
+    log(f'  ISO 4138: understeer gradient plant {ug.get("understeer_gradient_deg_per_g", float("nan")):.2f} deg/g, '
+        f'bicycle+roll {bic["understeer_gradient_deg_per_g"]:.2f}, no roll {ug["bicycle_no_roll_deg_per_g"]:.2f}, '
+        f'rigid steering {ug["bicycle_rigid_deg_per_g"]:.2f} deg/g')
+    ug['_sw'], ug['_ay'] = s['steering_wheel_angle'], s['ay']
+    return ug
+
+
+def _slow_ramp_driver(speed, sw_max, rate):
+    from ..model.scenarios import SpeedController
+
+    def make(model):
+        pi = SpeedController(speed)
+
+        def drive(t, out, h):
+            th, br = pi(float(out.velocity[0]), h)
+            return min(sw_max, rate * max(0.0, t - 1.0)), th, br
+        return drive
+    return make
+
+
+# ---------------------------------------------------------------------- figures
+def _figures(out_dir: Path, results: dict, log=print) -> list:
+    try:
+        import matplotlib
+        matplotlib.use('Agg')
+        import matplotlib.pyplot as plt
+    except Exception as exc:              # optional
+        log(f'  (no figures: {exc})')
+        return []
+    files = []
+
+    def save(fig, name):
+        fig.tight_layout()
+        fig.savefig(out_dir / name, dpi=110)
+        plt.close(fig)
+        files.append(name)
+
+    for key, sigs, labels in (('absolute_bump', ('z', 'az'), ('CG vertical displacement [m]', 'CG vertical acceleration [m/s$^2$]')),
+                              ('absolute_step_steer', ('yaw_rate', 'ay'), ('yaw rate [rad/s]', 'lateral acceleration [m/s$^2$]'))):
+        c = results.get(key)
+        if not c or '_t' not in c:
+            continue
+        fig, ax = plt.subplots(len(sigs), 1, figsize=(7, 5), sharex=True)
+        for a, s, lab in zip(ax, sigs, labels):
+            if s not in c['_plant']:
+                continue
+            yp, ya = c['_plant'][s], c['_absolute'][s]
+            if s == 'z':
+                yp, ya = yp - yp[0], ya - ya[0]
+            a.plot(c['_t'], yp, label=f'super-element ({c["plant_method"][0]} {c["plant_method"][1] * 1e3:g} ms)')
+            a.plot(c['_t'], ya, '--', label='absolute coordinates (DOP853)')
+            a.set_ylabel(lab)
+            a.grid(True)
+        ax[0].legend()
+        ax[-1].set_xlabel('time [s]')
+        ax[0].set_title(f'{c["scenario"]}: super-element vs absolute-coordinate reference (paper Figs 5-6)')
+        save(fig, f'fig_{key}.png')
+
+    for key, sigs in (('table1', ('pitch', 'az')), ('table1b', ('pitch', 'az')), ('table2', ('yaw_rate', 'ay'))):
+        tab = results.get(key)
+        if not tab or '_runs' not in tab:
+            continue
+        steps = sorted({h for (_, h) in tab['_runs']})
+        for h in steps:
+            fig, ax = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+            ref = tab['_ref']
+            for a, s in zip(ax, sigs):
+                a.plot(ref.time, ref.signals[s], 'k', lw=2, label=f'reference {tab["reference"]["method"]} '
+                       f'{tab["reference"]["step"] * 1e3:g} ms')
+                for (m, hh), r in sorted(tab['_runs'].items()):
+                    if hh == h:
+                        a.plot(r.time, r.signals[s], lw=1, label=m + (' (X)' if r.diverged else ''))
+                a.set_ylabel(s)
+                a.grid(True)
+            ax[0].legend(fontsize=7)
+            ax[-1].set_xlabel('time [s]')
+            ax[0].set_title(f'{tab["scenario"]}, step {h * 1e3:g} ms (paper Figs {"9-10" if key == "table2" else "7-8"})')
+            save(fig, f'fig_{tab["scenario"]}_{h * 1e3:g}ms.png')
+
+    conv = results.get('convergence')
+    if conv:
+        fig, ax = plt.subplots(figsize=(5, 4))
+        for m, c in conv.items():
+            e = [(h, v) for h, v in zip(c['steps'], c['errors']) if v]
+            if e:
+                ax.loglog([1e3 * h for h, _ in e], [v for _, v in e], 'o-', label=m)
+        ax.set_xlabel('step [ms]')
+        ax.set_ylabel('max relative error (yaw rate, a_y)')
+        ax.grid(True, which='both')
+        ax.legend()
+        ax.set_title('integrator convergence (constant-input step steer)')
+        save(fig, 'fig_convergence.png')
+
+    b = results.get('bicycle')
+    if b and '_t' in b:
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        ax.plot(b['_t'], b['_r_plant'], label='plant')
+        ax.plot(b['_t'], b['_r_bicycle'], '--', label='bicycle (compliant steering, roll-corrected gain)')
+        ax.set_xlabel('time [s]')
+        ax.set_ylabel('yaw rate [rad/s]')
+        ax.grid(True)
+        ax.legend()
+        save(fig, 'fig_bicycle.png')
+    u = results.get('understeer')
+    if u and '_ay' in u:
+        fig, ax = plt.subplots(figsize=(5, 4))
+        ax.plot(u['_ay'], np.degrees(u['_sw']))
+        ax.set_xlabel('lateral acceleration [m/s$^2$]')
+        ax.set_ylabel('steering-wheel angle [deg]')
+        ax.grid(True)
+        ax.set_title('ISO 4138 constant speed 80 km/h')
+        save(fig, 'fig_understeer.png')
+    r = results.get('ride')
+    if r and '_t' in r:
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        ax.plot(r['_t'], r['_zf'] - r['_zf'][-1], label='body at front axle')
+        ax.plot(r['_t'], r['_zr'] - r['_zr'][-1], label='body at rear axle')
+        ax.set_xlabel('time [s]')
+        ax.set_ylabel('vertical displacement [m]')
+        ax.grid(True)
+        ax.legend()
+        save(fig, 'fig_ride_decay.png')
+    return files
+
+
+# ---------------------------------------------------------------------- report text
+def _fmt_table(tab: dict) -> list:
+    sig = tab['signals'][0]
+    steps = sorted({r['step'] for r in tab['rows']})
+    methods = []
+    for r in tab['rows']:
+        if r['method'] not in methods:
+            methods.append(r['method'])
+    head = '| method | ' + ' | '.join(f'{h * 1e3:g} ms' for h in steps) + ' |'
+    lines = [head, '|' + '---|' * (len(steps) + 1)]
+    for m in methods:
+        cells = []
+        for h in steps:
+            r = next((x for x in tab['rows'] if x['method'] == m and x['step'] == h), None)
+            if r is None:
+                cells.append('')
+            elif r['diverged']:
+                cells.append(f'X (t={_div_time(r["diverged"])})')
+            else:
+                e = r['error'][sig]['max_pct'] if r['error'] else None
+                cells.append(f'{r["wall_time"]:.2f} s, RTF {r["real_time_factor"]:.1f}'
+                             + (f', err {e:.2g} %' if e is not None else ''))
+        lines.append(f'| {m} | ' + ' | '.join(cells) + ' |')
+    return lines
+
+
+def _div_time(msg):
+    try:
+        return msg.split('t = ')[1].split(' s')[0]
+    except Exception:
+        return '?'
+
+
+def _paper_pattern(tab: dict, paper_cells: dict) -> list:
+    lines = []
+    steps = sorted({r['step'] for r in tab['rows']})
+    for m, cells in paper_cells.items():
+        ours = []
+        for h in steps:
+            i = paper.PAPER_STEPS.index(h) if h in paper.PAPER_STEPS else None
+            r = next((x for x in tab['rows'] if x['method'] == m and x['step'] == h), None)
+            if r is None or i is None:
+                continue
+            p = cells[i]
+            ours.append(f'{h * 1e3:g} ms paper {"X" if p == "X" else ("-" if p is None else "ok")} / '
+                        f'ours {"X" if r["diverged"] else "ok"}')
+        if ours:
+            lines.append(f'- {m}: ' + '; '.join(ours))
+    return lines
+
+
+def write_report(out_dir: Path, results: dict, figures: list, quick: bool):
+    R = results
+    L = ['# vehicle_sim validation report', '',
+         f'Vehicle `{R["vehicle"]}`, mode {"quick (CI)" if quick else "full"}, generated {R["generated"]} '
+         f'in {R["wall_time"]:.0f} s. Command: `vehicle-sim validate{" --quick" if quick else ""} --out DIR`.',
+         'Tolerances: ' + ', '.join(f'{k} {v}' for k, v in TOL.items()) + '.', '']
+    s = R.get('static')
+    if s:
+        L += ['## 1. Static wheel loads', '',
+              '| corner | lever rule [N] | absolute DAE [N] | plant [N] |', '|---|---|---|---|']
+        for i, n in enumerate(('FL', 'FR', 'RL', 'RR')):
+            L.append(f'| {n} | {s["lever_rule"][i]:.2f} | {s["absolute"][i]:.2f} | {s["plant"][i]:.2f} |')
+        L += ['', f'Plant vs lever rule: {100 * s["plant_vs_lever_max_rel"]:.3f} % (limit 0.5 %); plant vs absolute '
+              f'DAE: {100 * s["plant_vs_absolute_max_rel"]:.2e} %. The lever rule ignores the wheel-centre '
+              'shift under load, hence its small offset. ' + ('PASS' if s['pass'] else 'FAIL'), '']
+    L += ['## 2. Absolute-coordinate reference vs the super-element plant (paper Figs 5-6)', '',
+          'Independent Cartesian formulation (`vehicle_sim/validation/absolute.py`): 5 bodies x 6 coordinates + '
+          '5 spinners, 20 algebraic constraints from the hardpoints, Lagrange multipliers, Baumgarte, '
+          'DOP853 rtol 1e-8. Shares only the force laws (tire, road, springs/dampers, powertrain, column).', '',
+          '| manoeuvre | signal | peak (plant) | max difference | % of peak |', '|---|---|---|---|---|']
+    for key in ('absolute_bump', 'absolute_step_steer'):
+        c = R.get(key)
+        if not c:
+            continue
+        if c.get('diverged'):
+            L.append(f'| {c["scenario"]} | plant diverged: {c["diverged"]} | | | |')
+            continue
+        for sname, v in c['signals'].items():
+            L.append(f'| {c["scenario"]} | {sname} | {v["peak_plant"]:.4g} | {v["max_difference"]:.3g} | '
+                     f'{v["difference_pct_of_peak"]:.3f} |')
+    L += ['', 'Limit 2 % of peak. ' + ' '.join(
+        f'{R[k]["scenario"]}: {"PASS" if R[k].get("pass") else "FAIL"} (worst {R[k].get("worst_pct_of_peak", float("nan")):.2f} %, '
+        f'max constraint violation {R[k].get("max_constraint_violation", float("nan")):.1e}).'
+        for k in ('absolute_bump', 'absolute_step_steer') if R.get(k) and not R[k].get('diverged')), '']
+    for key, title, pk in (('table1', 'Table 1: bump-large (36 km/h, 1 m x 0.15 m bump)', 'bump-large'),
+                           ('table1b', 'Table 1 substitute: section-4 bump (40 km/h, 0.5 m x 0.05 m)', 'bump-large'),
+                           ('table2', 'Table 2: step steer (80 km/h, 200 deg/s to 4 m/s^2)', 'step-steer')):
+        tab = R.get(key)
+        if not tab:
+            continue
+        L += [f'## 3. Paper {title}', '',
+              f'Wall time of the {tab["duration"]:g} s run, real-time factor (simulated / wall time), '
+              f'X = diverged (ModelDiverged), err = max error of `{tab["signals"][0]}` against '
+              f'{tab["reference"]["method"]} @ {tab["reference"]["step"] * 1e3:g} ms in % of its peak.', '']
+        if tab['reference']['diverged']:
+            L += [f'**The reference itself diverged**: {tab["reference"]["diverged"]}', '']
+        L += _fmt_table(tab) + ['', 'Divergence pattern vs the paper:'] + _paper_pattern(tab, paper.PAPER_TABLE[pk]) + ['']
+        if R.get(f'{key}_notes'):
+            L += R[f'{key}_notes'] + ['']
+    c = R.get('convergence')
+    if c:
+        L += ['## 3b. Integrator convergence (constant-input step steer, vs rk4 @ 0.25 ms)', '',
+              '| method | ' + ' | '.join(f'{h * 1e3:g} ms' for h in next(iter(c.values()))['steps']) + ' | observed orders |',
+              '|---|' + '---|' * (len(next(iter(c.values()))['steps']) + 1)]
+        for m, v in c.items():
+            L.append(f'| {m} | ' + ' | '.join('X' if e is None else f'{e:.2e}' for e in v['errors'])
+                     + ' | ' + ', '.join('-' if o is None else f'{o:.2f}' for o in v['orders']) + ' |')
+        L.append('')
+    b = R.get('bicycle')
+    if b and not b.get('diverged'):
+        p = b['parameters']
+        L += ['## 4. Linear bicycle model (80 km/h, small steer)', '',
+              f'm {p["mass"]:.1f} kg, I_z {p["yaw_inertia"]:.0f} kg m^2, a {p["a"]:.3f} m, b {p["b"]:.3f} m, '
+              f'C_f {p["C_f"]:.0f} N/rad (column-compliant {p["C_f_eff"]:.0f}), C_r {p["C_r"]:.0f} N/rad, steering ratio '
+              f'{p["steering_ratio"]:.2f} (road-wheel angle, from the hardpoints), trail pneumatic '
+              f'{p["pneumatic_trail"] * 1e3:.1f} + mechanical {p["mechanical_trail"] * 1e3:.1f} mm, roll gradient '
+              f'{b["roll_gradient_measured"]:.4f} rad/(m/s^2) (measured), roll steer front '
+              f'{b["roll_coefficients"]["front"]["roll_steer"]:.3f} / rear {b["roll_coefficients"]["rear"]["roll_steer"]:.3f}, '
+              f'roll camber front {b["roll_coefficients"]["front"]["roll_camber"]:.3f} rad/rad.', '',
+              '| quantity | plant | bicycle rigid | + column compliance | + roll steer/camber |', '|---|---|---|---|---|',
+              f'| yaw-rate gain [1/s per sw rad] | {b["plant"]["yaw_rate_gain"]:.4f} | {b["bicycle_rigid_steering"]["yaw_rate_gain"]:.4f} | '
+              f'{b["bicycle_compliant_steering"]["yaw_rate_gain"]:.4f} | {b["bicycle_with_roll"]["yaw_rate_gain"]:.4f} |',
+              f'| lateral-acc. gain [m/s^2 per sw rad] | {b["plant"]["lateral_acceleration_gain"]:.3f} | '
+              f'{b["bicycle_rigid_steering"]["lateral_acceleration_gain"]:.3f} | {b["bicycle_compliant_steering"]["lateral_acceleration_gain"]:.3f} | '
+              f'{b["bicycle_with_roll"]["lateral_acceleration_gain"]:.3f} |',
+              f'| yaw natural frequency [Hz] | {b["plant"]["second_order_fit"]["natural_frequency_hz"]:.2f} (fit) | '
+              f'{b["bicycle_rigid_steering"]["natural_frequency_hz"]:.2f} | {b["bicycle_compliant_steering"]["natural_frequency_hz"]:.2f} | |',
+              f'| yaw damping ratio | {b["plant"]["second_order_fit"]["damping_ratio"]:.2f} (fit) | '
+              f'{b["bicycle_rigid_steering"]["damping_ratio"]:.2f} | {b["bicycle_compliant_steering"]["damping_ratio"]:.2f} | |',
+              f'| ISO 7401 yaw response time [s] | {b["plant"]["iso7401"].get("yaw_rate_response_time", float("nan")):.3f} | | '
+              f'{b["bicycle_iso7401"].get("yaw_rate_response_time", float("nan")):.3f} | |',
+              f'| ISO 7401 peak response time [s] | {b["plant"]["iso7401"].get("yaw_rate_peak_response_time", float("nan")):.3f} | | '
+              f'{b["bicycle_iso7401"].get("yaw_rate_peak_response_time", float("nan")):.3f} | |',
+              f'| ISO 7401 yaw overshoot | {b["plant"]["iso7401"].get("yaw_rate_overshoot") or 0:.3f} | | '
+              f'{b["bicycle_iso7401"].get("yaw_rate_overshoot") or 0:.3f} | |', '',
+              f'Steady yaw gain vs the roll-corrected bicycle: {100 * b["gain_error_rel"]:.1f} % (limit 10 %) '
+              + ('PASS' if b['pass'] else 'FAIL') + '. The 2nd-order fit of the plant includes the tire '
+              'relaxation and steering-column lags (fitted pure delay '
+              f'{b["plant"]["second_order_fit"]["delay"] * 1e3:.0f} ms), which the bicycle model lacks.', '']
+    u = R.get('understeer')
+    if u:
+        L += ['### ISO 4138 understeer gradient (constant speed 80 km/h, slow steer ramp)', '',
+              f'Steering-wheel angle gradient {u.get("steering_wheel_gradient_deg_per_g", float("nan")):.1f} deg/g; '
+              f'understeer gradient plant {u.get("understeer_gradient_deg_per_g", float("nan")):.2f} deg/g, bicycle + roll '
+              f'{u["bicycle_understeer_gradient_deg_per_g"]:.2f}, bicycle (compliant, no roll) {u["bicycle_no_roll_deg_per_g"]:.2f}, '
+              f'bicycle (rigid steering) {u["bicycle_rigid_deg_per_g"]:.2f} deg/g; roll gradient '
+              f'{u["roll_gradient_deg_per_g"]:.2f} deg/g, fitted over a_y {u.get("ay_range")} m/s^2.', '']
+    r = R.get('ride')
+    if r and not r.get('diverged'):
+        L += ['## 5. Ride: quarter car vs free bounce decay', '',
+              'Car copy with the sprung pitch inertia = m_s a_s b_s (dynamic index 1: front and rear ride decouple), '
+              '1 m/s over a 1 cm x 0.3 m bump; body displacement at the front axle between the front wheels leaving '
+              'the bump and the rear ones reaching it, at the rear axle after the rear wheels left it.', '',
+              '| axle | decay f_n [Hz] | quarter car formula [Hz] | 2-DOF quarter car [Hz] | decay zeta | '
+              'quarter car zeta formula (2-DOF linear) | 2-DOF bilinear-damper decay zeta | motion ratio |',
+              '|---|---|---|---|---|---|---|---|']
+        axles = [a for a in ('front', 'rear') if a in r]
+        for axle in axles:
+            d = r[axle]
+            q = r['quarter_car'][axle]
+            L.append(f'| {axle} | {d["fn_hz"]:.3f} | {q["ride_frequency_hz"]:.3f} | {q["two_dof_body_frequency_hz"]:.3f} | '
+                     f'{d["zeta"]:.3f} | {q["damping_ratio"]:.3f} ({q["two_dof_body_damping"]:.3f}) | '
+                     f'{d["quarter_car_bilinear_decay"]["zeta"]:.3f} | {q["motion_ratio_spring"]:.3f} |')
+        L += ['', 'Frequency limit 5 % of the 2-DOF quarter car: ' + ', '.join(
+            f'{a} {100 * r[a]["frequency_error_rel"]:.1f} % ({"PASS" if r[a]["pass"] else "FAIL"})' for a in axles) + '.',
+            'zeta formula = c/(2 sqrt(k m_s)) with c the mean of the bump and rebound slopes; the log decrement '
+            'of an asymmetric damper (bump 0.6 c, rebound 1.4 c) reads lower, so the like-for-like reference is '
+            'the 2-DOF quarter car with the same bilinear damper analysed by the same estimator.', '']
+    if R.get('notes'):
+        L += ['## Findings and differences', ''] + R['notes'] + ['']
+    if figures:
+        L += ['## Figures', ''] + [f'![{f}]({f})' for f in figures] + ['']
+    (out_dir / 'report.md').write_text('\n'.join(L) + '\n')
+
+
+# ---------------------------------------------------------------------- driver
+def run_validation(out_dir, quick=False, vehicle='sedan_macpherson', figures=True, log=print) -> dict:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    cfg = load_vehicle_config(vehicle)
+    R = {'vehicle': vehicle, 'quick': quick, 'generated': time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime()),
+         'tolerances': TOL, 'notes': []}
+    log('static equilibrium (absolute DAE, Newton) ...')
+    ref = AbsoluteVehicle(cfg)
+    ref.static_equilibrium()
+    R['static'] = check_static(cfg, ref)
+    log(f'  loads plant {np.round(R["static"]["plant"], 2)} lever {np.round(R["static"]["lever_rule"], 2)}')
+
+    log('absolute-coordinate reference vs plant ...')
+    if not quick:     # the DAE needs ~20k evaluations over the bump (non-smooth contact): full mode only
+        bump = paper.scenario('bump')
+        R['absolute_bump'] = compare_absolute(cfg, bump, 0.0, ('rk4', 0.001), ('z', 'pitch', 'az'), log=log)
+    ss_angle_cmp = 0.35
+    ss = paper.scenario('step-steer', ss_angle_cmp, duration=2.0 if quick else 5.0)
+    R['absolute_step_steer'] = compare_absolute(cfg, ss, ss_angle_cmp, ('ab2', 0.001) if quick else ('rk4', 0.001),
+                                                ('yaw_rate', 'ay', 'roll'), log=log)
+
+    log('bicycle model ...')
+    R['bicycle'] = check_bicycle(cfg, ref, duration=3.0 if quick else 4.0, log=log)
+    log('ride (quarter car vs free decay) ...')
+    R['ride'] = check_ride(cfg, ref, rear=not quick, log=log)
+    if not quick:
+        log('ISO 4138 understeer gradient ...')
+        R['understeer'] = check_understeer(cfg, ref, R['bicycle'], log=log)
+
+    log('paper Table 2 (step steer) ...')
+    gain = R['bicycle'].get('plant', {}).get('lateral_acceleration_gain')
+    R['step_steer_angle'] = paper.find_steer_angle(cfg, guess_gain=gain, tol=0.01, max_runs=1 if quick else 5, log=log)
+    angle = R['step_steer_angle']['angle']
+    if quick:
+        R['table2'] = paper.integrator_table(paper.scenario('step-steer', angle, 2.0), cfg,
+                                             steps=(0.004,), reference=('rk4', 0.002), keep_runs=(0.004,), log=log)
+    else:
+        R['table2'] = paper.integrator_table(paper.scenario('step-steer', angle), cfg, log=log)
+    log('paper Table 1 (bump-large) ...')
+    if quick:
+        R['table1'] = paper.integrator_table(paper.scenario('bump-large', duration=0.8), cfg,
+                                             methods=('ab2',), steps=(0.002,), reference=('rk4', 0.002),
+                                             keep_runs=(0.002,), log=log)
+    else:
+        R['table1'] = paper.integrator_table(paper.scenario('bump-large'), cfg, log=log)
+        log('section-4 bump with every integrator (Table 1 substitute) ...')
+        R['table1b'] = paper.integrator_table(paper.scenario('bump'), cfg, log=log)
+    if not quick:
+        log('convergence orders ...')
+        R['convergence'] = paper.convergence(cfg, duration=1.0, log=log)
+    _notes(R)
+    R['wall_time'] = time.perf_counter() - t_start
+    figs = _figures(out_dir, R, log=log) if figures else []
+    R['figures'] = figs
+    write_report(out_dir, R, figs, quick)
+    (out_dir / 'results.json').write_text(json.dumps(_jsonable(R), indent=1))
+    log(f'wrote {out_dir / "report.md"}, {out_dir / "results.json"} and {len(figs)} figures '
+        f'in {R["wall_time"]:.0f} s')
+    return R
+
+
+def _notes(R):
+    """Plain statements where the results differ from the paper's pattern, and why."""
+    n = R['notes']
+    t1 = R.get('table1')
+    if t1:
+        if t1['reference']['diverged'] or all(r['diverged'] for r in t1['rows']):
+            n.append('- Table 1 (bump-large) does not reproduce: every run diverges, the fine reference '
+                     f'too ({t1["reference"]["diverged"] or "see table"}). It is not an integrator effect: the 0.15 m '
+                     'bump drives the front suspension beyond its kinematic (surrogate) travel range of +-0.10 m '
+                     'because the bump stops of sedan_macpherson are too soft for a 15 cm obstacle at 10 m/s. The '
+                     "paper's car evidently had more travel or stiffer stops. Reported to the lead (H7_FINDINGS.md).")
+    t2 = R.get('table2')
+    if t2:
+        div = {(r['method'], r['step']): bool(r['diverged']) for r in t2['rows']}
+        ok_all = [k for k, v in div.items() if not v]
+        if ('euler', 0.003) in div and not div[('euler', 0.003)]:
+            n.append('- Table 2: unlike the paper (Euler X from 3 ms, AB3 X from 4 ms, AB2 X at 6 ms), '
+                     + ('no run diverges' if len(ok_all) == len(div) else
+                        'the divergence pattern differs: ' + ', '.join(f'{m}@{h * 1e3:g}ms' for (m, h), v in div.items() if v) + ' diverge')
+                     + '. The paper\'s limits come from its stiffest mode (wheel spin / tire slip '
+                     'without transient slip states). This plant uses relaxation-length tire states with a carcass '
+                     'damper, capping the fast eigenvalue at -1/tau_c = -200 1/s (h lambda = -1.2 at 6 ms), inside the '
+                     'real-axis limits of Euler (-2) and RK4 (-2.79) but outside AB2 (-1) and AB3 (-0.55) only at the '
+                     'largest steps; accuracy, not stability, then separates the methods. Not tuned to match.')

@@ -198,6 +198,10 @@ _TIRE = Section({
     'friction_sliding': Field('float', in_range(0.05, 3.0), doc='U1, mu at full slide'),
     'relaxation_length_longitudinal': Field('float', positive, doc='m'),
     'relaxation_length_lateral': Field('float', positive, doc='m'),
+    'carcass_damping_time': Field('float', positive, default=0.01,
+                                  doc='tau_c of the carcass damper in series with the contact, s'),
+    'sliding_relaxation_time': Field('float', positive, default=0.01,
+                                     doc='time constant pulling a sliding deflection to the friction limit, s'),
 })
 
 _AXLE = Section({
@@ -245,6 +249,10 @@ SCHEMA = Section({
         'efficiency': Field('float', all_of(positive, in_range(0.0, 1.0)), doc='driveline efficiency, -'),
         'shift_up_speed': Field('float', positive, doc='rpm'),
         'shift_down_speed': Field('float', positive, doc='rpm'),
+        'converter_stall_speed': Field('float', positive, default=2500.0, doc='torque converter stall speed, rpm'),
+        'converter_stall_torque_ratio': Field('float', in_range(1.0, 3.0), default=1.5,
+                                              doc='torque multiplication at stall, -'),
+        'min_shift_interval': Field('float', positive, default=1.0, doc='minimum time between shifts, s'),
     }),
     'brakes': Section({
         'max_torque_front': Field('float', nonneg, doc='per wheel at full pedal, N m'),

@@ -582,7 +582,11 @@ def run_validation(out_dir, quick=False, vehicle='sedan_macpherson', figures=Tru
 
     log('paper Table 2 (step steer) ...')
     gain = R['bicycle'].get('plant', {}).get('lateral_acceleration_gain')
-    R['step_steer_angle'] = paper.find_steer_angle(cfg, guess_gain=gain, tol=0.01, max_runs=1 if quick else 5, log=log)
+    if quick and gain:          # linear estimate from the small-steer run (no extra runs)
+        R['step_steer_angle'] = {'angle': 4.0 / gain, 'lateral_acceleration': None,
+                                 'note': 'quick mode: 4 m/s^2 / linear lateral-acceleration gain'}
+    else:
+        R['step_steer_angle'] = paper.find_steer_angle(cfg, guess_gain=gain, tol=0.01, log=log)
     angle = R['step_steer_angle']['angle']
     if quick:
         R['table2'] = paper.integrator_table(paper.scenario('step-steer', angle, 2.0), cfg,

@@ -13,7 +13,8 @@ Bags (docs/REPLAY.md says how to replay each):
                     ramp to the angle for 4 m/s^2), outputs at 100 Hz.
   node_closed_loop  MCAP. The live node driven by the demo driver, recorded by the node
                     (commands as received, applied inputs every step, outputs as published).
-                    Made by `--only node_closed_loop` under tools/hermetic (starts DDS).
+                    Made by `--only node_closed_loop` under tools/hermetic (starts DDS; real
+                    time, so not bit-reproducible, unlike the other two).
 """
 import argparse
 import math
@@ -105,10 +106,18 @@ def make_step_steer(path):
 
 
 def make_node_closed_loop(path):
-    script = REPO / 'vehicle_sim' / 'demo.py'
-    if not script.exists():
-        raise SystemExit('node_closed_loop: vehicle_sim/demo.py (node + demo driver) not available')
-    raise SystemExit('node_closed_loop: see docs/REPLAY.md for the recording command')
+    """The demo (node subprocess + driver, real time); run this under tools/hermetic."""
+    import subprocess
+    import tempfile
+    with tempfile.TemporaryDirectory() as runs:
+        proc = subprocess.run([sys.executable, '-m', 'vehicle_sim.demo', '--runs-dir', runs],
+                              cwd=REPO, capture_output=True, text=True, timeout=300)
+        print(proc.stdout.strip())
+        bags = sorted(Path(runs).glob('*/bag'))
+        if proc.returncode != 0 or not bags:
+            raise SystemExit(f'node_closed_loop: the demo failed ({proc.returncode}): '
+                             f'{proc.stderr.strip()[-500:]}')
+        shutil.copytree(bags[-1], path)
 
 
 MAKERS = {'ecu_commands': make_ecu_commands, 'step_steer': make_step_steer,

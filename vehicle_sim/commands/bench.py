@@ -1,9 +1,10 @@
 """`vehicle-sim bench`: cost of one model step per integrator (offline), or the live node (--live).
 
 A benchmark, not a test: it reports figures. The offline part times every step of
-a straight 80 km/h cruise with a small steering sine (so the tires work) on the
-default vehicle and prints median / p99 step cost and the real-time factor at
-the chosen step (step size / median cost).
+an 80 km/h run with a steering sine sent at 100 Hz (a controller's rate: a new
+input makes the model re-evaluate f at the step start, so this costs what a live
+closed loop costs) on the default vehicle and prints median / p99 step cost and
+the real-time factor at the chosen step (step size / median cost).
 """
 
 from __future__ import annotations
@@ -28,9 +29,11 @@ def add_arguments(p):
                    help="benchmark the live node instead (timer jitter, drift, CPU; see vehicle_sim.live_bench)")
     try:
         from .. import live_bench
-        live_bench.add_arguments(p)
     except ImportError:
-        pass
+        return
+    # the live benchmark shares --vehicle/--json; its own options are added as well
+    p.conflict_handler = "resolve"
+    live_bench.add_arguments(p.add_argument_group("live benchmark (--live)"))
 
 
 def bench_model(vehicle, integrator, step, steps):
@@ -40,7 +43,8 @@ def bench_model(vehicle, integrator, step, steps):
     warm = 200
     clock = time.perf_counter_ns
     for i in range(steps + warm):
-        model.set_inputs(0.3 * math.sin(2.0 * math.pi * 0.5 * model.time), 0.2, 0.0)
+        if i % 5 == 0:
+            model.set_inputs(0.3 * math.sin(2.0 * math.pi * 0.5 * model.time), 0.2, 0.0)
         t0 = clock()
         model.step()
         dt = clock() - t0

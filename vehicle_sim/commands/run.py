@@ -59,6 +59,17 @@ class BagSink:
             self.out[spec.key] = self.writer.add_topic(resolve(spec.name, namespace), spec.type_name, [spec.qos])
         self._prev_cmd = None
 
+    def describe_run(self, model, vehicle, road):
+        """Run setup in metadata.yaml custom_data, so a replay rebuilds the same model."""
+        setter = getattr(self.writer, "set_custom_data", None)
+        if setter is None:
+            return
+        for key, value in (("vehicle", vehicle), ("integrator", model.integrator_name),
+                           ("step", repr(model.step_size)), ("initial_speed", repr(model.initial_speed)),
+                           ("initial_pose", json.dumps(list(model.initial_pose))),
+                           ("road", json.dumps(road) if not isinstance(road, str) else road)):
+            setter(f"vehicle_sim.{key}", str(value))
+
     def write_initial(self, model):
         self._write_outputs(model, 0)
 
@@ -108,6 +119,7 @@ def main(args) -> int:
         except (FileExistsError, OSError) as exc:
             print(f"vehicle-sim run: cannot write {args.out}: {exc}", file=sys.stderr)
             return 2
+        sink.describe_run(model, args.vehicle, scenario.road)
         sink.write_initial(model)
     try:
         res = run_scenario(scenario, model=model, on_step=sink.on_step if sink else None)

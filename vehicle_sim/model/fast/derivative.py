@@ -177,6 +177,8 @@ class FastDerivative:
             raise NotSupported(f"surrogate monomials of shape {s._mono.shape}")
         # [corner, x1 power, x0 power, channel] (kernels.surrogate_evaluate)
         pk.add(kn.K_MONO, s._mono.reshape(4, 21, npow, npow).transpose(0, 3, 2, 1))
+        if not np.array_equal(s._scale[:, 1] == 0.0, ~s.has_x1):
+            raise NotSupported("surrogate scale / has_x1 layout")
         pk.add(kn.K_SMID, s._mid)
         pk.add(kn.K_SSCALE, s._scale)
         pk.add(kn.K_SCLO, s._clip_lo)

@@ -164,11 +164,32 @@ def _lu_solve(M, b, n):
 
 
 @jit
+def _interp(v, xs, ys, n):
+    """numpy.interp(v, xs[:n], ys[:n]) for a scalar (numpy's formula, edge values hold)."""
+    if v >= xs[n - 1]:
+        return ys[n - 1]
+    if not v >= xs[0]:
+        return ys[0] if v < xs[0] else v      # NaN in, NaN out
+    lo = 0
+    hi = n - 1
+    while hi - lo > 1:                      # xs[lo] <= v < xs[hi]
+        mid = (lo + hi) // 2
+        if xs[mid] <= v:
+            lo = mid
+        else:
+            hi = mid
+    if xs[lo] == v:
+        return ys[lo]
+    slope = (ys[lo + 1] - ys[lo]) / (xs[lo + 1] - xs[lo])
+    return slope * (v - xs[lo]) + ys[lo]
+
+
+@jit
 def _table(xs, ys, n, v, slope):
     """force_elements.PiecewiseLinear.__call__ on a padded table row (first n points)."""
     if v > xs[n - 1]:
         return ys[n - 1] + slope * (v - xs[n - 1])
-    return np.interp(v, xs[:n], ys[:n])
+    return _interp(v, xs, ys, n)
 
 
 # ------------------------------------------------------------------------- suspension surrogate
@@ -176,9 +197,9 @@ def _table(xs, ys, n, v, slope):
 def surrogate_evaluate(x, mono_t, mid, scale, clip_lo, clip_hi, npow, val, d1, d2, oor):
     """suspension.surrogate.CornerSurrogates.evaluate for the four corners.
 
-    x (4, 2) corner variables; mono_t (4, npow, npow, 21): the surrogate's monomial
-    coefficients ``_mono`` (4, 21 * npow, npow) re-ordered [corner, x1 power, x0 power,
-    channel] so both contractions run over contiguous rows (vectorisable without
+    x (4, 2) corner variables; mono_t (4, npow, npow * 21): the surrogate's monomial
+    coefficients ``_mono`` (4, 21 * npow, npow) re-ordered [corner, x1 power, x0 power *
+    21 + channel] so both contractions run over contiguous rows (vectorisable without
     re-associating any sum); fills val (4, 21), d1 (4, 21, 2), d2 (4, 21, 2, 2), oor (4,)."""
     nr = 21 * npow
     pw = np.zeros((2, 3, npow))     # [variable, derivative order, power]
@@ -208,24 +229,31 @@ def surrogate_evaluate(x, mono_t, mid, scale, clip_lo, clip_hi, npow, val, d1, d
                 pw[v, 1, m] = pw[v, 0, m - 1] * m
             for m in range(2, npow):
                 pw[v, 2, m] = pw[v, 0, m - 2] * (m * (m - 1.0))
-        # sum over the x1 powers (derivative orders 0, 1, 2), rows = (x0 power, channel)
+        # sum over the x1 powers (derivative orders 0, 1, 2), rows r = x0 power * 21 + channel;
+        # the skipped terms are exact zeros (t^0 has no derivative; unused x1: t = 0)
         mc = mono_t[c]
+        m0 = mc[0]
         for r in range(nr):
-            a0[r] = 0.0
+            a0[r] = m0[r] * pw[1, 0, 0]
             a1[r] = 0.0
             a2[r] = 0.0
-        for j in range(npow):
-            p0 = pw[1, 0, j]
-            p1 = pw[1, 1, j]
-            p2 = pw[1, 2, j]
-            mj = mc[j]
-            for i in range(npow):
-                for k in range(21):
-                    cf = mj[i, k]
-                    r = i * 21 + k
-                    a0[r] += cf * p0
-                    a1[r] += cf * p1
-                    a2[r] += cf * p2
+        if scale[c, 1] != 0.0:
+            for j in range(1, npow):
+                p0 = pw[1, 0, j]
+                p1 = pw[1, 1, j]
+                mj = mc[j]
+                if j == 1:
+                    for r in range(nr):
+                        cf = mj[r]
+                        a0[r] += cf * p0
+                        a1[r] += cf * p1
+                else:
+                    p2 = pw[1, 2, j]
+                    for r in range(nr):
+                        cf = mj[r]
+                        a0[r] += cf * p0
+                        a1[r] += cf * p1
+                        a2[r] += cf * p2
         # sum over the x0 powers
         for k in range(21):
             r00[k] = 0.0
@@ -394,7 +422,7 @@ def drive_torques(throttle, spin, weights, split, gear_ratio, pt, mapx, mapy, nm
     cpl = (n_t - idle) / (0.2 * idle)
     cpl = cpl if cpl > 0.0 else 0.0
     cpl = cpl if cpl < 1.0 else 1.0
-    t_e = th * np.interp(n_e, mapx[:nmap], mapy[:nmap]) - (1.0 - th) * pt[4] * cpl
+    t_e = th * _interp(n_e, mapx, mapy, nmap) - (1.0 - th) * pt[4] * cpl
     ratio = gear_ratio * pt[0] * tr
     eta = pt[5] if t_e >= 0.0 else 1.0 / pt[5]
     total = t_e * ratio * eta
@@ -489,7 +517,7 @@ def kinematics(x, W, K, I, oor):
         for j in range(2):
             X[k, j] = qx[var[k, j]]
             Xd[k, j] = qdx[var[k, j]]
-    surrogate_evaluate(X, K[c[K_MONO]:c[K_MONO] + 4 * 21 * npow * npow].reshape((4, npow, npow, 21)),
+    surrogate_evaluate(X, K[c[K_MONO]:c[K_MONO] + 4 * 21 * npow * npow].reshape((4, npow, 21 * npow)),
                        K[c[K_SMID]:c[K_SMID] + 8].reshape((4, 2)),
                        K[c[K_SSCALE]:c[K_SSCALE] + 8].reshape((4, 2)),
                        K[c[K_SCLO]:c[K_SCLO] + 8].reshape((4, 2)),

@@ -130,3 +130,43 @@ def test_physics_package_imports_no_ros():
                 names = [node.module]
             for n in names:
                 assert n.split(".")[0] not in ros, f"{path} imports {n}"
+
+
+def test_static_sag_matches_spring_rates_and_motion_ratios():
+    """100 kg more sprung mass at the CG: each corner sinks by its load share divided by the
+    wheel rate k (dl/dz)^2 - F d2l/dz2 (motion ratio dl/dz from the linkage at design, plus
+    the geometric stiffness of the preloaded spring whose line of action turns with travel)."""
+    import copy
+    base = VehicleModel("sedan_macpherson")
+    cfg = copy.deepcopy(base.config)
+    extra = 100.0
+    cfg["chassis"]["mass"] += extra
+    heavy = VehicleModel(cfg)
+    sag = heavy.outputs.suspension_travel - base.outputs.suspension_travel   # + = sinks (bump)
+    wc = base.wheel_center_design
+    x_f, x_r = wc[0:2, 0].mean(), wc[2:4, 0].mean()
+    x_cg = cfg["chassis"]["cg"][0]
+    share_front = (x_cg - x_r) / (x_f - x_r)
+    dF = extra * GRAVITY * np.array([share_front, share_front, 1 - share_front, 1 - share_front]) / 2
+    # motion ratio dl/dz of each spring at design (wheel-centre vertical travel per corner)
+    import numpy as _np
+    X = _np.zeros((4, 2))
+    val, d1, d2 = _np.zeros((4, 21)), _np.zeros((4, 21, 2)), _np.zeros((4, 21, 2, 2))
+    base.surrogates.evaluate(X, val, d1, d2)
+    e = val[:, 12:15] - base.spring_upper
+    e /= _np.linalg.norm(e, axis=1)[:, None]
+    l = _np.linalg.norm(val[:, 12:15] - base.spring_upper, axis=1)
+    p1 = d1[:, 12:15, 0]
+    dl = _np.einsum("ki,ki->k", e, p1)
+    d2l = (_np.einsum("ki,ki->k", p1, p1) - dl ** 2) / l + _np.einsum("ki,ki->k", e, d2[:, 12:15, 0, 0])
+    dz_dx0 = d1[:, 2, 0]
+    k = base.suspension_forces.spring_rate
+    F = base.suspension_forces.spring_force(l, _np.zeros(4))
+    wheel_rate = (k * dl ** 2 - F * d2l) / dz_dx0 ** 2
+    expected = dF / wheel_rate
+    assert np.allclose(sag, expected, rtol=0.03), (sag, expected)
+
+
+def test_static_tire_deflection_matches_vertical_stiffness():
+    m = VehicleModel("sedan_macpherson")
+    assert np.allclose(m._tire_deflection, m.outputs.tire_normal_load / m.tire.kz, rtol=1e-6)

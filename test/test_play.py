@@ -110,3 +110,43 @@ def test_play_bad_bag_and_unknown_topic_exit_2(tmp_path):
         assert proc.returncode == 2, args
         lines = proc.stderr.strip().splitlines()
         assert len(lines) == 1 and 'Traceback' not in proc.stderr, proc.stderr
+
+
+def test_play_ros1_bag_converts_to_ros2_types(ros_context, tmp_path):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Joy
+    topic = f'/play_{uuid.uuid4().hex[:6]}/joy'
+    msgs = [(topic, 'sensor_msgs/msg/Joy', 1_000_000_000 + i * 10_000_000,
+             {'header': {'seq': i, 'stamp': {'sec': 1, 'nanosec': i * 10_000_000}, 'frame_id': 'pad'},
+              'axes': [0.5, -float(i)], 'buttons': [1, 0]}) for i in range(5)]
+    bag = samples.write_ros1_bag(tmp_path / 'joy.bag', [
+        (t, ty, ts, _ros1_fields(f)) for t, ty, ts, f in msgs])
+    node = Node(f'play_test_{uuid.uuid4().hex[:6]}', context=ros_context)
+    received = []
+    node.create_subscription(Joy, topic, received.append,
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    try:
+        rc, out, err = _spin_until_exit(executor, _play(bag))
+    finally:
+        node.destroy_node()
+    assert rc == 0, err
+    assert [list(m.axes) for m in received] == [[0.5, -float(i)] for i in range(5)]
+    assert received[2].header.frame_id == 'pad' and received[2].header.stamp.nanosec == 20_000_000
+    assert list(received[0].buttons) == [1, 0]
+
+
+def _ros1_fields(fields):
+    """Nested dicts -> ROS 1 Noetic rosbags messages (Header with seq)."""
+    import numpy as np
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS1_NOETIC)
+    T = store.types
+    h = fields['header']
+    return {'header': T['std_msgs/msg/Header'](seq=h['seq'], stamp=T['builtin_interfaces/msg/Time'](**h['stamp']),
+                                               frame_id=h['frame_id']),
+            'axes': np.array(fields['axes'], dtype=np.float32),
+            'buttons': np.array(fields['buttons'], dtype=np.int32)}

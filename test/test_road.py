@@ -144,3 +144,20 @@ def test_contact_reuses_buffers_and_timing():
         for _ in range(n):
             road.contact(c, a, RADII, out)
         print(f'\n{road.spec()}: {1e6 * (time.process_time() - t0) / n:.1f} us CPU per contact() call (4 wheels)')
+
+
+def test_grazing_and_airborne_contact_normals_are_usable():
+    """Regression (validation finding): a grazing contact on the bump's far edge and an
+    airborne wheel over the bump must give a unit normal transverse to the spin axis, so
+    the contact frame (spin axis x normal) exists."""
+    import numpy as np
+    from vehicle_sim.model.road import CircularBumpRoad
+    road = CircularBumpRoad(10.0, 0.5, 0.05)
+    a = np.array([[0.003, 0.9999, 0.0142]] * 4)
+    a /= np.linalg.norm(a, axis=1)[:, None]
+    for z in (0.3321, 0.5):
+        c = np.array([[10.437, 0.0, z]] * 4)
+        res = road.contact(c, a, np.full(4, 0.3008))
+        assert np.allclose(np.linalg.norm(res.normal, axis=1), 1.0)
+        assert np.all(np.abs(np.einsum("ij,ij->i", res.normal, a)) < 0.5)
+        assert np.all(np.isfinite(res.forward)) and np.allclose(np.linalg.norm(res.forward, axis=1), 1.0)

@@ -6,8 +6,8 @@ Tolerances (stated here and in vehicle_sim/validation/report.py TOL):
 * steady yaw-rate gain in the linear range (0.05 rad steering wheel at 80 km/h): within
   10 % of the linear bicycle model (column compliance + roll steer/camber);
 * ride frequency of the free bounce decay within 5 % of the (2-DOF) quarter car;
-* observed convergence orders on a constant-input step steer: euler 1 +- 0.4,
-  ab2 2 +- 0.3, ab3 3 +- 0.4, rk4 4 +- 0.6.
+* observed convergence orders (slope of log RMS error vs log h, 4-2-1 ms) on a
+  constant-input step steer: euler 1 +- 0.4, ab2 2 +- 0.3, ab3 3 +- 0.4, rk4 4 +- 0.6.
 """
 import numpy as np
 import pytest
@@ -102,5 +102,5 @@ def test_convergence_orders(cfg):
                           log=lambda *a: None)
     expect = {'euler': (1.0, 0.4), 'ab2': (2.0, 0.3), 'ab3': (3.0, 0.4), 'rk4': (4.0, 0.6)}
     for m, (p, tol) in expect.items():
-        order = c[m]['orders'][-1]
+        order = c[m]['order']
         assert order is not None and abs(order - p) < tol, (m, c[m])

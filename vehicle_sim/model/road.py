@@ -208,6 +208,13 @@ class Road:
         n = r.normal
         np.multiply(a, na[:, None], out=n)
         n -= ebar * perp[:, None]
+        # Airborne or grazing, the envelope direction says nothing: use the road's own
+        # surface normal there (a normal along the spin axis would leave no contact frame).
+        lateral_part = np.abs(np.einsum('ij,ij->i', n, a)) / np.maximum(np.linalg.norm(n, axis=1), 1e-300)
+        bad = none | (lateral_part > 0.95) | ~np.isfinite(n).all(axis=1)
+        if bad.any():
+            surf = np.stack((-gx, -gy, np.ones_like(gx)), axis=1) * inv[:, None]
+            n[bad] = surf[bad]
         _normalise_rows(n)
 
 

@@ -134,31 +134,42 @@ def constant_input_scenario(angle: float, throttle: float, duration: float) -> S
 def convergence(vehicle='sedan_macpherson', methods=('euler', 'ab2', 'ab3', 'rk4'),
                 steps=(0.004, 0.002, 0.001), reference=('rk4', 0.00025), angle=0.3, throttle=0.1,
                 duration=1.0, signals=('yaw_rate', 'ay'), log=print) -> dict:
-    """Observed order of each method: errors vs a fine reference at the coarsest common
-    sample times (multiples of max(steps)), order = log2(e(2h)/e(h)) of the max error."""
+    """Observed order of each method on a constant-input step steer. Errors vs a fine
+    reference on the common samples (multiples of max(steps)), relative to each signal's
+    peak: max norm and RMS norm (the larger over ``signals``). ``order`` = slope of a
+    least-squares line through log(RMS error) vs log(h); ``orders_max`` = pairwise slopes of
+    the max error. (A kink of the right-hand side -- a damper switching from bump to
+    rebound, a friction limit -- costs high-order methods an O(h^2) local error at that
+    step, which shows most in the max norm of RK4.)"""
     sc = constant_input_scenario(angle, throttle, duration)
     ref = run(sc, vehicle, *reference)
     H = max(steps)
     out = {}
     for m in methods:
-        errs = []
+        errs, rms = [], []
         for h in steps:
             res = run(sc, vehicle, m, h)
             if res.diverged:
                 errs.append(None)
+                rms.append(None)
                 continue
             stride = int(round(H / h))
             t = res.time[::stride]
-            e = 0.0
+            e = r = 0.0
             for s in signals:
                 y_ref = np.interp(t, ref.time, ref.signals[s])
                 scale = float(np.max(np.abs(ref.signals[s])))
-                e = max(e, float(np.max(np.abs(res.signals[s][::stride] - y_ref))) / scale)
+                d = (res.signals[s][::stride] - y_ref) / scale
+                e = max(e, float(np.max(np.abs(d))))
+                r = max(r, float(np.sqrt(np.mean(d * d))))
             errs.append(e)
-        orders = []
+            rms.append(r)
+        pairs = []
         for (h1, e1), (h2, e2) in zip(zip(steps[:-1], errs[:-1]), zip(steps[1:], errs[1:])):
-            orders.append(math.log(e1 / e2) / math.log(h1 / h2) if e1 and e2 else None)
-        out[m] = {'steps': list(steps), 'errors': errs, 'orders': orders}
-        log(f'  {m:8s} rel. errors {["%.2e" % e if e else "X" for e in errs]} orders '
-            f'{["%.2f" % o if o else "-" for o in orders]}')
+            pairs.append(math.log(e1 / e2) / math.log(h1 / h2) if e1 and e2 else None)
+        ok = [(h, r) for h, r in zip(steps, rms) if r]
+        order = float(np.polyfit(np.log([h for h, _ in ok]), np.log([r for _, r in ok]), 1)[0]) if len(ok) >= 2 else None
+        out[m] = {'steps': list(steps), 'errors': errs, 'rms_errors': rms, 'orders_max': pairs, 'order': order}
+        log(f'  {m:8s} max rel. errors {["%.2e" % e if e else "X" for e in errs]} RMS '
+            f'{["%.2e" % e if e else "X" for e in rms]} order (RMS fit) {order if order is None else round(order, 2)}')
     return out

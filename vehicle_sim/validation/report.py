@@ -476,11 +476,13 @@ def write_report(out_dir: Path, results: dict, figures: list, quick: bool):
     c = R.get('convergence')
     if c:
         L += ['## 3b. Integrator convergence (constant-input step steer, vs rk4 @ 0.25 ms)', '',
-              '| method | ' + ' | '.join(f'{h * 1e3:g} ms' for h in next(iter(c.values()))['steps']) + ' | observed orders |',
+              'Max relative error per step size; observed order = least-squares slope of log(RMS error) vs log(h) '
+              '(pairwise slopes of the max error in brackets).', '',
+              '| method | ' + ' | '.join(f'{h * 1e3:g} ms' for h in next(iter(c.values()))['steps']) + ' | observed order |',
               '|---|' + '---|' * (len(next(iter(c.values()))['steps']) + 1)]
         for m, v in c.items():
             L.append(f'| {m} | ' + ' | '.join('X' if e is None else f'{e:.2e}' for e in v['errors'])
-                     + ' | ' + ', '.join('-' if o is None else f'{o:.2f}' for o in v['orders']) + ' |')
+                     + f' | {v["order"]:.2f} (' + ', '.join('-' if o is None else f'{o:.2f}' for o in v['orders_max']) + ') |')
         L.append('')
     b = R.get('bicycle')
     if b and not b.get('diverged'):
@@ -604,7 +606,8 @@ def run_validation(out_dir, quick=False, vehicle='sedan_macpherson', figures=Tru
         R['table1b'] = paper.integrator_table(paper.scenario('bump'), cfg, log=log)
     if not quick:
         log('convergence orders ...')
-        R['convergence'] = paper.convergence(cfg, duration=1.0, log=log)
+        R['convergence'] = paper.convergence(cfg, duration=1.0, steps=(0.004, 0.002, 0.001, 0.0005),
+                                             reference=('rk4', 0.000125), log=log)
     _notes(R)
     R['wall_time'] = time.perf_counter() - t_start
     figs = _figures(out_dir, R, log=log) if figures else []

@@ -120,6 +120,7 @@ class BagWriter:
         self._t_min = None
         self._t_max = None
         self._closed = False
+        self._custom = {}
         self._metadata_dirty = True
         self.flush_every_ns = int(flush_every_ns) if flush_every_ns else None
         self._next_flush_ns = None
@@ -184,6 +185,13 @@ class BagWriter:
         self._closed = True
         self._write_metadata_yaml()
 
+    def set_custom_data(self, key, value):
+        """Add a string entry to metadata.yaml ``custom_data`` (rosbag2 v8+), e.g. the run
+        setup a replay needs (``vehicle_sim.vehicle``, ``.integrator``, ``.step``, ...)."""
+        self._check_open()
+        self._custom[str(key)] = str(value)
+        self._metadata_dirty = True
+
     @property
     def message_count(self):
         return sum(self._counts)
@@ -204,7 +212,8 @@ class BagWriter:
             raise ValueError(f'bag {self.path} is closed')
 
     def _metadata(self):
-        return rosbag2_metadata(self.mcap_name, self._topics, self._counts, self._t_min, self._t_max)
+        return rosbag2_metadata(self.mcap_name, self._topics, self._counts, self._t_min, self._t_max,
+                                getattr(self, '_custom', None) or None)
 
     def _write_metadata_yaml(self):
         tmp = self.metadata_path.with_name('metadata.yaml.tmp')
@@ -213,7 +222,7 @@ class BagWriter:
         self._metadata_dirty = False
 
 
-def rosbag2_metadata(mcap_name, topics, counts, t_min, t_max):
+def rosbag2_metadata(mcap_name, topics, counts, t_min, t_max, custom_data=None):
     """rosbag2 v9 metadata dict (same fields rosbag2 Jazzy / rosbags write)."""
     total = int(sum(counts))
     start = int(t_min) if total else 0
@@ -234,7 +243,7 @@ def rosbag2_metadata(mcap_name, topics, counts, t_min, t_max):
         'compression_mode': '',
         'files': [{'path': mcap_name, 'starting_time': {'nanoseconds_since_epoch': start},
                    'duration': {'nanoseconds': duration}, 'message_count': total}],
-        'custom_data': None,
+        'custom_data': dict(sorted(custom_data.items())) if custom_data else None,
         'ros_distro': ROS_DISTRO,
     }}
 
@@ -276,6 +285,10 @@ class AsyncBagWriter:
     def add_topic(self, name, type_name, qos_profiles=''):
         with self._lock:
             return self._bag.add_topic(name, type_name, qos_profiles)
+
+    def set_custom_data(self, key, value):
+        with self._lock:
+            self._bag.set_custom_data(key, value)
 
     def write(self, handle, log_time_ns, cdr_bytes):
         """Queue one message; returns False (and counts it) if dropped. Never blocks."""

@@ -35,6 +35,13 @@ class FakeOutputs:
         self.orientation[3] = 1.0
 
 
+class FakeDiverged(RuntimeError):
+    """Like vehicle_sim.model.ModelDiverged."""
+
+
+DIVERGE_STEERING = 7.5   # rad: the stand-in "diverges" at or beyond this steering-wheel angle
+
+
 class FakeVehicleModel:
     def __init__(self, cfg=None, integrator='ab2', step=0.002, road=None,
                  initial_speed=0.0, initial_pose=(0.0, 0.0, 0.0)):
@@ -68,6 +75,8 @@ class FakeVehicleModel:
     def step(self):
         dt = self.step_size
         swa, throttle, brake = self._inputs
+        if abs(swa) >= DIVERGE_STEERING:
+            raise FakeDiverged(f'model diverged at t = {self.time + dt:.4f} s: stand-in limit')
         delta = swa / STEERING_RATIO
         accel = 3.0 * throttle - (8.0 * brake if self._v > 0.0 else 0.0) - 0.02 * self._v
         v_new = max(0.0, self._v + accel * dt)

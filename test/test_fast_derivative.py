@@ -107,3 +107,49 @@ def test_make_derivative_returns_the_compiled_path():
     model._derivative(x, a)
     f(x, b)
     assert np.allclose(a, b, rtol=1e-9, atol=1e-9)
+
+
+def _outputs(model):
+    return {k: np.array(v, dtype=float) for k, v in model.outputs.as_dict().items()}
+
+
+@pytest.mark.parametrize("vehicle", ["sedan_macpherson", "sedan_trailing_arm"])
+def test_step_tail_matches_numpy_outputs_and_checks(vehicle):
+    from vehicle_sim.model.fast import StepTail
+    from vehicle_sim.model.vehicle import VehicleModel as VM
+    model = VehicleModel(vehicle, initial_speed=10.0)
+    fast = FastDerivative(model)
+    tail = StepTail(model, fast)
+    model._integ.f = fast
+    model._update_outputs = tail.update_outputs
+    model._check_state = tail.check_state
+    model.reset()
+    problems = []
+    for i in range(60):
+        model.set_inputs(1.0, 0.4 if i < 30 else 0.0, 0.0 if i < 30 else 0.5)
+        model.step()
+        if i % 10 == 9:
+            VM._update_outputs(model)                 # numpy reference into the same arrays
+            ref, ref_A = _outputs(model), model._A.copy()
+            tail.update_outputs()
+            got = _outputs(model)
+            for k in ref:
+                problems += [f"step {i}: " + p for p in check._mismatches(f"outputs.{k}", ref[k], got[k], 1e-12)]
+            problems += check._mismatches("_A", ref_A, model._A, 1e-12)
+    assert not problems, _report(problems)
+    L = model.L
+    x0 = model.state
+    cases = {"ok": x0.copy()}
+    for name, sl, val in (("nan", L.v, np.nan), ("speed", L.v, 200.0), ("omega", L.w, 60.0),
+                          ("qd", L.qd, 3000.0)):
+        x = x0.copy()
+        x[sl.start] = val
+        cases[name] = x
+    x = x0.copy()
+    x[L.q.start + L.var[0, 0]] = model.surrogates.hi[0, 0] * 5.0 + 1.0
+    cases["travel"] = x
+    for name, x in cases.items():
+        out = np.zeros(L.n)
+        VM._derivative(model, x, out)                   # sets out_of_range for the travel case
+        assert tail.check_state(x) == VM._check_state(model, x), name
+    assert tail.check_state(cases["travel"]) != ""

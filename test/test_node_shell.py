@@ -236,3 +236,24 @@ def test_bad_configuration_exits_with_a_clear_error():
     res = subprocess.run([sys.executable, '-m', 'vehicle_sim.node', '--ros-args', '-p', 'step_size:=5.0'],
                          env=ros_environment(), capture_output=True, text=True, timeout=30)
     assert res.returncode == 1 and 'step_size' in res.stderr
+
+
+def test_params_file_matches_declared_defaults():
+    """config/node_params.yaml lists every parameter with the node's default."""
+    from pathlib import Path
+    import yaml
+    from fake_model import node_factory
+    from rclpy.context import Context
+    from vehicle_sim.node import VehicleSimNode
+    listed = yaml.safe_load((Path(__file__).resolve().parent.parent / 'config' / 'node_params.yaml')
+                            .read_text())['/**']['ros__parameters']
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        node = VehicleSimNode(context=ctx, model_factory=node_factory, autostart=False)
+        declared = {n: node.get_parameter(n).value for n in node._param_names if n != 'model_factory'}
+        node.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+    assert {k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in declared.items()} == listed

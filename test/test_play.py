@@ -150,3 +150,23 @@ def _ros1_fields(fields):
                                                frame_id=h['frame_id']),
             'axes': np.array(fields['axes'], dtype=np.float32),
             'buttons': np.array(fields['buttons'], dtype=np.int32)}
+
+
+def test_play_loop_until_interrupted(ros_context, tmp_path):
+    import signal
+    topic = f'/play_{uuid.uuid4().hex[:6]}/loop'
+    bag = _bag(tmp_path, topic, n=5, period_ms=10)
+    node, executor, received = _subscribe(ros_context, [topic])
+    try:
+        proc = _play(bag, '--loop', '--rate', '2')
+        deadline = time.monotonic() + 60
+        while len(received[topic]) < 12 and time.monotonic() < deadline and proc.poll() is None:
+            executor.spin_once(timeout_sec=0.01)
+        proc.send_signal(signal.SIGINT)
+        rc, out, err = _spin_until_exit(executor, proc)
+    finally:
+        node.destroy_node()
+    assert rc == 0, err
+    values = [m.data for _, m in received[topic]]
+    assert len(values) >= 12 and values[:10] == [0.0, 1.0, 2.0, 3.0, 4.0] * 2
+    assert '(interrupted)' in err and 'loops' in err

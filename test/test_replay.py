@@ -280,6 +280,9 @@ def _bad_bags(tmp_path, reference_bag):
         ('/vehicle/cmd/steering', 'std_msgs/msg/Float64', t * 1_000_000, f64(data=0.0))
         for t in (0, 100, 200, 50, 300)])
     bad['nonexistent'] = tmp_path / 'does_not_exist'
+    string = store.types['std_msgs/msg/String']
+    bad['wrong_type'] = samples.write_bag(tmp_path / 'strings', [
+        ('/vehicle/cmd/steering', 'std_msgs/msg/String', 0, string(data='left'))])
     return bad
 
 
@@ -303,6 +306,7 @@ EXPECTED_PROBLEM = {
     'truncated': 'truncated or corrupt', 'corrupt': 'truncated or corrupt', 'missing': 'no command topics',
     'unknown': "unknown message type 'ecu_msgs/msg/Steer'", 'backwards': 'time jumps backwards',
     'nonexistent': 'no such file',
+    'wrong_type': 'has type std_msgs/msg/String, expected std_msgs/msg/Float64 or',
 }
 
 
@@ -325,7 +329,22 @@ def test_bad_bags_exit_2_one_line_each_and_batch_continues(reference_bag, tmp_pa
         assert EXPECTED_PROBLEM[name] in entry['error'], (name, entry['error'])
         line = next(l for l in err_lines if str(bad[name]) + ':' in l)
         assert EXPECTED_PROBLEM[name] in line and '\n' not in line
-    assert report['summary'] == {'bags': 7, 'pass': 1, 'fail': 0, 'no_reference': 0, 'error': 6}
+    assert report['summary'] == {'bags': 8, 'pass': 1, 'fail': 0, 'no_reference': 0, 'error': 7}
+
+
+def test_diverging_model_is_exit_2_with_the_time(tmp_path, capsys):
+    store = samples.jazzy()
+    f64 = store.types['std_msgs/msg/Float64']
+    bag = samples.write_bag(tmp_path / 'wild', [
+        ('/vehicle/cmd/steering', 'std_msgs/msg/Float64', t * 100_000_000, f64(data=v))
+        for t, v in ((0, 0.0), (1, 8.0), (5, 0.0))])
+    rc, report = replay(bag, out=tmp_path / 'out')
+    assert rc == 2
+    entry = report['bags'][0]
+    assert entry['error'].startswith('model failed at simulation time 0.1020 s')
+    assert entry['output_messages']['/vehicle/applied_inputs'] == 50   # written up to the failure
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(bag) in err[0] and 'Traceback' not in err[0]
 
 
 def test_explicit_map_to_missing_topic_is_an_error(reference_bag, tmp_path, capsys):
@@ -337,7 +356,8 @@ def test_explicit_map_to_missing_topic_is_an_error(reference_bag, tmp_path, caps
 
 def test_bad_option_values_are_exit_2(reference_bag, tmp_path, capsys):
     for extra in (['--map', 'wheel=/x'], ['--map', 'steering'], ['--convention', 'steering=degrees'],
-                  ['--jobs', '0']):
+                  ['--jobs', '0'], ['--initial-pose', '1,2'], ['--rate', 'odom=-1'],
+                  ['--rate', 'clock=10'], ['--duration', '0'], ['--road', '{a: [']):
         rc = cli_main(['replay', str(reference_bag), '--out', str(tmp_path / 'o'), *extra])
         assert rc == 2, extra
         assert len(capsys.readouterr().err.strip().splitlines()) == 1
@@ -345,7 +365,11 @@ def test_bad_option_values_are_exit_2(reference_bag, tmp_path, capsys):
 
 # -- report -----------------------------------------------------------------------------------
 def test_report_schema_and_plots(reference_bag, tmp_path):
-    rc, report = replay(reference_bag, out=tmp_path / 'out', plots='all', report_dir=tmp_path / 'rep')
+    only_odom = tmp_path / 'odom.yaml'   # fewer signals, fewer PNGs: keeps the test fast
+    only_odom.write_text('rules:\n  - match: "/vehicle/odom:*"\n    max: 0.0\n'
+                         '  - match: "*"\n    skip: true\n')
+    rc, report = replay(reference_bag, '--tolerances', only_odom, out=tmp_path / 'out', plots='all',
+                        report_dir=tmp_path / 'rep')
     assert rc == 0
     assert not (tmp_path / 'out' / 'report.json').exists()
     assert report['schema'] == 'vehicle_sim.replay_report' and report['schema_version'] == 1
@@ -361,6 +385,7 @@ def test_report_schema_and_plots(reference_bag, tmp_path):
                         'max_abs_error', 't_max_error_s', 'mean_error', 'nrms', 'ref_range',
                         'tolerance', 'verdict', 'failed', 'plot'}
     assert report['plots']['enabled'] is True
+    assert len(bag['signals']) == 12                   # odom: 3 position, 3 angles, 6 twist
     assert all(s['plot'] and (tmp_path / 'rep' / s['plot']).is_file() for s in bag['signals'])
     assert (tmp_path / 'rep' / 'report.md').read_text().startswith('# Replay report')
 
@@ -394,6 +419,16 @@ def test_duration_and_rate_options(reference_bag, tmp_path):
     rc = cli_main(['replay', str(reference_bag), '--out', str(tmp_path / 'x'), '--rate', 'odom=300',
                    '--model-factory', FAKE, '--plots', 'none'])
     assert rc == 2                                  # 300 Hz does not divide 500 Hz
+
+
+def test_initial_state_options_override(reference_bag, tmp_path):
+    rc, report = replay(reference_bag, '--initial-speed', '3.5', '--initial-pose', '1,2,0.5',
+                        '--plots', 'none', out=tmp_path / 'out')
+    entry = report['bags'][0]
+    assert entry['setup']['initial_speed'] == 3.5 and entry['setup']['initial_pose'] == [1.0, 2.0, 0.5]
+    assert entry['setup']['source']['initial_speed'] == 'option'
+    assert rc == 1            # not the recorded run any more: the comparison says so
+    assert '/vehicle/odom:pose.pose.position.x' in entry['failed_signals']
 
 
 def test_progress_bar_only_on_a_terminal():

@@ -56,7 +56,7 @@ class Driver:
         if self.phase == 'accelerate':
             if abs(v - TARGET_SPEED) < 0.5:
                 self.stable_since = self.stable_since or t
-                if t - self.stable_since > 1.0:
+                if t - self.stable_since > 0.5:
                     self.phase = 'lane_change'
                     self.course_x0 = x + 5.0
             else:
@@ -80,7 +80,7 @@ class Driver:
         return lane_change_y(x_world - self.course_x0)
 
     def _steer(self, x, y, yaw, v):
-        lookahead = max(6.0, 0.9 * v)
+        lookahead = max(6.0, 0.7 * v)       # ~12 m at 60 km/h: tracks the 12-13.5 m transitions
         gx = x + lookahead
         gy = self._ref_y(gx)
         dx, dy = gx - x, gy - y

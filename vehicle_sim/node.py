@@ -130,7 +130,7 @@ class VehicleSimNode(Node):
             imu_variance=p['imu_variance'])
         self._divisors = {}
         for key in PERIODIC_KEYS:
-            self._divisors[key] = self._rate_divisor(float(p[f'{key}_rate']))
+            self._divisors[key] = self._rate_divisor(float(p[f'{key}_rate']), key, strict=False)
         self._publish_clock = bool(p['publish_clock'])
         self._lock = threading.Lock()         # model access: stepping thread vs reset
         self._step_offset = 0                 # steps before the last reset (time keeps going)
@@ -152,11 +152,9 @@ class VehicleSimNode(Node):
 
         # -- publishers (reliable, volatile; see recording.topics) --
         self._pubs = {}
-        self._topic_names = {}
         for spec in tp.OUTPUT_TOPICS:
             cls = mo.message_class(spec.type_name)
             self._pubs[spec.key] = self.create_publisher(cls, spec.name, tp.qos_profile(spec.qos))
-            self._topic_names[spec.key] = self.resolve_topic_name(spec.name)
 
         # -- recording --
         self.recorder = None
@@ -277,15 +275,20 @@ class VehicleSimNode(Node):
         self.declare_parameter(name, default, desc)
         self._param_names.append(name)
 
-    def _rate_divisor(self, rate):
-        """Steps between publications for `rate` Hz (0 = off); ValueError unless it divides."""
+    def _rate_divisor(self, rate, key='', strict=True):
+        """Steps between publications for `rate` Hz (0 = off). A rate that does not divide the
+        step rate is refused at run time (strict: ValueError) and rounded to the nearest one
+        that does at start-up (warning), so a non-default step_size still starts."""
         if rate <= 0.0:
             return 0
         ratio = self.step_rate / rate
-        div = int(round(ratio))
-        if div < 1 or abs(ratio - div) > 1e-6 * ratio:
-            raise ValueError(f'rate {rate:g} Hz does not divide the step rate {self.step_rate:g} Hz '
-                             f'(use {self.step_rate:g}/n)')
+        div = max(1, int(round(ratio)))
+        if abs(ratio - div) > 1e-6 * ratio:
+            if strict:
+                raise ValueError(f'rate {rate:g} Hz does not divide the step rate {self.step_rate:g} Hz '
+                                 f'(use {self.step_rate:g}/n)')
+            self.get_logger().warn(f'{key}_rate {rate:g} Hz does not divide the step rate '
+                                   f'{self.step_rate:g} Hz: publishing at {self.step_rate / div:g} Hz')
         return div
 
     def _on_set_parameters(self, params):

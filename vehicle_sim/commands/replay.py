@@ -21,8 +21,18 @@ def add_arguments(parser):
     parser.add_argument('--vehicle', metavar='V', default=None,
                         help='vehicle config name or YAML path (default: the one recorded in '
                              'the bag metadata, else sedan_macpherson)')
-    parser.add_argument('--integrator', default=None, help='override the integrator (default: as recorded, else ab2)')
-    parser.add_argument('--step', type=float, default=None, help='override the step, s (default: as recorded, else 0.002)')
+    parser.add_argument('--integrator', default=None,
+                        help='override the integrator (default: as recorded, else ab2)')
+    parser.add_argument('--step', type=float, default=None,
+                        help='override the step, s (default: as recorded, else 0.002)')
+    parser.add_argument('--initial-speed', type=float, default=None, metavar='V',
+                        help='initial forward speed, m/s (default: bag metadata, else the '
+                             'reference odometry at t = 0, else 0)')
+    parser.add_argument('--initial-pose', default=None, metavar='X,Y,YAW',
+                        help='initial x, y (m) and yaw (rad) (default: as --initial-speed)')
+    parser.add_argument('--road', default=None, metavar='SPEC',
+                        help='road spec as for the node\'s road parameter, e.g. flat or a '
+                             'JSON/YAML mapping (default: bag metadata, else flat)')
     parser.add_argument('--map', action='append', default=[], metavar='NAME=TOPIC',
                         help='read command NAME (steering, throttle, brake, joy) from TOPIC; '
                              'repeatable, e.g. --map steering=/ecu/steer_cmd')
@@ -62,6 +72,28 @@ def _pairs(items, option):
             raise ValueError(f'{option} {item!r}: NAME must be one of {", ".join(CHANNEL_NAMES)}')
         result[name] = value.strip()
     return result
+
+
+def _pose(text):
+    if text is None:
+        return None
+    try:
+        pose = tuple(float(v) for v in text.split(','))
+    except ValueError:
+        pose = ()
+    if len(pose) != 3:
+        raise ValueError(f'--initial-pose {text!r}: expected X,Y,YAW (three numbers)')
+    return pose
+
+
+def _road(text):
+    if text is None:
+        return None
+    import yaml
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ValueError(f'--road {text!r}: not a road spec ({" ".join(str(err).split())})') from None
 
 
 def _rates(items):
@@ -109,6 +141,8 @@ def main(args):
         for ch, value in conventions.items():
             _parse_convention(ch, value)
         rates = _rates(args.rate)
+        pose = _pose(args.initial_pose)
+        road = _road(args.road)
         if args.duration is not None and not args.duration > 0:
             raise ValueError(f'--duration must be > 0, got {args.duration}')
         if args.jobs < 1:
@@ -130,6 +164,7 @@ def main(args):
         plots_ok, plots_note = matplotlib_status()
     jobs = [ReplayJob(input=bag, output=str(out_dir / f'{label}_replay'), label=label,
                       report_dir=str(report_dir), vehicle=args.vehicle,
+                      initial_speed=args.initial_speed, initial_pose=pose, road=road,
                       integrator=args.integrator, step=args.step, inputs=args.inputs,
                       maps=maps, conventions=conventions, namespace=args.namespace,
                       tolerances=tolerances, plots=args.plots if plots_ok else 'none',

@@ -128,8 +128,8 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
         try:
             step()
         except Exception as err:  # ModelDiverged, or anything numerical from the model
-            raise ModelDivergedDuringReplay(
-                f'model failed at simulation time {(k + 1) * h_ns / NS:.4f} s: {one_line(err)}') from None
+            raise ModelDivergedDuringReplay(f'model failed at simulation time '
+                                            f'{(k + 1) * h_ns / NS:.4f} s: {one_line(err)}') from None
         if applied_handle is not None:   # what the step used (after the model's clamping)
             sink(applied_handle, t0_ns + k * h_ns, serialize(fill_applied(out)))
         count = k + 1

@@ -44,6 +44,9 @@ class ReplayJob:
     vehicle: object = None           # name/path; None: bag metadata or DEFAULT_VEHICLE
     integrator: object = None
     step: object = None
+    initial_speed: object = None     # m/s; None: bag metadata, reference odom at t0, or 0
+    initial_pose: object = None      # (x, y, yaw); None: likewise
+    road: object = None              # road_from_spec spec; None: bag metadata or flat
     inputs: str = 'auto'             # 'auto', 'applied', 'commands'
     maps: dict = field(default_factory=dict)          # channel -> topic
     conventions: dict = field(default_factory=dict)   # channel -> 'angle'|'normalized'|'joy'
@@ -110,14 +113,14 @@ def default_rates():
     return {k: float(table.get(k, v)) for k, v in FALLBACK_RATES_HZ.items()}
 
 
-def _schedule_for(key, topic, type_name, reference, t0_ns, h_ns, rates, forced=None):
+def _schedule_for(path, key, topic, type_name, reference, t0_ns, h_ns, rates, forced=None):
     """Publish period/phase: ``forced`` Hz if given, else the reference's own step grid if it
     has one, else the default rate."""
     if forced is not None:
         period = int(round(NS / (forced * h_ns)))
         if period < 1 or abs(period * h_ns * forced - NS) > 1e-6 * NS:
-            raise BagError(topic, f'--rate {key}={forced:g}: must divide the step rate '
-                                  f'{NS / h_ns:g} Hz')
+            raise BagError(path, f'--rate {key}={forced:g} does not divide the step rate '
+                                 f'{NS / h_ns:g} Hz')
         return ScheduledTopic(key, topic, type_name, period, 0)
     if reference is not None and len(reference.messages) >= 2:
         from .signals import message_times
@@ -178,7 +181,10 @@ def _resolve_commands(job, bag):
         if joy_topic not in bag.topics:
             raise BagError(bag.path, f'joy command topic {joy_topic} is not in the bag; '
                                      f'topics: {", ".join(sorted(bag.topics)) or "(none)"}')
+        _check_command_type(bag, joy_topic, JOY_TYPES)
         return [('cmd_joy', joy_topic, 'joy')], 'joy'
+    for _, topic, _ in chosen:
+        _check_command_type(bag, topic, SCALAR_COMMAND_TYPES)
     if not chosen:
         looked = ', '.join(resolve(f'cmd/{ch}', ns) for ch in CHANNELS)
         raise BagError(bag.path, f'no command topics: none of {looked} (or {joy_topic}, '
@@ -188,14 +194,17 @@ def _resolve_commands(job, bag):
     return chosen, ('float64_normalized' if normalized else 'float64')
 
 
-def _initial_state(path, meta, odom, t0_ns):
+def _initial_state(path, meta, odom, t0_ns, options=None):
     """(initial_speed, initial_pose, road, source) for the model.
 
-    From the bag metadata where the recorder wrote it; else from the reference odometry at
-    t0 (the node and `vehicle-sim run` publish the initial state at t = 0): forward speed,
-    x, y and yaw; else at rest at the origin. The road defaults to flat.
+    From the command line (``options``: initial_speed, initial_pose, road), else the bag
+    metadata where the recorder wrote it; else from the reference odometry at t0
+    (`vehicle-sim run` publishes the initial state at t = 0): forward speed, x, y and yaw;
+    else at rest at the origin. The road defaults to flat.
     """
     source = {}
+    options = {k: v for k, v in (options or {}).items() if v is not None}
+    meta = dict(meta, **options)
     speed, pose = meta.get('initial_speed'), meta.get('initial_pose')
     first = None
     if odom is not None and len(odom.messages):
@@ -203,13 +212,13 @@ def _initial_state(path, meta, odom, t0_ns):
         if int(message_times(odom)[0]) == t0_ns:
             first = odom.messages[0]
     if speed is not None:
-        source['initial_speed'] = 'metadata'
+        source['initial_speed'] = 'option' if 'initial_speed' in options else 'metadata'
     elif first is not None:
         speed, source['initial_speed'] = float(first.twist.twist.linear.x), 'reference odom at t0'
     else:
         speed, source['initial_speed'] = 0.0, 'default'
     if pose is not None:
-        source['initial_pose'] = 'metadata'
+        source['initial_pose'] = 'option' if 'initial_pose' in options else 'metadata'
     elif first is not None:
         p, q = first.pose.pose.position, first.pose.pose.orientation
         yaw = quaternion_to_rpy(float(q.x), float(q.y), float(q.z), float(q.w))[2]
@@ -217,15 +226,29 @@ def _initial_state(path, meta, odom, t0_ns):
     else:
         pose, source['initial_pose'] = (0.0, 0.0, 0.0), 'default'
     road = meta.get('road')
-    source['road'] = 'metadata' if road is not None else 'default'
+    source['road'] = ('option' if 'road' in options else 'metadata' if road is not None
+                      else 'default')
     try:
         speed = float(speed)
         pose = tuple(float(v) for v in pose)
         if len(pose) != 3 or not all(math.isfinite(v) for v in pose + (speed,)):
             raise ValueError
     except (TypeError, ValueError):
-        raise BagError(path, f'bad initial state in the bag metadata: speed {speed!r}, pose {pose!r}') from None
+        raise BagError(path, f'bad initial state in the bag metadata: speed {speed!r}, '
+                             f'pose {pose!r}') from None
     return speed, pose, road, source
+
+
+SCALAR_COMMAND_TYPES = ('std_msgs/msg/Float64', 'std_msgs/msg/Float32')
+JOY_TYPES = ('sensor_msgs/msg/Joy',)
+
+
+def _check_command_type(bag, topic, allowed):
+    bag.check_type(topic)
+    msgtype = bag.topics[topic]
+    if msgtype not in allowed:
+        raise BagError(bag.path, f'command topic {topic} has type {msgtype}, expected '
+                                 f'{" or ".join(allowed)} (input conventions of msg_adapters)')
 
 
 def _applied_inputs(path, data):
@@ -268,189 +291,228 @@ def replay_bag(job):
     return entry
 
 
+@dataclass
+class _Plan:
+    """What one replay reads and how it times it (filled by _read_bag and _time_base)."""
+
+    meta: dict
+    vehicle: object
+    integrator: str
+    step: float
+    h_ns: int
+    use_applied: bool
+    applied_topic: str
+    command_plan: list          # [(handler key, topic, channel)]
+    convention: object          # CommandInputs convention, None for applied inputs
+    references: dict            # output key -> topic present in the bag
+    data: dict                  # topic -> reader.TopicData
+    t0: int = 0
+    n_steps: int = 0
+
+
 def _replay(job, entry):
-    from msg_adapters.inputs import CommandInputs
-    from msg_adapters.outputs import OutputMessages
-    from vehicle_sim.recording import BagWriter
-    from vehicle_sim.recording.topics import output_topic, resolve, QOS_RECORDED
-
-    from .compare import compare_topics
-    from .progress import Progress
-    from .reader import TopicData, deserialize_cdr, open_bag
-    from .signals import topic_series
     from .tolerances import load_tolerances
-
     tolerances = load_tolerances(job.tolerances)
+    plan = _read_bag(job, entry)
+    _time_base(job, plan)
+    model = _build_model(job, plan, entry)
+    step_inputs = _step_inputs(job, plan, model, entry)
+    if job.duration is not None:
+        limit = max(1, int(round(float(job.duration) * NS / plan.h_ns)))
+        if limit < plan.n_steps:
+            plan.n_steps = limit
+            step_inputs = StepInputs(step_inputs.steering[:limit], step_inputs.throttle[:limit],
+                                     step_inputs.brake[:limit])
+    entry['t0_ns'] = plan.t0
+    entry['steps'] = int(plan.n_steps)
+    entry['sim_duration_s'] = plan.n_steps * plan.h_ns / NS
+    captured = _run(job, plan, model, step_inputs, entry)
+    if not plan.references:
+        entry['status'], entry['exit_code'] = 'no_reference', 0
+        return
+    _compare(job, plan, captured, tolerances, entry)
+
+
+def _read_bag(job, entry):
+    """Open the bag, decide the input source, read the topics replay needs."""
+    from vehicle_sim.recording.topics import output_topic, resolve
+    from .reader import open_bag
     ns = job.namespace
     with open_bag(job.input) as bag:
         entry['storage'] = bag.storage
         meta = _metadata(bag.custom_data)
         vehicle = job.vehicle or meta.get('vehicle') or DEFAULT_VEHICLE
-        integrator = job.integrator or meta.get('integrator') or DEFAULT_INTEGRATOR
-        step = float(job.step or meta.get('step') or DEFAULT_STEP)
-        h_ns = step_ns(step)
-        entry.update(vehicle=str(vehicle), integrator=str(integrator), step_s=step)
-
-        applied_topic = resolve('applied_inputs', ns)
-        use_applied = (job.inputs == 'applied' or (
-            job.inputs == 'auto' and applied_topic in bag.topics and not job.maps
-            and not job.conventions))
+        integrator = str(job.integrator or meta.get('integrator') or DEFAULT_INTEGRATOR)
+        try:
+            step = float(job.step or meta.get('step') or DEFAULT_STEP)
+            h_ns = step_ns(step)
+        except (TypeError, ValueError) as err:
+            raise BagError(job.input, f'bad step: {one_line(err)}') from None
+        entry.update(vehicle=str(vehicle), integrator=integrator, step_s=step)
+        applied_topic = resolve(output_topic('applied_inputs').name, ns)
         if job.inputs == 'applied' and applied_topic not in bag.topics:
-            raise BagError(bag.path, f'--inputs applied: {applied_topic} is not in the bag')
+            raise BagError(job.input, f'--inputs applied: {applied_topic} is not in the bag')
+        use_applied = job.inputs == 'applied' or (
+            job.inputs == 'auto' and applied_topic in bag.topics and not job.maps
+            and not job.conventions)
         if use_applied:
-            command_plan, convention = [], None
-            read_topics = [applied_topic]
+            command_plan, convention, wanted = [], None, [applied_topic]
         else:
             command_plan, convention = _resolve_commands(job, bag)
-            read_topics = [topic for _, topic, _ in command_plan]
-        ref_topics = {key: resolve(output_topic(key).name, ns) for key in REFERENCE_KEYS}
-        present_refs = {k: t for k, t in ref_topics.items() if t in bag.topics}
-        data = bag.read(read_topics + list(present_refs.values()), keep_raw=present_refs.values())
+            wanted = [topic for _, topic, _ in command_plan]
+        references = {key: resolve(output_topic(key).name, ns) for key in REFERENCE_KEYS}
+        references = {k: t for k, t in references.items() if t in bag.topics}
+        data = bag.read(wanted + list(references.values()), keep_raw=references.values())
+    return _Plan(meta, vehicle, integrator, step, h_ns, use_applied, applied_topic, command_plan,
+                 convention, references, data)
 
-    # -- time base and per-step inputs -------------------------------------------------------
-    if use_applied:
-        applied = data.get(applied_topic)
+
+def _time_base(job, plan):
+    """Simulation time 0 (bag time t0) and the number of steps."""
+    h_ns, data = plan.h_ns, plan.data
+    if plan.use_applied:
+        applied = data.get(plan.applied_topic)
         if applied is None:
-            raise BagError(job.input, f'{applied_topic} has no messages')
-        t0 = int(applied.log_ns[0])
-        last = int(applied.log_ns[-1])
-        n_steps = (last - t0) // h_ns + 1
-        starts = step_start_times(t0, h_ns, n_steps)
-        step_inputs = inputs_from_applied(_applied_inputs(job.input, applied),
-                                          applied.log_ns, starts)
-        entry['input_source'] = 'applied_inputs'
-        entry['commands'] = {'applied_inputs': {'topic': applied_topic, 'type': applied.msgtype,
-                                                'convention': 'applied', 'samples': len(applied),
-                                                'rejected': 0}}
-    else:
-        streams = [(key, data.get(topic), ch) for key, topic, ch in command_plan]
-        empty = [topic for (key, topic, ch), (_, d, _) in zip(command_plan, streams) if d is None]
-        if len(empty) == len(streams):
-            raise BagError(job.input, f'command topics {", ".join(empty)} have no messages')
-        present = [d for _, d, _ in streams if d is not None]
-        t0 = int(min(int(d.log_ns[0]) for d in present))
-        for d in data.values():
-            t0 = min(t0, int(d.log_ns[0]))
-        last = max(int(d.log_ns[-1]) for d in data.values())
-        n_steps = max(1, -(-(last - t0) // h_ns))
-        starts = step_start_times(t0, h_ns, n_steps)
-        entry['input_source'] = 'commands'
+            raise BagError(job.input, f'{plan.applied_topic} has no messages')
+        plan.t0 = int(applied.log_ns[0])
+        plan.n_steps = (int(applied.log_ns[-1]) - plan.t0) // h_ns + 1
+        return
+    empty = [topic for _, topic, _ in plan.command_plan if topic not in data]
+    if len(empty) == len(plan.command_plan):
+        raise BagError(job.input, f'command topics {", ".join(empty)} have no messages')
+    plan.t0 = min(int(d.log_ns[0]) for d in data.values())
+    last = max(int(d.log_ns[-1]) for d in data.values())
+    plan.n_steps = (last - plan.t0) // h_ns + 1     # the last message is applied for one step
 
-    initial_speed, initial_pose, road, setup_source = _initial_state(
-        job.input, meta, data.get(resolve(output_topic('odom').name, ns)), t0)
-    entry['setup'] = {'vehicle': str(vehicle), 'integrator': str(integrator), 'step_s': step,
-                      'initial_speed': initial_speed, 'initial_pose': list(initial_pose),
-                      'road': road, 'source': dict(setup_source, vehicle=(
-                          'option' if job.vehicle else 'metadata' if meta.get('vehicle') else 'default'))}
+
+def _build_model(job, plan, entry):
+    from vehicle_sim.recording.topics import output_topic, resolve
+    odom = plan.data.get(resolve(output_topic('odom').name, job.namespace))
+    speed, pose, road, source = _initial_state(
+        job.input, plan.meta, odom, plan.t0,
+        {'initial_speed': job.initial_speed, 'initial_pose': job.initial_pose, 'road': job.road})
+    source['vehicle'] = ('option' if job.vehicle else 'metadata' if plan.meta.get('vehicle')
+                         else 'default')
+    entry['setup'] = {'vehicle': str(plan.vehicle), 'integrator': plan.integrator,
+                      'step_s': plan.step, 'initial_speed': speed, 'initial_pose': list(pose),
+                      'road': road, 'source': source}
     factory = load_factory(job.model_factory) if job.model_factory else default_model_factory
     try:
-        model = factory(vehicle, integrator, step, road, initial_speed, initial_pose)
+        return factory(plan.vehicle, plan.integrator, plan.step, road, speed, pose)
     except (FileNotFoundError, ValueError, KeyError, TypeError) as err:
-        raise BagError(job.input, f'cannot build the model (vehicle {vehicle!r}): '
+        raise BagError(job.input, f'cannot build the model (vehicle {plan.vehicle!r}): '
                                   f'{describe_exception(err)}') from None
 
-    if not use_applied:
-        cmd = CommandInputs(convention, steering_lock=steering_lock_of(model))
-        events = []
-        for key, d, ch in streams:
-            if d is None:
-                continue
-            events.extend((int(t), key, m) for t, m in zip(d.log_ns.tolist(), d.messages))
-        step_inputs = inputs_from_commands(cmd, events, starts, t0)
-        described = {}
-        for (key, topic, ch), (_, d, _) in zip(command_plan, streams):
-            counts = cmd.counts['joy' if ch == 'joy' else ch]
-            label = ('joy' if ch == 'joy' else 'pedal' if ch != 'steering' else
-                     'normalized' if convention.endswith('normalized') else 'angle')
-            described[ch] = {'topic': topic, 'type': bag.topics.get(topic),
-                             'convention': label, 'samples': 0 if d is None else len(d),
-                             'rejected': int(sum(n for r, n in counts.items()
-                                                 if r not in ('clamped', 'deadman')))}
-        if convention != 'joy':
-            for ch in CHANNELS:
-                described.setdefault(ch, None)   # not in the bag: held at 0
-        entry['commands'] = described
-    if job.duration is not None:
-        limit = max(1, int(round(float(job.duration) * NS / h_ns)))
-        if limit < n_steps:
-            n_steps = limit
-            step_inputs = StepInputs(step_inputs.steering[:n_steps], step_inputs.throttle[:n_steps],
-                                     step_inputs.brake[:n_steps])
-    entry['t0_ns'] = t0
-    entry['steps'] = int(n_steps)
-    entry['sim_duration_s'] = n_steps * h_ns / NS
 
-    # -- run ---------------------------------------------------------------------------------
+def _step_inputs(job, plan, model, entry):
+    """Per-step inputs from the applied inputs or through the command adapters."""
+    from msg_adapters.inputs import CommandInputs
+    starts = step_start_times(plan.t0, plan.h_ns, plan.n_steps)
+    if plan.use_applied:
+        applied = plan.data[plan.applied_topic]
+        entry['input_source'] = 'applied_inputs'
+        entry['commands'] = {'applied_inputs': {
+            'topic': plan.applied_topic, 'type': applied.msgtype, 'convention': 'applied',
+            'samples': len(applied), 'rejected': 0}}
+        return inputs_from_applied(_applied_inputs(job.input, applied), applied.log_ns, starts)
+    cmd = CommandInputs(plan.convention, steering_lock=steering_lock_of(model))
+    events, described = [], {}
+    for key, topic, ch in plan.command_plan:
+        d = plan.data.get(topic)
+        if d is not None:
+            events.extend((int(t), key, m) for t, m in zip(d.log_ns.tolist(), d.messages))
+    step_inputs = inputs_from_commands(cmd, events, starts, plan.t0)
+    for key, topic, ch in plan.command_plan:
+        d = plan.data.get(topic)
+        label = ('joy' if ch == 'joy' else 'pedal' if ch != 'steering' else
+                 'normalized' if plan.convention.endswith('normalized') else 'angle')
+        rejected = sum(n for r, n in cmd.counts[ch].items() if r not in ('clamped', 'deadman'))
+        described[ch] = {'topic': topic, 'type': plan.data[topic].msgtype if d else None,
+                         'convention': label, 'samples': 0 if d is None else len(d),
+                         'rejected': int(rejected)}
+    if plan.convention != 'joy':
+        for ch in CHANNELS:
+            described.setdefault(ch, None)   # not in the bag: held at 0
+    entry['input_source'] = 'commands'
+    entry['commands'] = described
+    return step_inputs
+
+
+def _run(job, plan, model, step_inputs, entry):
+    """Lockstep into a new bag; returns {topic: (type, times, payloads)} for the references."""
+    from msg_adapters.outputs import OutputMessages
+    from vehicle_sim.recording import BagWriter
+    from vehicle_sim.recording.topics import QOS_RECORDED, output_topic, resolve
+    from .progress import Progress
     rates = default_rates()
     out_path = Path(job.output)
     _prepare_output_dir(out_path)
     writer = BagWriter(out_path)
-    captured = {}
-    schedule = []
+    captured, by_handle, schedule = {}, {}, []
     try:
-        applied_spec = output_topic('applied_inputs')
-        applied_handle = writer.add_topic(resolve(applied_spec.name, ns), applied_spec.type_name,
+        spec = output_topic('applied_inputs')
+        applied_handle = writer.add_topic(resolve(spec.name, job.namespace), spec.type_name,
                                           QOS_RECORDED)
         for key in REFERENCE_KEYS:
             spec = output_topic(key)
-            topic = resolve(spec.name, ns)
-            sched = _schedule_for(key, topic, spec.type_name, data.get(topic), t0, h_ns, rates,
-                                  job.rates.get(key))
+            topic = resolve(spec.name, job.namespace)
+            sched = _schedule_for(job.input, key, topic, spec.type_name, plan.data.get(topic),
+                                  plan.t0, plan.h_ns, rates, job.rates.get(key))
             handle = writer.add_topic(topic, spec.type_name, QOS_RECORDED)
             schedule.append((sched, handle))
-            if topic in data:
-                captured[handle] = (topic, spec.type_name, [], [])
+            if topic in plan.data:
+                by_handle[handle] = captured[topic] = (spec.type_name, [], [])
         write = writer.write
 
         def sink(handle, t_ns, payload):
             write(handle, t_ns, payload)
-            slot = captured.get(handle)
+            slot = by_handle.get(handle)
             if slot is not None:
-                slot[2].append(t_ns)
-                slot[3].append(payload)
+                slot[1].append(t_ns)
+                slot[2].append(payload)
 
-        progress = Progress(n_steps, label=Path(job.input).name, min_total=25_000) \
-            if job.progress else None
+        progress = (Progress(plan.n_steps, label=Path(job.input).name, min_total=25_000)
+                    if job.progress else None)
         t_run = time.perf_counter()
         try:
-            run_lockstep(model, step_inputs, schedule, OutputMessages(), sink, t0, h_ns,
-                         applied_handle=applied_handle, progress=progress)
+            run_lockstep(model, step_inputs, schedule, OutputMessages(), sink, plan.t0,
+                         plan.h_ns, applied_handle=applied_handle, progress=progress)
         finally:
             if progress is not None:
                 progress.close()
         run_wall = time.perf_counter() - t_run
     finally:
         writer.close()
-    entry['output'] = str(out_path)
-    entry['output_messages'] = writer.topic_counts()
-    entry['sim_seconds_per_wall_second'] = (n_steps * h_ns / NS) / run_wall if run_wall > 0 else None
+        entry['output'] = str(out_path)
+        entry['output_messages'] = writer.topic_counts()
+    sim_s = plan.n_steps * plan.h_ns / NS
+    entry['sim_seconds_per_wall_second'] = sim_s / run_wall if run_wall > 0 else None
+    return captured
 
-    # -- compare -----------------------------------------------------------------------------
-    if not present_refs:
-        entry['status'], entry['exit_code'] = 'no_reference', 0
-        return
-    from rosbags.typesys import Stores, get_typestore
-    store = get_typestore(Stores.ROS2_JAZZY)
+
+def _compare(job, plan, captured, tolerances, entry):
+    from .compare import compare_topics
+    from .reader import TopicData, deserialize_cdr
+    from .samples import jazzy
+    from .signals import topic_series
+    store = jazzy()
     ref_series, rep_series = {}, {}
-    for handle, (topic, type_name, times, payloads) in captured.items():
-        ref = data[topic]
-        ref_series.update(topic_series(ref, t0))
+    for topic, (type_name, times, payloads) in captured.items():
+        ref = plan.data[topic]
+        ref_series.update(topic_series(ref, plan.t0))
         msgs = [deserialize_cdr(store, p, type_name) for p in payloads]
         stamps = np.array(times, dtype=np.int64)
-        replay_data = TopicData(topic, type_name, stamps, stamps.copy(), msgs)
-        rep_series.update(topic_series(replay_data, t0))
+        rep_series.update(topic_series(TopicData(topic, type_name, stamps, stamps.copy(), msgs),
+                                       plan.t0))
         entry['identical_payloads'][topic] = _identical_payloads(ref, times, payloads)
     results, traces = compare_topics(ref_series, rep_series, tolerances)
-    entry['signals'] = results
-    entry['signals_compared'] = len(results)
     failed = [r['name'] for r in results if r['verdict'] != 'pass']
-    entry['signals_failed'] = len(failed)
-    entry['failed_signals'] = failed
+    entry.update(signals=results, signals_compared=len(results), signals_failed=len(failed),
+                 failed_signals=failed)
     entry['status'], entry['exit_code'] = ('fail', 1) if failed else ('pass', 0)
     if job.plots != 'none' and results:
         from .report import matplotlib_status, write_plots
-        ok, _ = matplotlib_status()
-        if ok:
+        if matplotlib_status()[0]:
             write_plots(job.report_dir, job.label, results, traces, which=job.plots)
 
 

@@ -144,6 +144,10 @@ class Bag:
             except Exception:
                 pass
 
+    def check_type(self, topic):
+        """Raise BagError if the messages of ``topic`` cannot be decoded (unknown type)."""
+        self._ensure_type(topic, self.topics[topic])
+
     def _ensure_type(self, topic, msgtype):
         """Make sure ``msgtype`` can be deserialized; fill in from Jazzy where the bag lacks it."""
         store = self._reader.typestore

@@ -197,8 +197,8 @@ def markdown(report):
                  f"exit code {report['exit_code']}. Tolerances: `{report['tolerances']}`.")
     if report['plots']['note']:
         lines += ['', f"Note: {report['plots']['note']}"]
-    lines += ['', '| bag | status | sim time (s) | sim s / wall s | signals failed / compared | worst signal (nrms) |',
-              '|---|---|---|---|---|---|']
+    lines += ['', '| bag | status | sim time (s) | sim s / wall s | signals failed / compared '
+                  '| worst signal (nrms) |', '|---|---|---|---|---|---|']
     for bag in report['bags']:
         worst = '-'
         compared = [r for r in bag.get('signals', []) if r['rms'] is not None]

@@ -410,3 +410,38 @@ def quarter_car_decay(q: dict, c_bump: float, c_rebound: float, z0: float = 0.00
     t = np.linspace(0.0, duration, int(duration * 1000) + 1)
     sol = solve_ivp(f, (0, duration), [z0, 0.0, 0.0, 0.0], t_eval=t, rtol=1e-9, atol=1e-12, max_step=0.002)
     return free_decay(sol.t, sol.y[0])
+
+
+def two_mode_decay(t, y, f_guess):
+    """Least-squares fit of y = sum_i A_i exp(-zeta_i w_i t) cos(w_i sqrt(1 - zeta_i^2) t + phi_i) + c
+    with two modes (start frequencies f_guess, Hz): separates the ride mode of interest from
+    a second component (the other axle's mode or a slow drift, e.g. the speed controller's
+    pitch trim) that spoils zero crossings and log decrements. The mode nearest
+    f_guess[0] is returned first."""
+    from scipy.optimize import least_squares
+    t = np.asarray(t, float) - float(t[0])
+    y = np.asarray(y, float)
+    amp = float(np.max(np.abs(y - y[-1])))
+
+    def model(p):
+        c = p[0]
+        out = np.full_like(t, c)
+        for i in range(2):
+            A, f, z, ph = p[1 + 4 * i:5 + 4 * i]
+            w = 2 * math.pi * f
+            out += A * np.exp(-z * w * t) * np.cos(w * math.sqrt(max(1e-9, 1 - z * z)) * t + ph)
+        return out
+    best = None
+    for ph0 in (0.0, math.pi / 2, math.pi, -math.pi / 2):
+        p0 = [float(y[-1]), amp, f_guess[0], 0.25, ph0, 0.3 * amp, f_guess[1], 0.25, 0.0]
+        lo = [-np.inf, 0.0, 0.5 * f_guess[0], 0.01, -10, 0.0, 0.5 * f_guess[1], 0.01, -10]
+        hi = [np.inf, np.inf, 1.5 * f_guess[0], 0.9, 10, np.inf, 1.5 * f_guess[1], 0.9, 10]
+        sol = least_squares(lambda p: model(p) - y, p0, bounds=(lo, hi))
+        if best is None or sol.cost < best.cost:
+            best = sol
+    p = best.x
+    modes = [{'amplitude': float(p[1 + 4 * i]), 'fn_hz': float(p[2 + 4 * i]), 'zeta': float(p[3 + 4 * i])}
+             for i in range(2)]
+    # the mode nearest the first guess first (the fit may swap them)
+    modes.sort(key=lambda m: abs(m['fn_hz'] - f_guess[0]))
+    return {'modes': modes, 'relative_rms_residual': float(np.sqrt(np.mean(best.fun ** 2)) / max(amp, 1e-12))}

@@ -31,7 +31,7 @@ from .absolute import AbsoluteVehicle, Driver
 
 #: pass/fail tolerances (also used by test/test_validation*.py)
 TOL = {'static_loads_rel': 0.005, 'absolute_vs_plant_peak': 0.02, 'bicycle_gain_rel': 0.10,
-       'ride_frequency_rel': 0.05}
+       'ride_frequency_rel': 0.05, 'ride_damping_rel': 0.15}
 
 
 def _jsonable(o):
@@ -191,6 +191,9 @@ def check_ride(cfg, ref, speed=1.0, rear=True, log=print) -> dict:
         sel = (t >= a) & (t <= b)
         d = refs.free_decay(t[sel], y[sel])
         q = qc[axle]
+        other = 'rear' if axle == 'front' else 'front'
+        d['two_mode_fit'] = refs.two_mode_decay(t[sel], y[sel], (qc[axle]['two_dof_body_frequency_hz'],
+                                                                 qc[other]['two_dof_body_frequency_hz']))
         d['window'] = [a, b]
         d['quarter_car_ride_hz'] = q['ride_frequency_hz']
         d['quarter_car_2dof_hz'] = q['two_dof_body_frequency_hz']
@@ -202,8 +205,14 @@ def check_ride(cfg, ref, speed=1.0, rear=True, log=print) -> dict:
         mr2 = q['motion_ratio_damper'] ** 2
         qd = refs.quarter_car_decay(q, refs._table_slope(sec, 'bump') * mr2, refs._table_slope(sec, 'rebound') * mr2)
         d['quarter_car_bilinear_decay'] = qd
-        d['pass'] = bool(d['frequency_error_rel'] < TOL['ride_frequency_rel'])
+        m0 = d['two_mode_fit']['modes'][0]
+        d['damping_error_rel'] = abs(m0['zeta'] - q['two_dof_body_damping']) / q['two_dof_body_damping']
+        d['pass'] = bool(d['frequency_error_rel'] < TOL['ride_frequency_rel']
+                         and d['damping_error_rel'] < TOL['ride_damping_rel'])
         out[axle] = d
+        m0 = d['two_mode_fit']['modes'][0]
+        log(f'  ride {axle}: two-mode fit {m0["fn_hz"]:.3f} Hz zeta {m0["zeta"]:.3f} (other mode amplitude '
+            f'{d["two_mode_fit"]["modes"][1]["amplitude"] / max(m0["amplitude"], 1e-12):.2f} of it)')
         log(f'  ride {axle}: decay fn {d["fn_hz"]:.3f} Hz zeta {d["zeta"]:.3f}; quarter car '
             f'{q["ride_frequency_hz"]:.3f} Hz (2-DOF {q["two_dof_body_frequency_hz"]:.3f} Hz) zeta '
             f'{q["damping_ratio"]:.3f} (2-DOF linear {q["two_dof_body_damping"]:.3f}, 2-DOF bilinear decay '
@@ -341,6 +350,17 @@ def _figures(out_dir: Path, results: dict, log=print) -> list:
         ax.set_title('integrator convergence (constant-input step steer)')
         save(fig, 'fig_convergence.png')
 
+    cr = results.get('commonroad')
+    if cr and '_t' in cr:
+        fig, ax = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+        for a, k, lab in zip(ax, ('yaw_rate', 'ay'), ('yaw rate [rad/s]', 'lateral acceleration [m/s$^2$]')):
+            a.plot(cr['_t'], cr['_plant'][k], label='plant (bmw320i_commonroad.yaml)')
+            a.plot(cr['_t'], cr['_peer'][k], '--', label='CommonRoad MB (parameter set 2)')
+            a.set_ylabel(lab)
+            a.grid(True)
+        ax[0].legend()
+        ax[-1].set_xlabel('time [s]')
+        save(fig, 'fig_commonroad.png')
     b = results.get('bicycle')
     if b and '_t' in b:
         fig, ax = plt.subplots(figsize=(7, 3.5))
@@ -530,20 +550,51 @@ def write_report(out_dir: Path, results: dict, figures: list, quick: bool):
               '1 m/s over a 1 cm x 0.3 m bump; body displacement at the front axle between the front wheels leaving '
               'the bump and the rear ones reaching it, at the rear axle after the rear wheels left it.', '',
               '| axle | decay f_n [Hz] | quarter car formula [Hz] | 2-DOF quarter car [Hz] | decay zeta | '
-              'quarter car zeta formula (2-DOF linear) | 2-DOF bilinear-damper decay zeta | motion ratio |',
-              '|---|---|---|---|---|---|---|---|']
+              'quarter car zeta formula (2-DOF linear) | 2-DOF bilinear-damper decay zeta | two-mode fit f_n, zeta | motion ratio |',
+              '|---|---|---|---|---|---|---|---|---|']
         axles = [a for a in ('front', 'rear') if a in r]
         for axle in axles:
             d = r[axle]
             q = r['quarter_car'][axle]
             L.append(f'| {axle} | {d["fn_hz"]:.3f} | {q["ride_frequency_hz"]:.3f} | {q["two_dof_body_frequency_hz"]:.3f} | '
                      f'{d["zeta"]:.3f} | {q["damping_ratio"]:.3f} ({q["two_dof_body_damping"]:.3f}) | '
-                     f'{d["quarter_car_bilinear_decay"]["zeta"]:.3f} | {q["motion_ratio_spring"]:.3f} |')
+                     f'{d["quarter_car_bilinear_decay"]["zeta"]:.3f} | {d["two_mode_fit"]["modes"][0]["fn_hz"]:.3f} Hz, '
+                     f'{d["two_mode_fit"]["modes"][0]["zeta"]:.3f} | {q["motion_ratio_spring"]:.3f} |')
         L += ['', 'Frequency limit 5 % of the 2-DOF quarter car: ' + ', '.join(
-            f'{a} {100 * r[a]["frequency_error_rel"]:.1f} % ({"PASS" if r[a]["pass"] else "FAIL"})' for a in axles) + '.',
-            'zeta formula = c/(2 sqrt(k m_s)) with c the mean of the bump and rebound slopes; the log decrement '
-            'of an asymmetric damper (bump 0.6 c, rebound 1.4 c) reads lower, so the like-for-like reference is '
-            'the 2-DOF quarter car with the same bilinear damper analysed by the same estimator.', '']
+            f'{a} {100 * r[a]["frequency_error_rel"]:.1f} %' for a in axles) + '; damping limit 15 % of the 2-DOF '
+            'linear quarter car, using the two-mode fit: ' + ', '.join(
+            f'{a} {100 * r[a]["damping_error_rel"]:.1f} % ({"PASS" if r[a]["pass"] else "FAIL"})' for a in axles) + '.',
+            'zeta formula = c/(2 sqrt(k m_s)) with c the mean of the bump and rebound slopes (the unsprung mass and '
+            'tire in series lower it: 2-DOF). Zero crossings / log decrement of the raw signal read the damping low: '
+            'the decay carries a slow, heavily damped drift (speed-controller pitch trim, ~0.6 Hz, zeta ~0.9) that '
+            'the two-mode least-squares fit separates; the fitted ride mode then matches the 2-DOF quarter car.', '']
+    cr = R.get('commonroad')
+    if cr and 'plant' in cr:
+        p_, c_ = cr['plant'], cr['commonroad_mb']
+        cs = cr['cornering_stiffness_per_tire']
+        L += ['## 6. Peer model: CommonRoad multi-body model (BMW 320i, parameter set 2)', '',
+              f'Plant with `bmw320i_commonroad.yaml` (same masses, inertias, springs, dampers, tracks), step steer '
+              f'80 km/h, steering wheel {cr["steering_wheel_angle"]:.3f} rad; the CommonRoad MB model is driven with the '
+              f'plant\'s mean front road-wheel angle history (steady {cr["road_wheel_angle_steady"]:.4f} rad), speed held.', '',
+              '| quantity | plant | CommonRoad MB |', '|---|---|---|',
+              f'| steady yaw rate [rad/s] | {p_["steady_yaw_rate"]:.4f} | {c_["steady_yaw_rate"]:.4f} |',
+              f'| yaw rate / road-wheel angle [1/s] | {p_["yaw_rate_per_road_wheel_angle"]:.2f} | {c_["yaw_rate_per_road_wheel_angle"]:.2f} |',
+              f'| steady lateral acceleration [m/s^2] | {p_["steady_lateral_acceleration"]:.3f} | {c_["steady_lateral_acceleration"]:.3f} |',
+              f'| steady roll [rad] | {p_["steady_roll"]:.4f} | {c_["steady_roll"]:.4f} |',
+              f'| ISO 7401 yaw response time [s] | {p_["iso7401"].get("yaw_rate_response_time", float("nan")):.3f} | '
+              f'{c_["iso7401"].get("yaw_rate_response_time", float("nan")):.3f} |',
+              f'| ISO 7401 yaw overshoot | {p_["iso7401"].get("yaw_rate_overshoot") or 0:.3f} | {c_["iso7401"].get("yaw_rate_overshoot") or 0:.3f} |',
+              '', f'Neutral-steer (kinematic) yaw rate u delta / L = {cr["kinematic_yaw_rate"]:.4f} rad/s. Cornering stiffness per '
+              f'tire at static load: plant (Gim, YAML) {cs["plant_gim"][0]:.0f} / {cs["plant_gim"][1]:.0f} N/rad, CommonRoad '
+              f'(Pacejka, parameter set 2; negative = its sign convention) {cs["commonroad_pacejka"][0]:.0f} / '
+              f'{cs["commonroad_pacejka"][1]:.0f} N/rad. With its weaker rear tire CommonRoad\'s car is close to neutral '
+              '(b/C_f ~ a/C_r), the plant\'s Gim set (equal front/rear stiffness, CG ahead of mid-wheelbase) plus its roll '
+              'steer understeers; CommonRoad\'s roll angle is reported with the opposite sign convention and its roll '
+              'stiffness comes from its own suspension parameters without the plant\'s anti-roll bar and link geometry. '
+              'The responses are therefore expected to differ in gain; the comparison shows consistent transient shapes '
+              'and order of magnitude, not agreement.', '']
+    elif cr:
+        L += ['## 6. Peer model: CommonRoad', '', f'Not run: {cr.get("error") or cr.get("diverged")}', '']
     if R.get('notes'):
         L += ['## Findings and differences', ''] + R['notes'] + ['']
     if figures:
@@ -605,6 +656,14 @@ def run_validation(out_dir, quick=False, vehicle='sedan_macpherson', figures=Tru
         log('section-4 bump with every integrator (Table 1 substitute) ...')
         R['table1b'] = paper.integrator_table(paper.scenario('bump'), cfg, log=log)
     if not quick:
+        log('peer model: CommonRoad multi-body (BMW 320i) ...')
+        from . import commonroad
+        try:
+            R['commonroad'] = commonroad.compare(log=log)
+        except Exception as exc:          # optional peer: report, never abort the run
+            R['commonroad'] = {'error': f'{type(exc).__name__}: {exc}'}
+            log(f'  CommonRoad comparison failed: {exc}')
+    if not quick:
         log('convergence orders ...')
         R['convergence'] = paper.convergence(cfg, duration=1.0, steps=(0.004, 0.002, 0.001, 0.0005),
                                              reference=('rk4', 0.000125), log=log)
@@ -619,27 +678,46 @@ def run_validation(out_dir, quick=False, vehicle='sedan_macpherson', figures=Tru
     return R
 
 
+def _err(tab, m, h):
+    r = next((x for x in tab['rows'] if x['method'] == m and abs(x['step'] - h) < 1e-12), None)
+    if r is None or r['diverged'] or not r['error']:
+        return None
+    return r['error'][tab['signals'][0]]['max_pct']
+
+
 def _notes(R):
-    """Plain statements where the results differ from the paper's pattern, and why."""
+    """Plain statements where the results differ from the paper's pattern, and why
+    (generated from the numbers of this run)."""
     n = R['notes']
-    t1 = R.get('table1')
-    if t1:
-        if t1['reference']['diverged'] or all(r['diverged'] for r in t1['rows']):
-            n.append('- Table 1 (bump-large) does not reproduce: every run diverges, the fine reference '
-                     f'too ({t1["reference"]["diverged"] or "see table"}). It is not an integrator effect: the 0.15 m '
-                     'bump drives the front suspension beyond its kinematic (surrogate) travel range of +-0.10 m '
-                     'because the bump stops of sedan_macpherson are too soft for a 15 cm obstacle at 10 m/s. The '
-                     "paper's car evidently had more travel or stiffer stops. Reported to the lead (H7_FINDINGS.md).")
+    for key, pk in (('table1', 'bump-large'), ('table2', 'step-steer')):
+        tab = R.get(key)
+        if not tab:
+            continue
+        xs = [f'{r["method"]}@{r["step"] * 1e3:g}ms' for r in tab['rows'] if r['diverged']]
+        paper_x = [f'{m}@{h * 1e3:g}ms' for m, cells in paper.PAPER_TABLE[pk].items()
+                   for h, c in zip(paper.PAPER_STEPS, cells) if c == 'X'
+                   and any(r['method'] == m and abs(r['step'] - h) < 1e-12 for r in tab['rows'])]
+        if tab['reference']['diverged']:
+            n.append(f'- {pk}: the fine reference itself diverges ({tab["reference"]["diverged"]}); this is a '
+                     'configuration limit (suspension travel beyond the surrogate fit range / bump stops too soft '
+                     'for the obstacle), not an integrator effect, so the table cannot reproduce the paper.')
+        if xs != paper_x:
+            n.append(f'- {pk}: runs that diverge here: {", ".join(xs) or "none"}; in the paper: '
+                     f'{", ".join(paper_x) or "none"}. The paper\'s limits come from its stiffest modes '
+                     '(tire slip without transient states, wheel spin). This plant\'s tire has relaxation-length '
+                     'states with a carcass damper and the plant treats the stiff brake/spin terms semi-implicitly, '
+                     'which moves the explicit methods\' stability limits to other step sizes. Not tuned to match.')
     t2 = R.get('table2')
     if t2:
-        div = {(r['method'], r['step']): bool(r['diverged']) for r in t2['rows']}
-        ok_all = [k for k, v in div.items() if not v]
-        if ('euler', 0.003) in div and not div[('euler', 0.003)]:
-            n.append('- Table 2: unlike the paper (Euler X from 3 ms, AB3 X from 4 ms, AB2 X at 6 ms), '
-                     + ('no run diverges' if len(ok_all) == len(div) else
-                        'the divergence pattern differs: ' + ', '.join(f'{m}@{h * 1e3:g}ms' for (m, h), v in div.items() if v) + ' diverge')
-                     + '. The paper\'s limits come from its stiffest mode (wheel spin / tire slip '
-                     'without transient slip states). This plant uses relaxation-length tire states with a carcass '
-                     'damper, capping the fast eigenvalue at -1/tau_c = -200 1/s (h lambda = -1.2 at 6 ms), inside the '
-                     'real-axis limits of Euler (-2) and RK4 (-2.79) but outside AB2 (-1) and AB3 (-0.55) only at the '
-                     'largest steps; accuracy, not stability, then separates the methods. Not tuned to match.')
+        e_eu = [_err(t2, 'euler', h) for h in (0.001, 0.002, 0.004)]
+        e_rk = [_err(t2, 'rk4', h) for h in (0.001, 0.002, 0.004)]
+        e_ab = [_err(t2, 'ab2', h) for h in (0.001, 0.002, 0.004)]
+        if all(e is not None for e in e_eu + e_rk + e_ab):
+            n.append('- Table 2 errors: Euler and RK4 have almost the same error at every step '
+                     f'({e_eu[-1]:.2g} % vs {e_rk[-1]:.2g} % at 4 ms), growing linearly with h, while AB2 has '
+                     f'{e_ab[-1]:.2g} %. The steering ramp (200 deg/s) is applied as a zero-order hold per step, '
+                     'i.e. delayed by h/2 on average: an O(h) input error common to every single-step method that '
+                     'swamps RK4\'s own O(h^4). The Adams-Bashforth formulas combine f(x_n) (re-evaluated with the '
+                     'new input) and f(x_n-1) (old input) and so effectively apply the input at mid-step, which '
+                     'cancels most of that lag. The integrators\' own orders are measured with constant inputs '
+                     '(section 3b). A first-order hold of the inputs inside a step would remove the effect.')

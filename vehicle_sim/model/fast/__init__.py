@@ -10,9 +10,10 @@ when numba is off, for the equality test: ``FastDerivative(model)`` directly.
 from __future__ import annotations
 
 from .kernels import JIT_ENABLED, NUMBA_VERSION
-from .derivative import FastDerivative, NotSupported
+from .derivative import FastDerivative, NotSupported, StepTail
 
-__all__ = ["make_derivative", "FastDerivative", "NotSupported", "JIT_ENABLED", "NUMBA_VERSION"]
+__all__ = ["make_derivative", "make_step_tail", "FastDerivative", "StepTail", "NotSupported",
+           "JIT_ENABLED", "NUMBA_VERSION"]
 
 
 def make_derivative(model):
@@ -24,5 +25,18 @@ def make_derivative(model):
         return None
     try:
         return FastDerivative(model)
+    except NotSupported:
+        return None
+
+
+def make_step_tail(model, fast):
+    """StepTail(model, fast) (compiled outputs update and state check) or None.
+
+    ``fast``: the model's FastDerivative (from make_derivative). Wire with
+    ``model._update_outputs = tail.update_outputs; model._check_state = tail.check_state``."""
+    if fast is None or not JIT_ENABLED:
+        return None
+    try:
+        return StepTail(model, fast)
     except NotSupported:
         return None

@@ -6,8 +6,8 @@ cold / warm start. A benchmark, not a test (no timing asserts).
 * derivative: the same state, numpy and compiled calls in interleaved blocks (the
   machine is shared: interleaving exposes both to the same load); median per call.
 * step: ``vehicle-sim bench``'s loop (80 km/h, 0.5 Hz steering sine, throttle 0.2),
-  three models stepped in turn: numpy derivative, compiled derivative (``_integ.f``
-  replaced), and a "floor" model whose derivative is a precomputed constant (the cost
+  four models stepped in turn: numpy derivative, compiled derivative (``_integ.f``
+  replaced), compiled derivative + StepTail (compiled outputs / state check), and a "floor" model whose derivative is a precomputed constant (the cost
   of everything in ``VehicleModel.step`` except the derivative); median / p99 per step.
 * start: fresh processes timing import + model + first compiled derivative, first with
   an empty numba cache directory (cold: compiles) then again (warm: cache hit).
@@ -91,12 +91,18 @@ def derivative_cost(vehicle="sedan_macpherson", rounds=15):
 def step_cost(vehicle, integrator, steps=2000, numpy_every=10, warm=200):
     """Median / p99 step cost (s) with numpy, compiled and constant ('floor') derivatives."""
     from ..vehicle import VehicleModel
-    from . import FastDerivative
+    from . import FastDerivative, StepTail
     V = 80.0 / 3.6
     models = {k: VehicleModel(vehicle, integrator=integrator, initial_speed=V)
-              for k in ("numpy", "jit", "floor")}
-    models["jit"]._integ.f = FastDerivative(models["jit"])
-    models["jit"].reset()
+              for k in ("numpy", "jit", "jit_tail", "floor")}
+    for k in ("jit", "jit_tail"):
+        m = models[k]
+        m._integ.f = FastDerivative(m)
+        if k == "jit_tail":
+            tail = StepTail(m, m._integ.f)
+            m._update_outputs = tail.update_outputs
+            m._check_state = tail.check_state
+        m.reset()
     fl = models["floor"]
     const = np.zeros(fl.L.n)
     fl._derivative(fl.state, const)
@@ -152,10 +158,11 @@ def main(argv=None) -> int:
     print(f"derivative: numpy {d['numpy_median_us']:.1f} us, compiled {d['jit_median_us']:.1f} us "
           f"(min {d['numpy_min_us']:.1f} / {d['jit_min_us']:.1f}); x{d['speedup_median']:.0f}")
     print(f"{'integrator':<9} {'f/step':>6} | {'numpy med':>9} {'p99':>7} | {'jit med':>8} {'p99':>7} | "
-          f"{'floor med':>9} {'p99':>7}   (us per step)")
+          f"{'+tail med':>9} {'p99':>7} | {'floor med':>9} {'p99':>7}   (us per step)")
     for r in res["steps"]:
         print(f"{r['integrator']:<9} {r['evaluations_per_step']:>6} | {r['numpy_median_us']:>9.1f} "
               f"{r['numpy_p99_us']:>7.1f} | {r['jit_median_us']:>8.1f} {r['jit_p99_us']:>7.1f} | "
+              f"{r['jit_tail_median_us']:>9.1f} {r['jit_tail_p99_us']:>7.1f} | "
               f"{r['floor_median_us']:>9.1f} {r['floor_p99_us']:>7.1f}")
     if "start" in res:
         for kind, s in res["start"].items():

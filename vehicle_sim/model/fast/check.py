@@ -94,8 +94,8 @@ def compare(model, fast, samples, rtol=RTOL):
         for j, (x, inputs, gear) in enumerate(samples):
             model._inputs[:] = inputs
             model.powertrain.gear_index = gear
-            with np.errstate(all="ignore"):
-                model._derivative(x, ref)
+            with np.errstate(all="ignore"):          # the class's numpy method, even if the
+                type(model)._derivative(model, x, ref)  # instance's _derivative is the fast one
             cap_ref = _captures(model)
             got[:] = np.nan
             fast(x, got)

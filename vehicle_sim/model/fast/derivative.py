@@ -125,7 +125,10 @@ class FastDerivative:
         scratch = [(kn.W_DT, (10, 3)), (kn.W_DR, (10, 3)), (kn.W_LS, (4,)), (kn.W_UW, (4, 3)),
                    (kn.W_PT, (3,)), (kn.W_BAR, (4,)), (kn.W_HEAD, (4, 3)), (kn.W_U, (4, 3)),
                    (kn.W_RHOC, (4, 3)), (kn.W_XDXD, (4, 2, 2)), (kn.W_ACCP, (4, 3)),
-                   (kn.W_ACCR, (4, 3)), (kn.W_OMB, (10, 3)), (kn.W_VELB, (10, 3)), (kn.W_TAU, (nq,))]
+                   (kn.W_ACCR, (4, 3)), (kn.W_OMB, (10, 3)), (kn.W_VELB, (10, 3)), (kn.W_TAU, (nq,)),
+                   # per-kernel scratch (sizes: see the kernels' carving of S)
+                   (kn.W_SSUR, (69 * m.surrogates._mono.shape[2] + 126,)), (kn.W_SKIN, (100,)),
+                   (kn.W_SF, (500 + 3 * nq * nq + 30 * nq,))]
         pk = _Packer(kn.N_W)
         for slot, owner, key, shape in spec:
             cur = owner[key] if isinstance(owner, dict) else getattr(owner, key)
@@ -269,3 +272,55 @@ class FastDerivative:
             pt = m.powertrain
             pt.engine_speed = float(pto[0])
             pt.torque_ratio = float(pto[1])
+
+
+class StepTail:
+    """Compiled ``_update_outputs()`` and ``_check_state(x)`` of a model driven by
+    ``fast`` (a FastDerivative of the same model). Re-binds the model's ModelOutputs
+    arrays to views of one flat array (values kept; do this before anyone holds them)."""
+
+    def __init__(self, model, fast):
+        if fast.model is not model:
+            raise ValueError("fast derivative of another model")
+        o = model.outputs
+        names = {n for n, _, _ in kn.OUTPUT_LAYOUT}
+        if set(o.field_names()) != names:
+            raise NotSupported(f"ModelOutputs fields changed: {sorted(set(o.field_names()) ^ names)}")
+        self.model, self.fast = model, fast
+        self.OW = np.zeros(kn.N_OW)
+        for name, off, size in kn.OUTPUT_LAYOUT:
+            cur = getattr(o, name)
+            if cur.size != size:
+                raise NotSupported(f"ModelOutputs.{name} has size {cur.size}")
+            view = self.OW[off:off + size].reshape(cur.shape)
+            view[...] = cur
+            setattr(o, name, view)
+        self.refresh_constants()
+
+    def refresh_constants(self):
+        m = self.model
+        self.OW[kn.OW_IMU:kn.OW_IMU + 3] = m.imu_offset
+        self.OW[kn.OW_ORIGIN_Z] = getattr(m, "_origin_height", 0.0)
+
+    def update_outputs(self):
+        m = self.model
+        self.OW[kn.OW_ORIGIN_Z] = m._origin_height         # reset() may change it
+        kn.update_outputs(m._x, self.fast.W, self.fast.I, self.OW, m._inputs_eval,
+                          m.step_count * m.step_size)
+
+    def check_state(self, x) -> str:
+        m = self.model
+        code, value = kn.check_state(x, m.L.nq, m.surrogates.out_of_range)
+        if code == 0:
+            return ""
+        if code == 1:
+            return "non-finite state"
+        if code == 2:
+            return f"chassis speed {value:.1f} m/s out of range"
+        if code == 3:
+            return f"chassis angular velocity {value:.1f} rad/s out of range"
+        if code == 4:
+            return "relative velocity out of range"
+        if m._far_out_of_range(x):
+            return "suspension travel far outside its kinematic range"
+        return ""

@@ -42,12 +42,16 @@ JIT_ENABLED = _numba is not None
 NUMBA_VERSION = _numba.__version__ if _numba is not None else None
 
 
+# fastmath without nnan / ninf (NaN and inf must propagate exactly as in numpy)
+_FASTMATH = {"reassoc", "contract", "nsz", "arcp"} if os.environ.get("VEHICLE_SIM_FASTMATH") == "1" else False
+
+
 def jit(fn):
     """numba.njit(cache=True) when available, else the plain function (same source)."""
     if _numba is None:
         return fn
     # error_model numpy: x/0 gives inf/nan like numpy under errstate(all='ignore')
-    return _numba.njit(cache=True, error_model="numpy", nogil=True)(fn)
+    return _numba.njit(cache=True, error_model="numpy", nogil=True, fastmath=_FASTMATH)(fn)
 
 
 # ---------------------------------------------------------------- slots of W (work space)
@@ -57,8 +61,9 @@ def jit(fn):
  W_LACC, W_WCW, W_SPRF, W_DAMPF, W_DRIVE, W_BCAP, W_DT, W_DR, W_LS,
  W_TFZ, W_TFX, W_TFY, W_TMZ, W_TMY, W_TRE, W_TRL, W_TCL, W_TKAP, W_TALPHA, W_TMU, W_TSD,
  W_CP, W_CN, W_CDEFL, W_CFWD, W_CLAT, W_CINCL, W_UW, W_PT, W_BAR,
- W_HEAD, W_U, W_RHOC, W_XDXD, W_ACCP, W_ACCR, W_OMB, W_VELB, W_TAU) = range(69)
-N_W = 69
+ W_HEAD, W_U, W_RHOC, W_XDXD, W_ACCP, W_ACCR, W_OMB, W_VELB, W_TAU,
+ W_SSUR, W_SKIN, W_SF) = range(72)
+N_W = 72
 
 # ---------------------------------------------------------------- slots of K (constants)
 (K_CG, K_M, K_MCH, K_JCH, K_JCL, K_SPINI, K_PAXIS, K_RACKC, K_RACKG, K_SPRU, K_DAMPU,
@@ -194,7 +199,7 @@ def _table(xs, ys, n, v, slope):
 
 # ------------------------------------------------------------------------- suspension surrogate
 @jit
-def surrogate_evaluate(x, mono_t, mid, scale, clip_lo, clip_hi, npow, val, d1, d2, oor):
+def surrogate_evaluate(x, mono_t, mid, scale, clip_lo, clip_hi, npow, val, d1, d2, oor, S):
     """suspension.surrogate.CornerSurrogates.evaluate for the four corners.
 
     x (4, 2) corner variables; mono_t (4, npow, npow * 21): the surrogate's monomial
@@ -202,16 +207,28 @@ def surrogate_evaluate(x, mono_t, mid, scale, clip_lo, clip_hi, npow, val, d1, d
     21 + channel] so both contractions run over contiguous rows (vectorisable without
     re-associating any sum); fills val (4, 21), d1 (4, 21, 2), d2 (4, 21, 2, 2), oor (4,)."""
     nr = 21 * npow
-    pw = np.zeros((2, 3, npow))     # [variable, derivative order, power]
-    a0 = np.empty(nr)
-    a1 = np.empty(nr)
-    a2 = np.empty(nr)
-    r00 = np.empty(21)
-    r01 = np.empty(21)
-    r02 = np.empty(21)
-    r10 = np.empty(21)
-    r11 = np.empty(21)
-    r20 = np.empty(21)
+    sp = 0                          # scratch S: 6 npow + 63 npow + 126 floats
+    S[sp:sp + 2 * 3 * npow] = 0.0
+    pw = S[sp:sp + 2 * 3 * npow].reshape((2, 3, npow))
+    sp += 2 * 3 * npow
+    a0 = S[sp:sp + nr]
+    sp += nr
+    a1 = S[sp:sp + nr]
+    sp += nr
+    a2 = S[sp:sp + nr]
+    sp += nr
+    r00 = S[sp:sp + 21]
+    sp += 21
+    r01 = S[sp:sp + 21]
+    sp += 21
+    r02 = S[sp:sp + 21]
+    sp += 21
+    r10 = S[sp:sp + 21]
+    sp += 21
+    r11 = S[sp:sp + 21]
+    sp += 21
+    r20 = S[sp:sp + 21]
+    sp += 21
     for c in range(4):
         for v in range(2):
             xv = x[c, v]
@@ -486,6 +503,8 @@ def kinematics(x, W, K, I, oor):
     rack_c = K[c[K_RACKC]:c[K_RACKC] + 3]
     rack_gain = K[c[K_RACKG]]
 
+    S = W[o[W_SKIN]:]                # scratch (no allocation per call)
+    sp = 0
     # chassis orientation from the normalised quaternion (spatial.quat_to_matrix)
     pn = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
     qw = x[3] / pn
@@ -521,9 +540,12 @@ def kinematics(x, W, K, I, oor):
                        K[c[K_SMID]:c[K_SMID] + 8].reshape((4, 2)),
                        K[c[K_SSCALE]:c[K_SSCALE] + 8].reshape((4, 2)),
                        K[c[K_SCLO]:c[K_SCLO] + 8].reshape((4, 2)),
-                       K[c[K_SCHI]:c[K_SCHI] + 8].reshape((4, 2)), npow, val, d1, d2, oor)
-    H = np.empty((4, 2, 3))
-    Mt = np.empty((3, 3))
+                       K[c[K_SCHI]:c[K_SCHI] + 8].reshape((4, 2)), npow, val, d1, d2, oor,
+                       W[o[W_SSUR]:o[W_SSUR] + 69 * npow + 126])
+    H = S[sp:sp + 4 * 2 * 3].reshape((4, 2, 3))
+    sp += 4 * 2 * 3
+    Mt = S[sp:sp + 3 * 3].reshape((3, 3))
+    sp += 3 * 3
     for k in range(4):
         for i in range(3):
             rho_c[k, i] = val[k, i] - cg[i]
@@ -596,10 +618,14 @@ def kinematics(x, W, K, I, oor):
     rho[8, 1] += rack_s
 
     # velocities and quadratic-velocity terms D (eq. 5)
-    Tqd = np.empty(3)
-    Rqd = np.empty((10, 3))
-    wxr = np.empty((1, 3))
-    tmp = np.empty((1, 3))
+    Tqd = S[sp:sp + 3]
+    sp += 3
+    Rqd = S[sp:sp + 10 * 3].reshape((10, 3))
+    sp += 10 * 3
+    wxr = S[sp:sp + 1 * 3].reshape((1, 3))
+    sp += 1 * 3
+    tmp = S[sp:sp + 1 * 3].reshape((1, 3))
+    sp += 1 * 3
     for b in range(10):
         for i in range(3):
             st = 0.0
@@ -765,15 +791,24 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
     w0 = x[iw]
     w1 = x[iw + 1]
     w2 = x[iw + 2]
-    tmp = np.empty((2, 3))
+    S = W[o[W_SF]:]                  # scratch (no allocation per call)
+    sp = 0
+    tmp = S[sp:sp + 2 * 3].reshape((2, 3))
+    sp += 2 * 3
 
     # --- tires (contact in world axes)
-    v_wc = np.empty((4, 3))
-    arm = np.empty((4, 3))
-    v_x = np.empty(4)
-    v_y = np.empty(4)
-    drate = np.empty(4)
-    spin_rate = np.empty(4)
+    v_wc = S[sp:sp + 4 * 3].reshape((4, 3))
+    sp += 4 * 3
+    arm = S[sp:sp + 4 * 3].reshape((4, 3))
+    sp += 4 * 3
+    v_x = S[sp:sp + 4]
+    sp += 4
+    v_y = S[sp:sp + 4]
+    sp += 4
+    drate = S[sp:sp + 4]
+    sp += 4
+    spin_rate = S[sp:sp + 4]
+    sp += 4
     for k in range(4):
         spin_rate[k] = x[iqd + spin0 + k]
         for i in range(3):
@@ -801,8 +836,10 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
              spin_rate, cincl, tstate, tfz, tfx, tfy, tmz, tmy,
              W[o[W_TRE]:o[W_TRE] + 4], W[o[W_TRL]:o[W_TRL] + 4], W[o[W_TCL]:o[W_TCL] + 4],
              tkap, talpha, W[o[W_TMU]:o[W_TMU] + 4], tsd)
-    fw = np.empty(3)
-    mw = np.empty((1, 3))
+    fw = S[sp:sp + 3]
+    sp += 3
+    mw = S[sp:sp + 1 * 3].reshape((1, 3))
+    sp += 1 * 3
     for k in range(4):
         for i in range(3):
             fw[i] = tfx[k] * cfwd[k, i] + tfy[k] * clat[k, i] + tfz[k] * cn[k, i]
@@ -819,9 +856,12 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
             Nt[4 + k, j] += sm
 
     # --- coil springs, dampers and stops: Q = F_el dl/dq (virtual work)
-    gen = np.empty((4, 2))
-    ld_x = np.empty(2)
-    dz = np.empty(4)
+    gen = S[sp:sp + 4 * 2].reshape((4, 2))
+    sp += 4 * 2
+    ld_x = S[sp:sp + 2]
+    sp += 2
+    dz = S[sp:sp + 4]
+    sp += 4
     for k in range(4):
         es0 = val[k, 12] - spr_u[k, 0]
         es1 = val[k, 13] - spr_u[k, 1]
@@ -863,7 +903,9 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
     for k in range(4):
         for j in range(2):
             gen[k, j] += bar[k] * d1[k, 2, j]
-    bins = np.zeros(nq1)
+    S[sp:sp + nq1] = 0.0
+    bins = S[sp:sp + nq1]
+    sp += nq1
     for k in range(4):
         for j in range(2):
             bins[var[k, j]] += gen[k, j]
@@ -876,7 +918,8 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
                   K[c[K_PTMAPY]:c[K_PTMAPY] + nmap], nmap, drive, W[o[W_PT]:o[W_PT] + 3])
     pb = brake
     pb = 0.0 if not math.isfinite(pb) else min(1.0, max(0.0, pb))
-    brake_t = np.empty(4)
+    brake_t = S[sp:sp + 4]
+    sp += 4
     for k in range(4):
         bcap[k] = brmax[k] * pb
         tst = Nt[4 + k, 0] * u[k, 0] + Nt[4 + k, 1] * u[k, 1] + Nt[4 + k, 2] * u[k, 2]
@@ -895,8 +938,10 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
         G[:, :] = 0.0
         rack_s = rack_gain * x[iq + pin]
         qd_p = x[iqd + pin]
-        e = np.empty(3)
-        e_dot = np.empty(3)
+        e = S[sp:sp + 3]
+        sp += 3
+        e_dot = S[sp:sp + 3]
+        sp += 3
         for k in range(2):
             for i in range(3):
                 e[i] = val[k, 18 + i] - tri[k, i]
@@ -966,8 +1011,11 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
     # P_g, M_p (eq. 7) over each body's nonzero Jacobian columns (<= 3: its corner's
     # variables and spin, or the pinion), JR = J R_q
     cols = I[ic + I_COLS:ic + I_COLS + 30].reshape((10, 3))
-    JR = np.empty((10, 3, 3))
-    Mp = np.zeros((nq, nq))
+    JR = S[sp:sp + 10 * 3 * 3].reshape((10, 3, 3))
+    sp += 10 * 3 * 3
+    S[sp:sp + nq * nq] = 0.0
+    Mp = S[sp:sp + nq * nq].reshape((nq, nq))
+    sp += nq * nq
     for n in range(nq):
         for j in range(6):
             Pg[n, j] = 0.0
@@ -1004,9 +1052,12 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
                 for i in range(3):
                     s += T[b, i, a] * (mb * T[b, i, n]) + R[b, i, a] * JR[b, i, cn_]
                 Mp[a, n] += s
-    f_b = np.empty((10, 3))
-    n_b = np.empty((10, 3))
-    jw = np.empty(3)
+    f_b = S[sp:sp + 10 * 3].reshape((10, 3))
+    sp += 10 * 3
+    n_b = S[sp:sp + 10 * 3].reshape((10, 3))
+    sp += 10 * 3
+    jw = S[sp:sp + 3]
+    sp += 3
     for b in range(10):
         for i in range(3):
             jw[i] = J[b, i, 0] * omb[b, 0] + J[b, i, 1] * omb[b, 1] + J[b, i, 2] * omb[b, 2]
@@ -1041,8 +1092,12 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
     Fg[3] = -tmp[0, 0] + sn0
     Fg[4] = -tmp[0, 1] + sn1
     Fg[5] = -tmp[0, 2] + sn2
-    sT = np.zeros(nq)
-    sR = np.zeros(nq)
+    S[sp:sp + nq] = 0.0
+    sT = S[sp:sp + nq]
+    sp += nq
+    S[sp:sp + nq] = 0.0
+    sR = S[sp:sp + nq]
+    sp += nq
     for b in range(10):
         for ca in range(3):
             a = cols[b, ca]
@@ -1054,11 +1109,16 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
         tau[n] = Q[n] + sT[n] + sR[n]
 
     # --- reduction (eq. 8-9): M_p^-1 by Cholesky on [G^T | P_g | tau], 2x2 W, 6x6 chassis
-    Lc = np.zeros((nq, nq))
-    Z = np.empty((nq, 9))
+    S[sp:sp + nq * nq] = 0.0
+    Lc = S[sp:sp + nq * nq].reshape((nq, nq))
+    sp += nq * nq
+    Z = S[sp:sp + nq * 9].reshape((nq, 9))
+    sp += nq * 9
     ok = _cholesky(Mp, Lc, nq)
-    Y1 = np.empty(6)
-    qdd = np.empty(nq)
+    Y1 = S[sp:sp + 6]
+    sp += 6
+    qdd = S[sp:sp + nq]
+    sp += nq
     if not ok:                       # singular mass matrix: NaN => the model reports divergence
         Y1[:] = np.nan
         qdd[:] = np.nan
@@ -1071,9 +1131,13 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
             Z[n, 8] = tau[n]
         _chol_solve(Lc, Z, nq, 9)           # Z = M_p^-1 [G^T | P_g | tau]
         # N X = M_p^-1 X - MiGt W^-1 (MiGt^T X), c = MiGt W^-1 gamma
-        NPg = np.empty((nq, 6))
-        Ntau = np.empty(nq)
-        cterm = np.zeros(nq)
+        NPg = S[sp:sp + nq * 6].reshape((nq, 6))
+        sp += nq * 6
+        Ntau = S[sp:sp + nq]
+        sp += nq
+        S[sp:sp + nq] = 0.0
+        cterm = S[sp:sp + nq]
+        sp += nq
         if steered:
             W00 = 0.0
             W01 = 0.0
@@ -1112,8 +1176,10 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
                 for j in range(6):
                     NPg[n, j] = Z[n, 2 + j]
                 Ntau[n] = Z[n, 8]
-        Ms = np.empty((6, 6))
-        rhs = np.empty(6)
+        Ms = S[sp:sp + 6 * 6].reshape((6, 6))
+        sp += 6 * 6
+        rhs = S[sp:sp + 6]
+        sp += 6
         for i in range(6):
             s = 0.0
             for n in range(nq):
@@ -1128,7 +1194,8 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
         for i in range(6):
             Y1[i] = rhs[i]
         # qdd = N (tau - P_g Y1) + c
-        rr = np.empty((nq, 1))
+        rr = S[sp:sp + nq * 1].reshape((nq, 1))
+        sp += nq * 1
         for n in range(nq):
             s = 0.0
             for j in range(6):
@@ -1210,3 +1277,126 @@ def derivative_flat(x, out, W, K, I, oor, inputs, gear):
                  W[o[W_CDEFL]:o[W_CDEFL] + 4], W[o[W_CFWD]:o[W_CFWD] + 12].reshape((4, 3)),
                  W[o[W_CLAT]:o[W_CLAT] + 12].reshape((4, 3)), W[o[W_CINCL]:o[W_CINCL] + 4])
     forces_and_solve(x, out, W, K, I, inputs, gear)
+
+
+# ------------------------------------------------------------------------- step tail (outputs, checks)
+# ModelOutputs fields in one flat array OW: (name, offset, size); then two constants
+OUTPUT_LAYOUT = (
+    ("time", 0, 1), ("speed", 1, 1), ("pinion_angle", 2, 1), ("applied_steering_wheel_angle", 3, 1),
+    ("applied_throttle", 4, 1), ("applied_brake", 5, 1), ("position", 6, 3), ("orientation", 9, 4),
+    ("rpy", 13, 3), ("velocity", 16, 3), ("angular_velocity", 19, 3), ("acceleration", 22, 3),
+    ("angular_acceleration", 25, 3), ("imu_specific_force", 28, 3), ("imu_angular_velocity", 31, 3),
+    ("wheel_spin_angle", 34, 4), ("wheel_spin_rate", 38, 4), ("wheel_drive_torque", 42, 4),
+    ("wheel_brake_torque", 46, 4), ("steer_angle", 50, 4), ("suspension_travel", 54, 4),
+    ("tire_normal_load", 58, 4), ("tire_slip_ratio", 62, 4), ("tire_slip_angle", 66, 4),
+    ("tire_fx", 70, 4), ("tire_fy", 74, 4), ("tire_mz", 78, 4))
+OW_IMU = 82            # imu offset from the CG (3), chassis axes, m
+OW_ORIGIN_Z = 85       # initial base_link height (odom z = 0 there), m
+N_OW = 86
+
+
+@jit
+def update_outputs(x, W, I, OW, inputs_eval, time):
+    """VehicleModel._update_outputs: state + the last evaluation's captures -> OW."""
+    o = I[:N_W]
+    ic = N_W + N_K
+    nq = I[ic + I_NQ]
+    spin0 = I[ic + I_SPIN0]
+    pin = I[ic + I_PINION]
+    iq = 7
+    iv = 7 + nq
+    iw = 10 + nq
+    iqd = 13 + nq
+    A = W[o[W_A]:o[W_A] + 9].reshape((3, 3))
+    pw = x[3]
+    pa = x[4]
+    pb = x[5]
+    pc = x[6]
+    # spatial.quat_to_matrix of the (un-normalised) state quaternion, into the model's _A
+    A[0, 0] = 1.0 - 2.0 * (pb * pb + pc * pc)
+    A[0, 1] = 2.0 * (pa * pb - pw * pc)
+    A[0, 2] = 2.0 * (pa * pc + pw * pb)
+    A[1, 0] = 2.0 * (pa * pb + pw * pc)
+    A[1, 1] = 1.0 - 2.0 * (pa * pa + pc * pc)
+    A[1, 2] = 2.0 * (pb * pc - pw * pa)
+    A[2, 0] = 2.0 * (pa * pc - pw * pb)
+    A[2, 1] = 2.0 * (pb * pc + pw * pa)
+    A[2, 2] = 1.0 - 2.0 * (pa * pa + pb * pb)
+    OW[0] = time
+    for i in range(3):
+        OW[6 + i] = x[i]
+    OW[8] -= OW[OW_ORIGIN_Z]
+    OW[9] = pa
+    OW[10] = pb
+    OW[11] = pc
+    OW[12] = pw
+    OW[13] = math.atan2(A[2, 1], A[2, 2])
+    OW[14] = -math.asin(max(-1.0, min(1.0, A[2, 0])))
+    OW[15] = math.atan2(A[1, 0], A[0, 0])
+    acc = W[o[W_LACC]:o[W_LACC] + 6]
+    w0 = x[iw]
+    w1 = x[iw + 1]
+    w2 = x[iw + 2]
+    r0 = OW[OW_IMU]
+    r1 = OW[OW_IMU + 1]
+    r2 = OW[OW_IMU + 2]
+    # a_imu = a + alpha x r + w x (w x r)
+    c0 = acc[4] * r2 - acc[5] * r1
+    c1 = acc[5] * r0 - acc[3] * r2
+    c2 = acc[3] * r1 - acc[4] * r0
+    e0 = w1 * r2 - w2 * r1
+    e1 = w2 * r0 - w0 * r2
+    e2 = w0 * r1 - w1 * r0
+    f0 = w1 * e2 - w2 * e1
+    f1 = w2 * e0 - w0 * e2
+    f2 = w0 * e1 - w1 * e0
+    OW[28] = acc[0] + c0 + f0 + GRAVITY * A[2, 0]
+    OW[29] = acc[1] + c1 + f1 + GRAVITY * A[2, 1]
+    OW[30] = acc[2] + c2 + f2 + GRAVITY * A[2, 2]
+    for i in range(3):
+        OW[16 + i] = x[iv + i]
+        OW[19 + i] = x[iw + i]
+        OW[22 + i] = acc[i]
+        OW[25 + i] = acc[3 + i]
+        OW[31 + i] = x[iw + i]
+    OW[1] = math.sqrt(x[iv] * x[iv] + x[iv + 1] * x[iv + 1] + x[iv + 2] * x[iv + 2])
+    for k in range(4):
+        OW[34 + k] = x[iq + spin0 + k]
+        OW[38 + k] = x[iqd + spin0 + k]
+        OW[42 + k] = W[o[W_LDRIVE] + k]
+        OW[46 + k] = W[o[W_LBRAKE] + k]
+        OW[50 + k] = W[o[W_LSTEER] + k]
+        OW[54 + k] = W[o[W_LTRAVEL] + k]
+        OW[58 + k] = W[o[W_LFZ] + k]
+        OW[62 + k] = W[o[W_LKAP] + k]
+        OW[66 + k] = W[o[W_LALPHA] + k]
+        OW[70 + k] = W[o[W_LFX] + k]
+        OW[74 + k] = W[o[W_LFY] + k]
+        OW[78 + k] = W[o[W_LMZ] + k]
+    OW[2] = x[iq + pin]
+    OW[3] = inputs_eval[0]
+    OW[4] = inputs_eval[1]
+    OW[5] = inputs_eval[2]
+
+
+@jit
+def check_state(x, nq, oor):
+    """VehicleModel._check_state up to the message: (code, value). 0 ok, 1 non-finite,
+    2 chassis speed, 3 angular velocity, 4 relative velocity, 5 some corner out of
+    its fit range (the caller then applies the far-out-of-range test)."""
+    for i in range(x.size):
+        if not math.isfinite(x[i]):
+            return 1, 0.0
+    vmax = max(abs(x[7 + nq]), abs(x[8 + nq]), abs(x[9 + nq]))
+    if vmax > 150.0:
+        return 2, vmax
+    wmax = max(abs(x[10 + nq]), abs(x[11 + nq]), abs(x[12 + nq]))
+    if wmax > 50.0:
+        return 3, wmax
+    for i in range(nq):
+        if abs(x[13 + nq + i]) > 2000.0:
+            return 4, abs(x[13 + nq + i])
+    for k in range(4):
+        if oor[k]:
+            return 5, 0.0
+    return 0, 0.0

@@ -1,0 +1,41 @@
+# vehicle_sim_node parameters with their defaults (docs/NODE.md).
+# Use: vehicle_sim_node --ros-args --params-file config/node_params.yaml
+# (ros2 run vehicle_sim vehicle_sim_node --ros-args --params-file $(ros2 pkg prefix vehicle_sim)/share/vehicle_sim/config/node_params.yaml)
+/**:
+  ros__parameters:
+    vehicle: sedan_macpherson      # config/vehicles/<name>.yaml or a path (read-only)
+    integrator: ab2                # euler | ab2 | ab3 | rk4 | am-pece (read-only)
+    step_size: 0.002               # s, one step per step_size of wall clock (read-only)
+    road: ""                       # road_from_spec() spec; "" = flat ground (read-only)
+    initial_speed: 0.0             # m/s (read-only)
+    initial_x: 0.0                 # m (read-only)
+    initial_y: 0.0                 # m (read-only)
+    initial_yaw: 0.0               # rad (read-only)
+    odom_rate: 100.0               # Hz, must divide 1/step_size; 0 = off
+    imu_rate: 100.0
+    wheel_states_rate: 100.0
+    tire_states_rate: 100.0
+    applied_inputs_rate: 100.0     # live topic; bags hold every step regardless
+    clock_rate: 500.0              # only when publish_clock
+    publish_clock: false
+    command_timeout: 0.5           # s without any valid command -> throttle 0, brake timeout_brake; 0 = off
+    timeout_brake: 0.5             # 0..1
+    record: ""                     # bag directory; "" = no recording (read-only)
+    input_convention: float64      # float64 | float32 | float64_normalized | float32_normalized | joy (read-only)
+    out_of_range: clamp            # clamp | reject (read-only)
+    max_command_rate: 1000.0       # messages/s per command topic before rejection (read-only)
+    joy_steering_axis: 0
+    joy_throttle_axis: 5
+    joy_brake_axis: 2
+    joy_steering_range: [0.0, 1.0]   # [value at centre, value at full left]
+    joy_throttle_range: [1.0, -1.0]  # [released, fully pressed]
+    joy_brake_range: [1.0, -1.0]
+    joy_deadband: 0.0
+    joy_deadman_button: -1         # -1 = no deadman
+    max_catchup_steps: 5
+    spin_margin: 0.0003            # s
+    realtime_priority: 0           # SCHED_FIFO priority of the stepping thread; 0 = off (read-only)
+    pose_variance: 1.0e-9
+    twist_variance: 1.0e-9
+    imu_variance: 1.0e-9
+    timing_report: ""              # JSON timing statistics written at shutdown (read-only)

@@ -153,3 +153,27 @@ def test_step_tail_matches_numpy_outputs_and_checks(vehicle):
         VM._derivative(model, x, out)                   # sets out_of_range for the travel case
         assert tail.check_state(x) == VM._check_state(model, x), name
     assert tail.check_state(cases["travel"]) != ""
+
+
+class _WiredModel(VehicleModel):
+    """The wiring proposed for VehicleModel(jit=...): the fast derivative bound as the
+    instance's _derivative before the integrator and the static equilibrium use it."""
+
+    def _allocate(self):
+        super()._allocate()
+        self._derivative = FastDerivative(self)
+
+
+def test_wired_from_construction_matches_numpy_model():
+    ref = VehicleModel("sedan_trailing_arm", initial_speed=8.0)
+    fast = _WiredModel("sedan_trailing_arm", initial_speed=8.0)
+    assert isinstance(fast._integ.f, FastDerivative)
+    # static equilibrium (Newton with finite differences) lands on the same state
+    assert np.allclose(fast._x_static, ref._x_static, rtol=1e-7, atol=1e-9)
+    for i in range(100):
+        for m in (ref, fast):
+            m.set_inputs(-1.0 if i > 10 else 0.0, 0.0, 0.3 if i > 50 else 0.0)
+            m.step()
+    assert np.allclose(fast.state, ref.state, rtol=1e-7, atol=1e-8), np.abs(fast.state - ref.state).max()
+    body = fast.body_motion()
+    assert np.all(np.isfinite(body["acceleration"]))

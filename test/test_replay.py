@@ -446,3 +446,24 @@ def test_progress_bar_only_on_a_terminal():
         bar.close()
     assert '100.0%' in tty.getvalue() and tty.getvalue().endswith('\n')
     assert pipe.getvalue() == ''
+
+
+def test_node_params_file(tmp_path):
+    """The node's parameter file sets the plant setup, rates and the command convention."""
+    params = tmp_path / 'node.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    initial_speed: 5.0\n    initial_yaw: 0.25\n'
+                      '    odom_rate: 50.0\n    tire_states_rate: 0.0\n'
+                      '    input_convention: float32_normalized\n    joy_steering_axis: 1\n')
+    bag = _ecu_bag(tmp_path / 'ecu')
+    rc, report = replay(bag, '--node-params', params, '--map', 'steering=/ecu/steer_cmd',
+                        out=tmp_path / 'out')
+    assert rc == 0
+    entry = report['bags'][0]
+    assert entry['setup']['initial_speed'] == 5.0 and entry['setup']['initial_pose'] == [0.0, 0.0, 0.25]
+    assert entry['commands']['steering']['convention'] == 'normalized'
+    counts = entry['output_messages']
+    assert counts['/vehicle/odom'] == entry['steps'] // 10 + 1   # 50 Hz = every 10th step, and t0 and '/vehicle/tire_states' not in counts
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('node:\n  params: {}\n')
+    rc = cli_main(['replay', str(bag), '--node-params', str(bad), '--out', str(tmp_path / 'x')])
+    assert rc == 2

@@ -145,3 +145,17 @@ def test_step_must_be_whole_nanoseconds():
         step_ns(1e-10)
     with pytest.raises(ValueError):
         step_ns(-0.001)
+
+
+def test_node_params_mapping_and_shipped_rates():
+    from msg_adapters.inputs import CommandInputs, JoyMapping
+    from vehicle_sim.replay.node_params import job_settings, shipped_rates
+    s = job_settings({'vehicle': 'v', 'step_size': 0.001, 'road': '', 'initial_x': 1.0,
+                      'odom_rate': 50.0, 'input_convention': 'joy', 'joy_steering_axis': 3,
+                      'joy_brake_range': [0.0, 1.0], 'out_of_range': 'reject'})
+    assert s['vehicle'] == 'v' and s['step'] == 0.001 and s['road'] == 'flat'
+    assert s['initial_pose'] == (1.0, 0.0, 0.0) and s['rates'] == {'odom': 50.0}
+    joy = JoyMapping(**s['command_options']['joy'])
+    assert joy.steering_axis == 3 and joy.brake_range == (0.0, 1.0)
+    CommandInputs('joy', joy=joy, out_of_range=s['command_options']['out_of_range'])
+    assert shipped_rates() == {'odom': 100.0, 'imu': 100.0, 'wheel_states': 100.0, 'tire_states': 100.0}

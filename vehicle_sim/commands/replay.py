@@ -25,6 +25,10 @@ def add_arguments(parser):
                         help='override the integrator (default: as recorded, else ab2)')
     parser.add_argument('--step', type=float, default=None,
                         help='override the step, s (default: as recorded, else 0.002)')
+    parser.add_argument('--node-params', metavar='FILE', default=None,
+                        help='the parameter file the live node ran with (config/node_params.yaml '
+                             'format): vehicle, integrator, step, road, initial state, publish '
+                             'rates, input convention and Joy mapping; options given here win')
     parser.add_argument('--initial-speed', type=float, default=None, metavar='V',
                         help='initial forward speed, m/s (default: bag metadata, else the '
                              'reference odometry at t = 0, else 0)')
@@ -72,6 +76,10 @@ def _pairs(items, option):
             raise ValueError(f'{option} {item!r}: NAME must be one of {", ".join(CHANNEL_NAMES)}')
         result[name] = value.strip()
     return result
+
+
+def _first(*values):
+    return next((v for v in values if v is not None), None)
 
 
 def _pose(text):
@@ -128,7 +136,20 @@ def _labels(bags):
 
 
 def _error(message):
-    print(f'vehicle-sim replay: error: {message}', file=sys.stderr)
+    _say(f'vehicle-sim replay: error: {message}', sys.stderr)
+
+
+def _say(text, stream=None):
+    """print that survives a closed pipe (`vehicle-sim replay ... | head`)."""
+    stream = stream or sys.stdout
+    try:
+        print(text, file=stream, flush=True)
+    except BrokenPipeError:
+        import os
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), stream.fileno())
+        except (OSError, ValueError):
+            pass
 
 
 def main(args):
@@ -143,6 +164,11 @@ def main(args):
         rates = _rates(args.rate)
         pose = _pose(args.initial_pose)
         road = _road(args.road)
+        node = {}
+        if args.node_params:
+            from vehicle_sim.replay.node_params import job_settings, load_node_params
+            node = job_settings(load_node_params(args.node_params))
+        rates = dict(node.get('rates', {}), **rates)
         if args.duration is not None and not args.duration > 0:
             raise ValueError(f'--duration must be > 0, got {args.duration}')
         if args.jobs < 1:
@@ -163,9 +189,14 @@ def main(args):
     if args.plots != 'none':
         plots_ok, plots_note = matplotlib_status()
     jobs = [ReplayJob(input=bag, output=str(out_dir / f'{label}_replay'), label=label,
-                      report_dir=str(report_dir), vehicle=args.vehicle,
-                      initial_speed=args.initial_speed, initial_pose=pose, road=road,
-                      integrator=args.integrator, step=args.step, inputs=args.inputs,
+                      report_dir=str(report_dir), vehicle=args.vehicle or node.get('vehicle'),
+                      initial_speed=_first(args.initial_speed, node.get('initial_speed')),
+                      initial_pose=_first(pose, node.get('initial_pose')),
+                      road=_first(road, node.get('road')),
+                      integrator=args.integrator or node.get('integrator'),
+                      step=args.step or node.get('step'), inputs=args.inputs,
+                      command_convention=node.get('command_convention'),
+                      command_options=node.get('command_options', {}),
                       maps=maps, conventions=conventions, namespace=args.namespace,
                       tolerances=tolerances, plots=args.plots if plots_ok else 'none',
                       duration=args.duration, rates=rates,
@@ -182,8 +213,8 @@ def main(args):
             detail = f" ({entry['signals_failed']} of {entry['signals_compared']} signals failed)"
         rate = entry.get('sim_seconds_per_wall_second')
         speed = f', {rate:.1f} sim s/wall s' if rate else ''
-        print(f"{entry['status'].upper()} {entry['input']}{detail} -> {entry['output']}"
-              f" [{entry['sim_duration_s']:.3f} s simulated{speed}]", flush=True)
+        _say(f"{entry['status'].upper()} {entry['input']}{detail} -> {entry['output']}"
+             f" [{entry['sim_duration_s']:.3f} s simulated{speed}]")
 
     results = run_batch(jobs, workers=args.jobs, on_done=on_done)
     report = build_report(results, tolerances, plots_enabled=plots_ok and args.plots != 'none',
@@ -194,6 +225,6 @@ def main(args):
         _error(f'cannot write the report to {report_dir}: {err.strerror or err}')
         return 2
     s = report['summary']
-    print(f"{s['bags']} bag(s): {s['pass']} pass, {s['fail']} fail, {s['no_reference']} no "
-          f"reference, {s['error']} error; report {json_path} and {md_path}", flush=True)
+    _say(f"{s['bags']} bag(s): {s['pass']} pass, {s['fail']} fail, {s['no_reference']} no "
+         f"reference, {s['error']} error; report {json_path} and {md_path}")
     return report['exit_code']

@@ -7,9 +7,10 @@ from .pipeline import replay_bag
 
 
 def _context():
-    # fork: cheap start, inherits the imported modules; spawn where fork does not exist.
-    methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context('fork' if 'fork' in methods else 'spawn')
+    # spawn: each worker starts clean (no inherited threads or locks: forking a process that
+    # has run DDS or BLAS threads can deadlock the child); the start-up (~1 s of imports) is
+    # small next to a bag's replay, and the results do not depend on it.
+    return multiprocessing.get_context('spawn')
 
 
 def _crashed(job, err):

@@ -120,6 +120,7 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
     fill = messages.fill
     fill_applied = messages.fill_applied_inputs
     set_inputs, step = model.set_inputs, model.step
+    last_used = applied_bytes = None
     for spec, handle in schedule:
         if spec.initial:
             sink(handle, t0_ns, serialize(fill(spec.key, out, t0_ns)))
@@ -131,7 +132,11 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
             raise ModelDivergedDuringReplay(f'model failed at simulation time '
                                             f'{(k + 1) * h_ns / NS:.4f} s: {one_line(err)}') from None
         if applied_handle is not None:   # what the step used (after the model's clamping)
-            sink(applied_handle, t0_ns + k * h_ns, serialize(fill_applied(out)))
+            used = (float(out.applied_steering_wheel_angle), float(out.applied_throttle),
+                    float(out.applied_brake))
+            if used != last_used:        # unstamped message: same values, same bytes
+                last_used, applied_bytes = used, serialize(fill_applied(out))
+            sink(applied_handle, t0_ns + k * h_ns, applied_bytes)
         count = k + 1
         t_ns = t0_ns + count * h_ns
         for period, phase, key, handle in plan:

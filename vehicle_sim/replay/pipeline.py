@@ -4,8 +4,6 @@
 report.py) with status 'error' and a one-line message instead. It runs in a worker process
 under ``--jobs N``, so its argument and result are plain picklable data.
 """
-import importlib
-import importlib.util
 import math
 import os
 import shutil
@@ -26,9 +24,6 @@ DEFAULT_VEHICLE = 'sedan_macpherson'
 DEFAULT_INTEGRATOR = 'ab2'
 DEFAULT_STEP = 0.002
 DEFAULT_NAMESPACE = '/vehicle'
-# Used only where recording.topics has no rate table and the input bag has no reference for a
-# topic; the node's defaults (docs/NODE.md).
-FALLBACK_RATES_HZ = {'odom': 100.0, 'imu': 100.0, 'wheel_states': 100.0, 'tire_states': 100.0}
 # metadata.yaml custom_data keys a recorder may set (all optional)
 META_PREFIX = 'vehicle_sim.'
 
@@ -54,34 +49,25 @@ class ReplayJob:
     tolerances: str = None           # tolerance file path (None: shipped defaults)
     plots: str = 'all'               # 'all', 'failed', 'none'
     duration: object = None          # replay only the first `duration` s (None: the whole bag)
-    rates: dict = field(default_factory=dict)   # output key -> Hz (overrides reference/defaults)
+    rates: dict = field(default_factory=dict)   # output key -> Hz (overrides reference/defaults;
+                                                #   0 = not published)
+    command_convention: object = None   # the node's input_convention (from --node-params)
+    command_options: dict = field(default_factory=dict)   # CommandInputs keywords (same source)
     model_factory: str = None        # 'module:callable' or 'file.py:callable' (tests)
     progress: bool = False
 
 
 # -- helpers ---------------------------------------------------------------------------------
-def load_factory(spec):
-    """Callable from 'package.module:name' or 'path/to/file.py:name'."""
-    module_name, _, attr = spec.rpartition(':')
-    if not module_name or not attr:
-        raise ValueError(f'model factory {spec!r}: expected MODULE:CALLABLE or FILE.py:CALLABLE')
-    if module_name.endswith('.py'):
-        path = Path(module_name).resolve()
-        mod_spec = importlib.util.spec_from_file_location(f'_replay_factory_{path.stem}', path)
-        if mod_spec is None or mod_spec.loader is None:
-            raise ValueError(f'model factory {spec!r}: cannot load {path}')
-        module = importlib.util.module_from_spec(mod_spec)
-        mod_spec.loader.exec_module(module)
-    else:
-        module = importlib.import_module(module_name)
-    return getattr(module, attr)
-
-
-def default_model_factory(vehicle, integrator, step, road, initial_speed, initial_pose):
-    from vehicle_sim.model import VehicleModel, load_vehicle_config
-    cfg = load_vehicle_config(vehicle)
-    return VehicleModel(cfg, integrator=integrator, step=step, road=road,
-                        initial_speed=initial_speed, initial_pose=initial_pose)
+def build_model(factory_spec, vehicle, integrator, step, road, initial_speed, initial_pose):
+    """(model, steering_wheel_lock) from the node's model factory (or ``factory_spec``,
+    'module:callable' / 'file.py:callable', as the node's model_factory parameter). A
+    factory may return the model alone; the lock then comes from its config."""
+    from vehicle_sim.node import default_model_factory, load_factory
+    factory = load_factory(factory_spec) if factory_spec else default_model_factory
+    built = factory(vehicle, integrator, step, road, initial_speed, initial_pose)
+    if isinstance(built, tuple):
+        return built
+    return built, steering_lock_of(built)
 
 
 def steering_lock_of(model, default=8.0):
@@ -107,10 +93,9 @@ def _metadata(custom):
 
 
 def default_rates():
-    """{key: Hz} for the output topics: recording.topics' table if it has one, else fallback."""
-    from vehicle_sim.recording import topics
-    table = getattr(topics, 'DEFAULT_RATES_HZ', None) or {}
-    return {k: float(table.get(k, v)) for k, v in FALLBACK_RATES_HZ.items()}
+    """{key: Hz} for the output topics: the node's defaults (its shipped parameter file)."""
+    from .node_params import shipped_rates
+    return shipped_rates()
 
 
 def _schedule_for(path, key, topic, type_name, reference, t0_ns, h_ns, rates, forced=None):
@@ -167,6 +152,11 @@ def _resolve_commands(job, bag):
     from vehicle_sim.recording.topics import resolve
     ns = job.namespace
     conventions = {ch: _parse_convention(ch, v) for ch, v in job.conventions.items()}
+    node_convention = str(job.command_convention or '')
+    if node_convention == 'joy' and not (set(job.maps) & set(CHANNELS)):
+        conventions.setdefault('joy', 'joy')
+    elif node_convention.endswith('normalized'):
+        conventions.setdefault('steering', 'normalized')
     joy_topic = job.maps.get('joy') or resolve('cmd/joy', ns)
     wants_joy = 'joy' in job.maps or 'joy' in conventions.values()
     chosen = []
@@ -315,8 +305,8 @@ def _replay(job, entry):
     tolerances = load_tolerances(job.tolerances)
     plan = _read_bag(job, entry)
     _time_base(job, plan)
-    model = _build_model(job, plan, entry)
-    step_inputs = _step_inputs(job, plan, model, entry)
+    model, lock = _build_model(job, plan, entry)
+    step_inputs = _step_inputs(job, plan, lock, entry)
     if job.duration is not None:
         limit = max(1, int(round(float(job.duration) * NS / plan.h_ns)))
         if limit < plan.n_steps:
@@ -396,15 +386,15 @@ def _build_model(job, plan, entry):
     entry['setup'] = {'vehicle': str(plan.vehicle), 'integrator': plan.integrator,
                       'step_s': plan.step, 'initial_speed': speed, 'initial_pose': list(pose),
                       'road': road, 'source': source}
-    factory = load_factory(job.model_factory) if job.model_factory else default_model_factory
     try:
-        return factory(plan.vehicle, plan.integrator, plan.step, road, speed, pose)
+        return build_model(job.model_factory, plan.vehicle, plan.integrator, plan.step, road,
+                           speed, pose)
     except (FileNotFoundError, ValueError, KeyError, TypeError) as err:
         raise BagError(job.input, f'cannot build the model (vehicle {plan.vehicle!r}): '
                                   f'{describe_exception(err)}') from None
 
 
-def _step_inputs(job, plan, model, entry):
+def _step_inputs(job, plan, steering_lock, entry):
     """Per-step inputs from the applied inputs or through the command adapters."""
     from msg_adapters.inputs import CommandInputs
     starts = step_start_times(plan.t0, plan.h_ns, plan.n_steps)
@@ -415,7 +405,14 @@ def _step_inputs(job, plan, model, entry):
             'topic': plan.applied_topic, 'type': applied.msgtype, 'convention': 'applied',
             'samples': len(applied), 'rejected': 0}}
         return inputs_from_applied(_applied_inputs(job.input, applied), applied.log_ns, starts)
-    cmd = CommandInputs(plan.convention, steering_lock=steering_lock_of(model))
+    options = dict(job.command_options)
+    if options.get('joy') is not None:
+        from msg_adapters.inputs import JoyMapping
+        options['joy'] = JoyMapping(**options['joy'])
+    try:
+        cmd = CommandInputs(plan.convention, steering_lock=steering_lock, **options)
+    except (TypeError, ValueError) as err:
+        raise BagError(job.input, f'command adapter settings: {one_line(err)}') from None
     events, described = [], {}
     for key, topic, ch in plan.command_plan:
         d = plan.data.get(topic)
@@ -456,6 +453,8 @@ def _run(job, plan, model, step_inputs, entry):
         for key in REFERENCE_KEYS:
             spec = output_topic(key)
             topic = resolve(spec.name, job.namespace)
+            if job.rates.get(key) == 0:
+                continue                 # off, as a node rate of 0
             sched = _schedule_for(job.input, key, topic, spec.type_name, plan.data.get(topic),
                                   plan.t0, plan.h_ns, rates, job.rates.get(key))
             handle = writer.add_topic(topic, spec.type_name, QOS_RECORDED)
@@ -492,15 +491,15 @@ def _run(job, plan, model, step_inputs, entry):
 
 def _compare(job, plan, captured, tolerances, entry):
     from .compare import compare_topics
-    from .reader import TopicData, deserialize_cdr
-    from .samples import jazzy
+    from msg_adapters.cdr import deserialize_lenient, typestore
+    from .reader import TopicData
     from .signals import topic_series
-    store = jazzy()
+    store = typestore()
     ref_series, rep_series = {}, {}
     for topic, (type_name, times, payloads) in captured.items():
         ref = plan.data[topic]
         ref_series.update(topic_series(ref, plan.t0))
-        msgs = [deserialize_cdr(store, p, type_name) for p in payloads]
+        msgs = [deserialize_lenient(p, type_name, store) for p in payloads]
         stamps = np.array(times, dtype=np.int64)
         rep_series.update(topic_series(TopicData(topic, type_name, stamps, stamps.copy(), msgs),
                                        plan.t0))

@@ -66,30 +66,30 @@ def _resolve_path(path):
                          'expected a rosbag2 directory, .mcap, .db3 or a ROS 1 .bag')
 
 
-def _storage_name(path, kind):
-    if kind == 'ros1':
-        return 'ros1'
-    if path.is_dir():
-        try:
-            import yaml
-            meta = yaml.safe_load((path / 'metadata.yaml').read_text(encoding='utf-8'))
-            return str(meta['rosbag2_bagfile_information']['storage_identifier'])
-        except Exception:  # the reader itself reports a broken metadata.yaml
-            return 'rosbag2'
-    return 'mcap' if path.suffix == '.mcap' else 'sqlite3'
-
-
-def _custom_data(path):
-    """rosbag2 metadata.yaml ``custom_data`` (str -> str), {} where absent."""
+def _bag_info(path):
+    """The ``rosbag2_bagfile_information`` of a bag directory's metadata.yaml ({} if none)."""
     if not path.is_dir():
         return {}
     try:
         import yaml
         meta = yaml.safe_load((path / 'metadata.yaml').read_text(encoding='utf-8'))
-        data = meta['rosbag2_bagfile_information'].get('custom_data') or {}
-        return {str(k): str(v) for k, v in data.items()}
-    except Exception:
+        return dict(meta['rosbag2_bagfile_information'])
+    except Exception:  # the reader itself reports a broken metadata.yaml
         return {}
+
+
+def _storage_name(path, kind, info):
+    if kind == 'ros1':
+        return 'ros1'
+    if path.is_dir():
+        return str(info.get('storage_identifier') or 'rosbag2')
+    return 'mcap' if path.suffix == '.mcap' else 'sqlite3'
+
+
+def _custom_data(info):
+    """rosbag2 metadata.yaml ``custom_data`` (str -> str), {} where absent."""
+    data = info.get('custom_data') or {}
+    return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else {}
 
 
 class Bag:
@@ -105,8 +105,10 @@ class Bag:
 
         self.path = Path(path)
         resolved, kind = _resolve_path(self.path)
-        self.storage = _storage_name(resolved, kind)
-        self.custom_data = _custom_data(resolved)
+        info = _bag_info(resolved)
+        self.storage = _storage_name(resolved, kind, info)
+        self.custom_data = _custom_data(info)
+        self._files = info.get('relative_file_paths') or []
         self._is_ros2 = kind == 'rosbag2'
         self._resolved = resolved
         self._jazzy = get_typestore(Stores.ROS2_JAZZY)
@@ -221,7 +223,7 @@ class Bag:
             return
         last = {}
         try:
-            for topic, log_ns in _storage_order(_storage_files(self._resolved), topics):
+            for topic, log_ns in _storage_order(_storage_files(self._resolved, self._files), topics):
                 prev = last.get(topic)
                 if prev is not None and log_ns < prev:
                     raise BagError(self.path, _backwards('log time', topic, prev, log_ns,
@@ -229,9 +231,8 @@ class Bag:
                 last[topic] = log_ns
         except BagError:
             raise
-        except Exception as err:
-            raise BagError(self.path, f'cannot read messages (truncated or corrupt?): '
-                                      f'{describe_exception(err)}') from None
+        except Exception:  # noqa: BLE001 -- e.g. no decompressor for this chunk compression:
+            return         # rosbags read the bag, so only this extra check is skipped
 
     def iter_raw(self, topics=None):
         """Yield (topic, msgtype, log_ns, raw bytes, is_ros1) in log-time order (for `play`)."""
@@ -252,36 +253,17 @@ class Bag:
         """
         if not self._is_ros2:
             return self._reader.deserialize(raw, msgtype)
-        return deserialize_cdr(self._reader.typestore, raw, msgtype)
+        from msg_adapters.cdr import deserialize_lenient
+        return deserialize_lenient(raw, msgtype, self._reader.typestore)
 
 
-def deserialize_cdr(store, raw, msgtype):
-    """rosbags ``store.deserialize_cdr`` that also accepts up to 8 bytes of trailing padding."""
-    from rosbags.serde import SerdeError
-    try:
-        return store.deserialize_cdr(raw, msgtype)
-    except SerdeError as err:
-        if 'size mismatch' not in str(err):
-            raise
-        for cut in (4, 8):
-            try:
-                return store.deserialize_cdr(raw[:len(raw) - cut], msgtype)
-            except SerdeError:
-                continue
-        raise
-
-
-def _storage_files(path):
+def _storage_files(path, relative_paths):
     """The storage files of a rosbag2 bag (directory or file), in recording order."""
     if not path.is_dir():
         return [path]
-    try:
-        import yaml
-        meta = yaml.safe_load((path / 'metadata.yaml').read_text(encoding='utf-8'))
-        names = meta['rosbag2_bagfile_information']['relative_file_paths']
-        return [path / Path(n).name for n in names]
-    except Exception:
-        return sorted(p for p in path.iterdir() if p.suffix in ROSBAG2_SUFFIXES)
+    if relative_paths:
+        return [path / Path(n).name for n in relative_paths]
+    return sorted(p for p in path.iterdir() if p.suffix in ROSBAG2_SUFFIXES)
 
 
 def _storage_order(files, topics):

@@ -18,6 +18,8 @@ CHANNELS = ('steering', 'throttle', 'brake')
 
 
 def jazzy():
+    """A fresh ROS 2 Jazzy typestore (not msg_adapters.cdr's shared one: tests register
+    made-up types into it)."""
     from rosbags.typesys import Stores, get_typestore
     return get_typestore(Stores.ROS2_JAZZY)
 

@@ -430,7 +430,7 @@ class AbsoluteVehicle:
         self.n = n1 + 9
         self._mi_t = (6 * np.arange(nb)[:, None] + np.arange(3)).ravel()
         self._mi_r = 6 * np.arange(nb)[:, None] + 3 + np.arange(3)
-        self.dof = self.nv - self.nc - 0
+        self.dof = self.nv - self.nc
         # design state
         x = np.zeros(self.n)
         x[self.i_r] = self.cg_b.ravel()

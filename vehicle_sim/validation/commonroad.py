@@ -13,7 +13,6 @@ returns None when the package is not installed.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 import copy
 import json
 import math
-import os
 import time
 from pathlib import Path
 
@@ -479,7 +478,7 @@ def write_report(out_dir: Path, results: dict, figures: list, quick: bool):
         f'max constraint violation {R[k].get("max_constraint_violation", float("nan")):.1e}).'
         for k in ('absolute_bump', 'absolute_step_steer') if R.get(k) and not R[k].get('diverged')), '']
     for key, title, pk in (('table1', 'Table 1: bump-large (36 km/h, 1 m x 0.15 m bump)', 'bump-large'),
-                           ('table1b', 'Table 1 substitute: section-4 bump (40 km/h, 0.5 m x 0.05 m)', 'bump-large'),
+                           ('table1b', 'Table 1 extra: section-4 bump (40 km/h, 0.5 m x 0.05 m) with every integrator', 'bump-large'),
                            ('table2', 'Table 2: step steer (80 km/h, 200 deg/s to 4 m/s^2)', 'step-steer')):
         tab = R.get(key)
         if not tab:
@@ -521,9 +520,9 @@ def write_report(out_dir: Path, results: dict, figures: list, quick: bool):
               f'| lateral-acc. gain [m/s^2 per sw rad] | {b["plant"]["lateral_acceleration_gain"]:.3f} | '
               f'{b["bicycle_rigid_steering"]["lateral_acceleration_gain"]:.3f} | {b["bicycle_compliant_steering"]["lateral_acceleration_gain"]:.3f} | '
               f'{b["bicycle_with_roll"]["lateral_acceleration_gain"]:.3f} |',
-              f'| yaw natural frequency [Hz] | {b["plant"]["second_order_fit"]["natural_frequency_hz"]:.2f} (fit) | '
+              f'| yaw natural frequency [Hz] | {b["plant"]["second_order_fit"]["natural_frequency_hz"]:.2f} (fit*) | '
               f'{b["bicycle_rigid_steering"]["natural_frequency_hz"]:.2f} | {b["bicycle_compliant_steering"]["natural_frequency_hz"]:.2f} | |',
-              f'| yaw damping ratio | {b["plant"]["second_order_fit"]["damping_ratio"]:.2f} (fit) | '
+              f'| yaw damping ratio | {b["plant"]["second_order_fit"]["damping_ratio"]:.2f} (fit*) | '
               f'{b["bicycle_rigid_steering"]["damping_ratio"]:.2f} | {b["bicycle_compliant_steering"]["damping_ratio"]:.2f} | |',
               f'| ISO 7401 yaw response time [s] | {b["plant"]["iso7401"].get("yaw_rate_response_time", float("nan")):.3f} | | '
               f'{b["bicycle_iso7401"].get("yaw_rate_response_time", float("nan")):.3f} | |',
@@ -532,9 +531,12 @@ def write_report(out_dir: Path, results: dict, figures: list, quick: bool):
               f'| ISO 7401 yaw overshoot | {b["plant"]["iso7401"].get("yaw_rate_overshoot") or 0:.3f} | | '
               f'{b["bicycle_iso7401"].get("yaw_rate_overshoot") or 0:.3f} | |', '',
               f'Steady yaw gain vs the roll-corrected bicycle: {100 * b["gain_error_rel"]:.1f} % (limit 10 %) '
-              + ('PASS' if b['pass'] else 'FAIL') + '. The 2nd-order fit of the plant includes the tire '
-              'relaxation and steering-column lags (fitted pure delay '
-              f'{b["plant"]["second_order_fit"]["delay"] * 1e3:.0f} ms), which the bicycle model lacks.', '']
+              + ('PASS' if b['pass'] else 'FAIL') + '. (*) Least-squares fit of K (1 + T s) wn^2/(s^2 + 2 zeta wn s + '
+              f'wn^2) e^(-tau s) to the plant\'s yaw rate (tau = {b["plant"]["second_order_fit"]["delay"] * 1e3:.0f} ms): the '
+              'plant adds tire relaxation (sigma/u = 14 ms) and the steering-column mode (~8 Hz), which the bicycle '
+              'lacks, so this identification is indicative only; the ISO 7401 response time is the robust '
+              'transient comparison (bicycle driven by the plant\'s own steering-wheel history, gain '
+              'roll-corrected).', '']
     u = R.get('understeer')
     if u:
         L += ['### ISO 4138 understeer gradient (constant speed 80 km/h, slow steer ramp)', '',
@@ -542,7 +544,8 @@ def write_report(out_dir: Path, results: dict, figures: list, quick: bool):
               f'understeer gradient plant {u.get("understeer_gradient_deg_per_g", float("nan")):.2f} deg/g, bicycle + roll '
               f'{u["bicycle_understeer_gradient_deg_per_g"]:.2f}, bicycle (compliant, no roll) {u["bicycle_no_roll_deg_per_g"]:.2f}, '
               f'bicycle (rigid steering) {u["bicycle_rigid_deg_per_g"]:.2f} deg/g; roll gradient '
-              f'{u["roll_gradient_deg_per_g"]:.2f} deg/g, fitted over a_y {u.get("ay_range")} m/s^2.', '']
+              f'{u["roll_gradient_deg_per_g"]:.2f} deg/g, fitted over a_y '
+              + ('-'.join(f'{v:.1f}' for v in u['ay_range']) if u.get('ay_range') else '?') + ' m/s^2.', '']
     r = R.get('ride')
     if r and not r.get('diverged'):
         L += ['## 5. Ride: quarter car vs free bounce decay', '',
@@ -589,8 +592,9 @@ def write_report(out_dir: Path, results: dict, figures: list, quick: bool):
               f'(Pacejka, parameter set 2; negative = its sign convention) {cs["commonroad_pacejka"][0]:.0f} / '
               f'{cs["commonroad_pacejka"][1]:.0f} N/rad. With its weaker rear tire CommonRoad\'s car is close to neutral '
               '(b/C_f ~ a/C_r), the plant\'s Gim set (equal front/rear stiffness, CG ahead of mid-wheelbase) plus its roll '
-              'steer understeers; CommonRoad\'s roll angle is reported with the opposite sign convention and its roll '
+              'steer understeers; CommonRoad\'s roll '
               'stiffness comes from its own suspension parameters without the plant\'s anti-roll bar and link geometry. '
+              'The roll angles have opposite signs (CommonRoad\'s roll-angle convention was not resolved here); '
               'The responses are therefore expected to differ in gain; the comparison shows consistent transient shapes '
               'and order of magnitude, not agreement.', '']
     elif cr:
@@ -707,6 +711,16 @@ def _notes(R):
                      '(tire slip without transient states, wheel spin). This plant\'s tire has relaxation-length '
                      'states with a carcass damper and the plant treats the stiff brake/spin terms semi-implicitly, '
                      'which moves the explicit methods\' stability limits to other step sizes. Not tuned to match.')
+    for key in ('table1', 'table1b'):
+        tab = R.get(key)
+        e = tab and _err(tab, 'euler', 0.002)
+        e2 = tab and _err(tab, 'ab2', 0.002)
+        if e and e2 and e > 5.0:
+            n.append(f'- {tab["scenario"]}: Euler is far less accurate than in the paper (pitch error {e:.0f} % of '
+                     f'peak at 2 ms vs {e2:.1f} % for AB2; the paper calls Euler and AB2 at 2 ms stable and '
+                     'accurate on the bump). Euler is first order and, over the bump, the light damping of the '
+                     'wheel-hop and tire modes (|1 + h lambda| close to 1) lets its amplitude error accumulate; '
+                     'the paper does not give its error numbers, only plots, so the comparison is qualitative.')
     t2 = R.get('table2')
     if t2:
         e_eu = [_err(t2, 'euler', h) for h in (0.001, 0.002, 0.004)]

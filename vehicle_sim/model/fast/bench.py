@@ -62,28 +62,41 @@ def start_times(vehicle="sedan_macpherson"):
 
 
 def derivative_cost(vehicle="sedan_macpherson", rounds=15):
+    """Median per-call cost (us): numpy, compiled (full: alternating two states, so no call
+    reuses the previous state's work) and compiled reuse (same state, new inputs)."""
     from ..vehicle import VehicleModel
     from . import FastDerivative
     m = VehicleModel(vehicle, initial_speed=80.0 / 3.6)
     m.set_inputs(0.3, 0.2, 0.0)
     for _ in range(50):
         m.step()
-    x = m.state
-    out = np.zeros_like(x)
+    x1 = m.state
+    m.step()
+    x2 = m.state
+    out = np.zeros_like(x1)
     fast = FastDerivative(m)
-    fast(x, out)
+    fast(x1, out)
     clock = time.perf_counter
-    t_np, t_jit = [], []
+    t_np, t_jit, t_reuse = [], [], []
     for _ in range(rounds):
         t = clock()
-        for _ in range(20):
-            m._derivative(x, out)
+        for _ in range(10):
+            m._derivative(x1, out)
+            m._derivative(x2, out)
         t_np.append((clock() - t) / 20)
         t = clock()
-        for _ in range(500):
-            fast(x, out)
+        for _ in range(250):
+            fast(x1, out)
+            fast(x2, out)
         t_jit.append((clock() - t) / 500)
+        inputs = m._inputs
+        t = clock()
+        for i in range(500):
+            inputs[1] = 0.2 + 1e-6 * (i & 1)
+            fast(x1, out)
+        t_reuse.append((clock() - t) / 500)
     return {"numpy_median_us": 1e6 * float(np.median(t_np)), "jit_median_us": 1e6 * float(np.median(t_jit)),
+            "jit_reuse_median_us": 1e6 * float(np.median(t_reuse)),
             "numpy_min_us": 1e6 * float(np.min(t_np)), "jit_min_us": 1e6 * float(np.min(t_jit)),
             "speedup_median": float(np.median(t_np) / np.median(t_jit))}
 
@@ -156,7 +169,8 @@ def main(argv=None) -> int:
     d = res["derivative"]
     print(f"vehicle {a.vehicle}; load average {load0:.1f} -> {res['loadavg_1min_at_end']:.1f} on {res['cpus']} cpus")
     print(f"derivative: numpy {d['numpy_median_us']:.1f} us, compiled {d['jit_median_us']:.1f} us "
-          f"(min {d['numpy_min_us']:.1f} / {d['jit_min_us']:.1f}); x{d['speedup_median']:.0f}")
+          f"(min {d['numpy_min_us']:.1f} / {d['jit_min_us']:.1f}); x{d['speedup_median']:.0f}; "
+          f"compiled reuse (same state, new inputs) {d['jit_reuse_median_us']:.1f} us")
     print(f"{'integrator':<9} {'f/step':>6} | {'numpy med':>9} {'p99':>7} | {'jit med':>8} {'p99':>7} | "
           f"{'+tail med':>9} {'p99':>7} | {'floor med':>9} {'p99':>7}   (us per step)")
     for r in res["steps"]:

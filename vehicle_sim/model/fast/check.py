@@ -8,7 +8,8 @@ paths on each and returns a list of human-readable mismatches ("<output>[i]: num
 ... fast ... (rel err ...)"); empty = equal to ``rtol`` per component, with an absolute
 floor of ``rtol`` times the largest magnitude of that output (+ 1e-12).
 
-``python -m vehicle_sim.model.fast.check [N]`` prints the result for every shipped
+``compare_reuse`` does the same for calls that reuse the state-only part (same state,
+new inputs / gear). ``python -m vehicle_sim.model.fast.check [N]`` prints the result for every shipped
 vehicle (N states each, default 12); with VEHICLE_SIM_JIT=0 it checks the same kernels
 running as plain Python.
 """
@@ -98,6 +99,8 @@ def compare(model, fast, samples, rtol=RTOL):
                 type(model)._derivative(model, x, ref)  # instance's _derivative is the fast one
             cap_ref = _captures(model)
             got[:] = np.nan
+            if hasattr(fast, "invalidate"):
+                fast.invalidate()                     # the numpy call wrote the shared buffers
             fast(x, got)
             cap_got = _captures(model)
             tag = f"sample {j} (inputs {tuple(round(float(v), 3) for v in inputs)}, gear {gear + 1}): "
@@ -107,6 +110,44 @@ def compare(model, fast, samples, rtol=RTOL):
     finally:
         model._inputs[:] = saved[0]
         model.powertrain.gear_index = saved[1]
+    return problems
+
+
+def compare_reuse(model, fast, samples, rtol=RTOL):
+    """Like compare, but each fast evaluation is a *reuse* call: fast first runs at the
+    same state with other inputs / gear (as an integrator's refresh does), then with
+    the sample's; compared against numpy with the sample's inputs."""
+    from . import kernels
+    labels = state_labels(model)
+    problems = []
+    ref = np.zeros(model.L.n)
+    got = np.zeros(model.L.n)
+    saved = model._inputs.copy(), model.powertrain.gear_index
+    ng = model.powertrain.gear_ratios.size
+    try:
+        for j, (x, inputs, gear) in enumerate(samples):
+            fast.invalidate()
+            model._inputs[:] = (-inputs[0], 1.0 - inputs[1], 1.0 - inputs[2])
+            model.powertrain.gear_index = (gear + 1) % ng
+            fast(x, got)
+            model._inputs[:] = inputs
+            model.powertrain.gear_index = gear
+            if not kernels.same_state(x, fast.W, fast.I):
+                problems.append(f"sample {j}: the second call at the same state is not a reuse")
+            got[:] = np.nan
+            fast(x, got)
+            cap_got = _captures(model)
+            with np.errstate(all="ignore"):
+                type(model)._derivative(model, x, ref)
+            cap_ref = _captures(model)
+            tag = f"reuse sample {j} (inputs {tuple(round(float(v), 3) for v in inputs)}, gear {gear + 1}): "
+            problems += [tag + p for p in _mismatches("xdot", ref, got, rtol, labels)]
+            for k in cap_ref:
+                problems += [tag + p for p in _mismatches(k, cap_ref[k], cap_got[k], rtol)]
+    finally:
+        model._inputs[:] = saved[0]
+        model.powertrain.gear_index = saved[1]
+        fast.invalidate()
     return problems
 
 
@@ -157,7 +198,7 @@ def check_vehicle(name, n=12, road=None):
     model = VehicleModel(name, initial_speed=12.0, road=road)
     samples = sample_states(model, n)
     fast = FastDerivative(model)
-    return compare(model, fast, samples)
+    return compare(model, fast, samples) + compare_reuse(model, fast, samples[::2])
 
 
 def main(argv=None) -> int:

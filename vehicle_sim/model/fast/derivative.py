@@ -9,7 +9,10 @@ for ``body_motion`` is left in the same model attribute by this path too. The nu
 path keeps working on the re-bound buffers (they are ordinary arrays of the same
 shapes), so the two can be mixed freely.
 
-The per-step state (inputs in force, engaged gear) is read at every call. Constants
+The per-step state (inputs in force, engaged gear) is read at every call; a call at
+the same state as the previous one (an integrator's ``refresh`` after an input change)
+recomputes only the input-dependent part (driveline, brakes, column, right-hand sides
+and solves) and reuses the rest from that call's work space. Constants
 are read at construction: call ``refresh_constants()`` after changing a parameter of
 a live model. Flat road: one compiled call; any other road: compiled kinematics ->
 ``road.contact`` (numpy) -> compiled forces and solve.
@@ -128,7 +131,8 @@ class FastDerivative:
                    (kn.W_ACCR, (4, 3)), (kn.W_OMB, (10, 3)), (kn.W_VELB, (10, 3)), (kn.W_TAU, (nq,)),
                    # per-kernel scratch (sizes: see the kernels' carving of S)
                    (kn.W_SSUR, (69 * m.surrogates._mono.shape[2] + 126,)), (kn.W_SKIN, (100,)),
-                   (kn.W_SF, (500 + 3 * nq * nq + 30 * nq,))]
+                   (kn.W_SF, (500 + 3 * nq * nq + 30 * nq,)),
+                   (kn.W_XC, (L.n + 1,))]          # state of the last full evaluation + valid flag
         pk = _Packer(kn.N_W)
         for slot, owner, key, shape in spec:
             cur = owner[key] if isinstance(owner, dict) else getattr(owner, key)
@@ -152,6 +156,12 @@ class FastDerivative:
             self.views[slot] = self.W[o:o + int(np.prod(shape))].reshape(shape)
         self._Dt, self._Dr, self._ls = self.views[kn.W_DT], self.views[kn.W_DR], self.views[kn.W_LS]
         self._wcw, self._uw, self._pt_out = m.last_wheel_center_world, self.views[kn.W_UW], self.views[kn.W_PT]
+
+    def invalidate(self):
+        """Forget the last evaluated state (next call recomputes everything). Needed only
+        if something else (e.g. the numpy ``VehicleModel._derivative``) wrote the model's
+        buffers since the last call: a call at the same state reuses them."""
+        self.W[self._w_offsets[kn.W_XC] + self.model.L.n] = 0.0
 
     def refresh_constants(self):
         """(Re-)read the model's constants into K and I."""
@@ -250,6 +260,7 @@ class FastDerivative:
         self.I = np.concatenate((self._w_offsets, pk.offsets, ints)).astype(np.int64)
         self._oor = s.out_of_range
         self._R0 = t.R0
+        self.invalidate()
 
     # ------------------------------------------------------------------ call
     def __call__(self, x, out):
@@ -258,9 +269,11 @@ class FastDerivative:
             kn.derivative_flat(x, out, self.W, self.K, self.I, self._oor, m._inputs,
                                m.powertrain.gear_index)
         else:
-            kn.kinematics(x, self.W, self.K, self.I, self._oor)
-            m.road.contact(self._wcw, self._uw, self._R0, self._contact)
-            kn.forces_and_solve(x, out, self.W, self.K, self.I, m._inputs, m.powertrain.gear_index)
+            reuse = kn.same_state(x, self.W, self.I)
+            if not reuse:
+                kn.kinematics(x, self.W, self.K, self.I, self._oor)
+                m.road.contact(self._wcw, self._uw, self._R0, self._contact)
+            kn.forces_and_solve(x, out, self.W, self.K, self.I, m._inputs, m.powertrain.gear_index, reuse)
         # attributes the numpy path rebinds to fresh arrays every call
         m._D_t = self._Dt
         m._D_r = self._Dr

@@ -42,16 +42,13 @@ JIT_ENABLED = _numba is not None
 NUMBA_VERSION = _numba.__version__ if _numba is not None else None
 
 
-# fastmath without nnan / ninf (NaN and inf must propagate exactly as in numpy)
-_FASTMATH = {"reassoc", "contract", "nsz", "arcp"} if os.environ.get("VEHICLE_SIM_FASTMATH") == "1" else False
-
-
 def jit(fn):
     """numba.njit(cache=True) when available, else the plain function (same source)."""
     if _numba is None:
         return fn
-    # error_model numpy: x/0 gives inf/nan like numpy under errstate(all='ignore')
-    return _numba.njit(cache=True, error_model="numpy", nogil=True, fastmath=_FASTMATH)(fn)
+    # error_model numpy: x/0 gives inf/nan like numpy under errstate(all='ignore');
+    # no fastmath: it bought ~5 % here and would re-associate sums / drop NaN semantics
+    return _numba.njit(cache=True, error_model="numpy", nogil=True)(fn)
 
 
 # ---------------------------------------------------------------- slots of W (work space)
@@ -62,8 +59,8 @@ def jit(fn):
  W_TFZ, W_TFX, W_TFY, W_TMZ, W_TMY, W_TRE, W_TRL, W_TCL, W_TKAP, W_TALPHA, W_TMU, W_TSD,
  W_CP, W_CN, W_CDEFL, W_CFWD, W_CLAT, W_CINCL, W_UW, W_PT, W_BAR,
  W_HEAD, W_U, W_RHOC, W_XDXD, W_ACCP, W_ACCR, W_OMB, W_VELB, W_TAU,
- W_SSUR, W_SKIN, W_SF) = range(72)
-N_W = 72
+ W_SSUR, W_SKIN, W_SF, W_XC) = range(73)
+N_W = 73
 
 # ---------------------------------------------------------------- slots of K (constants)
 (K_CG, K_M, K_MCH, K_JCH, K_JCL, K_SPINI, K_PAXIS, K_RACKC, K_RACKG, K_SPRU, K_DAMPU,
@@ -99,6 +96,27 @@ def _cross(a0, a1, a2, b0, b1, b2, out, k):
     out[k, 0] = a1 * b2 - a2 * b1
     out[k, 1] = a2 * b0 - a0 * b2
     out[k, 2] = a0 * b1 - a1 * b0
+
+
+@jit
+def _zero(a):
+    """a[...] = 0 for a C-contiguous array (also 2-D)."""
+    f = a.reshape(a.size)
+    for i in range(a.size):
+        f[i] = 0.0
+
+
+@jit
+def same_state(x, W, I):
+    """True if x equals the state of the last full evaluation (kept in W_XC)."""
+    o = I[:N_W]
+    xc = W[o[W_XC]:o[W_XC] + x.size + 1]
+    if xc[x.size] != 1.0:
+        return False
+    for i in range(x.size):
+        if x[i] != xc[i]:
+            return False
+    return True
 
 
 @jit
@@ -688,10 +706,15 @@ def kinematics(x, W, K, I, oor):
 
 
 @jit
-def forces_and_solve(x, out, W, K, I, inputs, gear):
+def forces_and_solve(x, out, W, K, I, inputs, gear, reuse):
     """Second half of VehicleModel._derivative (after the road contact is in W): tires,
     springs, dampers, stops, bars, driveline, brakes, column, tie-rod constraints
-    (eq. 6-8), assembly (eq. 6 -> 7), reduction (eq. 8-9), state derivative, captures."""
+    (eq. 6-8), assembly (eq. 6 -> 7), reduction (eq. 8-9), state derivative, captures.
+
+    reuse: x is the state of the previous call (only the inputs or the gear changed, as
+    in an integrator's refresh): the state-only work (tires, springs, assembly, M_p
+    factorisation, the 6x6 matrix) is taken from that call's scratch, and only the
+    driveline, brakes, column and the right-hand sides are recomputed."""
     o = I[:N_W]
     c = I[N_W:N_W + N_K]
     ic = N_W + N_K
@@ -795,8 +818,36 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
     sp = 0
     tmp = S[sp:sp + 2 * 3].reshape((2, 3))
     sp += 2 * 3
+    # persistent between calls (reuse): state part of Q, tire spin torques, solve pieces
+    Qs = S[sp:sp + nq1]
+    sp += nq1
+    tsts = S[sp:sp + 4]
+    sp += 4
+    scal = S[sp:sp + 8]             # [Cholesky ok, W^-1 (4)]
+    sp += 8
+    Ms0 = S[sp:sp + 36].reshape((6, 6))
+    sp += 36
+    zt = S[sp:sp + nq].reshape((nq, 1))
+    sp += nq
+    spin_rate = S[sp:sp + 4]
+    sp += 4
+    e = S[sp:sp + 3]
+    sp += 3
+    e_dot = S[sp:sp + 3]
+    sp += 3
+    NPg = S[sp:sp + nq * 6].reshape((nq, 6))
+    sp += nq * 6
+    Ntau = S[sp:sp + nq]
+    sp += nq
+    cterm = S[sp:sp + nq]
+    sp += nq
+    Ms = S[sp:sp + 6 * 6].reshape((6, 6))
+    sp += 6 * 6
+    rhs = S[sp:sp + 6]
+    sp += 6
+    rr = S[sp:sp + nq * 1].reshape((nq, 1))
+    sp += nq * 1
 
-    # --- tires (contact in world axes)
     v_wc = S[sp:sp + 4 * 3].reshape((4, 3))
     sp += 4 * 3
     arm = S[sp:sp + 4 * 3].reshape((4, 3))
@@ -807,110 +858,118 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
     sp += 4
     drate = S[sp:sp + 4]
     sp += 4
-    spin_rate = S[sp:sp + 4]
-    sp += 4
-    for k in range(4):
-        spin_rate[k] = x[iqd + spin0 + k]
-        for i in range(3):
-            s = 0.0
-            so = 0.0
-            for j in range(3):
-                s += velb[k, j] * A[i, j]
-                so += omb[k, j] * A[i, j]
-            v_wc[k, i] = s
-            tmp[0, i] = so
-            arm[k, i] = cp[k, i] - wcw[k, i]
-        _cross(tmp[0, 0], tmp[0, 1], tmp[0, 2], arm[k, 0], arm[k, 1], arm[k, 2], tmp, 1)
-        sx = 0.0
-        sy = 0.0
-        sn = 0.0
-        for i in range(3):
-            sx += v_wc[k, i] * cfwd[k, i]
-            sy += (v_wc[k, i] + tmp[1, i]) * clat[k, i]
-            sn += v_wc[k, i] * cn[k, i]
-        v_x[k] = sx
-        v_y[k] = sy
-        drate[k] = -sn
-    tstate = x[itire:itire + 8].reshape((4, 2))
-    gim_tire(K[c[K_TIRE]:c[K_TIRE] + 4 * N_TP].reshape((N_TP, 4)), h, cdefl, drate, v_x, v_y,
-             spin_rate, cincl, tstate, tfz, tfx, tfy, tmz, tmy,
-             W[o[W_TRE]:o[W_TRE] + 4], W[o[W_TRL]:o[W_TRL] + 4], W[o[W_TCL]:o[W_TCL] + 4],
-             tkap, talpha, W[o[W_TMU]:o[W_TMU] + 4], tsd)
     fw = S[sp:sp + 3]
     sp += 3
     mw = S[sp:sp + 1 * 3].reshape((1, 3))
     sp += 1 * 3
-    for k in range(4):
-        for i in range(3):
-            fw[i] = tfx[k] * cfwd[k, i] + tfy[k] * clat[k, i] + tfz[k] * cn[k, i]
-        _cross(arm[k, 0], arm[k, 1], arm[k, 2], fw[0], fw[1], fw[2], mw, 0)
-        for i in range(3):
-            mw[0, i] = mw[0, i] + tmz[k] * cn[k, i] + tmy[k] * uw[k, i]
-        for j in range(3):
-            sf = 0.0
-            sm = 0.0
-            for i in range(3):
-                sf += fw[i] * A[i, j]
-                sm += mw[0, i] * A[i, j]
-            F[k, j] += sf
-            Nt[4 + k, j] += sm
-
-    # --- coil springs, dampers and stops: Q = F_el dl/dq (virtual work)
     gen = S[sp:sp + 4 * 2].reshape((4, 2))
     sp += 4 * 2
     ld_x = S[sp:sp + 2]
     sp += 2
     dz = S[sp:sp + 4]
     sp += 4
-    for k in range(4):
-        es0 = val[k, 12] - spr_u[k, 0]
-        es1 = val[k, 13] - spr_u[k, 1]
-        es2 = val[k, 14] - spr_u[k, 2]
-        ls = math.sqrt(es0 * es0 + es1 * es1 + es2 * es2)
-        l_s[k] = ls
-        sprf[k] = (free_l[k] - ls) * sp_rate[k]
-        ed0 = val[k, 15] - dmp_u[k, 0]
-        ed1 = val[k, 16] - dmp_u[k, 1]
-        ed2 = val[k, 17] - dmp_u[k, 2]
-        ld = math.sqrt(ed0 * ed0 + ed1 * ed1 + ed2 * ed2)
-        rate = 0.0
-        for j in range(2):
-            ld_x[j] = ed0 / ld * d1[k, 15, j] + ed1 / ld * d1[k, 16, j] + ed2 / ld * d1[k, 17, j]
-            rate += ld_x[j] * Xd[k, j]
-        # stops (force_elements.SuspensionForces.stop_force) + damper tables
-        xb = (ddl[k] - ld) - stops[0, k]
-        xb = max(xb, 0.0)
-        f = xb * (stops[1, k] + stops[2, k] * xb * xb)
-        xr = (ld - ddl[k]) - stops[3, k]
-        xr = max(xr, 0.0)
-        f -= xr * (stops[4, k] + stops[5, k] * xr * xr)
-        if rate < 0.0:
-            f += _table(btx[k], bty[k], I[ic + I_BTN + k], -rate, bslope[k])
-        else:
-            f -= _table(rtx[k], rty[k], I[ic + I_RTN + k], rate, rslope[k])
-        dampf[k] = f
-        for j in range(2):
-            lsx = es0 / ls * d1[k, 12, j] + es1 / ls * d1[k, 13, j] + es2 / ls * d1[k, 14, j]
-            gen[k, j] = sprf[k] * lsx + f * ld_x[j]
-        dz[k] = val[k, 2] - dzd[k]
-    # anti-roll bars: V = k/2 (dz_L - dz_R)^2 on wheel-centre vertical travel
-    db0 = arb[0] * (dz[0] - dz[1])
-    db1 = arb[1] * (dz[2] - dz[3])
-    bar[0] = -db0
-    bar[1] = db0
-    bar[2] = -db1
-    bar[3] = db1
-    for k in range(4):
-        for j in range(2):
-            gen[k, j] += bar[k] * d1[k, 2, j]
-    S[sp:sp + nq1] = 0.0
     bins = S[sp:sp + nq1]
     sp += nq1
     for k in range(4):
-        for j in range(2):
-            bins[var[k, j]] += gen[k, j]
-    for n in range(nq1):
-        Q[n] += bins[n]
+        spin_rate[k] = x[iqd + spin0 + k]
+    if not reuse:
+        # --- tires (contact in world axes)
+        for k in range(4):
+            for i in range(3):
+                s = 0.0
+                so = 0.0
+                for j in range(3):
+                    s += velb[k, j] * A[i, j]
+                    so += omb[k, j] * A[i, j]
+                v_wc[k, i] = s
+                tmp[0, i] = so
+                arm[k, i] = cp[k, i] - wcw[k, i]
+            _cross(tmp[0, 0], tmp[0, 1], tmp[0, 2], arm[k, 0], arm[k, 1], arm[k, 2], tmp, 1)
+            sx = 0.0
+            sy = 0.0
+            sn = 0.0
+            for i in range(3):
+                sx += v_wc[k, i] * cfwd[k, i]
+                sy += (v_wc[k, i] + tmp[1, i]) * clat[k, i]
+                sn += v_wc[k, i] * cn[k, i]
+            v_x[k] = sx
+            v_y[k] = sy
+            drate[k] = -sn
+        tstate = x[itire:itire + 8].reshape((4, 2))
+        gim_tire(K[c[K_TIRE]:c[K_TIRE] + 4 * N_TP].reshape((N_TP, 4)), h, cdefl, drate, v_x, v_y,
+                 spin_rate, cincl, tstate, tfz, tfx, tfy, tmz, tmy,
+                 W[o[W_TRE]:o[W_TRE] + 4], W[o[W_TRL]:o[W_TRL] + 4], W[o[W_TCL]:o[W_TCL] + 4],
+                 tkap, talpha, W[o[W_TMU]:o[W_TMU] + 4], tsd)
+        for k in range(4):
+            for i in range(3):
+                fw[i] = tfx[k] * cfwd[k, i] + tfy[k] * clat[k, i] + tfz[k] * cn[k, i]
+            _cross(arm[k, 0], arm[k, 1], arm[k, 2], fw[0], fw[1], fw[2], mw, 0)
+            for i in range(3):
+                mw[0, i] = mw[0, i] + tmz[k] * cn[k, i] + tmy[k] * uw[k, i]
+            for j in range(3):
+                sf = 0.0
+                sm = 0.0
+                for i in range(3):
+                    sf += fw[i] * A[i, j]
+                    sm += mw[0, i] * A[i, j]
+                F[k, j] += sf
+                Nt[4 + k, j] += sm
+
+        # --- coil springs, dampers and stops: Q = F_el dl/dq (virtual work)
+        for k in range(4):
+            es0 = val[k, 12] - spr_u[k, 0]
+            es1 = val[k, 13] - spr_u[k, 1]
+            es2 = val[k, 14] - spr_u[k, 2]
+            ls = math.sqrt(es0 * es0 + es1 * es1 + es2 * es2)
+            l_s[k] = ls
+            sprf[k] = (free_l[k] - ls) * sp_rate[k]
+            ed0 = val[k, 15] - dmp_u[k, 0]
+            ed1 = val[k, 16] - dmp_u[k, 1]
+            ed2 = val[k, 17] - dmp_u[k, 2]
+            ld = math.sqrt(ed0 * ed0 + ed1 * ed1 + ed2 * ed2)
+            rate = 0.0
+            for j in range(2):
+                ld_x[j] = ed0 / ld * d1[k, 15, j] + ed1 / ld * d1[k, 16, j] + ed2 / ld * d1[k, 17, j]
+                rate += ld_x[j] * Xd[k, j]
+            # stops (force_elements.SuspensionForces.stop_force) + damper tables
+            xb = (ddl[k] - ld) - stops[0, k]
+            xb = max(xb, 0.0)
+            f = xb * (stops[1, k] + stops[2, k] * xb * xb)
+            xr = (ld - ddl[k]) - stops[3, k]
+            xr = max(xr, 0.0)
+            f -= xr * (stops[4, k] + stops[5, k] * xr * xr)
+            if rate < 0.0:
+                f += _table(btx[k], bty[k], I[ic + I_BTN + k], -rate, bslope[k])
+            else:
+                f -= _table(rtx[k], rty[k], I[ic + I_RTN + k], rate, rslope[k])
+            dampf[k] = f
+            for j in range(2):
+                lsx = es0 / ls * d1[k, 12, j] + es1 / ls * d1[k, 13, j] + es2 / ls * d1[k, 14, j]
+                gen[k, j] = sprf[k] * lsx + f * ld_x[j]
+            dz[k] = val[k, 2] - dzd[k]
+        # anti-roll bars: V = k/2 (dz_L - dz_R)^2 on wheel-centre vertical travel
+        db0 = arb[0] * (dz[0] - dz[1])
+        db1 = arb[1] * (dz[2] - dz[3])
+        bar[0] = -db0
+        bar[1] = db0
+        bar[2] = -db1
+        bar[3] = db1
+        for k in range(4):
+            for j in range(2):
+                gen[k, j] += bar[k] * d1[k, 2, j]
+        _zero(bins)
+        for k in range(4):
+            for j in range(2):
+                bins[var[k, j]] += gen[k, j]
+        for n in range(nq1):
+            Q[n] += bins[n]
+        for n in range(nq1):
+            Qs[n] = Q[n]
+        for k in range(4):
+            tsts[k] = Nt[4 + k, 0] * u[k, 0] + Nt[4 + k, 1] * u[k, 1] + Nt[4 + k, 2] * u[k, 2]
+    else:
+        for n in range(nq1):
+            Q[n] = Qs[n]
 
     # --- driveline and brakes on the spin coordinates
     drive_torques(throttle, spin_rate, K[c[K_PTW]:c[K_PTW] + 4], K[c[K_PTSPLIT]:c[K_PTSPLIT] + 4],
@@ -922,7 +981,7 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
     sp += 4
     for k in range(4):
         bcap[k] = brmax[k] * pb
-        tst = Nt[4 + k, 0] * u[k, 0] + Nt[4 + k, 1] * u[k, 1] + Nt[4 + k, 2] * u[k, 2]
+        tst = tsts[k]
         # Coulomb brake, semi-implicit (stick within brake_stick_time, capacity-limited)
         need = -spin_i[k] * spin_rate[k] / bst - drive[k] - tst
         brake_t[k] = min(max(need, -bcap[k]), bcap[k])
@@ -933,269 +992,275 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
         sw = steer_p[2] if sw > 0 else -steer_p[2]
     Q[pin] += -(steer_p[0] * (x[iq + pin] - sw) + steer_p[1] * (x[iqd + pin] - 0.0))
 
-    # --- tie-rod constraints Phi = (|e|^2 - L^2) / 2L, G = dPhi/dq, gamma (eq. 6-8)
-    if steered:
-        G[:, :] = 0.0
-        rack_s = rack_gain * x[iq + pin]
-        qd_p = x[iqd + pin]
-        e = S[sp:sp + 3]
-        sp += 3
-        e_dot = S[sp:sp + 3]
-        sp += 3
-        for k in range(2):
-            for i in range(3):
-                e[i] = val[k, 18 + i] - tri[k, i]
-            e[1] -= rack_s
-            Lt = trl[k]
-            for j in range(2):
-                G[k, var[k, j]] += (e[0] * d1[k, 18, j] + e[1] * d1[k, 19, j] + e[2] * d1[k, 20, j]) / Lt
-            G[k, pin] = -e[1] * rack_gain / Lt
-            G[k, dummy] = 0.0
-            ee = 0.0
-            eed = 0.0
-            eded = 0.0
-            eedd = 0.0
-            for i in range(3):
-                e_dot[i] = d1[k, 18 + i, 0] * Xd[k, 0] + d1[k, 18 + i, 1] * Xd[k, 1]
-            e_dot[1] -= rack_gain * qd_p
-            for i in range(3):
-                edd = 0.0
-                for a in range(2):
-                    for b in range(2):
-                        edd += d2[k, 18 + i, a, b] * XdXd[k, a, b]
-                ee += e[i] * e[i]
-                eed += e[i] * e_dot[i]
-                eded += e_dot[i] * e_dot[i]
-                eedd += e[i] * edd
-            phi = (ee - Lt ** 2) / (2.0 * Lt)
-            phi_dot = eed / Lt
-            gamma[k] = (-(eded + eedd) / Lt - 2.0 * baum_a * phi_dot - baum_b ** 2 * phi)
-
-    # --- assembly (eq. 6 -> 7)
-    S0 = 0.0
-    S1 = 0.0
-    S2 = 0.0
-    msum = 0.0
-    mr2 = 0.0
-    for b in range(10):
-        S0 += m[b] * rho[b, 0]
-        S1 += m[b] * rho[b, 1]
-        S2 += m[b] * rho[b, 2]
-        msum += m[b]
-        mr2 += m[b] * (rho[b, 0] * rho[b, 0] + rho[b, 1] * rho[b, 1] + rho[b, 2] * rho[b, 2])
-    mtot = m_ch + msum
-    for i in range(3):
-        for j in range(3):
-            Mg[i, j] = mtot if i == j else 0.0
-    # S~ = skew(S): Mg[:3, 3:] = -S~, Mg[3:, :3] = S~
-    Mg[0, 3] = 0.0
-    Mg[0, 4] = S2
-    Mg[0, 5] = -S1
-    Mg[1, 3] = -S2
-    Mg[1, 4] = 0.0
-    Mg[1, 5] = S0
-    Mg[2, 3] = S1
-    Mg[2, 4] = -S0
-    Mg[2, 5] = 0.0
-    for i in range(3):
-        for j in range(3):
-            Mg[3 + i, j] = -Mg[i, 3 + j]
-    for i in range(3):
-        for j in range(3):
-            sj = 0.0
-            smr = 0.0
-            for b in range(10):
-                sj += J[b, i, j]
-                smr += m[b] * rho[b, i] * rho[b, j]
-            Mg[3 + i, 3 + j] = Jch[i, j] + sj + (mr2 if i == j else 0.0) - smr
-    # P_g, M_p (eq. 7) over each body's nonzero Jacobian columns (<= 3: its corner's
-    # variables and spin, or the pinion), JR = J R_q
-    cols = I[ic + I_COLS:ic + I_COLS + 30].reshape((10, 3))
     JR = S[sp:sp + 10 * 3 * 3].reshape((10, 3, 3))
     sp += 10 * 3 * 3
-    S[sp:sp + nq * nq] = 0.0
     Mp = S[sp:sp + nq * nq].reshape((nq, nq))
     sp += nq * nq
-    for n in range(nq):
-        for j in range(6):
-            Pg[n, j] = 0.0
-    for b in range(10):
-        mb = m[b]
-        r0 = rho[b, 0]
-        r1 = rho[b, 1]
-        r2 = rho[b, 2]
-        for ca in range(3):
-            a = cols[b, ca]
-            if a < 0:
-                continue
-            for i in range(3):
-                JR[b, i, ca] = J[b, i, 0] * R[b, 0, a] + J[b, i, 1] * R[b, 1, a] + J[b, i, 2] * R[b, 2, a]
-            t0 = mb * T[b, 0, a]
-            t1 = mb * T[b, 1, a]
-            t2 = mb * T[b, 2, a]
-            Pg[a, 0] += t0
-            Pg[a, 1] += t1
-            Pg[a, 2] += t2
-            # JR^T - (m T)^T rho~
-            Pg[a, 3] += JR[b, 0, ca] - (t1 * r2 - t2 * r1)
-            Pg[a, 4] += JR[b, 1, ca] - (-t0 * r2 + t2 * r0)
-            Pg[a, 5] += JR[b, 2, ca] - (t0 * r1 - t1 * r0)
-        for ca in range(3):
-            a = cols[b, ca]
-            if a < 0:
-                continue
-            for cn_ in range(3):
-                n = cols[b, cn_]
-                if n < 0:
-                    continue
-                s = 0.0
-                for i in range(3):
-                    s += T[b, i, a] * (mb * T[b, i, n]) + R[b, i, a] * JR[b, i, cn_]
-                Mp[a, n] += s
     f_b = S[sp:sp + 10 * 3].reshape((10, 3))
     sp += 10 * 3
     n_b = S[sp:sp + 10 * 3].reshape((10, 3))
     sp += 10 * 3
     jw = S[sp:sp + 3]
     sp += 3
-    for b in range(10):
-        for i in range(3):
-            jw[i] = J[b, i, 0] * omb[b, 0] + J[b, i, 1] * omb[b, 1] + J[b, i, 2] * omb[b, 2]
-            f_b[b, i] = F[b, i] - m[b] * D_t[b, i]
-        _cross(omb[b, 0], omb[b, 1], omb[b, 2], jw[0], jw[1], jw[2], tmp, 0)
-        for i in range(3):
-            n_b[b, i] = (Nt[b, i] - (J[b, i, 0] * D_r[b, 0] + J[b, i, 1] * D_r[b, 1] + J[b, i, 2] * D_r[b, 2])
-                         - tmp[0, i])
-    gz0 = -GRAVITY * A[2, 0]
-    gz1 = -GRAVITY * A[2, 1]
-    gz2 = -GRAVITY * A[2, 2]
-    sf0 = 0.0
-    sf1 = 0.0
-    sf2 = 0.0
-    sn0 = 0.0
-    sn1 = 0.0
-    sn2 = 0.0
-    for b in range(10):
-        sf0 += f_b[b, 0]
-        sf1 += f_b[b, 1]
-        sf2 += f_b[b, 2]
-        _cross(rho[b, 0], rho[b, 1], rho[b, 2], f_b[b, 0], f_b[b, 1], f_b[b, 2], tmp, 0)
-        sn0 += tmp[0, 0] + n_b[b, 0]
-        sn1 += tmp[0, 1] + n_b[b, 1]
-        sn2 += tmp[0, 2] + n_b[b, 2]
-    Fg[0] = m_ch * gz0 + sf0
-    Fg[1] = m_ch * gz1 + sf1
-    Fg[2] = m_ch * gz2 + sf2
-    for i in range(3):
-        jw[i] = Jch[i, 0] * w0 + Jch[i, 1] * w1 + Jch[i, 2] * w2
-    _cross(w0, w1, w2, jw[0], jw[1], jw[2], tmp, 0)
-    Fg[3] = -tmp[0, 0] + sn0
-    Fg[4] = -tmp[0, 1] + sn1
-    Fg[5] = -tmp[0, 2] + sn2
-    S[sp:sp + nq] = 0.0
     sT = S[sp:sp + nq]
     sp += nq
-    S[sp:sp + nq] = 0.0
     sR = S[sp:sp + nq]
     sp += nq
-    for b in range(10):
-        for ca in range(3):
-            a = cols[b, ca]
-            if a < 0:
-                continue
-            sT[a] += T[b, 0, a] * f_b[b, 0] + T[b, 1, a] * f_b[b, 1] + T[b, 2, a] * f_b[b, 2]
-            sR[a] += R[b, 0, a] * n_b[b, 0] + R[b, 1, a] * n_b[b, 1] + R[b, 2, a] * n_b[b, 2]
+    if not reuse:
+        # --- tie-rod constraints Phi = (|e|^2 - L^2) / 2L, G = dPhi/dq, gamma (eq. 6-8)
+        if steered:
+            G[:, :] = 0.0
+            rack_s = rack_gain * x[iq + pin]
+            qd_p = x[iqd + pin]
+            for k in range(2):
+                for i in range(3):
+                    e[i] = val[k, 18 + i] - tri[k, i]
+                e[1] -= rack_s
+                Lt = trl[k]
+                for j in range(2):
+                    G[k, var[k, j]] += (e[0] * d1[k, 18, j] + e[1] * d1[k, 19, j] + e[2] * d1[k, 20, j]) / Lt
+                G[k, pin] = -e[1] * rack_gain / Lt
+                G[k, dummy] = 0.0
+                ee = 0.0
+                eed = 0.0
+                eded = 0.0
+                eedd = 0.0
+                for i in range(3):
+                    e_dot[i] = d1[k, 18 + i, 0] * Xd[k, 0] + d1[k, 18 + i, 1] * Xd[k, 1]
+                e_dot[1] -= rack_gain * qd_p
+                for i in range(3):
+                    edd = 0.0
+                    for a in range(2):
+                        for b in range(2):
+                            edd += d2[k, 18 + i, a, b] * XdXd[k, a, b]
+                    ee += e[i] * e[i]
+                    eed += e[i] * e_dot[i]
+                    eded += e_dot[i] * e_dot[i]
+                    eedd += e[i] * edd
+                phi = (ee - Lt ** 2) / (2.0 * Lt)
+                phi_dot = eed / Lt
+                gamma[k] = (-(eded + eedd) / Lt - 2.0 * baum_a * phi_dot - baum_b ** 2 * phi)
+
+        # --- assembly (eq. 6 -> 7)
+        S0 = 0.0
+        S1 = 0.0
+        S2 = 0.0
+        msum = 0.0
+        mr2 = 0.0
+        for b in range(10):
+            S0 += m[b] * rho[b, 0]
+            S1 += m[b] * rho[b, 1]
+            S2 += m[b] * rho[b, 2]
+            msum += m[b]
+            mr2 += m[b] * (rho[b, 0] * rho[b, 0] + rho[b, 1] * rho[b, 1] + rho[b, 2] * rho[b, 2])
+        mtot = m_ch + msum
+        for i in range(3):
+            for j in range(3):
+                Mg[i, j] = mtot if i == j else 0.0
+        # S~ = skew(S): Mg[:3, 3:] = -S~, Mg[3:, :3] = S~
+        Mg[0, 3] = 0.0
+        Mg[0, 4] = S2
+        Mg[0, 5] = -S1
+        Mg[1, 3] = -S2
+        Mg[1, 4] = 0.0
+        Mg[1, 5] = S0
+        Mg[2, 3] = S1
+        Mg[2, 4] = -S0
+        Mg[2, 5] = 0.0
+        for i in range(3):
+            for j in range(3):
+                Mg[3 + i, j] = -Mg[i, 3 + j]
+        for i in range(3):
+            for j in range(3):
+                sj = 0.0
+                smr = 0.0
+                for b in range(10):
+                    sj += J[b, i, j]
+                    smr += m[b] * rho[b, i] * rho[b, j]
+                Mg[3 + i, 3 + j] = Jch[i, j] + sj + (mr2 if i == j else 0.0) - smr
+        # P_g, M_p (eq. 7) over each body's nonzero Jacobian columns (<= 3: its corner's
+        # variables and spin, or the pinion), JR = J R_q
+        cols = I[ic + I_COLS:ic + I_COLS + 30].reshape((10, 3))
+        _zero(Mp)
+        for n in range(nq):
+            for j in range(6):
+                Pg[n, j] = 0.0
+        for b in range(10):
+            mb = m[b]
+            r0 = rho[b, 0]
+            r1 = rho[b, 1]
+            r2 = rho[b, 2]
+            for ca in range(3):
+                a = cols[b, ca]
+                if a < 0:
+                    continue
+                for i in range(3):
+                    JR[b, i, ca] = J[b, i, 0] * R[b, 0, a] + J[b, i, 1] * R[b, 1, a] + J[b, i, 2] * R[b, 2, a]
+                t0 = mb * T[b, 0, a]
+                t1 = mb * T[b, 1, a]
+                t2 = mb * T[b, 2, a]
+                Pg[a, 0] += t0
+                Pg[a, 1] += t1
+                Pg[a, 2] += t2
+                # JR^T - (m T)^T rho~
+                Pg[a, 3] += JR[b, 0, ca] - (t1 * r2 - t2 * r1)
+                Pg[a, 4] += JR[b, 1, ca] - (-t0 * r2 + t2 * r0)
+                Pg[a, 5] += JR[b, 2, ca] - (t0 * r1 - t1 * r0)
+            for ca in range(3):
+                a = cols[b, ca]
+                if a < 0:
+                    continue
+                for cn_ in range(3):
+                    n = cols[b, cn_]
+                    if n < 0:
+                        continue
+                    s = 0.0
+                    for i in range(3):
+                        s += T[b, i, a] * (mb * T[b, i, n]) + R[b, i, a] * JR[b, i, cn_]
+                    Mp[a, n] += s
+        for b in range(10):
+            for i in range(3):
+                jw[i] = J[b, i, 0] * omb[b, 0] + J[b, i, 1] * omb[b, 1] + J[b, i, 2] * omb[b, 2]
+                f_b[b, i] = F[b, i] - m[b] * D_t[b, i]
+            _cross(omb[b, 0], omb[b, 1], omb[b, 2], jw[0], jw[1], jw[2], tmp, 0)
+            for i in range(3):
+                n_b[b, i] = (Nt[b, i] - (J[b, i, 0] * D_r[b, 0] + J[b, i, 1] * D_r[b, 1] + J[b, i, 2] * D_r[b, 2])
+                             - tmp[0, i])
+        gz0 = -GRAVITY * A[2, 0]
+        gz1 = -GRAVITY * A[2, 1]
+        gz2 = -GRAVITY * A[2, 2]
+        sf0 = 0.0
+        sf1 = 0.0
+        sf2 = 0.0
+        sn0 = 0.0
+        sn1 = 0.0
+        sn2 = 0.0
+        for b in range(10):
+            sf0 += f_b[b, 0]
+            sf1 += f_b[b, 1]
+            sf2 += f_b[b, 2]
+            _cross(rho[b, 0], rho[b, 1], rho[b, 2], f_b[b, 0], f_b[b, 1], f_b[b, 2], tmp, 0)
+            sn0 += tmp[0, 0] + n_b[b, 0]
+            sn1 += tmp[0, 1] + n_b[b, 1]
+            sn2 += tmp[0, 2] + n_b[b, 2]
+        Fg[0] = m_ch * gz0 + sf0
+        Fg[1] = m_ch * gz1 + sf1
+        Fg[2] = m_ch * gz2 + sf2
+        for i in range(3):
+            jw[i] = Jch[i, 0] * w0 + Jch[i, 1] * w1 + Jch[i, 2] * w2
+        _cross(w0, w1, w2, jw[0], jw[1], jw[2], tmp, 0)
+        Fg[3] = -tmp[0, 0] + sn0
+        Fg[4] = -tmp[0, 1] + sn1
+        Fg[5] = -tmp[0, 2] + sn2
+        _zero(sT)
+        _zero(sR)
+        for b in range(10):
+            for ca in range(3):
+                a = cols[b, ca]
+                if a < 0:
+                    continue
+                sT[a] += T[b, 0, a] * f_b[b, 0] + T[b, 1, a] * f_b[b, 1] + T[b, 2, a] * f_b[b, 2]
+                sR[a] += R[b, 0, a] * n_b[b, 0] + R[b, 1, a] * n_b[b, 1] + R[b, 2, a] * n_b[b, 2]
     for n in range(nq):
         tau[n] = Q[n] + sT[n] + sR[n]
 
-    # --- reduction (eq. 8-9): M_p^-1 by Cholesky on [G^T | P_g | tau], 2x2 W, 6x6 chassis
-    S[sp:sp + nq * nq] = 0.0
     Lc = S[sp:sp + nq * nq].reshape((nq, nq))
     sp += nq * nq
     Z = S[sp:sp + nq * 9].reshape((nq, 9))
     sp += nq * 9
-    ok = _cholesky(Mp, Lc, nq)
     Y1 = S[sp:sp + 6]
     sp += 6
     qdd = S[sp:sp + nq]
     sp += nq
-    if not ok:                       # singular mass matrix: NaN => the model reports divergence
+    # --- reduction (eq. 8-9): M_p^-1 by Cholesky on [G^T | P_g] (state) and tau (inputs),
+    # 2x2 W = G M_p^-1 G^T, 6x6 chassis system
+    if not reuse:
+        _zero(Lc)
+        ok = _cholesky(Mp, Lc, nq)
+        scal[0] = 1.0 if ok else 0.0
+        if ok:
+            for n in range(nq):
+                Z[n, 0] = G[0, n]
+                Z[n, 1] = G[1, n]
+                for j in range(6):
+                    Z[n, 2 + j] = Pg[n, j]
+            _chol_solve(Lc, Z, nq, 8)           # Z = M_p^-1 [G^T | P_g]
+            # N X = M_p^-1 X - MiGt W^-1 (G M_p^-1 X), c = MiGt W^-1 gamma
+            _zero(cterm)
+            if steered:
+                W00 = 0.0
+                W01 = 0.0
+                W10 = 0.0
+                W11 = 0.0
+                for n in range(nq):
+                    W00 += G[0, n] * Z[n, 0]
+                    W01 += G[0, n] * Z[n, 1]
+                    W10 += G[1, n] * Z[n, 0]
+                    W11 += G[1, n] * Z[n, 1]
+                det = W00 * W11 - W01 * W10
+                scal[1] = W11 / det
+                scal[2] = -W01 / det
+                scal[3] = -W10 / det
+                scal[4] = W00 / det
+                cg0 = scal[1] * gamma[0] + scal[2] * gamma[1]
+                cg1 = scal[3] * gamma[0] + scal[4] * gamma[1]
+                for n in range(nq):
+                    cterm[n] = Z[n, 0] * cg0 + Z[n, 1] * cg1
+                for j in range(6):                      # columns P_g
+                    g0 = 0.0
+                    g1 = 0.0
+                    for n in range(nq):
+                        g0 += G[0, n] * Z[n, 2 + j]
+                        g1 += G[1, n] * Z[n, 2 + j]
+                    h0 = scal[1] * g0 + scal[2] * g1
+                    h1 = scal[3] * g0 + scal[4] * g1
+                    for n in range(nq):
+                        NPg[n, j] = Z[n, 2 + j] - (Z[n, 0] * h0 + Z[n, 1] * h1)
+            else:
+                for n in range(nq):
+                    for j in range(6):
+                        NPg[n, j] = Z[n, 2 + j]
+            for i in range(6):
+                for j in range(6):
+                    s = 0.0
+                    for n in range(nq):
+                        s += Pg[n, i] * NPg[n, j]
+                    Ms0[i, j] = Mg[i, j] - s
+    Wi00 = scal[1]
+    Wi01 = scal[2]
+    Wi10 = scal[3]
+    Wi11 = scal[4]
+    if scal[0] == 0.0:               # singular mass matrix: NaN => the model reports divergence
         Y1[:] = np.nan
         qdd[:] = np.nan
     else:
         for n in range(nq):
-            Z[n, 0] = G[0, n]
-            Z[n, 1] = G[1, n]
-            for j in range(6):
-                Z[n, 2 + j] = Pg[n, j]
-            Z[n, 8] = tau[n]
-        _chol_solve(Lc, Z, nq, 9)           # Z = M_p^-1 [G^T | P_g | tau]
-        # N X = M_p^-1 X - MiGt W^-1 (MiGt^T X), c = MiGt W^-1 gamma
-        NPg = S[sp:sp + nq * 6].reshape((nq, 6))
-        sp += nq * 6
-        Ntau = S[sp:sp + nq]
-        sp += nq
-        S[sp:sp + nq] = 0.0
-        cterm = S[sp:sp + nq]
-        sp += nq
+            zt[n, 0] = tau[n]
+        _chol_solve(Lc, zt, nq, 1)           # M_p^-1 tau
         if steered:
-            W00 = 0.0
-            W01 = 0.0
-            W10 = 0.0
-            W11 = 0.0
+            g0 = 0.0
+            g1 = 0.0
             for n in range(nq):
-                W00 += G[0, n] * Z[n, 0]
-                W01 += G[0, n] * Z[n, 1]
-                W10 += G[1, n] * Z[n, 0]
-                W11 += G[1, n] * Z[n, 1]
-            det = W00 * W11 - W01 * W10
-            Wi00 = W11 / det
-            Wi01 = -W01 / det
-            Wi10 = -W10 / det
-            Wi11 = W00 / det
-            cg0 = Wi00 * gamma[0] + Wi01 * gamma[1]
-            cg1 = Wi10 * gamma[0] + Wi11 * gamma[1]
+                g0 += G[0, n] * zt[n, 0]
+                g1 += G[1, n] * zt[n, 0]
+            h0 = Wi00 * g0 + Wi01 * g1
+            h1 = Wi10 * g0 + Wi11 * g1
             for n in range(nq):
-                cterm[n] = Z[n, 0] * cg0 + Z[n, 1] * cg1
-            for j in range(7):                      # columns P_g (6) and tau
-                g0 = 0.0
-                g1 = 0.0
-                for n in range(nq):
-                    g0 += G[0, n] * Z[n, 2 + j]
-                    g1 += G[1, n] * Z[n, 2 + j]
-                h0 = Wi00 * g0 + Wi01 * g1
-                h1 = Wi10 * g0 + Wi11 * g1
-                for n in range(nq):
-                    zz = Z[n, 2 + j] - (Z[n, 0] * h0 + Z[n, 1] * h1)
-                    if j < 6:
-                        NPg[n, j] = zz
-                    else:
-                        Ntau[n] = zz
+                Ntau[n] = zt[n, 0] - (Z[n, 0] * h0 + Z[n, 1] * h1)
         else:
             for n in range(nq):
-                for j in range(6):
-                    NPg[n, j] = Z[n, 2 + j]
-                Ntau[n] = Z[n, 8]
-        Ms = S[sp:sp + 6 * 6].reshape((6, 6))
-        sp += 6 * 6
-        rhs = S[sp:sp + 6]
-        sp += 6
+                Ntau[n] = zt[n, 0]
         for i in range(6):
             s = 0.0
             for n in range(nq):
                 s += Pg[n, i] * (Ntau[n] + cterm[n])
             rhs[i] = Fg[i] - s
             for j in range(6):
-                s = 0.0
-                for n in range(nq):
-                    s += Pg[n, i] * NPg[n, j]
-                Ms[i, j] = Mg[i, j] - s
+                Ms[i, j] = Ms0[i, j]
         _lu_solve(Ms, rhs, 6)
         for i in range(6):
             Y1[i] = rhs[i]
         # qdd = N (tau - P_g Y1) + c
-        rr = S[sp:sp + nq * 1].reshape((nq, 1))
-        sp += nq * 1
         for n in range(nq):
             s = 0.0
             for j in range(6):
@@ -1263,20 +1328,28 @@ def forces_and_solve(x, out, W, K, I, inputs, gear):
         ltravel[k] = dz[k]
     for i in range(6):
         lacc[i] = Y1[i]
+    if not reuse:                    # remember the state for a reuse call
+        xc = W[o[W_XC]:o[W_XC] + x.size + 1]
+        for i in range(x.size):
+            xc[i] = x[i]
+        xc[x.size] = 1.0
 
 
 @jit
 def derivative_flat(x, out, W, K, I, oor, inputs, gear):
-    """The whole derivative on a flat road (closed-form contact, all compiled)."""
+    """The whole derivative on a flat road (closed-form contact, all compiled); the
+    state-only part is skipped when x equals the previous call's state."""
     o = I[:N_W]
     c = I[N_W:N_W + N_K]
-    kinematics(x, W, K, I, oor)
-    flat_contact(W[o[W_WCW]:o[W_WCW] + 12].reshape((4, 3)), W[o[W_UW]:o[W_UW] + 12].reshape((4, 3)),
-                 K[c[K_TIRE] + 4 * TP_R0:c[K_TIRE] + 4 * TP_R0 + 4],
-                 W[o[W_CP]:o[W_CP] + 12].reshape((4, 3)), W[o[W_CN]:o[W_CN] + 12].reshape((4, 3)),
-                 W[o[W_CDEFL]:o[W_CDEFL] + 4], W[o[W_CFWD]:o[W_CFWD] + 12].reshape((4, 3)),
-                 W[o[W_CLAT]:o[W_CLAT] + 12].reshape((4, 3)), W[o[W_CINCL]:o[W_CINCL] + 4])
-    forces_and_solve(x, out, W, K, I, inputs, gear)
+    reuse = same_state(x, W, I)
+    if not reuse:
+        kinematics(x, W, K, I, oor)
+        flat_contact(W[o[W_WCW]:o[W_WCW] + 12].reshape((4, 3)), W[o[W_UW]:o[W_UW] + 12].reshape((4, 3)),
+                     K[c[K_TIRE] + 4 * TP_R0:c[K_TIRE] + 4 * TP_R0 + 4],
+                     W[o[W_CP]:o[W_CP] + 12].reshape((4, 3)), W[o[W_CN]:o[W_CN] + 12].reshape((4, 3)),
+                     W[o[W_CDEFL]:o[W_CDEFL] + 4], W[o[W_CFWD]:o[W_CFWD] + 12].reshape((4, 3)),
+                     W[o[W_CLAT]:o[W_CLAT] + 12].reshape((4, 3)), W[o[W_CINCL]:o[W_CINCL] + 4])
+    forces_and_solve(x, out, W, K, I, inputs, gear, reuse)
 
 
 # ------------------------------------------------------------------------- step tail (outputs, checks)

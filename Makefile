@@ -8,7 +8,7 @@ VENV    ?= .venv
 PY      := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed-stamp
 HERMETIC := sh tools/hermetic
-EXTRAS  := ros,plot,test
+EXTRAS  := ros,plot,test,fast
 
 .PHONY: all setup sysdeps demo test clean
 

@@ -63,6 +63,9 @@ setup(
         'plot': ['matplotlib'],
         'validation': ['scipy', 'commonroad-vehicle-models'],
         'test': ['pytest', 'scipy'],
+        # compiled model derivative (vehicle_sim/model/fast): ~35x faster steps; optional,
+        # the same source runs (slowly) without it
+        'fast': ['numba>=0.68'],
     },
     zip_safe=False,
     entry_points={

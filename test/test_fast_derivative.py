@@ -38,7 +38,7 @@ def test_fast_derivative_matches_numpy(vehicle, road):
 
 
 def test_bump_samples_use_the_sampled_contact():
-    model = VehicleModel("sedan_macpherson", initial_speed=12.0, road=BUMP)
+    model = VehicleModel("sedan_macpherson", initial_speed=12.0, road=BUMP, jit=False)
     samples = check.sample_states(model, 12)
     fast = FastDerivative(model)
     out = np.zeros(model.L.n)
@@ -57,7 +57,7 @@ def test_python_mode_matches_numpy():
         "from vehicle_sim.model.fast import check, JIT_ENABLED, make_derivative\n"
         "from vehicle_sim.model import VehicleModel\n"
         "assert not JIT_ENABLED\n"
-        "assert make_derivative(VehicleModel('sedan_trailing_arm')) is None\n"
+        "assert make_derivative(VehicleModel('sedan_trailing_arm', jit=False)) is None\n"
         "bad = []\n"
         "for v, road in (('sedan_macpherson', None), ('sedan_trailing_arm', %r)):\n"
         "    bad += check.check_vehicle(v, n=4, road=road)\n"
@@ -70,8 +70,8 @@ def test_python_mode_matches_numpy():
 
 
 def test_simulation_with_fast_derivative_tracks_numpy():
-    ref = VehicleModel("sedan_double_wishbone", initial_speed=15.0)
-    fastm = VehicleModel("sedan_double_wishbone", initial_speed=15.0)
+    ref = VehicleModel("sedan_double_wishbone", initial_speed=15.0, jit=False)
+    fastm = VehicleModel("sedan_double_wishbone", initial_speed=15.0, jit=False)
     fastm._integ.f = FastDerivative(fastm)
     fastm.reset()
     for i in range(150):
@@ -83,7 +83,7 @@ def test_simulation_with_fast_derivative_tracks_numpy():
 
 
 def test_mismatch_message_names_the_output():
-    model = VehicleModel("sedan_macpherson", initial_speed=12.0)
+    model = VehicleModel("sedan_macpherson", initial_speed=12.0, jit=False)
     samples = check.sample_states(model, 2, steps=10)
     fast = FastDerivative(model)
     fast.K[fast.I[check_k_index("K_SPRATE")]] *= 1.01       # wrong FL spring rate
@@ -99,7 +99,7 @@ def check_k_index(name):
 
 @pytest.mark.skipif(not JIT_ENABLED, reason="numba not installed")
 def test_make_derivative_returns_the_compiled_path():
-    model = VehicleModel("sedan_macpherson")
+    model = VehicleModel("sedan_macpherson", jit=False)
     f = make_derivative(model)
     assert isinstance(f, FastDerivative)
     x = model.state
@@ -117,7 +117,7 @@ def _outputs(model):
 def test_step_tail_matches_numpy_outputs_and_checks(vehicle):
     from vehicle_sim.model.fast import StepTail
     from vehicle_sim.model.vehicle import VehicleModel as VM
-    model = VehicleModel(vehicle, initial_speed=10.0)
+    model = VehicleModel(vehicle, initial_speed=10.0, jit=False)
     fast = FastDerivative(model)
     tail = StepTail(model, fast)
     model._integ.f = fast
@@ -155,19 +155,11 @@ def test_step_tail_matches_numpy_outputs_and_checks(vehicle):
     assert tail.check_state(cases["travel"]) != ""
 
 
-class _WiredModel(VehicleModel):
-    """The wiring proposed for VehicleModel(jit=...): the fast derivative bound as the
-    instance's _derivative before the integrator and the static equilibrium use it."""
-
-    def _allocate(self):
-        super()._allocate()
-        self._derivative = FastDerivative(self)
-
-
+@pytest.mark.skipif(not JIT_ENABLED, reason="numba not installed")
 def test_wired_from_construction_matches_numpy_model():
-    ref = VehicleModel("sedan_trailing_arm", initial_speed=8.0)
-    fast = _WiredModel("sedan_trailing_arm", initial_speed=8.0)
-    assert isinstance(fast._integ.f, FastDerivative)
+    ref = VehicleModel("sedan_trailing_arm", initial_speed=8.0, jit=False)
+    fast = VehicleModel("sedan_trailing_arm", initial_speed=8.0, jit=True)   # the production wiring
+    assert fast.jit and isinstance(fast._integ.f, FastDerivative)
     # static equilibrium (Newton with finite differences) lands on the same state
     assert np.allclose(fast._x_static, ref._x_static, rtol=1e-7, atol=1e-9)
     for i in range(100):
@@ -177,3 +169,13 @@ def test_wired_from_construction_matches_numpy_model():
     assert np.allclose(fast.state, ref.state, rtol=1e-7, atol=1e-8), np.abs(fast.state - ref.state).max()
     body = fast.body_motion()
     assert np.all(np.isfinite(body["acceleration"]))
+
+
+def test_road_swapped_on_a_live_model():
+    from vehicle_sim.model import road_from_spec
+    model = VehicleModel("sedan_macpherson", initial_speed=12.0, jit=False)
+    fast = FastDerivative(model)
+    model.road = road_from_spec("bump:start=-1.6,width=0.5,height=0.05")   # under the rear wheels
+    samples = check.sample_states(model, 3, steps=6)
+    problems = check.compare(model, fast, samples)
+    assert not fast.road_flat and not problems, _report(problems)

@@ -107,3 +107,13 @@ def test_convergence_orders(cfg):
     for m, (p, tol) in expect.items():
         order = c[m]['order']
         assert order is not None and abs(order - p) < tol, (m, c[m])
+
+
+@pytest.mark.parametrize('name', ['sedan_trailing_arm', 'sedan_double_wishbone', 'bmw320i_commonroad'])
+def test_static_loads_other_vehicles(name):
+    c = load_vehicle_config(name)
+    r = AbsoluteVehicle(c)
+    r.static_equilibrium()
+    assert r.nv - r.nc == 15
+    s = check_static(c, r)
+    assert s['plant_vs_absolute_max_rel'] < 1e-4 and s['pass'], s

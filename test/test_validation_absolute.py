@@ -34,3 +34,13 @@ def test_step_steer(cfg):
     assert not c.get('diverged'), c
     for s, v in c['signals'].items():
         assert v['difference_pct_of_peak'] < 100 * TOL['absolute_vs_plant_peak'], (s, v)
+
+
+@pytest.mark.parametrize('name', ['sedan_trailing_arm', 'sedan_double_wishbone'])
+def test_step_steer_other_vehicles(name):
+    """Same check on the semi-trailing-arm and double-wishbone variants."""
+    c = compare_absolute(load_vehicle_config(name), paper.scenario('step-steer', 0.35, duration=2.0),
+                         0.35, ('ab2', 0.001), ('yaw_rate', 'ay', 'roll'), log=lambda *a: None)
+    assert not c.get('diverged'), c
+    for s, v in c['signals'].items():
+        assert v['difference_pct_of_peak'] < 100 * TOL['absolute_vs_plant_peak'], (s, v)

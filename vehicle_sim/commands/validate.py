@@ -28,6 +28,8 @@ def main(args) -> int:
         print(f'vehicle-sim validate: {exc}', file=sys.stderr)
         return 2
     checks = {k: v.get('pass') for k, v in res.items() if isinstance(v, dict) and 'pass' in v}
+    for name, v in (res.get('other_vehicles') or {}).items():
+        checks[f'absolute_{name}'] = v.get('pass')
     for axle in ('front', 'rear'):
         if isinstance(res.get('ride'), dict) and axle in res['ride']:
             checks[f'ride_{axle}'] = res['ride'][axle].get('pass')

@@ -60,9 +60,10 @@ class Integrator:
 
     def _push(self, x: np.ndarray) -> None:
         # shift history and evaluate f at the new state into slot 0
-        if self.hist.shape[0] > 1:
-            self.hist[1:] = self.hist[:-1].copy()
-        self.f(x, self.hist[0])
+        hist = self.hist
+        for i in range(hist.shape[0] - 1, 0, -1):
+            hist[i] = hist[i - 1]
+        self.f(x, hist[0])
         self.count = min(self.count + 1, self.hist.shape[0])
 
     def _rk4(self, x: np.ndarray) -> None:
@@ -106,12 +107,14 @@ class AdamsBashforth(Integrator):
         self.history_length = self.order
         super().__init__(f, post, n, h)
         self._coef = _AB[self.order]
+        self._hcoef = self.h * self._coef
 
     def step(self, x):
         if self.count < self.order:  # start-up with RK4
             self._rk4(x)
         else:
-            x += self.h * (self._coef @ self.hist)
+            np.dot(self._hcoef, self.hist, out=self._xs)
+            x += self._xs
             self.post(x)
         self._push(x)
 

@@ -92,7 +92,7 @@ class Powertrain:
         current speed directly (a run may start at speed)."""
         self.gear_index = 0
         self.engine_speed = self.idle_speed          # rpm
-        self.turbine_speed = 0.0                     # rpm
+        self._spin_rate = None                       # turbine_speed: 0 until update()
         self.torque_ratio = self.stall_torque_ratio
         self._since_shift = math.inf
         self._fresh = True
@@ -111,6 +111,12 @@ class Powertrain:
         """Engaged gear, 1 = first."""
         return self.gear_index + 1
 
+    @property
+    def turbine_speed(self) -> float:
+        """Turbine rpm from the driven wheels at the last update(), 0 before it."""
+        spin = getattr(self, '_spin_rate', None)
+        return 0.0 if spin is None else self._turbine_rpm(spin, self.gear_index)
+
     def _turbine_rpm(self, wheel_spin_rate, gear_index) -> float:
         w = float(np.dot(self.speed_weights, wheel_spin_rate))
         return max(0.0, w * self.gear_ratios[gear_index] * self.final_drive * RPM_PER_RAD_S)
@@ -123,7 +129,8 @@ class Powertrain:
 
     def update(self, wheel_spin_rate, dt: float = 0.002) -> None:
         """Gear selection (once per step). wheel_spin_rate (4) rad/s; dt: step, s."""
-        self._since_shift += float(dt)
+        self._since_shift += dt
+        self._spin_rate = wheel_spin_rate      # turbine_speed is computed when asked
         n_t = self.schedule_speed(wheel_spin_rate)
         if not math.isfinite(n_t):
             return
@@ -137,7 +144,6 @@ class Powertrain:
             elif n_t < self.shift_down_speed and self.gear_index > 0:
                 self.gear_index -= 1
                 self._since_shift = 0.0
-        self.turbine_speed = self._turbine_rpm(wheel_spin_rate, self.gear_index)
 
     def engine_torque_full(self, rpm):
         """Full-throttle engine torque at rpm (edge values hold outside the map), N m."""

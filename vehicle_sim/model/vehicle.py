@@ -121,10 +121,14 @@ class VehicleModel:
         Forward speed at t = 0, m/s.
     initial_pose : (x, y, yaw)
         Initial position (m) and heading (rad) in odom.
+    jit : bool or None
+        Compiled (numba) derivative from ``model.fast``: None = when numba is installed and
+        VEHICLE_SIM_JIT is not 0 (default), False = the numpy reference path, True =
+        required. Both paths give the same numbers (test_fast_derivative.py).
     """
 
     def __init__(self, config, integrator: str = "ab2", step: float = 0.002, road=None,
-                 initial_speed: float = 0.0, initial_pose=(0.0, 0.0, 0.0)):
+                 initial_speed: float = 0.0, initial_pose=(0.0, 0.0, 0.0), jit=None):
         if isinstance(config, (str, os.PathLike)):
             config = load_vehicle_config(config)
         self.config = config
@@ -150,6 +154,7 @@ class VehicleModel:
         self.steering = SteeringSystem.from_config(config)
         self.L = _Layout(self.front, self.rear)
         self.n_coordinates = 6 + self.L.nq
+        self._spin_rate_slice = slice(self.L.qd.start + self.L.spin0, self.L.qd.start + self.L.spin0 + 4)
         self.n_constraints = 2 if self.front.steered else 0
         self.dof = self.n_coordinates - self.n_constraints
         self._build_constants()
@@ -157,9 +162,27 @@ class VehicleModel:
         self.outputs = ModelOutputs()
         self._inputs = np.zeros(3)       # steering wheel angle, throttle, brake (in force)
         self._inputs_eval = np.full(3, np.nan)
+        self.jit = False
+        self._fast = None
+        if jit is not False:
+            from .fast import make_derivative
+            self._fast = make_derivative(self)
+            if self._fast is None and jit:
+                raise ValueError("jit=True but the compiled model is unavailable "
+                                 "(numba missing, VEHICLE_SIM_JIT=0 or an unsupported subsystem)")
+            if self._fast is not None:
+                self._derivative = self._fast        # the numpy reference stays type(self)._derivative
+                self.jit = True
         self._integ = make_integrator(integrator, self._derivative, self._project, self.L.n, self.step_size)
         self._x = np.zeros(self.L.n)
         self._x_static = self._static_equilibrium()
+        if self._fast is not None:
+            from .fast import make_step_tail
+            tail = make_step_tail(self, self._fast)
+            if tail is not None:
+                self._update_outputs = tail.update_outputs
+                self._check_state = tail.check_state
+        self._backup = np.zeros(self.L.n)
         self.reset()
 
     # ------------------------------------------------------------------ construction
@@ -305,38 +328,31 @@ class VehicleModel:
         x[L.qd.start + L.spin0:L.qd.start + L.spin0 + 4] = V / radius
         x[L.tire] = 0.0
         self.step_count = 0
-        self.powertrain.reset()
-        self._select_initial_gear(x[L.qd.start + L.spin0:L.qd.start + L.spin0 + 4])
+        self.powertrain.reset()       # its first update() picks the gear for the initial speed
         self._inputs[:] = (0.0, 0.0, 0.0 if V > 0.0 else 0.0)
         self._integ.start(x)
         self._inputs_eval[:] = self._inputs
         self._update_outputs()
 
-    def _select_initial_gear(self, spin_rate) -> None:
-        """Start in the gear the shift schedule picks for the initial speed (not 1st at 80 km/h)."""
-        pt = self.powertrain
-        for _ in range(len(pt.gear_ratios)):
-            gear = pt.gear
-            pt._since_shift = np.inf
-            pt.update(spin_rate, self.step_size)
-            if pt.gear == gear:
-                break
-        pt._since_shift = np.inf
-
     def step(self) -> None:
         """Advance by exactly one step; raise ModelDiverged if the state leaves the physical range."""
         x = self._x
-        gear = self.powertrain.gear
-        self.powertrain.update(x[self.L.qd][self.L.spin0:self.L.spin0 + 4], self.step_size)
-        if not np.array_equal(self._inputs, self._inputs_eval) or self.powertrain.gear != gear:
+        pt = self.powertrain
+        gear = pt.gear_index
+        pt.update(x[self._spin_rate_slice], self.step_size)
+        u, ue = self._inputs, self._inputs_eval
+        if u[0] != ue[0] or u[1] != ue[1] or u[2] != ue[2] or pt.gear_index != gear:
             # inputs or the gear changed: f(x_n) must see what is in force during this step
-            self._inputs_eval[:] = self._inputs
+            ue[:] = u
             self._integ.refresh(x)
-        backup = self._backup = getattr(self, "_backup", np.zeros_like(x))
+        backup = self._backup
         backup[:] = x
         try:
-            with np.errstate(all="ignore"):
+            if self.jit:
                 self._integ.step(x)
+            else:
+                with np.errstate(all="ignore"):
+                    self._integ.step(x)
             reason = self._check_state(x)
         except (FloatingPointError, np.linalg.LinAlgError, ValueError) as exc:
             reason = f"{type(exc).__name__}: {exc}"

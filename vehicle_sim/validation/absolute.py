@@ -28,9 +28,12 @@ Arms and links are massless, i.e. distance constraints:
   the knuckle: 2 point-on-line equations), tie-rod length between knuckle and rack (1).
 * solid axle on four links: the four link lengths between chassis and axle (4).
 * trailing arm: revolute joint to the chassis (point coincidence 3 + axis parallel 2).
+* double wishbone: the lower arm is a massless body (it carries the spring and damper
+  seats) with a revolute joint to the chassis (5) and a ball joint to the knuckle (3); the
+  upper ball joint at fixed distances from both upper-arm pivots (2); tie rod or toe link (1).
 * rack: translational joint (3 orientation + 2 position), rack travel = gain * pinion (1).
-Double wishbone is not built here (its spring seats sit on the lower arm, which needs
-the arm as a body): ``AbsoluteVehicle`` raises NotImplementedError for it.
+Massless bodies (the double-wishbone lower arm) are fine in the KKT system: the kinetic
+energy is positive on the constraint null space.
 """
 
 from __future__ import annotations
@@ -218,10 +221,10 @@ class AbsoluteVehicle:
             sec = cfg['axles'][axle]
             typ = sec['suspension']['type']
             build = {'macpherson': self._build_macpherson, 'solid_axle': self._build_solid_axle,
-                     'trailing_arm': self._build_trailing_arm}.get(typ)
+                     'trailing_arm': self._build_trailing_arm,
+                     'double_wishbone': self._build_double_wishbone}.get(typ)
             if build is None:
-                raise NotImplementedError(f'absolute-coordinate reference: suspension type {typ!r} '
-                                          f'not built (only macpherson, solid_axle, trailing_arm)')
+                raise NotImplementedError(f'absolute-coordinate reference: suspension type {typ!r} not built')
             build(sec, k0)
         self._finish()
 
@@ -354,26 +357,60 @@ class AbsoluteVehicle:
                                self._pt(c, self._hp(sec, f'{name}_chassis', side)))
             self._seats(k0 + side, sec, body, side)
 
-    def _build_trailing_arm(self, sec, k0):
+    def _revolute(self, body, pin, pout):
+        """Revolute joint body-chassis about the line pin -> pout (design points)."""
         c = self.chassis
+        a = (pout - pin) / np.linalg.norm(pout - pin)
+        p_c, p_a = self._pt(c, pin), self._pt(body, pin)
+        for e in (EX, EY, EZ):
+            self._add_dot2(c, e, p_c, p_a)
+        n1 = _cross(a, EZ if abs(a[2]) < 0.9 else EX)
+        n1 /= np.linalg.norm(n1)
+        n2 = _cross(a, n1)
+        self._add_dot1(body, a, c, n1)
+        self._add_dot1(body, a, c, n2)
+
+    def _ball(self, body_i, body_j, point):
+        """Spherical joint: the same design point on both bodies stays coincident (3)."""
+        pi, pj = self._pt(body_i, point), self._pt(body_j, point)
+        for e in (EX, EY, EZ):
+            self._add_dot2(body_i, e, pi, pj)
+
+    def _build_trailing_arm(self, sec, k0):
         for side in (0, 1):
             k = k0 + side
             R, J, m = self._corner_carrier(sec, k, side)
             wc = self._hp(sec, 'wheel_center', side)
             body = self._add_body(f'arm{k}', m, J, wc)
             self._wheel(k, sec, body, wc, R)
-            pin = self._hp(sec, 'pivot_inner', side)
-            pout = self._hp(sec, 'pivot_outer', side)
-            a = (pout - pin) / np.linalg.norm(pout - pin)
-            p_c, p_a = self._pt(c, pin), self._pt(body, pin)
-            for e in (EX, EY, EZ):
-                self._add_dot2(c, e, p_c, p_a)
-            n1 = _cross(a, EZ if abs(a[2]) < 0.9 else EX)
-            n1 /= np.linalg.norm(n1)
-            n2 = _cross(a, n1)
-            self._add_dot1(body, a, c, n1)
-            self._add_dot1(body, a, c, n2)
+            self._revolute(body, self._hp(sec, 'pivot_inner', side), self._hp(sec, 'pivot_outer', side))
             self._seats(k, sec, body, side)
+
+    def _build_double_wishbone(self, sec, k0):
+        """Knuckle + a massless lower-arm body (it carries the spring and damper seats):
+        arm revolute to the chassis (5), ball joint arm-knuckle (3), upper ball joint at fixed
+        distances from both upper-arm pivots (2), tie rod / toe link (1)."""
+        c = self.chassis
+        for side in (0, 1):
+            k = k0 + side
+            R, J, m = self._corner_carrier(sec, k, side)
+            wc = self._hp(sec, 'wheel_center', side)
+            knuckle = self._add_body(f'knuckle{k}', m, J, wc)
+            self._wheel(k, sec, knuckle, wc, R)
+            lf, lr = self._hp(sec, 'lower_arm_front', side), self._hp(sec, 'lower_arm_rear', side)
+            arm = self._add_body(f'lower_arm{k}', 0.0, np.zeros((3, 3)), lf)
+            self._revolute(arm, lf, lr)
+            self._ball(arm, knuckle, self._hp(sec, 'lower_ball_joint', side))
+            pU = self._pt(knuckle, self._hp(sec, 'upper_ball_joint', side))
+            for name in ('upper_arm_front', 'upper_arm_rear'):
+                self._add_dist(pU, self._pt(c, self._hp(sec, name, side)))
+            pO = self._pt(knuckle, self._hp(sec, 'tie_rod_outer', side))
+            if self.rack is not None and sec.get('steered', False):
+                self._add_dist(pO, self._tri_pts[side])
+                self._tie_rods.append((k, pO))
+            else:
+                self._add_dist(pO, self._pt(c, self._hp(sec, 'tie_rod_inner', side)))
+            self._seats(k, sec, arm, side)      # spring and damper seats on the lower arm
 
     def _finish(self):
         B = self._bodies

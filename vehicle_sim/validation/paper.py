@@ -92,7 +92,7 @@ def integrator_table(sc: Scenario, vehicle='sedan_macpherson', methods=METHODS, 
                    (f'  err {signals[0]} {err["max_pct"]:.3g} %' if err else '')))
     return {'scenario': sc.name, 'duration': sc.duration, 'signals': signals,
             'reference': {'method': reference[0], 'step': reference[1], 'diverged': ref.diverged,
-                          'wall_time': ref.wall_time},
+                          'wall_time': ref.wall_time, 'metrics': ref.metrics},
             'rows': rows, '_runs': runs, '_ref': ref}
 
 

@@ -28,6 +28,8 @@ from . import paper
 from . import references as refs
 from .absolute import AbsoluteVehicle, Driver
 
+#: further vehicles checked against the absolute-coordinate reference in the full report
+OTHER_VEHICLES = ('sedan_trailing_arm', 'sedan_double_wishbone', 'bmw320i_commonroad')
 #: pass/fail tolerances (also used by test/test_validation*.py)
 TOL = {'static_loads_rel': 0.005, 'absolute_vs_plant_peak': 0.02, 'bicycle_gain_rel': 0.10,
        'ride_frequency_rel': 0.05, 'ride_damping_rel': 0.15}
@@ -459,8 +461,8 @@ def write_report(out_dir: Path, results: dict, figures: list, quick: bool):
               f'DAE: {100 * s["plant_vs_absolute_max_rel"]:.2e} %. The lever rule ignores the wheel-centre '
               'shift under load, hence its small offset. ' + ('PASS' if s['pass'] else 'FAIL'), '']
     L += ['## 2. Absolute-coordinate reference vs the super-element plant (paper Figs 5-6)', '',
-          'Independent Cartesian formulation (`vehicle_sim/validation/absolute.py`): 5 bodies x 6 coordinates + '
-          '5 spinners, 20 algebraic constraints from the hardpoints, Lagrange multipliers, Baumgarte, '
+          'Independent Cartesian formulation (`vehicle_sim/validation/absolute.py`): for the sedan 5 bodies x 6 '
+          'coordinates + 5 spinners, 20 algebraic constraints from the hardpoints (15 DOF), Lagrange multipliers, Baumgarte, '
           'DOP853 rtol 1e-8. Shares only the force laws (tire, road, springs/dampers, powertrain, column).', '',
           '| manoeuvre | signal | peak (plant) | max difference | % of peak |', '|---|---|---|---|---|']
     for key in ('absolute_bump', 'absolute_step_steer'):
@@ -477,6 +479,17 @@ def write_report(out_dir: Path, results: dict, figures: list, quick: bool):
         f'{R[k]["scenario"]}: {"PASS" if R[k].get("pass") else "FAIL"} (worst {R[k].get("worst_pct_of_peak", float("nan")):.2f} %, '
         f'max constraint violation {R[k].get("max_constraint_violation", float("nan")):.1e}).'
         for k in ('absolute_bump', 'absolute_step_steer') if R.get(k) and not R[k].get('diverged')), '']
+    ov = R.get('other_vehicles')
+    if ov:
+        L += ['### Other vehicles (absolute DAE vs plant: static loads, 2 s step steer at 0.35 rad)', '',
+              '| vehicle | front / rear | static loads max rel. diff | step steer worst % of peak | |', '|---|---|---|---|---|']
+        for name, v in ov.items():
+            if 'error' in v:
+                L.append(f'| {name} | | {v["error"]} | | FAIL |')
+                continue
+            L.append(f'| {name} | {" / ".join(v["suspensions"])} | {v["static_plant_vs_absolute_max_rel"]:.1e} | '
+                     f'{v["step_steer_worst_pct_of_peak"]:.3f} | {"PASS" if v["pass"] else "FAIL"} |')
+        L.append('')
     for key, title, pk in (('table1', 'Table 1: bump-large (36 km/h, 1 m x 0.15 m bump)', 'bump-large'),
                            ('table1b', 'Table 1 extra: section-4 bump (40 km/h, 0.5 m x 0.05 m) with every integrator', 'bump-large'),
                            ('table2', 'Table 2: step steer (80 km/h, 200 deg/s to 4 m/s^2)', 'step-steer')):
@@ -484,12 +497,22 @@ def write_report(out_dir: Path, results: dict, figures: list, quick: bool):
         if not tab:
             continue
         L += [f'## 3. Paper {title}', '',
-              f'Wall time of the {tab["duration"]:g} s run, real-time factor (simulated / wall time), '
+              f'Wall time of the {tab["duration"]:g} s run (this machine, 2 cores shared with other jobs: indicative), '
+              'real-time factor (simulated / wall time), '
               f'X = diverged (ModelDiverged), err = max error of `{tab["signals"][0]}` against '
               f'{tab["reference"]["method"]} @ {tab["reference"]["step"] * 1e3:g} ms in % of its peak.', '']
         if tab['reference']['diverged']:
             L += [f'**The reference itself diverged**: {tab["reference"]["diverged"]}', '']
         L += _fmt_table(tab) + ['', 'Divergence pattern vs the paper:'] + _paper_pattern(tab, paper.PAPER_TABLE[pk]) + ['']
+        m = tab['reference'].get('metrics') or {}
+        if key == 'table2' and 'yaw_rate_response_time' in m:
+            L += [f'ISO 7401 metrics of the reference run (steering wheel {m.get("steering_wheel_angle", 0):.3f} rad): '
+                  f'steady a_y {m["steady_lateral_acceleration"]:.3f} m/s^2, steady yaw rate {m["steady_yaw_rate"]:.4f} rad/s, '
+                  f'yaw-rate response time {m["yaw_rate_response_time"]:.3f} s, peak response time '
+                  f'{m["yaw_rate_peak_response_time"]:.3f} s, overshoot {100 * (m["yaw_rate_overshoot"] or 0):.1f} %, '
+                  f'yaw-rate gain {m["yaw_rate_gain"]:.4f} 1/s, lateral-acceleration gain '
+                  f'{m["lateral_acceleration_gain"]:.3f} m/s^2 per steering-wheel rad, steady roll '
+                  f'{m.get("steady_roll", float("nan")):.4f} rad.', '']
         if R.get(f'{key}_notes'):
             L += R[f'{key}_notes'] + ['']
     c = R.get('convergence')
@@ -594,7 +617,9 @@ def write_report(out_dir: Path, results: dict, figures: list, quick: bool):
               '(b/C_f ~ a/C_r), the plant\'s Gim set (equal front/rear stiffness, CG ahead of mid-wheelbase) plus its roll '
               'steer understeers; CommonRoad\'s roll '
               'stiffness comes from its own suspension parameters without the plant\'s anti-roll bar and link geometry. '
-              'The roll angles have opposite signs (CommonRoad\'s roll-angle convention was not resolved here); '
+              'The roll angles have opposite signs by convention: CommonRoad\'s roll is positive with the left side '
+              'down (its left spring deflection grows with +roll), ISO 8855 (the plant) the other way; compare '
+              'magnitudes. '
               'The responses are therefore expected to differ in gain; the comparison shows consistent transient shapes '
               'and order of magnitude, not agreement.', '']
     elif cr:
@@ -628,6 +653,27 @@ def run_validation(out_dir, quick=False, vehicle='sedan_macpherson', figures=Tru
     ss = paper.scenario('step-steer', ss_angle_cmp, duration=2.0 if quick else 5.0)
     R['absolute_step_steer'] = compare_absolute(cfg, ss, ss_angle_cmp, ('ab2', 0.001) if quick else ('rk4', 0.001),
                                                 ('yaw_rate', 'ay', 'roll'), log=log)
+
+    if not quick:
+        R['other_vehicles'] = {}
+        for name in OTHER_VEHICLES:
+            if name == vehicle:
+                continue
+            try:
+                c2 = load_vehicle_config(name)
+                r2 = AbsoluteVehicle(c2)
+                r2.static_equilibrium()
+                st = check_static(c2, r2)
+                ss2 = compare_absolute(c2, paper.scenario('step-steer', ss_angle_cmp, duration=2.0), ss_angle_cmp,
+                                       ('ab2', 0.001), ('yaw_rate', 'ay', 'roll'), log=log)
+                R['other_vehicles'][name] = {
+                    'suspensions': [c2['axles'][a]['suspension']['type'] for a in ('front', 'rear')],
+                    'static_plant_vs_absolute_max_rel': st['plant_vs_absolute_max_rel'],
+                    'step_steer_worst_pct_of_peak': ss2.get('worst_pct_of_peak'),
+                    'pass': bool(st['plant_vs_absolute_max_rel'] < 1e-4 and ss2.get('pass'))}
+            except Exception as exc:      # report, do not abort the whole validation
+                R['other_vehicles'][name] = {'error': f'{type(exc).__name__}: {exc}', 'pass': False}
+                log(f'  {name}: {exc}')
 
     log('bicycle model ...')
     R['bicycle'] = check_bicycle(cfg, ref, duration=3.0 if quick else 4.0, log=log)

@@ -5,7 +5,8 @@ cold / warm start. A benchmark, not a test (no timing asserts).
 
 * derivative: the same state, numpy and compiled calls in interleaved blocks (the
   machine is shared: interleaving exposes both to the same load); median per call.
-* step: ``vehicle-sim bench``'s loop (80 km/h, 0.5 Hz steering sine, throttle 0.2),
+* step: ``vehicle-sim bench``'s loop (80 km/h, 0.5 Hz steering sine, throttle 0.2, inputs
+  set at 100 Hz = every 5th step, which then re-evaluates f(x_n)),
   four models stepped in turn: numpy derivative, compiled derivative (``_integ.f``
   replaced), compiled derivative + StepTail (compiled outputs / state check), and a "floor" model whose derivative is a precomputed constant (the cost
   of everything in ``VehicleModel.step`` except the derivative); median / p99 per step.
@@ -66,7 +67,7 @@ def derivative_cost(vehicle="sedan_macpherson", rounds=15):
     reuses the previous state's work) and compiled reuse (same state, new inputs)."""
     from ..vehicle import VehicleModel
     from . import FastDerivative
-    m = VehicleModel(vehicle, initial_speed=80.0 / 3.6)
+    m = VehicleModel(vehicle, initial_speed=80.0 / 3.6, jit=False)
     m.set_inputs(0.3, 0.2, 0.0)
     for _ in range(50):
         m.step()
@@ -106,7 +107,7 @@ def step_cost(vehicle, integrator, steps=2000, numpy_every=10, warm=200):
     from ..vehicle import VehicleModel
     from . import FastDerivative, StepTail
     V = 80.0 / 3.6
-    models = {k: VehicleModel(vehicle, integrator=integrator, initial_speed=V)
+    models = {k: VehicleModel(vehicle, integrator=integrator, initial_speed=V, jit=False)
               for k in ("numpy", "jit", "jit_tail", "floor")}
     for k in ("jit", "jit_tail"):
         m = models[k]
@@ -131,7 +132,8 @@ def step_cost(vehicle, integrator, steps=2000, numpy_every=10, warm=200):
         for k, m in models.items():
             if k == "numpy" and i % numpy_every:
                 continue
-            m.set_inputs(0.3 * math.sin(2.0 * math.pi * 0.5 * m.time), 0.2, 0.0)
+            if i % 5 == 0:                 # 100 Hz inputs, as vehicle-sim bench
+                m.set_inputs(0.3 * math.sin(2.0 * math.pi * 0.5 * m.time), 0.2, 0.0)
             t0 = clock()
             m.step()
             dt = clock() - t0

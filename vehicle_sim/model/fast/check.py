@@ -18,16 +18,14 @@ from __future__ import annotations
 
 import math
 import sys
-from pathlib import Path
-
 import numpy as np
 
 RTOL = 1e-9
-CONFIG_DIR = Path(__file__).resolve().parents[3] / "config" / "vehicles"
 
 
 def shipped_vehicles():
-    return sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
+    from ..config import list_vehicles
+    return list(list_vehicles())
 
 
 def _captures(model):
@@ -195,7 +193,7 @@ def check_vehicle(name, n=12, road=None):
     """Mismatch list for one vehicle on ``road`` (None = flat)."""
     from ..vehicle import VehicleModel
     from . import FastDerivative
-    model = VehicleModel(name, initial_speed=12.0, road=road)
+    model = VehicleModel(name, initial_speed=12.0, road=road, jit=False)
     samples = sample_states(model, n)
     fast = FastDerivative(model)
     return compare(model, fast, samples) + compare_reuse(model, fast, samples[::2])

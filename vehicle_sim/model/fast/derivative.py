@@ -80,9 +80,15 @@ class FastDerivative:
     def __init__(self, model):
         _check_supported(model)
         self.model = model
-        self.road_flat = bool(getattr(model.road, "is_flat", False))
+        self._set_road()
         self._build_work()
         self.refresh_constants()
+
+    def _set_road(self):
+        self._road = self.model.road
+        self.road_flat = bool(getattr(self._road, "is_flat", False))
+        if hasattr(self, "W"):
+            self.invalidate()
 
     # ------------------------------------------------------------------ layout
     def _build_work(self):
@@ -264,7 +270,10 @@ class FastDerivative:
 
     # ------------------------------------------------------------------ call
     def __call__(self, x, out):
+        """out = x' at state x (C-contiguous float64 (n,) arrays, as the integrators pass)."""
         m = self.model
+        if m.road is not self._road:                 # road swapped on a live model
+            self._set_road()
         if self.road_flat:
             kn.derivative_flat(x, out, self.W, self.K, self.I, self._oor, m._inputs,
                                m.powertrain.gear_index)

@@ -97,7 +97,7 @@ axles:
         spring_upper:     [-2.61390, 0.49200, 0.66960]
         damper_lower:     [-2.59890, 0.53200, 0.18460]
         damper_upper:     [-2.61390, 0.49200, 0.68960]
-      travel_range: [-0.14, 0.14]   # m
+      travel_range: [-0.12, 0.12]   # m; wider ranges cost surrogate accuracy for this linkage (fit test)
       static_toe: 0.002             # rad toe-in per wheel
       static_camber: -0.015         # rad (-0.86 deg)
       # K_sr = 1345 lbf/ft = 19629 N/m at the wheel; coil-over motion ratio 0.680 -> 19629 / 0.680^2

@@ -39,7 +39,7 @@ axles:
         spring_upper:     [-0.035, 0.560, 0.620]   # coil-over top (body), through the upper arm
         damper_lower:     [-0.020, 0.600, 0.135]   # same coil-over
         damper_upper:     [-0.035, 0.560, 0.640]
-      travel_range: [-0.14, 0.14]
+      travel_range: [-0.12, 0.12]   # m; wider ranges cost surrogate accuracy for this linkage (fit test)
       steer_range: [-0.70, 0.70]
       static_toe: 0.001             # rad toe-in per wheel (+0.06 deg)
       static_camber: -0.008         # rad (-0.46 deg), top of wheel inward

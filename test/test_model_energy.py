@@ -43,6 +43,17 @@ def energy(m, x):
     pe += 0.5 * np.sum(m.tire.kz * d * d)
     dz = m.last["travel"]
     pe += m.antiroll.energy(dz[0::2], dz[1::2])
+    # bump and rebound stops: potential of rate*x + cubic*x^3 beyond the clearances
+    X = np.where(L.var_used, np.append(x[L.q], 0.0)[L.var], 0.0)
+    val, d1, d2 = np.zeros((4, 21)), np.zeros((4, 21, 2)), np.zeros((4, 21, 2, 2))
+    m.surrogates.evaluate(X, val, d1, d2)
+    l_d = np.linalg.norm(val[:, 15:18] - m.damper_upper, axis=1)
+    sf = m.suspension_forces
+    for x_stop, k1, k3 in ((m.damper_design_length - l_d - sf.bump_clearance, sf.bump_rate, sf.bump_cubic),
+                           (l_d - m.damper_design_length - sf.rebound_clearance, sf.rebound_rate,
+                            sf.rebound_cubic)):
+        xs = np.maximum(x_stop, 0.0)
+        pe += np.sum(0.5 * k1 * xs ** 2 + 0.25 * k3 * xs ** 4)
     # steering column torsion spring (steering wheel held at 0)
     pe += 0.5 * m.steering.column_stiffness * x[L.q][L.pinion] ** 2
     return ke + pe, ke
@@ -68,4 +79,4 @@ def test_energy_is_conserved_without_dissipation(vehicle):
             e, ke = energy(m, x)
             drift = max(drift, abs(e - e0))
     assert ke0 > 500.0
-    assert drift < 5e-4 * ke0, (drift, ke0)
+    assert drift < 1e-4 * ke0, (drift, ke0)

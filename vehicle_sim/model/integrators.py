@@ -47,6 +47,11 @@ class Integrator:
         self._k = np.zeros((4, n))
         self._xs = np.zeros(n)
         self._x0 = np.zeros(n)
+        # optional compiled bookkeeping (model.fast.stepping), set by the model when its
+        # derivative is compiled: fused(x, hist, hcoef, quaternion_start), shift(hist)
+        self.fused = None
+        self.shift = None
+        self.quaternion_start = 0
 
     def start(self, x: np.ndarray) -> None:
         """Forget the history and evaluate f at the current state."""
@@ -61,8 +66,11 @@ class Integrator:
     def _push(self, x: np.ndarray) -> None:
         # shift history and evaluate f at the new state into slot 0
         hist = self.hist
-        for i in range(hist.shape[0] - 1, 0, -1):
-            hist[i] = hist[i - 1]
+        if self.shift is not None:
+            self.shift(hist)
+        else:
+            for i in range(hist.shape[0] - 1, 0, -1):
+                hist[i] = hist[i - 1]
         self.f(x, hist[0])
         self.count = min(self.count + 1, self.hist.shape[0])
 
@@ -86,9 +94,16 @@ class Euler(Integrator):
     name = "euler"
 
     def step(self, x):
-        x += self.h * self.hist[0]
-        self.post(x)
+        if self.fused is not None:
+            self.fused(x, self.hist, self._hcoef, self.quaternion_start)
+        else:
+            x += self.h * self.hist[0]
+            self.post(x)
         self._push(x)
+
+    def __init__(self, f, post, n, h):
+        super().__init__(f, post, n, h)
+        self._hcoef = np.array([self.h])
 
 
 class RK4(Integrator):
@@ -112,6 +127,8 @@ class AdamsBashforth(Integrator):
     def step(self, x):
         if self.count < self.order:  # start-up with RK4
             self._rk4(x)
+        elif self.fused is not None:
+            self.fused(x, self.hist, self._hcoef, self.quaternion_start)
         else:
             np.dot(self._hcoef, self.hist, out=self._xs)
             x += self._xs

@@ -174,6 +174,10 @@ class VehicleModel:
                 self._derivative = self._fast        # the numpy reference stays type(self)._derivative
                 self.jit = True
         self._integ = make_integrator(integrator, self._derivative, self._project, self.L.n, self.step_size)
+        if self.jit:
+            from .fast.stepping import ab_update_project, shift_history
+            self._integ.fused, self._integ.shift = ab_update_project, shift_history
+            self._integ.quaternion_start = self.L.p.start
         self._x = np.zeros(self.L.n)
         self._x_static = self._static_equilibrium()
         if self._fast is not None:

@@ -89,7 +89,9 @@ def compare_absolute(cfg, sc: Scenario, steer_angle=0.0, plant_method=('rk4', 0.
             a -= a[0]
             b -= b[0]
         peak = float(np.max(np.abs(a - a[0]))) if s != 'az' else float(np.max(np.abs(a)))
-        diff = float(np.max(np.abs(a - b)))
+        # from the first step on: the plant's t = 0 outputs come from reset(), before its first
+        # powertrain update picks the gear (the reference starts in the gear of step 1)
+        diff = float(np.max(np.abs(a[1:] - b[1:])))
         cmp_[s] = {'peak_plant': peak, 'peak_absolute': float(np.max(np.abs(b - b[0]))) if s != 'az'
                    else float(np.max(np.abs(b))), 'max_difference': diff,
                    'difference_pct_of_peak': 100.0 * diff / max(peak, 1e-12)}

@@ -241,6 +241,13 @@ def serialize(msg):
     return canonical(serialize_message(msg), type_name(msg))
 
 
+def serialize_raw(msg):
+    """rclpy's own CDR bytes (fast; padding bytes unspecified): for publishing, and for an
+    AsyncBagWriter topic added with canonicalize=True, which canonicalises off the
+    real-time thread."""
+    return serialize_message(msg)
+
+
 def deserialize(data, msg_class):
     return deserialize_message(data, msg_class)
 

@@ -162,9 +162,21 @@ class VehicleSimNode(Node):
         if p['record']:
             from vehicle_sim.recording.writer import AsyncBagWriter
             self.recorder = AsyncBagWriter(os.path.expanduser(p['record']))
-            for spec in tp.command_topics(p['input_convention']) + tp.OUTPUT_TOPICS:
+            # the run setup, so `vehicle-sim replay` rebuilds the same plant (see run.py)
+            for key, value in (('vehicle', p['vehicle']), ('integrator', p['integrator']),
+                               ('step', repr(self.step_size)),
+                               ('initial_speed', repr(float(p['initial_speed']))),
+                               ('initial_pose', repr([float(p['initial_x']), float(p['initial_y']),
+                                                      float(p['initial_yaw'])])),
+                               ('road', p['road'] or 'flat'), ('input_convention', p['input_convention'])):
+                self.recorder.set_custom_data(f'vehicle_sim.{key}', str(value))
+            for spec in tp.command_topics(p['input_convention']):       # as received
                 self._rec[spec.key] = self.recorder.add_topic(
                     self.resolve_topic_name(spec.name), spec.type_name, [tp.QOS_RECORDED])
+            for spec in tp.OUTPUT_TOPICS:        # canonical CDR, encoded in the writer thread
+                self._rec[spec.key] = self.recorder.add_topic(
+                    self.resolve_topic_name(spec.name), spec.type_name, [tp.QOS_RECORDED],
+                    canonicalize=True)
 
         # -- command subscriptions: raw bytes (recorded as received), best effort depth 10 --
         self._subs = []
@@ -502,7 +514,7 @@ class VehicleSimNode(Node):
         rec = self.recorder
         applied = None
         if rec is not None:
-            applied = mo.serialize(msgs.fill_applied_inputs(out))
+            applied = mo.serialize_raw(msgs.fill_applied_inputs(out))
             self.recorder.write(self._rec['applied_inputs'], t_start_ns, applied)
         divs = self._divisors
         for key in PERIODIC_KEYS:
@@ -512,10 +524,10 @@ class VehicleSimNode(Node):
             if key == 'clock' and not self._publish_clock:
                 continue
             if key == 'applied_inputs':
-                data = applied if applied is not None else mo.serialize(msgs.fill_applied_inputs(out))
+                data = applied if applied is not None else mo.serialize_raw(msgs.fill_applied_inputs(out))
                 self._pubs[key].publish(data)
                 continue
-            data = mo.serialize(msgs.fill(key, out, t_ns))
+            data = mo.serialize_raw(msgs.fill(key, out, t_ns))
             self._pubs[key].publish(data)
             if rec is not None and key in self._rec:
                 rec.write(self._rec[key], t_ns, data)
@@ -621,7 +633,7 @@ class VehicleSimNode(Node):
         else:
             statuses.append(('vehicle_sim: recording', mo.OK, 'off', {}))
         arr = mo.diagnostics_message(self.sim_time_ns, statuses)
-        data = mo.serialize(arr)
+        data = mo.serialize_raw(arr)
         self._pubs['diagnostics'].publish(data)
         if self.recorder is not None and 'diagnostics' in self._rec:
             self.recorder.write(self._rec['diagnostics'], self.sim_time_ns, data)

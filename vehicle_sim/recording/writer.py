@@ -265,6 +265,7 @@ class AsyncBagWriter:
                  poll_period=0.02, **writer_kwargs):
         self._bag = BagWriter(path, storage=storage, flush_every_ns=int(flush_period * 1e9),
                               **writer_kwargs)
+        self._canonical = {}          # handle -> type name of topics re-encoded in the thread
         self.path = self._bag.path
         self.max_queue = int(max_queue)
         self.flush_period = float(flush_period)
@@ -282,9 +283,15 @@ class AsyncBagWriter:
         self._thread = threading.Thread(target=self._run, name='bag-writer', daemon=True)
         self._thread.start()
 
-    def add_topic(self, name, type_name, qos_profiles=''):
+    def add_topic(self, name, type_name, qos_profiles='', canonicalize=False):
+        """Register a topic. ``canonicalize``: the writer thread re-encodes this topic's
+        payloads as canonical CDR (msg_adapters.cdr: zero padding, exact size) so the
+        real-time thread can hand over rclpy's raw bytes."""
         with self._lock:
-            return self._bag.add_topic(name, type_name, qos_profiles)
+            handle = self._bag.add_topic(name, type_name, qos_profiles)
+            if canonicalize:
+                self._canonical[handle] = type_name
+            return handle
 
     def set_custom_data(self, key, value):
         with self._lock:
@@ -340,12 +347,17 @@ class AsyncBagWriter:
         if n > self.max_queue_seen:
             self.max_queue_seen = n
         write = self._bag.write
+        canonical_types = self._canonical
         while q:
             handle, t, data = q.popleft()
             if self.error is not None:
                 self.dropped += 1
                 continue
             try:
+                type_name = canonical_types.get(handle)
+                if type_name is not None:
+                    from msg_adapters.cdr import canonical
+                    data = canonical(data, type_name)
                 write(handle, t, data)     # may flush on message time (see BagWriter)
                 self.written += 1
             except Exception as exc:

@@ -648,9 +648,11 @@ def run_validation(out_dir, quick=False, vehicle='sedan_macpherson', figures=Tru
     log(f'  loads plant {np.round(R["static"]["plant"], 2)} lever {np.round(R["static"]["lever_rule"], 2)}')
 
     log('absolute-coordinate reference vs plant ...')
-    if not quick:     # the DAE needs ~20k evaluations over the bump (non-smooth contact): full mode only
-        bump = paper.scenario('bump')
-        R['absolute_bump'] = compare_absolute(cfg, bump, 0.0, ('rk4', 0.001), ('z', 'pitch', 'az'), log=log)
+    bump = paper.scenario('bump', duration=1.0 if quick else None)
+    if quick:     # the same bump 3 m ahead instead of 10 m (the DAE needs ~17k evaluations over it)
+        bump.road = {'type': 'bump', 'start': 3.0, 'width': 0.5, 'height': 0.05}
+    R['absolute_bump'] = compare_absolute(cfg, bump, 0.0, ('ab2', 0.001) if quick else ('rk4', 0.001),
+                                          ('z', 'pitch', 'az'), log=log)
     ss_angle_cmp = 0.35
     ss = paper.scenario('step-steer', ss_angle_cmp, duration=2.0 if quick else 5.0)
     R['absolute_step_steer'] = compare_absolute(cfg, ss, ss_angle_cmp, ('ab2', 0.001) if quick else ('rk4', 0.001),

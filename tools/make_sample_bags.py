@@ -12,7 +12,8 @@ Bags (docs/REPLAY.md says how to replay each):
   step_steer        MCAP. `vehicle-sim run step-steer --decimate 5` (paper section 5, 80 km/h,
                     ramp to the angle for 4 m/s^2), outputs at 100 Hz.
   node_closed_loop  MCAP. The live node driven by the demo driver, recorded by the node
-                    (commands as received, applied inputs every step, outputs as published).
+                    (commands as received, applied inputs every step, outputs as published at
+                    50 Hz: the node's *_rate parameters, to keep the bag small).
                     Made by `--only node_closed_loop` under tools/hermetic (starts DDS; real
                     time, so not bit-reproducible, unlike the other two).
 """
@@ -105,19 +106,27 @@ def make_step_steer(path):
         raise SystemExit(f'step_steer: vehicle-sim run exited {rc}')
 
 
+NODE_SAMPLE_RATE_HZ = 50.0   # node publish rates for the sample (default 100): keeps it ~1 MB
+
+
 def make_node_closed_loop(path):
-    """The demo (node subprocess + driver, real time); run this under tools/hermetic."""
-    import subprocess
+    """The demo (node subprocess + driver, real time) with the node's output rates at 50 Hz;
+    run this under tools/hermetic."""
     import tempfile
-    with tempfile.TemporaryDirectory() as runs:
-        proc = subprocess.run([sys.executable, '-m', 'vehicle_sim.demo', '--runs-dir', runs],
-                              cwd=REPO, capture_output=True, text=True, timeout=300)
-        print(proc.stdout.strip())
-        bags = sorted(Path(runs).glob('*/bag'))
-        if proc.returncode != 0 or not bags:
-            raise SystemExit(f'node_closed_loop: the demo failed ({proc.returncode}): '
-                             f'{proc.stderr.strip()[-500:]}')
-        shutil.copytree(bags[-1], path)
+    import vehicle_sim.demo as demo
+    node_process = demo.NodeProcess
+    rates = {f'{key}_rate': NODE_SAMPLE_RATE_HZ
+             for key in ('odom', 'imu', 'wheel_states', 'tire_states')}
+    demo.NodeProcess = lambda params, **kw: node_process(dict(params, **rates), **kw)
+    try:
+        with tempfile.TemporaryDirectory() as runs:
+            rc = demo.main(['--runs-dir', runs])
+            bags = sorted(Path(runs).glob('*/bag'))
+            if rc != 0 or not bags:
+                raise SystemExit(f'node_closed_loop: the demo failed (exit {rc})')
+            shutil.copytree(bags[-1], path)
+    finally:
+        demo.NodeProcess = node_process
 
 
 MAKERS = {'ecu_commands': make_ecu_commands, 'step_steer': make_step_steer,

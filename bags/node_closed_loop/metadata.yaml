@@ -1,17 +1,24 @@
 rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
-  custom_data: null
+  custom_data:
+    vehicle_sim.initial_pose: '[0.0, 0.0, 0.0]'
+    vehicle_sim.initial_speed: '0.0'
+    vehicle_sim.input_convention: float64
+    vehicle_sim.integrator: ab2
+    vehicle_sim.road: flat
+    vehicle_sim.step: '0.002'
+    vehicle_sim.vehicle: sedan_macpherson
   duration:
-    nanoseconds: 21958000000
+    nanoseconds: 25072000000
   files:
   - duration:
-      nanoseconds: 21958000000
-    message_count: 23370
+      nanoseconds: 25072000000
+    message_count: 21177
     path: bag_0.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 23370
+  message_count: 21177
   relative_file_paths:
   - bag_0.mcap
   ros_distro: jazzy
@@ -19,7 +26,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 1195
+  - message_count: 1201
     topic_metadata:
       name: /vehicle/cmd/steering
       offered_qos_profiles:
@@ -41,7 +48,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: std_msgs/msg/Float64
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-  - message_count: 1195
+  - message_count: 1201
     topic_metadata:
       name: /vehicle/cmd/throttle
       offered_qos_profiles:
@@ -63,7 +70,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: std_msgs/msg/Float64
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-  - message_count: 1195
+  - message_count: 1201
     topic_metadata:
       name: /vehicle/cmd/brake
       offered_qos_profiles:
@@ -85,7 +92,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: std_msgs/msg/Float64
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-  - message_count: 2195
+  - message_count: 1253
     topic_metadata:
       name: /vehicle/odom
       offered_qos_profiles:
@@ -107,7 +114,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: nav_msgs/msg/Odometry
       type_description_hash: RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 2195
+  - message_count: 1253
     topic_metadata:
       name: /vehicle/imu
       offered_qos_profiles:
@@ -129,7 +136,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: sensor_msgs/msg/Imu
       type_description_hash: RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b
-  - message_count: 2195
+  - message_count: 1253
     topic_metadata:
       name: /vehicle/wheel_states
       offered_qos_profiles:
@@ -151,7 +158,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: sensor_msgs/msg/JointState
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 2195
+  - message_count: 1253
     topic_metadata:
       name: /vehicle/tire_states
       offered_qos_profiles:
@@ -173,7 +180,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: sensor_msgs/msg/JointState
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 10980
+  - message_count: 12537
     topic_metadata:
       name: /vehicle/applied_inputs
       offered_qos_profiles:

@@ -1,7 +1,13 @@
 rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
-  custom_data: null
+  custom_data:
+    vehicle_sim.initial_pose: '[0.0, 0.0, 0.0]'
+    vehicle_sim.initial_speed: '22.22222222222222'
+    vehicle_sim.integrator: ab2
+    vehicle_sim.road: flat
+    vehicle_sim.step: '0.002'
+    vehicle_sim.vehicle: sedan_macpherson
   duration:
     nanoseconds: 5000000000
   files:

@@ -332,7 +332,10 @@ class VehicleModel:
         x[L.qd.start + L.spin0:L.qd.start + L.spin0 + 4] = V / radius
         x[L.tire] = 0.0
         self.step_count = 0
-        self.powertrain.reset()       # its first update() picks the gear for the initial speed
+        self.powertrain.reset()
+        # the first update() picks the gear for the initial speed: do it now, so that the
+        # outputs at t = 0 already show the torque of that gear
+        self.powertrain.update(x[self._spin_rate_slice], self.step_size)
         self._inputs[:] = (0.0, 0.0, 0.0 if V > 0.0 else 0.0)
         self._integ.start(x)
         self._inputs_eval[:] = self._inputs

@@ -498,12 +498,18 @@ def _compare(job, plan, captured, tolerances, entry):
     ref_series, rep_series = {}, {}
     for topic, (type_name, times, payloads) in captured.items():
         ref = plan.data[topic]
-        ref_series.update(topic_series(ref, plan.t0))
+        series = topic_series(ref, plan.t0)
+        ref_series.update(series)
+        identical = _identical_payloads(ref, times, payloads)
+        entry['identical_payloads'][topic] = identical
+        if identical is not None and identical[0] == identical[1] == len(ref) == len(payloads) \
+                and np.array_equal(ref.log_ns, times):
+            rep_series.update(series)      # byte-identical messages: identical signals
+            continue
         msgs = [deserialize_lenient(p, type_name, store) for p in payloads]
         stamps = np.array(times, dtype=np.int64)
         rep_series.update(topic_series(TopicData(topic, type_name, stamps, stamps.copy(), msgs),
                                        plan.t0))
-        entry['identical_payloads'][topic] = _identical_payloads(ref, times, payloads)
     results, traces = compare_topics(ref_series, rep_series, tolerances)
     failed = [r['name'] for r in results if r['verdict'] != 'pass']
     entry.update(signals=results, signals_compared=len(results), signals_failed=len(failed),

@@ -768,9 +768,10 @@ def _notes(R):
         if e and e2 and e > 5.0:
             n.append(f'- {tab["scenario"]}: Euler is far less accurate than in the paper (pitch error {e:.0f} % of '
                      f'peak at 2 ms vs {e2:.1f} % for AB2; the paper calls Euler and AB2 at 2 ms stable and '
-                     'accurate on the bump). Euler is first order and, over the bump, the light damping of the '
-                     'wheel-hop and tire modes (|1 + h lambda| close to 1) lets its amplitude error accumulate; '
-                     'the paper does not give its error numbers, only plots, so the comparison is qualitative.')
+                     'accurate on the bump). Euler is first order; most likely the weakly damped fast modes excited '
+                     'by the bump (wheel hop ~11 Hz, steering column, tire carcass), where |1 + h lambda| is close to '
+                     '1, let its amplitude error accumulate (not isolated further here). The paper gives plots, not '
+                     'error numbers, so this comparison is qualitative.')
     t2 = R.get('table2')
     if t2:
         e_eu = [_err(t2, 'euler', h) for h in (0.001, 0.002, 0.004)]

@@ -118,7 +118,8 @@ axles:
 steering:
   # rack gain d(mean road-wheel angle)/d(rack travel) = 7.69 rad/m at centre (exact kinematics,
   # steer_for_rack; rack +y steers the wheels RIGHT in this rear-steer layout) ->
-  # pinion_radius = 1 / (16 * 7.69) = 0.00812 m/rad for a 16:1 overall ratio
+  # pinion_radius = 1 / (16 * 7.69) = 0.00812 m/rad: 16:1 in kingpin rotation; measured as the
+  # road-wheel heading in the ground plane the ratio is 16.4:1 (cos of the kingpin inclination)
   pinion_radius: 0.00812        # rack travel per pinion radian, m/rad
   pinion_inertia: 0.03          # pinion + column + steering wheel, kg m^2
   rack_mass: 2.5                # kg

@@ -40,6 +40,8 @@ $(STAMP): setup.py setup.cfg pyproject.toml package.xml | $(PY)
 	@$(MAKE) --no-print-directory sysdeps
 	$(PY) -m pip install -q --upgrade 'setuptools>=70.1' wheel
 	$(PY) -m pip install -q -e '.[$(EXTRAS)]'
+	@echo "compiling the model kernels (numba cache, once)"
+	@$(PY) -c "from vehicle_sim.model import VehicleModel; VehicleModel('sedan_macpherson').step()"
 	@touch $@
 
 demo: setup

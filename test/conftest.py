@@ -78,3 +78,15 @@ def ros_context():
     finally:
         if context.ok():
             rclpy.shutdown(context=context)
+
+
+@pytest.fixture(scope='session', autouse=True)
+def compiled_model_cache():
+    """Compile (or load from numba's on-disk cache) the model kernels once, before any test
+    starts a node or a subprocess with a deadline: a cold compile takes ~30 s, a warm load ~1 s."""
+    try:
+        from vehicle_sim.model import VehicleModel
+        VehicleModel('sedan_macpherson').step()
+    except Exception:   # the model's own tests report real problems
+        pass
+    yield

@@ -147,12 +147,12 @@ def _parse_convention(channel, value):
 
 
 # -- input resolution ------------------------------------------------------------------------
-def _resolve_commands(job, bag):
+def _resolve_commands(job, bag, node_convention=None):
     """[(handler key, topic)], CommandInputs convention name, description per channel."""
     from vehicle_sim.recording.topics import resolve
     ns = job.namespace
     conventions = {ch: _parse_convention(ch, v) for ch, v in job.conventions.items()}
-    node_convention = str(job.command_convention or '')
+    node_convention = str(node_convention or '')   # the node's input_convention, if known
     if node_convention == 'joy' and not (set(job.maps) & set(CHANNELS)):
         conventions.setdefault('joy', 'joy')
     elif node_convention.endswith('normalized'):
@@ -348,7 +348,8 @@ def _read_bag(job, entry):
         if use_applied:
             command_plan, convention, wanted = [], None, [applied_topic]
         else:
-            command_plan, convention = _resolve_commands(job, bag)
+            command_plan, convention = _resolve_commands(
+                job, bag, job.command_convention or meta.get('input_convention'))
             wanted = [topic for _, topic, _ in command_plan]
         references = {key: resolve(output_topic(key).name, ns) for key in REFERENCE_KEYS}
         references = {k: t for k, t in references.items() if t in bag.topics}

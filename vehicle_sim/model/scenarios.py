@@ -49,7 +49,8 @@ class Scenario:
 
 
 # ---------------------------------------------------------------------- drivers
-def _cruise_driver(speed):
+def cruise_driver(speed):
+    """Driver factory: straight ahead, PI cruise control at ``speed`` m/s."""
     def make(model):
         pi = SpeedController(speed)
 
@@ -96,11 +97,11 @@ def make_scenario(name: str, steering_wheel_angle: float | None = None, **kw) ->
     if name == "bump":
         return Scenario("bump", "paper section 4: 40 km/h, circular bump 0.5 m wide 0.05 m high 10 m ahead",
                         {"type": "bump", "start": 10.0, "width": 0.5, "height": 0.05},
-                        40.0 * KMH, 2.5, _cruise_driver(40.0 * KMH))
+                        40.0 * KMH, 2.5, cruise_driver(40.0 * KMH))
     if name == "bump-large":
         return Scenario("bump-large", "paper section 5: 36 km/h for 2.5 s, bump 1 m wide 0.15 m high 3 m ahead",
                         {"type": "bump", "start": 3.0, "width": 1.0, "height": 0.15},
-                        36.0 * KMH, 2.5, _cruise_driver(36.0 * KMH))
+                        36.0 * KMH, 2.5, cruise_driver(36.0 * KMH))
     if name == "step-steer":
         angle = steering_wheel_angle if steering_wheel_angle is not None else kw.get("angle")
         return Scenario("step-steer", "paper section 5: 80 km/h, 1 s straight, 200 deg/s ramp to the "

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..model import VehicleModel, load_vehicle_config
 from ..model.road import CircularBumpRoad
-from ..model.scenarios import KMH, Scenario, iso7401_metrics, run_scenario
+from ..model.scenarios import KMH, Scenario, cruise_driver, iso7401_metrics, run_scenario
 from . import paper
 from . import references as refs
 from .absolute import AbsoluteVehicle, Driver
@@ -179,7 +179,7 @@ def check_ride(cfg, ref, speed=1.0, rear=True, log=print) -> dict:
     t_rear_clear = t_front_clear + L / speed
     duration = t_rear_clear + 2.2 if rear else t_rear_reach
     sc = Scenario('ride-decay', 'free decay after a 1 cm bump at 1 m/s', road, speed, duration,
-                  _cruise(speed))
+                  cruise_driver(speed))
     res = run_scenario(sc, c, 'ab2', 0.002)
     if res.diverged:
         return {'diverged': res.diverged, 'quarter_car': qc}
@@ -223,19 +223,6 @@ def check_ride(cfg, ref, speed=1.0, rear=True, log=print) -> dict:
     out['_t'] = t
     out['_zf'], out['_zr'] = zf, zr
     return out
-
-
-def _cruise(speed):
-    from ..model.scenarios import SpeedController
-
-    def make(model):
-        pi = SpeedController(speed)
-
-        def drive(t, out, h):
-            th, br = pi(float(out.velocity[0]), h)
-            return 0.0, th, br
-        return drive
-    return make
 
 
 def check_understeer(cfg, ref, bicycle: dict, sw_max=1.0, duration=20.0, log=print) -> dict:

@@ -32,7 +32,7 @@
     joy_brake_range: [1.0, -1.0]
     joy_deadband: 0.0
     joy_deadman_button: -1         # -1 = no deadman
-    max_catchup_steps: 5
+    max_catchup_steps: 50
     spin_margin: 0.0003            # s
     realtime_priority: 0           # SCHED_FIFO priority of the stepping thread; 0 = off (read-only)
     pose_variance: 1.0e-9

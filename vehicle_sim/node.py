@@ -245,7 +245,7 @@ class VehicleSimNode(Node):
         d('joy_brake_range', [1.0, -1.0], 'Joy brake axis [value released, value fully pressed]', True)
         d('joy_deadband', 0.0, 'Joy normalized steering deadband', True, frange=(0.0, 0.99))
         d('joy_deadman_button', -1, 'Joy button that must be held (-1 = none)', True, irange=(-1, 64))
-        d('max_catchup_steps', 5, 'max model steps run in one tick when behind (more are dropped '
+        d('max_catchup_steps', 50, 'max model steps run in one tick when behind (100 ms at 2 ms; more are dropped '
           'and counted)', irange=(1, 100))
         d('spin_margin', 0.0003, 'the stepping thread sleeps until this long before a deadline, '
           'then spins, s (jitter vs CPU)', frange=(0.0, 0.002))

@@ -26,6 +26,7 @@ Nothing here knows about ROS.
 from __future__ import annotations
 
 import json
+import math
 import os
 
 import numpy as np
@@ -162,6 +163,10 @@ class VehicleModel:
         self.outputs = ModelOutputs()
         self._inputs = np.zeros(3)       # steering wheel angle, throttle, brake (in force)
         self._inputs_eval = np.full(3, np.nan)
+        self._inputs_t = (0.0, 0.0, 0.0)      # the same values as Python floats
+        self._inputs_version = 0              # bumped by every change of the inputs
+        self._eval_version = -1               # the version f(x_n) was evaluated with
+        self._lock = float(self.steering.steering_wheel_lock)
         self.jit = False
         self._fast = None
         if jit is not False:
@@ -299,13 +304,16 @@ class VehicleModel:
 
     def set_inputs(self, steering_wheel_angle: float, throttle: float, brake: float) -> None:
         """Driver inputs in force from the next step on (clamped to the physical range)."""
-        lock = float(self.steering.steering_wheel_lock)
-        sw = float(steering_wheel_angle)
-        th = float(throttle)
-        br = float(brake)
-        self._inputs[0] = min(lock, max(-lock, sw)) if np.isfinite(sw) else self._inputs[0]
-        self._inputs[1] = min(1.0, max(0.0, th)) if np.isfinite(th) else self._inputs[1]
-        self._inputs[2] = min(1.0, max(0.0, br)) if np.isfinite(br) else self._inputs[2]
+        lock = self._lock
+        old = self._inputs_t
+        sw, th, br = float(steering_wheel_angle), float(throttle), float(brake)
+        new = (min(lock, max(-lock, sw)) if math.isfinite(sw) else old[0],
+               min(1.0, max(0.0, th)) if math.isfinite(th) else old[1],
+               min(1.0, max(0.0, br)) if math.isfinite(br) else old[2])
+        if new != old:
+            self._inputs_t = new
+            self._inputs[:] = new
+            self._inputs_version += 1
 
     @property
     def inputs(self):
@@ -336,9 +344,12 @@ class VehicleModel:
         # the first update() picks the gear for the initial speed: do it now, so that the
         # outputs at t = 0 already show the torque of that gear
         self.powertrain.update(x[self._spin_rate_slice], self.step_size)
-        self._inputs[:] = (0.0, 0.0, 0.0 if V > 0.0 else 0.0)
+        self._inputs_t = (0.0, 0.0, 0.0)
+        self._inputs[:] = self._inputs_t
         self._integ.start(x)
         self._inputs_eval[:] = self._inputs
+        self._inputs_version += 1
+        self._eval_version = self._inputs_version
         self._update_outputs()
 
     def step(self) -> None:
@@ -347,10 +358,10 @@ class VehicleModel:
         pt = self.powertrain
         gear = pt.gear_index
         pt.update(x[self._spin_rate_slice], self.step_size)
-        u, ue = self._inputs, self._inputs_eval
-        if u[0] != ue[0] or u[1] != ue[1] or u[2] != ue[2] or pt.gear_index != gear:
+        if self._inputs_version != self._eval_version or pt.gear_index != gear:
             # inputs or the gear changed: f(x_n) must see what is in force during this step
-            ue[:] = u
+            self._inputs_eval[:] = self._inputs
+            self._eval_version = self._inputs_version
             self._integ.refresh(x)
         backup = self._backup
         backup[:] = x

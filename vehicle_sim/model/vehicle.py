@@ -192,6 +192,7 @@ class VehicleModel:
                 self._update_outputs = tail.update_outputs
                 self._check_state = tail.check_state
         self._backup = np.zeros(self.L.n)
+        self._spin_rate_view = self._x[self._spin_rate_slice]     # the state never reallocates
         self.reset()
 
     # ------------------------------------------------------------------ construction
@@ -357,7 +358,7 @@ class VehicleModel:
         x = self._x
         pt = self.powertrain
         gear = pt.gear_index
-        pt.update(x[self._spin_rate_slice], self.step_size)
+        pt.update(self._spin_rate_view, self.step_size)
         if self._inputs_version != self._eval_version or pt.gear_index != gear:
             # inputs or the gear changed: f(x_n) must see what is in force during this step
             self._inputs_eval[:] = self._inputs

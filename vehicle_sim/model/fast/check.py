@@ -101,13 +101,20 @@ def compare(model, fast, samples, rtol=RTOL):
                 fast.invalidate()                     # the numpy call wrote the shared buffers
             fast(x, got)
             cap_got = _captures(model)
-            tag = f"sample {j} (inputs {tuple(round(float(v), 3) for v in inputs)}, gear {gear + 1}): "
-            problems += [tag + p for p in _mismatches("xdot", ref, got, rtol, labels)]
-            for k in cap_ref:
-                problems += [tag + p for p in _mismatches(k, cap_ref[k], cap_got[k], rtol)]
+            problems += _sample_mismatches(f"sample {j}", inputs, gear, ref, got, cap_ref, cap_got,
+                                           rtol, labels)
     finally:
         model._inputs[:] = saved[0]
         model.powertrain.gear_index = saved[1]
+    return problems
+
+
+def _sample_mismatches(name, inputs, gear, ref, got, cap_ref, cap_got, rtol, labels):
+    """Mismatch lines of one sample: the state derivative and every captured buffer."""
+    tag = f"{name} (inputs {tuple(round(float(v), 3) for v in inputs)}, gear {gear + 1}): "
+    problems = [tag + p for p in _mismatches("xdot", ref, got, rtol, labels)]
+    for k in cap_ref:
+        problems += [tag + p for p in _mismatches(k, cap_ref[k], cap_got[k], rtol)]
     return problems
 
 
@@ -138,10 +145,8 @@ def compare_reuse(model, fast, samples, rtol=RTOL):
             with np.errstate(all="ignore"):
                 type(model)._derivative(model, x, ref)
             cap_ref = _captures(model)
-            tag = f"reuse sample {j} (inputs {tuple(round(float(v), 3) for v in inputs)}, gear {gear + 1}): "
-            problems += [tag + p for p in _mismatches("xdot", ref, got, rtol, labels)]
-            for k in cap_ref:
-                problems += [tag + p for p in _mismatches(k, cap_ref[k], cap_got[k], rtol)]
+            problems += _sample_mismatches(f"reuse sample {j}", inputs, gear, ref, got, cap_ref, cap_got,
+                                           rtol, labels)
     finally:
         model._inputs[:] = saved[0]
         model.powertrain.gear_index = saved[1]

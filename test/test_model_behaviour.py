@@ -79,7 +79,7 @@ def test_mirrored_steering_gives_mirrored_response():
     left, right = _run_steer(0.5), _run_steer(-0.5)
     assert left[-1, 3] > 0.05            # + steering wheel = left = + yaw rate (REP-103)
     assert left[-1, 4] > 0.5             # lateral acceleration to the left
-    assert left[-1, 1] > 0.0 or True
+    assert left[-1, 1] > 0.0             # body rolls outward: right side down = + roll (ISO 8855)
     scale = np.abs(left).max(axis=0)
     assert np.allclose(left, -right, atol=1e-6 * scale.max() + 1e-9), np.abs(left + right).max(axis=0)
 

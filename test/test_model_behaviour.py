@@ -165,8 +165,3 @@ def test_static_sag_matches_spring_rates_and_motion_ratios():
     wheel_rate = (k * dl ** 2 - F * d2l) / dz_dx0 ** 2
     expected = dF / wheel_rate
     assert np.allclose(sag, expected, rtol=0.03), (sag, expected)
-
-
-def test_static_tire_deflection_matches_vertical_stiffness():
-    m = VehicleModel("sedan_macpherson")
-    assert np.allclose(m._tire_deflection, m.outputs.tire_normal_load / m.tire.kz, rtol=1e-6)

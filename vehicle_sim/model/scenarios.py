@@ -76,14 +76,11 @@ def _step_steer_driver(speed, angle, t_start=1.0, rate=math.radians(200.0)):
 
 def _launch_and_stop_driver(top_speed=60.0 * KMH, brake_pedal=0.6):
     def make(model):
-        state = {"phase": "launch", "t_stop": None}
+        state = {"phase": "launch"}
 
         def drive(t, out, h):
-            vx = float(out.velocity[0])
-            if state["phase"] == "launch" and vx >= top_speed:
+            if state["phase"] == "launch" and float(out.velocity[0]) >= top_speed:
                 state["phase"] = "brake"
-            if state["phase"] == "brake" and abs(vx) < 0.05 and state["t_stop"] is None:
-                state["t_stop"] = t
             if state["phase"] == "launch":
                 return 0.0, 1.0, 0.0
             return 0.0, 0.0, brake_pedal
@@ -212,13 +209,18 @@ def scenario_metrics(scenario: Scenario, res: RunResult, model: VehicleModel) ->
         vx = s["vx"]
         reach = np.nonzero(vx >= 60.0 * KMH)[0]
         m["time_to_60_kmh"] = float(t[reach[0]]) if len(reach) else None
-        stopped = np.nonzero((t > (t[reach[0]] if len(reach) else 0.0)) & (np.abs(vx) < 0.05))[0]
+        # stopped: below 1 mm/s after reaching 60 km/h
+        stopped = np.nonzero((t > (t[reach[0]] if len(reach) else 0.0)) & (np.abs(vx) < 1e-3))[0]
         if len(stopped):
             i0 = stopped[0]
             m["stop_time"] = float(t[i0])
             m["stopping_distance"] = float(s["x"][i0] - s["x"][reach[0]]) if len(reach) else None
             m["final_speed"] = float(abs(vx[-1]))
-            m["drift_after_stop"] = float(abs(s["x"][-1] - s["x"][i0]))
+            # a wheel-locked stop rocks back on the tire carcass (~mu Fz / k): travel after the
+            # first standstill; creep is what still moves over the last 3 s
+            m["travel_after_stop"] = float(abs(s["x"][-1] - s["x"][i0]))
+            last = t >= t[-1] - 3.0
+            m["drift_last_3s"] = float(abs(s["x"][-1] - s["x"][last][0]))
     return m
 
 

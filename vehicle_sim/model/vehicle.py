@@ -770,6 +770,5 @@ class VehicleModel:
         self._derivative(x, f)
         self._static_residual = float(np.abs(f[acc_idx]).max())
         self._rolling_radius_static = float(np.mean(self._last_rolling_radius))
-        self._static_loads = self.last["fz"].copy()
         self._inputs[:] = 0.0
         return x.copy()

@@ -32,9 +32,10 @@
     joy_brake_range: [1.0, -1.0]
     joy_deadband: 0.0
     joy_deadman_button: -1         # -1 = no deadman
-    max_catchup_steps: 50
+    max_catchup_steps: 250          # 0.5 s at 2 ms
     spin_margin: 0.0003            # s
     realtime_priority: 0           # SCHED_FIFO priority of the stepping thread; 0 = off (read-only)
+    sched_slice: 0.0001            # EEVDF slice of the stepping thread, s; 0 = kernel default (read-only)
     pose_variance: 1.0e-9
     twist_variance: 1.0e-9
     imu_variance: 1.0e-9

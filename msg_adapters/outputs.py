@@ -242,9 +242,9 @@ def serialize(msg):
 
 
 def serialize_raw(msg):
-    """rclpy's own CDR bytes (fast; padding bytes unspecified): for publishing, and for an
-    AsyncBagWriter topic added with canonicalize=True, which canonicalises off the
-    real-time thread."""
+    """rclpy's own CDR bytes (fast; padding bytes unspecified): for publishing, and for a
+    ProcessBagWriter topic added with canonicalize=True, which canonicalises in the writer
+    process."""
     return serialize_message(msg)
 
 

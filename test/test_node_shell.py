@@ -56,6 +56,18 @@ def test_parameters_describe_themselves_and_validate(sim):
     assert min(b - a for a, b in zip(stamps, stamps[1:])) == 20_000_000   # sim-time stamps, 50 Hz
 
 
+def test_stepping_thread_asks_for_a_short_scheduler_slice(sim):
+    from pathlib import Path
+    sched = Path(f'/proc/self/task/{sim.node._thread.native_id}/sched').read_text()
+    fields = {line.split(':')[0].strip(): line.split(':')[-1].strip() for line in sched.splitlines()
+              if ':' in line}
+    if 'se.slice' not in fields:
+        pytest.skip('no EEVDF slices on this kernel')
+    assert int(fields['se.slice']) == round(sim.node.get_parameter('sched_slice').value * 1e9)
+    # the executor never waits on the command subscriptions: the stepping thread takes them
+    assert all(not sub.callback_group.can_execute(sub) for sub, _ in sim.node._subs)
+
+
 def test_commands_are_applied_and_recorded_per_step(sim):
     sim.drive(0.4, steering=1.6, throttle=0.5)
     ai = sim.last['applied_inputs']

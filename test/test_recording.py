@@ -1,4 +1,5 @@
-"""rosbag2 MCAP writer: readers open it, output is deterministic, SIGKILL loses <= ~1 s."""
+"""rosbag2 MCAP writer and the recorder process: readers open the bags, output is deterministic,
+a SIGKILL of the recording process loses nothing pumped, killing the writer too loses <= ~0.5 s."""
 import os
 import signal
 import subprocess
@@ -16,7 +17,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from vehicle_sim.recording import topics
-from vehicle_sim.recording.writer import AsyncBagWriter, BagWriter, is_complete, repair
+from vehicle_sim.recording.process_writer import ProcessBagWriter
+from vehicle_sim.recording.writer import BagWriter, is_complete, repair
 
 ROOT = Path(__file__).resolve().parent.parent
 TS = get_typestore(Stores.ROS2_JAZZY)
@@ -74,23 +76,41 @@ def test_same_messages_give_identical_bytes(tmp_path):
         assert (tmp_path / 'a/bag' / name).read_bytes() == (tmp_path / 'b/bag' / name).read_bytes()
 
 
-def test_async_writer_same_bytes_as_sync(tmp_path):
-    # chunking follows message time (flush every 0.1 s of it), not the thread's timing
+def test_process_writer_same_bytes_as_sync(tmp_path):
+    # chunking follows message time (flush every 0.1 s of it), not the child's timing
     _write_sample(tmp_path / 's' / 'bag', flush_every_ns=100_000_000)
-    w = _write_sample(tmp_path / 'a' / 'bag', cls=AsyncBagWriter, flush_period=0.1, poll_period=0.001)
-    assert w.dropped == 0 and w.written == 400
-    assert (tmp_path / 'a/bag/bag_0.mcap').read_bytes() == (tmp_path / 's/bag/bag_0.mcap').read_bytes()
+    w = _write_sample(tmp_path / 'a' / 'bag', cls=ProcessBagWriter, flush_period=0.1)
+    assert w.dropped == 0 and w.written == 400 and w.error is None
+    assert w.topic_counts() == {'/vehicle/cmd/steering': 200, '/vehicle/applied_inputs': 200}
+    for name in ('bag_0.mcap', 'metadata.yaml'):
+        assert (tmp_path / 'a/bag' / name).read_bytes() == (tmp_path / 's/bag' / name).read_bytes()
 
 
-def test_async_writer_drops_instead_of_blocking(tmp_path):
-    w = AsyncBagWriter(tmp_path / 'q', max_queue=10, poll_period=5.0)
+def test_process_writer_drops_instead_of_blocking(tmp_path):
+    w = ProcessBagWriter(tmp_path / 'q', max_buffer=1000)
     h = w.add_topic('/x', 'std_msgs/msg/Float64')
+    w.pump()
+    data = _float64(1.0)                 # 12 bytes + 15 framing: the 38th message overflows
     t0 = time.perf_counter()
-    results = [w.write(h, k, _float64(1.0)) for k in range(1000)]
+    results = [w.write(h, k, data) for k in range(1000)]
     assert time.perf_counter() - t0 < 0.5
-    assert results.count(True) == 10 and w.dropped == 990
+    accepted = results.count(True)
+    assert accepted == 1000 // (len(data) + 15) + 1 and w.dropped == 1000 - accepted
+    assert w.pump() == 0 and w.write(h, 1000, data)      # room again once pumped
     w.close()
-    assert w.written == 10 and is_complete(tmp_path / 'q/q_0.mcap')
+    assert w.written == accepted + 1 and w.error is None and is_complete(tmp_path / 'q/q_0.mcap')
+
+
+def test_process_writer_reports_bad_paths_and_types(tmp_path):
+    (tmp_path / 'x').mkdir()
+    (tmp_path / 'x' / 'file').write_text('keep')
+    with pytest.raises(FileExistsError):
+        ProcessBagWriter(tmp_path / 'x')
+    w = ProcessBagWriter(tmp_path / 'y')
+    with pytest.raises(ValueError, match='unknown message type'):
+        w.add_topic('/x', 'no_pkg/msg/Nothing')
+    w.close()
+    assert w.error is None and is_complete(tmp_path / 'y/y_0.mcap')
 
 
 def test_refuses_existing_nonempty_directory(tmp_path):
@@ -111,16 +131,18 @@ KILL_SCRIPT = textwrap.dedent('''
     import sys, time
     sys.path.insert(0, {root!r})
     from rosbags.typesys import Stores, get_typestore
-    from vehicle_sim.recording.writer import AsyncBagWriter
+    from vehicle_sim.recording.process_writer import ProcessBagWriter
     ts = get_typestore(Stores.ROS2_JAZZY)
-    w = AsyncBagWriter(sys.argv[1], flush_period=0.2)
+    w = ProcessBagWriter(sys.argv[1], flush_period=0.2)
     h = w.add_topic('/vehicle/cmd/throttle', 'std_msgs/msg/Float64')
+    print(w._proc.pid, flush=True)
     k = 0
     t_next = time.monotonic()
     while True:
         w.write(h, k * 2_000_000, ts.serialize_cdr(ts.types['std_msgs/msg/Float64'](data=float(k)),
                                                    'std_msgs/msg/Float64'))
         k += 1
+        w.pump()
         if k % 100 == 0:
             print(k, flush=True)
         t_next += 0.002
@@ -128,17 +150,65 @@ KILL_SCRIPT = textwrap.dedent('''
 ''')
 
 
-def test_sigkill_leaves_readable_bag_and_repair_completes_it(tmp_path):
-    bag = tmp_path / 'killed'
+def _start_killable(bag):
+    """The KILL_SCRIPT process (writes 500 Hz); returns (process, writer pid)."""
     proc = subprocess.Popen([sys.executable, '-c', KILL_SCRIPT.format(root=str(ROOT)), str(bag)],
                             stdout=subprocess.PIPE, text=True)
+    return proc, int(proc.stdout.readline())
+
+
+def _wait_written(proc, n):
     written = 0
+    for line in proc.stdout:
+        written = int(line)
+        if written >= n:
+            break
+    return written
+
+
+def _values(bag):
+    with AnyReader([bag], default_typestore=TS) as reader:
+        return [reader.deserialize(raw, c.msgtype).data for c, t, raw in reader.messages()]
+
+
+def test_sigkill_of_the_recording_process_loses_nothing_pumped(tmp_path):
+    bag = tmp_path / 'killed'
+    proc, writer_pid = _start_killable(bag)
     try:
-        for line in proc.stdout:          # ~1.5 s of 500 Hz messages
-            written = int(line)
-            if written >= 700:
-                break
+        written = _wait_written(proc, 700)           # ~1.4 s of 500 Hz messages
     finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    deadline = time.monotonic() + 20.0               # the writer sees EOF and finishes the bag
+    while time.monotonic() < deadline and not is_complete(bag / 'killed_0.mcap'):
+        time.sleep(0.05)
+    assert is_complete(bag / 'killed_0.mcap')
+    values = _values(bag)
+    assert len(values) >= written and values == [float(k) for k in range(len(values))]
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['message_count'] == len(values)
+    assert _exited(writer_pid)                       # and it is gone (or a zombie)
+
+
+def _exited(pid, timeout=5.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            if Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] in 'ZX':
+                return True
+        except (OSError, IndexError):
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_sigkill_of_both_leaves_readable_bag_and_repair_completes_it(tmp_path):
+    bag = tmp_path / 'killed'
+    proc, writer_pid = _start_killable(bag)
+    try:
+        written = _wait_written(proc, 700)
+    finally:
+        os.kill(writer_pid, signal.SIGKILL)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
     mcap_file = bag / 'killed_0.mcap'
@@ -156,8 +226,7 @@ def test_sigkill_leaves_readable_bag_and_repair_completes_it(tmp_path):
     assert seen == sorted(seen)
     kept = repair(bag)
     assert kept == len(seen) and is_complete(mcap_file)
-    with AnyReader([bag], default_typestore=TS) as reader:
-        values = [reader.deserialize(raw, c.msgtype).data for c, t, raw in reader.messages()]
+    values = _values(bag)
     assert values == [float(k) for k in range(len(values))]
     assert repair(bag) == kept          # a complete bag is left alone
 

@@ -105,6 +105,8 @@ def add_arguments(parser):
     parser.add_argument('--out', default=None,
                         help='directory for the bag, node log and report (default: a temp dir)')
     parser.add_argument('--json', action='store_true', help='print the report as JSON')
+    parser.add_argument('--no-record', action='store_true',
+                        help='run the node without recording (to see what recording costs)')
     parser.add_argument('--realtime-priority', type=int, default=0,
                         help='SCHED_FIFO priority for the node\'s stepping thread (0 = off)')
 
@@ -125,7 +127,8 @@ def run(args):
     out_dir.mkdir(parents=True, exist_ok=True)
     bag = out_dir / 'bag'
     report_path = out_dir / 'node_timing.json'
-    node = NodeProcess({'vehicle': args.vehicle, 'record': str(bag), 'publish_clock': True,
+    node = NodeProcess({'vehicle': args.vehicle, 'record': '""' if args.no_record else str(bag),
+                        'publish_clock': True,
                         'timing_report': str(report_path), 'command_timeout': 1.0,
                         'realtime_priority': args.realtime_priority},
                        log_path=out_dir / 'node.log')
@@ -212,7 +215,7 @@ def format_report(r):
         rec = t.get('recording', {})
         if rec:
             lines.append(f"  recording {rec['written']} messages, {rec['dropped']} dropped, "
-                         f"max queue {rec['max_queue_seen']}")
+                         f"writer backlog max {rec['max_buffer_seen'] / 1024:.0f} KiB")
     share = r.get('node_cpu_share')
     lines.append(f"  node CPU share {share * 100:.0f} % of one core" if share is not None
                  else '  node CPU share n/a')

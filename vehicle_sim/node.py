@@ -1,15 +1,20 @@
 """vehicle_sim_node: the rclpy shell around VehicleModel (SPEC section 4; docs/NODE.md).
 
-Threads:
-- the rclpy executor (main thread): command subscriptions (raw, so the bytes are recorded as
-  received), services, parameter callbacks, the 1 Hz diagnostics timer;
-- the stepping thread (`Stepper`): one model step per `step_size` of wall clock on absolute
-  deadlines (sleep to deadline - spin_margin, then spin), bounded catch-up, publishing of the
-  outputs from the same thread right after the step that produced them;
-- the bag writer thread (recording.writer.AsyncBagWriter), so the stepping never waits on disk.
-Why a thread and not an rclpy timer: measured on this machine (2 cores, shared), 12 s at
-500 Hz: rclpy wall timer p99 period error 0.28-0.39 ms and a few ticks lost per 6000; the
-deadline thread p99 0.006-0.02 ms and no lost ticks, for ~+8 % of a core (spinning).
+Threads and processes:
+- the stepping thread: the only thread with per-tick Python work. One model step per
+  `step_size` of wall clock on absolute deadlines (sleep to deadline - spin_margin, then
+  spin), bounded catch-up; at each tick it takes the waiting command messages (raw, so the
+  bytes are recorded as received) straight from the subscriptions, steps, publishes what is
+  due and hands the recording to the writer process; once a second, in the slack before the
+  next deadline, it publishes /diagnostics and runs the garbage collector;
+- the rclpy executor (main thread): services and parameter callbacks only (the command
+  subscriptions sit in a callback group the executor never waits on, so it stays asleep);
+- the bag writer process (recording.process_writer), so the stepping never waits on disk
+  and never competes for the GIL with the bag encoding.
+Why: measured with `vehicle-sim bench --live` (docs/PERFORMANCE.md): every other Python
+thread that wakes while the stepping thread sleeps can hold the GIL when a deadline comes;
+with the commands in the executor and a writer thread ~7-9 % of ticks started > 0.2 ms late.
+An rclpy wall timer was worse still (p99 0.28-0.39 ms with no load, lost ticks).
 
 Simulation time = total steps * step_size, exactly (integer nanoseconds). It never runs
 backwards: ~/reset returns the vehicle to its initial state but stamps keep increasing.
@@ -27,6 +32,7 @@ import numpy as np
 import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
+from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -75,6 +81,19 @@ def load_factory(spec):
     return getattr(module, func)
 
 
+class PolledCallbackGroup(CallbackGroup):
+    """Entities no executor waits on or runs: the stepping thread takes their messages."""
+
+    def can_execute(self, entity):
+        return False
+
+    def beginning_execution(self, entity):
+        return False
+
+    def ending_execution(self, entity):
+        pass
+
+
 class TickStats:
     """Per-tick timing samples in preallocated ring buffers (seconds)."""
 
@@ -83,14 +102,23 @@ class TickStats:
         self.period = np.zeros(capacity)     # tick start - previous tick start
         self.late = np.zeros(capacity)       # tick start - its deadline
         self.work = np.zeros(capacity)       # time spent stepping + publishing in the tick
+        self.at = np.zeros(capacity)         # tick start since the stepping began
         self.n = 0
 
-    def add(self, period, late, work):
+    def add(self, period, late, work, at):
         i = self.n % self.capacity
         self.period[i] = period
         self.late[i] = late
         self.work[i] = work
+        self.at[i] = at
         self.n += 1
+
+    def save(self, path):
+        """All retained samples as .npz (period, late, work, at), for timing analysis."""
+        start = max(0, self.n - self.capacity)
+        idx = np.arange(start, self.n) % self.capacity
+        np.savez_compressed(path, period=self.period[idx], late=self.late[idx],
+                            work=self.work[idx], at=self.at[idx])
 
     def since(self, start):
         """Arrays (period, late, work) for ticks start..n-1 (at most `capacity`)."""
@@ -148,6 +176,7 @@ class VehicleSimNode(Node):
         self._paused_wall = 0.0
         self._paused_since = None
         self._steps_run = 0                   # steps executed while running (drift reference)
+        self._last_tick = None                # wall time of the latest tick (its steps done)
         self._diag_prev = None
 
         # -- publishers (reliable, volatile; see recording.topics) --
@@ -160,8 +189,8 @@ class VehicleSimNode(Node):
         self.recorder = None
         self._rec = {}
         if p['record']:
-            from vehicle_sim.recording.writer import AsyncBagWriter
-            self.recorder = AsyncBagWriter(os.path.expanduser(p['record']))
+            from vehicle_sim.recording.process_writer import ProcessBagWriter
+            self.recorder = ProcessBagWriter(os.path.expanduser(p['record']))
             # the run setup, so `vehicle-sim replay` rebuilds the same plant (see run.py)
             for key, value in (('vehicle', p['vehicle']), ('integrator', p['integrator']),
                                ('step', repr(self.step_size)),
@@ -173,25 +202,26 @@ class VehicleSimNode(Node):
             for spec in tp.command_topics(p['input_convention']):       # as received
                 self._rec[spec.key] = self.recorder.add_topic(
                     self.resolve_topic_name(spec.name), spec.type_name, [tp.QOS_RECORDED])
-            for spec in tp.OUTPUT_TOPICS:        # canonical CDR, encoded in the writer thread
+            for spec in tp.OUTPUT_TOPICS:        # canonical CDR, encoded in the writer process
                 self._rec[spec.key] = self.recorder.add_topic(
                     self.resolve_topic_name(spec.name), spec.type_name, [tp.QOS_RECORDED],
                     canonicalize=True)
 
-        # -- command subscriptions: raw bytes (recorded as received), best effort depth 10 --
+        # -- command subscriptions: raw bytes (recorded as received), best effort depth 10,
+        #    polled by the stepping thread (PolledCallbackGroup) --
         self._subs = []
+        polled = PolledCallbackGroup()
         for spec in tp.command_topics(p['input_convention']):
             cls = mo.message_class(spec.type_name)
             channel = spec.key[len('cmd_'):]
-            handler = self.inputs.handler(spec.key)
-            self._subs.append(self.create_subscription(
-                cls, spec.name, self._make_command_callback(spec.key, channel, cls, handler),
-                tp.qos_profile(spec.qos), raw=True))
+            callback = self._make_command_callback(spec.key, channel, cls, self.inputs.handler(spec.key))
+            sub = self.create_subscription(cls, spec.name, callback, tp.qos_profile(spec.qos),
+                                           raw=True, callback_group=polled)
+            self._subs.append((sub, callback))
 
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/pause', self._on_pause)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
 
         self._stop = threading.Event()
         self._reset_request = threading.Event()
@@ -245,13 +275,16 @@ class VehicleSimNode(Node):
         d('joy_brake_range', [1.0, -1.0], 'Joy brake axis [value released, value fully pressed]', True)
         d('joy_deadband', 0.0, 'Joy normalized steering deadband', True, frange=(0.0, 0.99))
         d('joy_deadman_button', -1, 'Joy button that must be held (-1 = none)', True, irange=(-1, 64))
-        d('max_catchup_steps', 50, 'max model steps run in one tick when behind (100 ms at 2 ms; more are dropped '
-          'and counted)', irange=(1, 100))
+        d('max_catchup_steps', 250, 'max model steps run in one tick when behind (0.5 s at 2 ms; more '
+          'are dropped and counted)', irange=(1, 5000))
         d('spin_margin', 0.0003, 'the stepping thread sleeps until this long before a deadline, '
           'then spins, s (jitter vs CPU)', frange=(0.0, 0.002))
         d('realtime_priority', 0, 'SCHED_FIFO priority for the stepping thread (1..98; 0 = normal '
           'scheduling). Needs CAP_SYS_NICE / rtprio limits; refused -> warning, normal scheduling',
           True, irange=(0, 98))
+        d('sched_slice', 0.0001, 'EEVDF slice requested for the stepping thread under normal '
+          'scheduling, s (Linux >= 6.12, no privileges; short = preempts busy threads on wake-up; '
+          '0 = kernel default)', True, frange=(0.0, 0.1))
         d('pose_variance', 1e-9, 'odom pose covariance diagonal (exact state; not zero so EKFs can '
           'invert it)', True, frange=(0.0, 1e6))
         d('twist_variance', 1e-9, 'odom twist covariance diagonal', True, frange=(0.0, 1e6))
@@ -413,27 +446,37 @@ class VehicleSimNode(Node):
         self._thread = threading.Thread(target=self._run, name='vehicle_sim-stepper', daemon=True)
         self._thread.start()
 
-    def _set_realtime_priority(self):
+    def _set_scheduling(self):
+        """Scheduling of the stepping thread: 1 us timer slack (its sleeps end on time), and
+        either SCHED_FIFO (realtime_priority > 0, needs privileges) or a short EEVDF slice
+        (sched_slice; unprivileged, Linux >= 6.12) so that it preempts a busy thread when
+        it wakes instead of waiting up to a default slice (1.5 ms on 2 cores)."""
+        from vehicle_sim import rt
         prio = int(self._params['realtime_priority'])
-        if prio <= 0:
-            return
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))   # 0 = this thread
-            self.get_logger().info(f'stepping thread: SCHED_FIFO priority {prio}')
-        except (OSError, AttributeError) as exc:
-            self.get_logger().warn(f'realtime_priority {prio} refused ({exc}); normal scheduling')
+        fair_slice = float(self._params['sched_slice'])
+        calls = [('timer slack', lambda: rt.set_timer_slack(1000))]
+        if prio > 0:
+            calls.append(('realtime_priority', lambda: rt.set_fifo(prio)))
+        elif fair_slice > 0.0:
+            calls.append(('sched_slice', lambda: rt.set_fair_slice(fair_slice)))
+        for what, call in calls:
+            try:
+                self.get_logger().info('stepping thread: ' + call())
+            except (OSError, AttributeError) as exc:
+                self.get_logger().warn(f'stepping thread: {what} refused ({exc}); normal scheduling')
 
     def _run(self):
-        self._set_realtime_priority()
+        self._set_scheduling()
         h = self.step_size
         clock = time.perf_counter
         sleep = time.sleep
         stats = self.tick_stats
+        rec = self.recorder
         self._wall_start = clock()
         deadline = self._wall_start + h
         prev_tick = None
-        next_gc = self._wall_start + 1.0
-        gc_count = 0
+        next_slack_job = self._wall_start + 1.0
+        slack_jobs = 0
         while not self._stop.is_set():
             margin = self._params['spin_margin']
             remaining = deadline - clock()
@@ -450,30 +493,54 @@ class VehicleSimNode(Node):
             if due > n:
                 self.dropped_steps += due - n
             deadline += due * h            # stay on the original time grid
-            if self._reset_request.is_set():
-                self._do_reset()
-                self._reset_request.clear()
-                self._reset_done.set()
-            if not self._paused and self._diverged is None:
-                try:
+            try:
+                self._take_commands()
+                if self._reset_request.is_set():
+                    self._do_reset()
+                    self._reset_request.clear()
+                    self._reset_done.set()
+                if not self._paused and self._diverged is None:
                     for _ in range(n):
                         if not self._step_once():
                             break
-                except Exception as exc:  # noqa: BLE001 -- e.g. publish after context shutdown
+                if rec is not None:
+                    rec.pump()
+            except Exception as exc:  # noqa: BLE001 -- e.g. publish after context shutdown
+                if not self.context.ok():
+                    break
+                self.step_errors += 1
+                self.get_logger().error(f'stepping thread: {type(exc).__name__}: {exc}',
+                                        throttle_duration_sec=2.0)
+            work = clock() - tick
+            stats.add(0.0 if prev_tick is None else tick - prev_tick, late, work, tick - self._wall_start)
+            prev_tick = self._last_tick = tick
+            # Once a second, in the slack before the next deadline (or late by a second when
+            # there is never slack): /diagnostics, then garbage collection on our terms (young
+            # generations every second, everything once a minute; a collection holds the GIL).
+            if tick >= next_slack_job and (deadline - clock() > 0.0012 or tick > next_slack_job + 1.0):
+                slack_jobs += 1
+                next_slack_job += 1.0
+                try:
+                    self._publish_diagnostics()
+                except Exception as exc:  # noqa: BLE001
                     if not self.context.ok():
                         break
-                    self.step_errors += 1
-                    self.get_logger().error(f'stepping thread: {type(exc).__name__}: {exc}',
-                                            throttle_duration_sec=2.0)
-            work = clock() - tick
-            stats.add(0.0 if prev_tick is None else tick - prev_tick, late, work)
-            prev_tick = tick
-            # Garbage collection on our terms: young generations once a second, everything once
-            # a minute, in the slack before the next deadline (a collection holds the GIL).
-            if tick >= next_gc and deadline - clock() > 0.0012:
-                gc_count += 1
-                gc.collect(2 if gc_count % 60 == 0 else 1)
-                next_gc = tick + 1.0
+                    self.get_logger().error(f'diagnostics: {type(exc).__name__}: {exc}',
+                                            throttle_duration_sec=10.0)
+                if deadline - clock() > 0.001:
+                    gc.collect(2 if slack_jobs % 60 == 0 else 1)
+
+    def _take_commands(self, limit=20):
+        """Run the command callbacks for the messages waiting (at most `limit` per topic and
+        tick: a burst cannot stall the plant; DDS keeps the newest 10)."""
+        for sub, callback in self._subs:
+            with sub.handle:
+                take = sub.handle.take_message
+                for _ in range(limit):
+                    taken = take(sub.msg_type, True)
+                    if taken is None:
+                        break
+                    callback(taken[0])
 
     def _step_once(self):
         """One model step, record applied inputs, publish what is due. False on divergence."""
@@ -561,7 +628,7 @@ class VehicleSimNode(Node):
             'overruns': int(self.overruns), 'dropped_steps': int(self.dropped_steps),
             'wall_running': wall - paused,
             'sim_running': self._steps_run * self.step_size,
-            'drift': self._steps_run * self.step_size - (wall - paused),
+            'drift': self.timing_summary_drift(),
             'cpu_time': time.process_time(),
             'wall_time': wall,
         }
@@ -639,11 +706,15 @@ class VehicleSimNode(Node):
             self.recorder.write(self._rec['diagnostics'], self.sim_time_ns, data)
 
     def timing_summary_drift(self):
-        if not self._wall_start:
+        """Simulated minus wall time since the stepping began (s, pauses excluded), taken at
+        the latest tick once its steps are done: -(its lateness) when on the time grid,
+        minus the dropped steps, minus the time the model was stopped by a divergence."""
+        tick = self._last_tick
+        if not self._wall_start or tick is None:
             return 0.0
-        now = time.perf_counter()
-        paused = self._paused_wall + ((now - self._paused_since) if self._paused_since else 0.0)
-        return self._steps_run * self.step_size - (now - self._wall_start - paused)
+        since = self._paused_since
+        paused = self._paused_wall + ((tick - since) if since is not None and tick > since else 0.0)
+        return self._steps_run * self.step_size - (tick - self._wall_start - paused)
 
     # ------------------------------------------------------------------------- shutdown
     def shutdown(self):
@@ -667,6 +738,7 @@ class VehicleSimNode(Node):
         report = self._params.get('timing_report')
         if report:
             Path(report).write_text(json.dumps(summary, indent=1, sort_keys=True), encoding='utf-8')
+            self.tick_stats.save(str(Path(report).with_suffix('')) + '_ticks.npz')
 
     def destroy_node(self):
         self.shutdown()
@@ -698,7 +770,7 @@ def main(args=None):
         return 1
     tune_runtime()            # before the stepping starts: gc.collect() holds the GIL
     node.start()
-    executor = SingleThreadedExecutor()
+    executor = SingleThreadedExecutor()      # services and parameters only (see top)
     executor.add_node(node)
     try:
         executor.spin()

@@ -11,15 +11,12 @@ Deterministic: nothing in the files depends on the wall clock or the host (messa
 what the caller passes: simulation time), so the same messages give bit-identical files.
 
 Crash safety: `flush()` closes the current chunk and writes it (plus its message indexes) to
-the file and rewrites metadata.yaml, so after SIGKILL the file holds everything up to the last
+the file, so after SIGKILL the file holds everything up to the last
 flush, ending on a record boundary. Such a file has no summary/footer: the `mcap` stream
 readers read it; rosbags needs the footer, so run `repair(path)` first (it rewrites a complete
 file and metadata.yaml from the readable records; `vehicle-sim` readers may call it).
 """
-import collections
 import os
-import threading
-import time
 from pathlib import Path
 
 import yaml
@@ -158,7 +155,6 @@ class BagWriter:
             self._t_min = t
         if self._t_max is None or t > self._t_max:
             self._t_max = t
-        self._metadata_dirty = True
         if self.flush_every_ns:
             if self._next_flush_ns is None:
                 self._next_flush_ns = t + self.flush_every_ns
@@ -167,7 +163,10 @@ class BagWriter:
                 self._next_flush_ns = t + self.flush_every_ns
 
     def flush(self):
-        """Close the current chunk, write it out and refresh metadata.yaml (crash point)."""
+        """Close the current chunk and write it out (crash point). metadata.yaml is rewritten
+        here only when topics or custom data changed; its message counts are written at
+        close(), and repair() rebuilds them after a crash. (Rewriting it at every flush cost
+        ~10 ms of CPU per flush, which measurably delayed the live plant's ticks.)"""
         self._check_open()
         self._writer.flush()
         self.flush_count += 1
@@ -246,141 +245,6 @@ def rosbag2_metadata(mcap_name, topics, counts, t_min, t_max, custom_data=None):
         'custom_data': dict(sorted(custom_data.items())) if custom_data else None,
         'ros_distro': ROS_DISTRO,
     }}
-
-
-class AsyncBagWriter:
-    """BagWriter behind a bounded queue and a writer thread: write() never blocks.
-
-    write() appends (handle, t, bytes) to a deque; if `max_queue` messages are waiting the
-    message is dropped and counted (`dropped`) -- the real-time loop must never wait on disk.
-    The thread drains the queue every `poll_period` s. Flushes (chunk close = crash point)
-    happen every `flush_period` s of MESSAGE time (deterministic chunking: same messages,
-    same bytes as a BagWriter with flush_every_ns), and also after 2 * flush_period s of wall
-    time without one (paused simulation still receiving inputs). close() drains everything,
-    then closes the bag.
-    Disk errors stop recording (`error` holds the text); later writes count as dropped.
-    """
-
-    def __init__(self, path, storage='mcap', max_queue=50000, flush_period=0.5,
-                 poll_period=0.02, **writer_kwargs):
-        self._bag = BagWriter(path, storage=storage, flush_every_ns=int(flush_period * 1e9),
-                              **writer_kwargs)
-        self._canonical = {}          # handle -> type name of topics re-encoded in the thread
-        self.path = self._bag.path
-        self.max_queue = int(max_queue)
-        self.flush_period = float(flush_period)
-        self.poll_period = float(poll_period)
-        self._queue = collections.deque()
-        self._lock = threading.Lock()      # guards self._bag (add_topic vs writer thread)
-        self._stop = threading.Event()
-        self.enqueued = 0
-        self.dropped = 0
-        self.written = 0
-        self.max_queue_seen = 0
-        self.flushes = 0
-        self.error = None
-        self._closed = False
-        self._thread = threading.Thread(target=self._run, name='bag-writer', daemon=True)
-        self._thread.start()
-
-    def add_topic(self, name, type_name, qos_profiles='', canonicalize=False):
-        """Register a topic. ``canonicalize``: the writer thread re-encodes this topic's
-        payloads as canonical CDR (msg_adapters.cdr: zero padding, exact size) so the
-        real-time thread can hand over rclpy's raw bytes."""
-        with self._lock:
-            handle = self._bag.add_topic(name, type_name, qos_profiles)
-            if canonicalize:
-                self._canonical[handle] = type_name
-            return handle
-
-    def set_custom_data(self, key, value):
-        with self._lock:
-            self._bag.set_custom_data(key, value)
-
-    def write(self, handle, log_time_ns, cdr_bytes):
-        """Queue one message; returns False (and counts it) if dropped. Never blocks."""
-        if self._closed or self.error is not None or len(self._queue) >= self.max_queue:
-            self.dropped += 1
-            return False
-        self._queue.append((handle, log_time_ns, cdr_bytes))
-        self.enqueued += 1
-        return True
-
-    @property
-    def queue_depth(self):
-        return len(self._queue)
-
-    def stats(self):
-        return {'path': str(self.path), 'enqueued': self.enqueued, 'written': self.written,
-                'dropped': self.dropped, 'queue': len(self._queue),
-                'max_queue_seen': self.max_queue_seen, 'flushes': self.flushes,
-                'error': self.error or ''}
-
-    def topic_counts(self):
-        with self._lock:
-            return self._bag.topic_counts()
-
-    def close(self, timeout=30.0):
-        """Stop accepting, drain the queue, close the bag. Idempotent."""
-        if self._closed:
-            return
-        self._closed = True
-        self._stop.set()
-        self._thread.join(timeout)
-        with self._lock:
-            self._drain()
-            try:
-                self._bag.close()
-            except Exception as exc:  # disk full etc.: report, don't raise from a shutdown path
-                self.error = self.error or f'close: {exc}'
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
-
-    def _drain(self):
-        q = self._queue
-        n = len(q)
-        if n > self.max_queue_seen:
-            self.max_queue_seen = n
-        write = self._bag.write
-        canonical_types = self._canonical
-        while q:
-            handle, t, data = q.popleft()
-            if self.error is not None:
-                self.dropped += 1
-                continue
-            try:
-                type_name = canonical_types.get(handle)
-                if type_name is not None:
-                    from msg_adapters.cdr import canonical
-                    data = canonical(data, type_name)
-                write(handle, t, data)     # may flush on message time (see BagWriter)
-                self.written += 1
-            except Exception as exc:
-                self.error = f'write: {exc}'
-                self.dropped += 1
-
-    def _run(self):
-        wall_period = 2.0 * self.flush_period
-        last_flush_wall = time.monotonic()
-        seen = 0
-        while not self._stop.wait(self.poll_period):
-            with self._lock:
-                self._drain()
-                now = time.monotonic()
-                if self._bag.flush_count != seen:     # the bag flushed on message time
-                    last_flush_wall = now
-                elif now - last_flush_wall >= wall_period and self.error is None:
-                    last_flush_wall = now
-                    try:
-                        self._bag.flush()
-                    except Exception as exc:
-                        self.error = f'flush: {exc}'
-                seen = self.flushes = self._bag.flush_count
 
 
 # -- recovery -------------------------------------------------------------------------------

@@ -1,0 +1,68 @@
+"""Scheduling helpers for the stepping thread (Linux; each is a no-op elsewhere).
+
+All act on the calling thread and return a short text saying what was done, or raise
+OSError when the kernel refuses. None needs privileges except SCHED_FIFO.
+"""
+import ctypes
+import ctypes.util
+import os
+import sys
+
+_PR_SET_TIMERSLACK = 29
+_PR_GET_TIMERSLACK = 30
+_SYS_SCHED_SETATTR = {'x86_64': 314, 'aarch64': 274}.get(os.uname().machine) if hasattr(os, 'uname') else None
+_SCHED_NORMAL = 0
+
+
+class _SchedAttr(ctypes.Structure):
+    # struct sched_attr, SCHED_ATTR_SIZE_VER0 (48 bytes), include/uapi/linux/sched/types.h
+    _fields_ = [('size', ctypes.c_uint32), ('sched_policy', ctypes.c_uint32),
+                ('sched_flags', ctypes.c_uint64), ('sched_nice', ctypes.c_int32),
+                ('sched_priority', ctypes.c_uint32), ('sched_runtime', ctypes.c_uint64),
+                ('sched_deadline', ctypes.c_uint64), ('sched_period', ctypes.c_uint64)]
+
+
+def _libc():
+    if not sys.platform.startswith('linux'):
+        return None
+    return ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6', use_errno=True)
+
+
+def set_timer_slack(ns=1000):
+    """Timer slack of this thread (default 50 us): how late the kernel may fire its sleeps."""
+    libc = _libc()
+    if libc is None:
+        return 'timer slack: not Linux'
+    if libc.prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(ns), 0, 0, 0) != 0:
+        raise OSError(ctypes.get_errno(), 'prctl(PR_SET_TIMERSLACK)')
+    return f'timer slack {ns} ns'
+
+
+def timer_slack():
+    """This thread's timer slack, ns (None where not Linux)."""
+    libc = _libc()
+    return None if libc is None else int(libc.prctl(_PR_GET_TIMERSLACK, 0, 0, 0, 0))
+
+
+def set_fair_slice(slice_s):
+    """Request a short EEVDF slice for this SCHED_OTHER thread (Linux >= 6.12, unprivileged).
+
+    A thread that asks for a slice shorter than the default (0.75 ms x (1 + log2 CPUs))
+    gets an earlier virtual deadline when it wakes, so it preempts a CPU hog instead of
+    waiting for the hog's slice to end: that is the wake-up latency the 2 ms loop sees
+    when both cores are busy. The kernel clamps the value to 0.1..100 ms."""
+    libc = _libc()
+    if libc is None or _SYS_SCHED_SETATTR is None:
+        return 'fair slice: not supported here'
+    attr = _SchedAttr(size=ctypes.sizeof(_SchedAttr), sched_policy=_SCHED_NORMAL,
+                      sched_nice=os.getpriority(os.PRIO_PROCESS, 0),
+                      sched_runtime=int(slice_s * 1e9))
+    if libc.syscall(_SYS_SCHED_SETATTR, 0, ctypes.byref(attr), 0) != 0:
+        raise OSError(ctypes.get_errno(), 'sched_setattr(SCHED_OTHER, sched_runtime)')
+    return f'EEVDF slice {slice_s * 1e3:g} ms'
+
+
+def set_fifo(priority):
+    """SCHED_FIFO at `priority` for this thread (needs CAP_SYS_NICE or an rtprio limit)."""
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    return f'SCHED_FIFO priority {priority}'

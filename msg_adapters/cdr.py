@@ -41,3 +41,9 @@ def canonical(raw: bytes, type_name: str) -> bytes:
     """The same message as zero-padded, exact-size CDR."""
     store = typestore()
     return bytes(store.serialize_cdr(deserialize_lenient(raw, type_name, store), type_name))
+
+
+def string_message(text: str) -> bytes:
+    """std_msgs/String as canonical CDR (bag-only event records)."""
+    store = typestore()
+    return bytes(store.serialize_cdr(store.types['std_msgs/msg/String'](data=text), 'std_msgs/msg/String'))

@@ -68,6 +68,25 @@ def test_stepping_thread_asks_for_a_short_scheduler_slice(sim):
     assert all(not sub.callback_group.can_execute(sub) for sub, _ in sim.node._subs)
 
 
+@pytest.mark.parametrize('stop', ['node_shutdown', 'context_shutdown'])
+def test_drift_is_the_lateness_of_the_last_tick_and_the_dropped_steps(sim, stop):
+    """drift = -(lateness of the last tick) - dropped steps * h, also when the context goes
+    away under the stepping thread (its publish fails mid-tick: that tick's steps ran)."""
+    import rclpy
+    sim.drive(0.3, throttle=0.2)
+    node = sim.node
+    if stop == 'node_shutdown':
+        node.shutdown()
+    else:
+        rclpy.shutdown(context=sim.context)
+        assert wait_for(lambda: not node._thread.is_alive(), timeout=2.0)
+    summary = node.timing_summary()
+    stats = node.tick_stats
+    last_late = stats.late[(stats.n - 1) % stats.capacity]
+    assert summary['steps'] == node.total_steps > 100
+    assert summary['drift'] == pytest.approx(-last_late - node.dropped_steps * node.step_size, abs=1e-9)
+
+
 def test_commands_are_applied_and_recorded_per_step(sim):
     sim.drive(0.4, steering=1.6, throttle=0.5)
     ai = sim.last['applied_inputs']
@@ -183,6 +202,42 @@ def test_recording_opens_with_rosbags(tmp_path):
     assert decoded == sum(counts.values())
 
 
+def test_a_recorded_reset_replays_step_for_step(tmp_path):
+    """~/reset and ~/pause go into the bag as events; the replay resets where the node did and
+    reproduces every output byte for byte (without the event it would go on from the
+    pre-reset state)."""
+    import json
+    from pathlib import Path
+    from std_srvs.srv import SetBool, Trigger
+    from rosbags.highlevel import AnyReader
+    from vehicle_sim.cli import main as cli_main
+    bag = tmp_path / 'rec'
+    h = Harness({'record': str(bag), 'initial_speed': 8.0}, model_factory=fake_factory)
+    try:
+        assert h.connected()
+        h.drive(0.4, steering=0.4, throttle=0.5)
+        assert h.call(Trigger, '/vehicle/vehicle_sim/reset', Trigger.Request()).success
+        h.drive(0.3, steering=-0.3, throttle=0.3)
+        assert h.call(SetBool, '/vehicle/vehicle_sim/pause', SetBool.Request(data=True)).success
+        time.sleep(0.2)
+        assert h.call(SetBool, '/vehicle/vehicle_sim/pause', SetBool.Request(data=False)).success
+        h.drive(0.3, steering=0.1, throttle=0.6)
+    finally:
+        h.close()
+    with AnyReader([bag]) as reader:
+        events = [reader.deserialize(raw, c.msgtype).data for c, t, raw in reader.messages()
+                  if c.topic == '/vehicle/vehicle_sim/events']
+    assert events == ['reset', 'pause', 'resume']
+    fake = Path(__file__).resolve().parent / 'fake_model.py'
+    out = tmp_path / 'out'
+    rc = cli_main(['replay', str(bag), '--out', str(out), '--model-factory', f'{fake}:node_factory',
+                   '--plots', 'none'])
+    entry = json.loads((out / 'report.json').read_text())['bags'][0]
+    assert rc == 0 and entry['status'] == 'pass', entry.get('failed_signals') or entry.get('error')
+    for topic, (same, compared) in entry['identical_payloads'].items():
+        assert compared > 50 and same == compared, topic
+
+
 @pytest.mark.parametrize('signame', ['SIGINT', 'SIGTERM'])
 def test_signal_shutdown_closes_the_bag_with_nothing_lost(tmp_path, signame):
     """The node as a process (main()): a stop signal closes the bag completely."""
@@ -215,6 +270,7 @@ def test_signal_shutdown_closes_the_bag_with_nothing_lost(tmp_path, signame):
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert counts['/vehicle/applied_inputs'] == summary['steps'] > 100       # every step is in the bag
+    assert -0.1 < summary['drift'] <= 0.0      # the tick cut short by the signal counts its time too
     assert sum(counts.values()) == summary['recording']['written']
 
 

@@ -206,6 +206,9 @@ class VehicleSimNode(Node):
                 self._rec[spec.key] = self.recorder.add_topic(
                     self.resolve_topic_name(spec.name), spec.type_name, [tp.QOS_RECORDED],
                     canonicalize=True)
+            spec = tp.EVENTS_TOPIC
+            self._rec[spec.key] = self.recorder.add_topic(
+                tp.resolve(spec.name, self.get_namespace()), spec.type_name, [tp.QOS_RECORDED])
 
         # -- command subscriptions: raw bytes (recorded as received), best effort depth 10,
         #    polled by the stepping thread (PolledCallbackGroup) --
@@ -396,7 +399,14 @@ class VehicleSimNode(Node):
         self.get_logger().info(response.message)
         return response
 
+    def _record_event(self, text):
+        """A run-changing service call into the bag (recording.topics.EVENTS_TOPIC)."""
+        if self.recorder is not None:
+            from msg_adapters.cdr import string_message
+            self.recorder.write(self._rec['events'], self.sim_time_ns, string_message(text))
+
     def _do_reset(self):
+        self._record_event(tp.EVENT_RESET)      # at the start time of the next step
         with self._lock:
             total = self.total_steps
             self.model.reset()
@@ -417,6 +427,7 @@ class VehicleSimNode(Node):
                 self._paused_wall += now - self._paused_since
                 self._paused_since = None
             self._paused = paused
+            self._record_event(tp.EVENT_PAUSE if paused else tp.EVENT_RESUME)
         response.success = True
         response.message = (f"{'paused' if paused else 'running'} at sim time "
                             f'{self.sim_time_ns / _NS:.3f} s')
@@ -493,6 +504,7 @@ class VehicleSimNode(Node):
             if due > n:
                 self.dropped_steps += due - n
             deadline += due * h            # stay on the original time grid
+            shutting_down = False
             try:
                 self._take_commands()
                 if self._reset_request.is_set():
@@ -506,14 +518,16 @@ class VehicleSimNode(Node):
                 if rec is not None:
                     rec.pump()
             except Exception as exc:  # noqa: BLE001 -- e.g. publish after context shutdown
-                if not self.context.ok():
-                    break
-                self.step_errors += 1
-                self.get_logger().error(f'stepping thread: {type(exc).__name__}: {exc}',
-                                        throttle_duration_sec=2.0)
+                shutting_down = not self.context.ok()
+                if not shutting_down:
+                    self.step_errors += 1
+                    self.get_logger().error(f'stepping thread: {type(exc).__name__}: {exc}',
+                                            throttle_duration_sec=2.0)
             work = clock() - tick
             stats.add(0.0 if prev_tick is None else tick - prev_tick, late, work, tick - self._wall_start)
-            prev_tick = self._last_tick = tick
+            prev_tick = self._last_tick = tick       # the steps of this tick are done (drift)
+            if shutting_down:
+                break
             # Once a second, in the slack before the next deadline (or late by a second when
             # there is never slack): /diagnostics, then garbage collection on our terms (young
             # generations every second, everything once a minute; a collection holds the GIL).

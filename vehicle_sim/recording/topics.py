@@ -47,7 +47,7 @@ class TopicSpec:
     key: str               # stable identifier used in code ('odom', 'cmd_steering', ...)
     name: str              # relative to the node namespace, or absolute ('/clock')
     type_name: str         # ROS 2 type, 'pkg/msg/Name'
-    direction: str         # 'in' (command to the plant) or 'out' (published by the plant)
+    direction: str         # 'in' (command to the plant), 'out' (published), 'rec' (bag only)
     qos: dict = field(default_factory=lambda: dict(QOS_OUTPUT))
     description: str = ''
 
@@ -70,6 +70,13 @@ OUTPUT_TOPICS = (
     TopicSpec('diagnostics', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'out', QOS_OUTPUT,
               'timing, inputs, rejections, recording status at 1 Hz'),
 )
+
+# Recorded only (not published): the node's service calls that change the run, as
+# std_msgs/String 'reset' / 'pause' / 'resume' logged at the simulation time they took
+# effect ('reset': before the step starting then). Replay applies 'reset'.
+EVENTS_TOPIC = TopicSpec('events', 'vehicle_sim/events', 'std_msgs/msg/String', 'rec', QOS_RECORDED,
+                         "service calls that changed the run: 'reset', 'pause', 'resume'")
+EVENT_RESET, EVENT_PAUSE, EVENT_RESUME = 'reset', 'pause', 'resume'
 
 # Command inputs per input convention (msg_adapters.inputs picks the converter).
 _FLOAT_COMMANDS = (('cmd_steering', 'cmd/steering', 'steering-wheel angle, rad, + = left'),

@@ -12,6 +12,9 @@ step k are the newest sample logged at or before t_k.
   No command timeout is applied (the recording is taken as the command history).
 After step k the outputs due at step count k+1 are stamped and logged at t0 + (k+1)*h; the
 initial state is published at t0 before the first step (as the node and `vehicle-sim run` do).
+Resets (the node's ~/reset, recorded as an 'reset' event at t_k): before step k the model
+and the output messages return to their initial state, and so do the held commands (after
+the commands logged at t_k were fed: the node takes them first in that tick), as in the node.
 """
 from dataclasses import dataclass
 
@@ -60,11 +63,18 @@ def inputs_from_applied(values, sample_ns, step_starts_ns, initial=(0.0, 0.0, 0.
     return StepInputs(chosen[:, 0].copy(), chosen[:, 1].copy(), chosen[:, 2].copy())
 
 
-def inputs_from_commands(command_inputs, events, step_starts_ns, t0_ns):
+def reset_steps(reset_ns, step_starts_ns):
+    """Indices of the steps a reset logged at reset_ns precedes (first step start >= it)."""
+    idx = np.searchsorted(step_starts_ns, np.asarray(reset_ns, dtype=np.int64), side='left')
+    return frozenset(int(k) for k in idx if k < len(step_starts_ns))
+
+
+def inputs_from_commands(command_inputs, events, step_starts_ns, t0_ns, resets=frozenset()):
     """Feed command messages through a CommandInputs and sample it at every step start.
 
     events: list of (log_ns, handler_key, message) in any order (sorted here, stable:
-    same-time messages keep their given order). Returns StepInputs.
+    same-time messages keep their given order); resets: step indices (reset_steps()) before
+    which the held commands return to zero. Returns StepInputs.
     """
     events = sorted(events, key=lambda e: e[0])
     n = len(step_starts_ns)
@@ -77,6 +87,8 @@ def inputs_from_commands(command_inputs, events, step_starts_ns, t0_ns):
             handler = handlers.get(key) or handlers.setdefault(key, command_inputs.handler(key))
             handler(msg, (log_ns - t0_ns) / NS)
             i += 1
+        if k in resets:
+            command_inputs.reset()
         out[k, 0] = command_inputs.steering
         out[k, 1] = command_inputs.throttle
         out[k, 2] = command_inputs.brake
@@ -100,14 +112,15 @@ class ModelDivergedDuringReplay(RuntimeError):
 
 
 def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_handle=None,
-                 progress=None):
+                 progress=None, resets=frozenset()):
     """Step ``model`` through ``inputs``; hand serialized outputs to ``sink``.
 
     schedule: [(ScheduledTopic, handle)]; messages: msg_adapters.outputs.OutputMessages;
     sink(handle, t_ns, cdr_bytes); applied_handle: handle for applied_inputs (the inputs each
     step used, from the model outputs' applied_* fields, logged at the step's start time, as
-    the node records them) or None. Raises ModelDivergedDuringReplay (message names
-    the simulation time).
+    the node records them) or None; resets: step indices before which model and messages
+    are reset (reset_steps()). Raises ModelDivergedDuringReplay (message names the
+    simulation time).
     """
     from msg_adapters.outputs import serialize
 
@@ -125,6 +138,9 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
         if spec.initial:
             sink(handle, t0_ns, serialize(fill(spec.key, out, t0_ns)))
     for k in range(n):
+        if k in resets:
+            model.reset()
+            messages.reset()
         set_inputs(steering[k], throttle[k], brake[k])
         try:
             step()

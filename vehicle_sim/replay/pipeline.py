@@ -15,8 +15,9 @@ import numpy as np
 
 from .errors import BagError, describe_exception, one_line
 from .lockstep import (NS, ModelDivergedDuringReplay, ScheduledTopic, StepInputs,
-                       inputs_from_applied, inputs_from_commands, run_lockstep, step_ns,
-                       step_start_times)
+                       inputs_from_applied, inputs_from_commands, reset_steps, run_lockstep,
+                       step_ns, step_start_times)
+from vehicle_sim.recording.topics import EVENT_RESET, EVENTS_TOPIC
 
 CHANNELS = ('steering', 'throttle', 'brake')
 REFERENCE_KEYS = ('odom', 'imu', 'wheel_states', 'tire_states')
@@ -298,6 +299,11 @@ class _Plan:
     data: dict                  # topic -> reader.TopicData
     t0: int = 0
     n_steps: int = 0
+    reset_ns: list = field(default_factory=list)   # log times of recorded ~/reset calls
+
+    def resets(self):
+        """Step indices the recorded resets precede."""
+        return reset_steps(self.reset_ns, step_start_times(self.t0, self.h_ns, self.n_steps))
 
 
 def _replay(job, entry):
@@ -353,9 +359,14 @@ def _read_bag(job, entry):
             wanted = [topic for _, topic, _ in command_plan]
         references = {key: resolve(output_topic(key).name, ns) for key in REFERENCE_KEYS}
         references = {k: t for k, t in references.items() if t in bag.topics}
-        data = bag.read(wanted + list(references.values()), keep_raw=references.values())
+        events_topic = resolve(EVENTS_TOPIC.name, ns)
+        extra = [events_topic] if events_topic in bag.topics else []
+        data = bag.read(wanted + list(references.values()) + extra, keep_raw=references.values())
+    events = data.pop(events_topic, None)
+    reset_ns = ([int(t) for t, m in zip(events.log_ns.tolist(), events.messages)
+                 if getattr(m, 'data', None) == EVENT_RESET] if events is not None else [])
     return _Plan(meta, vehicle, integrator, step, h_ns, use_applied, applied_topic, command_plan,
-                 convention, references, data)
+                 convention, references, data, reset_ns=reset_ns)
 
 
 def _time_base(job, plan):
@@ -419,7 +430,7 @@ def _step_inputs(job, plan, steering_lock, entry):
         d = plan.data.get(topic)
         if d is not None:
             events.extend((int(t), key, m) for t, m in zip(d.log_ns.tolist(), d.messages))
-    step_inputs = inputs_from_commands(cmd, events, starts, plan.t0)
+    step_inputs = inputs_from_commands(cmd, events, starts, plan.t0, resets=plan.resets())
     for key, topic, ch in plan.command_plan:
         d = plan.data.get(topic)
         label = ('joy' if ch == 'joy' else 'pedal' if ch != 'steering' else
@@ -476,7 +487,8 @@ def _run(job, plan, model, step_inputs, entry):
         t_run = time.perf_counter()
         try:
             run_lockstep(model, step_inputs, schedule, OutputMessages(), sink, plan.t0,
-                         plan.h_ns, applied_handle=applied_handle, progress=progress)
+                         plan.h_ns, applied_handle=applied_handle, progress=progress,
+                         resets=plan.resets())
         finally:
             if progress is not None:
                 progress.close()

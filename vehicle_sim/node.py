@@ -11,7 +11,7 @@ Threads and processes:
   subscriptions sit in a callback group the executor never waits on, so it stays asleep);
 - the bag writer process (recording.process_writer), so the stepping never waits on disk
   and never competes for the GIL with the bag encoding.
-Why: measured with `vehicle-sim bench --live` (docs/PERFORMANCE.md): every other Python
+Why: measured with `vehicle-sim bench --live` (docs/NODE.md, Timing): every other Python
 thread that wakes while the stepping thread sleeps can hold the GIL when a deadline comes;
 with the commands in the executor and a writer thread ~7-9 % of ticks started > 0.2 ms late.
 An rclpy wall timer was worse still (p99 0.28-0.39 ms with no load, lost ticks).

@@ -59,6 +59,12 @@ def set_fair_slice(slice_s):
                       sched_runtime=int(slice_s * 1e9))
     if libc.syscall(_SYS_SCHED_SETATTR, 0, ctypes.byref(attr), 0) != 0:
         raise OSError(ctypes.get_errno(), 'sched_setattr(SCHED_OTHER, sched_runtime)')
+    try:                      # kernels before EEVDF slices accept and ignore sched_runtime
+        sched = open('/proc/thread-self/sched', encoding='ascii').read()
+    except OSError:
+        sched = 'se.slice'
+    if 'se.slice' not in sched:
+        return 'fair slice: this kernel has no EEVDF slices (request ignored)'
     return f'EEVDF slice {slice_s * 1e3:g} ms'
 
 

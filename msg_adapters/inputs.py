@@ -26,7 +26,8 @@ Only accepted (incl. clamped) messages refresh a channel's receive time (`last_t
 import math
 from dataclasses import dataclass
 
-CHANNELS = ('steering', 'throttle', 'brake', 'joy')
+FLOAT_CHANNELS = ('steering', 'throttle', 'brake')     # one scalar topic each
+CHANNELS = FLOAT_CHANNELS + ('joy',)
 REJECT_REASONS = ('wrong_type', 'nan', 'inf', 'out_of_range', 'rate', 'deserialize')
 INFO_REASONS = ('clamped', 'deadman')
 CONVENTIONS = ('float64', 'float32', 'float64_normalized', 'float32_normalized', 'joy')
@@ -52,7 +53,7 @@ class JoyMapping:
     deadman_button: int = -1         # -1: no deadman
 
     def validate(self):
-        for name in ('steering', 'throttle', 'brake'):
+        for name in FLOAT_CHANNELS:
             lo, hi = getattr(self, name + '_range')
             if not (math.isfinite(lo) and math.isfinite(hi)) or lo == hi:
                 raise ValueError(f'joy {name}_range must be two different finite values, got {(lo, hi)}')
@@ -196,7 +197,7 @@ class CommandInputs:
     # -- state ------------------------------------------------------------------------------
     def command_channels(self):
         """Channels this convention listens on."""
-        return ('joy',) if self.convention == 'joy' else ('steering', 'throttle', 'brake')
+        return ('joy',) if self.convention == 'joy' else FLOAT_CHANNELS
 
     def newest_time(self):
         """Receive time of the newest accepted command on any channel (None if never)."""

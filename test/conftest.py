@@ -3,7 +3,8 @@
 Network safety net: `make test` runs pytest under tools/hermetic (private network
 namespace, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, own ROS_DOMAIN_ID). When pytest is run
 directly instead, this module -- imported before any test module, hence before any rclpy
-import -- still forces LOCALHOST discovery and a random domain so no test talks to the LAN.
+import -- still forces LOCALHOST discovery, no static peers and a random domain so no test talks
+to the LAN (confine_ros_discovery).
 """
 import os
 import random
@@ -14,11 +15,19 @@ import pytest
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
-if os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST':
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ.pop('ROS_STATIC_PEERS', None)
-    os.environ['ROS_DOMAIN_ID'] = str(random.randint(1, 101))
-os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 101)))
+
+def confine_ros_discovery(environ=os.environ):
+    """Force LOCALHOST discovery and no static peers (which DDS contacts whatever the range);
+    a random domain unless a LOCALHOST setup (tools/hermetic) already chose one."""
+    if environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST':
+        environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        environ['ROS_DOMAIN_ID'] = str(random.randint(1, 101))
+    environ.pop('ROS_STATIC_PEERS', None)
+    environ.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 101)))
+    return environ
+
+
+confine_ros_discovery()
 
 # Let the tests import the checkout even when the package is not pip-installed.
 if str(REPO_ROOT) not in sys.path:

@@ -6,33 +6,11 @@ Load it with ``--model-factory test/replay_fake_model.py:make_model``.
 """
 import math
 
-import numpy as np
+from vehicle_sim.model.outputs import ModelOutputs
 
 WHEELBASE = 2.7          # m
 STEERING_RATIO = 16.0    # steering-wheel angle / road-wheel angle
 WHEEL_RADIUS = 0.31      # m
-
-
-class FakeOutputs:
-    """Same field names and shapes as vehicle_sim.model.outputs.ModelOutputs."""
-
-    VECTORS = {'position': 3, 'orientation': 4, 'rpy': 3, 'velocity': 3,
-               'angular_velocity': 3, 'acceleration': 3, 'angular_acceleration': 3,
-               'imu_specific_force': 3, 'imu_angular_velocity': 3}
-    CORNERS = ('wheel_spin_angle', 'wheel_spin_rate', 'wheel_drive_torque', 'wheel_brake_torque',
-               'steer_angle', 'suspension_travel', 'tire_normal_load', 'tire_slip_ratio',
-               'tire_slip_angle', 'tire_fx', 'tire_fy', 'tire_mz')
-    SCALARS = ('time', 'speed', 'pinion_angle', 'applied_steering_wheel_angle',
-               'applied_throttle', 'applied_brake')
-
-    def __init__(self):
-        for name, size in self.VECTORS.items():
-            setattr(self, name, np.zeros(size))
-        for name in self.CORNERS:
-            setattr(self, name, np.zeros(4))
-        for name in self.SCALARS:
-            setattr(self, name, np.zeros(()))
-        self.orientation[3] = 1.0
 
 
 class FakeDiverged(RuntimeError):
@@ -50,7 +28,7 @@ class FakeVehicleModel:
         self.step_size = float(step)
         self.initial_speed = float(initial_speed)
         self.initial_pose = tuple(float(v) for v in initial_pose)
-        self.outputs = FakeOutputs()
+        self.outputs = ModelOutputs()     # the real output arrays: same fields and shapes
         self.reset()
 
     @property

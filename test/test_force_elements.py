@@ -78,11 +78,11 @@ def test_bump_and_rebound_stops_progressive(cfg, sf):
     sf.stop_force(design - 0.5 * bs['clearance'], design, out)
     assert np.all(out == 0.0)                                 # inside the clearance
     forces = []
-    for x in (0.005, 0.01, 0.02):
+    for x in (0.005, 0.010, 0.015):                          # evenly spaced: linear is not enough
         sf.stop_force(design - bs['clearance'] - x, design, out)
         assert out[0] == pytest.approx(bs['rate'] * x + bs.get('cubic_rate', 0.0) * x ** 3)
         forces.append(out[0])
-    assert forces[2] - forces[1] >= forces[1] - forces[0] - 1e-9 * forces[2]   # progressive
+    assert forces[2] - forces[1] > forces[1] - forces[0] > 0.0    # progressive
     sf.stop_force(design + rs['clearance'] + 0.01, design, out)
     assert out[0] < 0 and out[0] == pytest.approx(-(rs['rate'] * 0.01 + rs.get('cubic_rate', 0.0) * 1e-6))
 
@@ -97,15 +97,22 @@ def test_piecewise_linear_completion_and_errors():
 
 
 def test_antiroll_bar(cfg):
+    # the shipped sedan has no rear bar: give it one, different from the front, so a rear
+    # half that reads the front rate (or the front travels) fails
+    cfg = copy.deepcopy(cfg)
+    k = cfg['axles']['front']['suspension']['antiroll_bar']['rate']
+    kr = 0.25 * k
+    cfg['axles']['rear']['suspension']['antiroll_bar'] = {'rate': kr}
     bar = AntiRollBar.from_config(cfg)
-    k = cfg['axles']['front']['suspension'].get('antiroll_bar', {}).get('rate', 0.0)
-    left, right = bar.forces(np.array([0.02, 0.0]), np.array([0.0, 0.0]))
+    # front: left 20 mm in bump; rear: right 10 mm in bump, left 6 mm in rebound
+    left, right = bar.forces(np.array([0.02, -0.006]), np.array([0.0, 0.01]))
     assert left[0] == pytest.approx(-k * 0.02) and right[0] == pytest.approx(k * 0.02)
-    assert left[1] == 0.0 and right[1] == 0.0
-    # equal travel (pure heave): no force; energy = work
+    assert left[1] == pytest.approx(kr * 0.016) and right[1] == pytest.approx(-kr * 0.016)
+    assert bar.energy([0.02, -0.006], [0.0, 0.01]) == pytest.approx(
+        0.5 * k * 0.02 ** 2 + 0.5 * kr * 0.016 ** 2)
+    # equal travel (pure heave): no force
     left, right = bar.forces(np.array([0.03, 0.01]), np.array([0.03, 0.01]))
     assert np.all(left == 0.0) and np.all(right == 0.0)
-    assert bar.energy([0.02, 0.0], [0.0, 0.0]) == pytest.approx(0.5 * k * 0.02 ** 2)
 
 
 def test_rotational_spring_damper():

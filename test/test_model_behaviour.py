@@ -7,22 +7,14 @@ import pathlib
 import numpy as np
 import pytest
 
-from vehicle_sim.model import ModelDiverged, VehicleModel, load_vehicle_config
+from vehicle_sim.model import ModelDiverged, VehicleModel
 from vehicle_sim.model.scenarios import make_scenario, run_scenario
 from vehicle_sim.model.vehicle import GRAVITY
 
 VEHICLES = ["sedan_macpherson", "sedan_double_wishbone", "sedan_trailing_arm"]
 
 
-def _available(name):
-    try:
-        load_vehicle_config(name)
-        return True
-    except Exception:
-        return False
-
-
-@pytest.mark.parametrize("vehicle", [v for v in VEHICLES if _available(v)])
+@pytest.mark.parametrize("vehicle", VEHICLES)
 def test_static_equilibrium_loads(vehicle):
     """Settled from a drop: wheel loads sum to m g (0.1 %), front/rear split from the CG."""
     m = VehicleModel(vehicle)

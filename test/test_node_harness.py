@@ -1,7 +1,6 @@
 """Helper module (no tests) for the node tests: the node + a test client in one private context,
 spun by one executor in a background thread."""
 import collections
-import threading
 import time
 
 import rclpy
@@ -12,6 +11,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
+from vehicle_sim.live_bench import spin_in_thread
 from vehicle_sim.node import VehicleSimNode
 from vehicle_sim.recording import topics as tp
 from msg_adapters import outputs as mo
@@ -50,14 +50,7 @@ class Harness:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.executor.add_node(self.client)
-        self._spin = threading.Thread(target=self._spin_loop, daemon=True)
-        self._spin.start()
-
-    def _spin_loop(self):
-        try:
-            self.executor.spin()
-        except Exception:  # context shut down
-            pass
+        self._spin = spin_in_thread(self.executor)
 
     def _store(self, key):
         def cb(msg):

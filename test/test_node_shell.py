@@ -9,14 +9,8 @@ pytestmark = pytest.mark.ros
 
 rclpy = pytest.importorskip('rclpy')
 
-from fake_model import FakeModel  # noqa: E402
+from fake_model import node_factory as fake_factory  # noqa: E402
 from test_node_harness import Harness, wait_for  # noqa: E402
-
-
-def fake_factory(vehicle, integrator, step, road, initial_speed, initial_pose):
-    model = FakeModel(step=step, initial_speed=initial_speed, initial_pose=initial_pose)
-    fake_factory.last = model
-    return model, FakeModel.steering_wheel_lock
 
 
 @pytest.fixture

@@ -8,15 +8,12 @@ import pytest
 from vehicle_sim.model import load_vehicle_config
 from vehicle_sim.model.brakes import Brakes
 from vehicle_sim.model.powertrain import RPM_PER_RAD_S, Powertrain
+from vehicle_sim.validation.references import mass_properties
 
 
 @pytest.fixture(scope='module')
 def cfg():
     return load_vehicle_config('sedan_macpherson')
-
-
-def _vehicle_mass(cfg):
-    return cfg['chassis']['mass'] + 2 * sum(cfg['axles'][a]['unsprung']['mass'] for a in ('front', 'rear'))
 
 
 def test_full_throttle_from_rest_gives_torque_and_idle_floor(cfg):
@@ -65,7 +62,7 @@ def _launch(cfg, t_end=40.0, h=0.002, target=None):
     """Point-mass sedan with rolling wheels (no slip), front traction limit mu * static
     front load, rolling resistance; gear selection once per step. Returns a log."""
     pt = Powertrain.from_config(cfg)
-    m = _vehicle_mass(cfg)
+    m = mass_properties(cfg)['mass']                 # whole car, rack included
     tire = cfg['axles']['front']['tire']
     R = tire['unloaded_radius'] - 0.015
     inertia = 2 * cfg['axles']['front']['wheel']['spin_inertia'] + 2 * cfg['axles']['rear']['wheel']['spin_inertia']

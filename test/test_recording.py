@@ -101,30 +101,21 @@ def test_process_writer_drops_instead_of_blocking(tmp_path):
     assert w.written == accepted + 1 and w.error is None and is_complete(tmp_path / 'q/q_0.mcap')
 
 
-def test_process_writer_reports_bad_paths_and_types(tmp_path):
+@pytest.mark.parametrize('cls', [BagWriter, ProcessBagWriter])
+def test_refuses_existing_nonempty_directory(tmp_path, cls):
     (tmp_path / 'x').mkdir()
     (tmp_path / 'x' / 'file').write_text('keep')
     with pytest.raises(FileExistsError):
-        ProcessBagWriter(tmp_path / 'x')
-    w = ProcessBagWriter(tmp_path / 'y')
+        cls(tmp_path / 'x')
+
+
+@pytest.mark.parametrize('cls', [BagWriter, ProcessBagWriter])
+def test_unknown_type_is_a_clear_error(tmp_path, cls):
+    w = cls(tmp_path / 'u')
     with pytest.raises(ValueError, match='unknown message type'):
         w.add_topic('/x', 'no_pkg/msg/Nothing')
     w.close()
-    assert w.error is None and is_complete(tmp_path / 'y/y_0.mcap')
-
-
-def test_refuses_existing_nonempty_directory(tmp_path):
-    (tmp_path / 'x').mkdir()
-    (tmp_path / 'x' / 'file').write_text('keep')
-    with pytest.raises(FileExistsError):
-        BagWriter(tmp_path / 'x')
-
-
-def test_unknown_type_is_a_clear_error(tmp_path):
-    w = BagWriter(tmp_path / 'u')
-    with pytest.raises(ValueError, match='unknown message type'):
-        w.add_topic('/x', 'no_pkg/msg/Nothing')
-    w.close()
+    assert getattr(w, 'error', None) is None and is_complete(tmp_path / 'u/u_0.mcap')
 
 
 KILL_SCRIPT = textwrap.dedent('''

@@ -21,11 +21,8 @@ STEP = 0.002
 
 
 def _fake_model():
-    import importlib.util
-    spec = importlib.util.spec_from_file_location('replay_fake_model', HERE / 'replay_fake_model.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.make_model()
+    from vehicle_sim.node import load_factory     # how `replay --model-factory` loads it
+    return load_factory(FAKE)()
 
 
 def replay(*args, out, plots='none', report_dir=None):
@@ -70,8 +67,14 @@ def _rewrite(src, dst, edit, storage='mcap'):
 
 
 # -- comparison against the reference ---------------------------------------------------------
-def test_exact_reference_passes_with_zero_error(reference_bag, tmp_path):
-    rc, report = replay(reference_bag, out=tmp_path / 'out')
+@pytest.fixture(scope='module')
+def exact_replay(reference_bag, tmp_path_factory):
+    """The unmodified reference replayed once; shared by the tests that only read the result."""
+    return replay(reference_bag, out=tmp_path_factory.mktemp('exact') / 'out')
+
+
+def test_exact_reference_passes_with_zero_error(exact_replay):
+    rc, report = exact_replay
     assert rc == 0
     bag = report['bags'][0]
     assert bag['status'] == 'pass' and bag['input_source'] == 'applied_inputs'
@@ -84,9 +87,9 @@ def test_exact_reference_passes_with_zero_error(reference_bag, tmp_path):
     assert '/vehicle/wheel_states:velocity[rear_right_wheel]' in names
 
 
-def test_replayed_payloads_are_identical_to_recorded(reference_bag, tmp_path):
+def test_replayed_payloads_are_identical_to_recorded(exact_replay):
     """A bag recorded by the node/run code replays to byte-identical output messages."""
-    rc, report = replay(reference_bag, out=tmp_path / 'out')
+    rc, report = exact_replay
     assert rc == 0
     identical = report['bags'][0]['identical_payloads']
     assert set(identical) == {'/vehicle/odom', '/vehicle/imu', '/vehicle/wheel_states',
@@ -462,7 +465,8 @@ def test_node_params_file(tmp_path):
     assert entry['setup']['initial_speed'] == 5.0 and entry['setup']['initial_pose'] == [0.0, 0.0, 0.25]
     assert entry['commands']['steering']['convention'] == 'normalized'
     counts = entry['output_messages']
-    assert counts['/vehicle/odom'] == entry['steps'] // 10 + 1   # 50 Hz = every 10th step, and t0 and '/vehicle/tire_states' not in counts
+    assert counts['/vehicle/odom'] == entry['steps'] // 10 + 1   # 50 Hz = every 10th step, and t0
+    assert '/vehicle/tire_states' not in counts                  # tire_states_rate: 0.0 = off
     bad = tmp_path / 'bad.yaml'
     bad.write_text('node:\n  params: {}\n')
     rc = cli_main(['replay', str(bag), '--node-params', str(bad), '--out', str(tmp_path / 'x')])

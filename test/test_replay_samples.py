@@ -91,7 +91,9 @@ def test_node_sample_whole_run(tmp_path):
     assert rc == 0
     _assert_exact(entry)
     identical = entry['identical_payloads']
-    assert all(same == compared for same, compared in identical.values()), identical
+    assert identical, 'no output topic compared byte for byte'
+    for topic, (same, compared) in identical.items():
+        assert compared > 0 and same == compared, (topic, same, compared)
 
 
 @pytest.mark.slow

@@ -3,18 +3,41 @@
 Proves that rclpy, the RMW and std_msgs work here (PyPI wheels or a Jazzy install) and that
 the run is confined to localhost discovery (tools/hermetic / conftest safety net).
 """
+import json
 import os
+import subprocess
+import sys
 import time
 import uuid
+from pathlib import Path
 
 import pytest
 
+HERE = Path(__file__).resolve().parent
 
-def test_discovery_is_localhost_only():
-    assert os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') == 'LOCALHOST'
-    assert 'ROS_STATIC_PEERS' not in os.environ or not os.environ['ROS_STATIC_PEERS']
-    domain = int(os.environ['ROS_DOMAIN_ID'])
-    assert 1 <= domain <= 101
+
+CONFINED_ENV = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS', 'ROS_DOMAIN_ID')
+
+
+@pytest.mark.parametrize('hostile', [
+    {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'ROS_STATIC_PEERS': '10.0.0.1', 'ROS_DOMAIN_ID': '0'},
+    {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_STATIC_PEERS': '10.0.0.1'},
+], ids=['subnet', 'localhost_with_peers'])
+def test_discovery_is_localhost_only(hostile):
+    """Importing conftest (as pytest does, before any rclpy import) confines a LAN-facing
+    environment to localhost discovery without static peers. In a fresh interpreter, so the
+    environment this test process already got cannot hide a broken safety net."""
+    env = {k: v for k, v in os.environ.items() if k not in CONFINED_ENV}
+    env.update(hostile)
+    code = ('import json, os, sys; sys.path.insert(0, sys.argv[1]); import conftest; '
+            f'print(json.dumps({{k: os.environ.get(k) for k in {CONFINED_ENV!r}}}))')
+    done = subprocess.run([sys.executable, '-c', code, str(HERE)], env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    confined = json.loads(done.stdout.strip().splitlines()[-1])
+    assert confined['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert not confined['ROS_STATIC_PEERS']
+    assert 1 <= int(confined['ROS_DOMAIN_ID']) <= 101
 
 
 @pytest.mark.ros

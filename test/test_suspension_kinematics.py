@@ -11,7 +11,7 @@ SEDANS = ('sedan_macpherson', 'sedan_double_wishbone', 'sedan_trailing_arm', 'bm
 
 def _axles(name):
     cfg = load_vehicle_config(name)
-    return cfg, {a: make_suspension(cfg['axles'][a], {'axle': a}) for a in ('front', 'rear')}
+    return cfg, {a: make_suspension(cfg['axles'][a]) for a in ('front', 'rear')}
 
 
 @pytest.fixture(scope='module')

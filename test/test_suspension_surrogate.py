@@ -17,8 +17,8 @@ D2_RTOL = 1e-3        # relative part (solid-axle rotation curvature ~7 per m^2)
 @functools.lru_cache(maxsize=None)
 def _build(name):
     cfg = load_vehicle_config(name)
-    front = make_suspension(cfg['axles']['front'], {'axle': 'front'})
-    rear = make_suspension(cfg['axles']['rear'], {'axle': 'rear'})
+    front = make_suspension(cfg['axles']['front'])
+    rear = make_suspension(cfg['axles']['rear'])
     return front, rear, CornerSurrogates(front, rear)
 
 

@@ -1,5 +1,7 @@
 """Gim tire: pure/combined slip properties, signs, limits, transient states."""
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -15,12 +17,20 @@ def tire():
 
 
 def test_from_config_reads_both_axles(tire):
-    cfg = load_vehicle_config('sedan_macpherson')
-    t = cfg['axles']['front']['tire']
     assert tire.n_states == 8
     assert tire.initial_states().shape == (4, 2)
-    assert np.allclose(tire.Ks, t['longitudinal_stiffness'])
-    assert np.allclose(tire.unloaded_radius[2:], cfg['axles']['rear']['tire']['unloaded_radius'])
+    # the shipped front and rear tires are one YAML anchor: make the rear differ, so reading
+    # the front for all four corners (or swapping the axles) fails
+    cfg = copy.deepcopy(load_vehicle_config('sedan_macpherson'))
+    front, rear = cfg['axles']['front']['tire'], dict(cfg['axles']['rear']['tire'])
+    rear['longitudinal_stiffness'] = 1.5 * front['longitudinal_stiffness']
+    rear['unloaded_radius'] = front['unloaded_radius'] + 0.02
+    cfg['axles']['rear']['tire'] = rear
+    mixed = GimTire.from_config(cfg)
+    assert np.allclose(mixed.Ks[:2], front['longitudinal_stiffness'])
+    assert np.allclose(mixed.Ks[2:], rear['longitudinal_stiffness'])
+    assert np.allclose(mixed.unloaded_radius[:2], front['unloaded_radius'])
+    assert np.allclose(mixed.unloaded_radius[2:], rear['unloaded_radius'])
 
 
 def test_pure_slip_stiffness_at_zero_slip(tire):

@@ -14,7 +14,9 @@ import numpy as np
 import pytest
 
 from vehicle_sim.model import load_vehicle_config
+from vehicle_sim.model.integrators import make_integrator
 from vehicle_sim.model.tire.gim import GimTire, TireResult, rolling_eigenvalues
+from vehicle_sim.validation.references import mass_properties
 
 H = 0.002
 METHODS = ('euler', 'ab2', 'ab3', 'rk4')
@@ -61,8 +63,7 @@ def test_eigenvalues_other_tires_and_wheels(cfg, cslip, sigma, inertia):
 
 
 def _corner(cfg, axle):
-    total = cfg['chassis']['mass'] + 2 * sum(cfg['axles'][a]['unsprung']['mass'] for a in ('front', 'rear'))
-    mass = total / 4.0
+    mass = mass_properties(cfg)['mass'] / 4.0          # a quarter of the whole car (rack included)
     return cfg['axles'][axle]['wheel']['spin_inertia'], mass, mass * 9.81
 
 
@@ -117,29 +118,15 @@ class WheelRig:
 
 
 def integrate(rig, x, method, t_end):
+    """The model's own integrator (start-up, history, FSAL) on the rig; raises on divergence."""
     n = int(round(t_end / H))
-    hist = []
-    f = np.zeros(6)
+    x = np.array(x, dtype=float)
     traj = np.zeros((n + 1, 6))
     traj[0] = x
-    ab = {'ab2': [1.5, -0.5], 'ab3': [23 / 12, -16 / 12, 5 / 12]}
+    stepper = make_integrator(method, rig.f, lambda state: None, 6, H)
+    stepper.start(x)
     for i in range(n):
-        if method == 'rk4' or (method in ab and len(hist) < len(ab[method]) - 1):
-            k1 = rig.f(x, np.zeros(6))
-            k2 = rig.f(x + 0.5 * H * k1, np.zeros(6))
-            k3 = rig.f(x + 0.5 * H * k2, np.zeros(6))
-            k4 = rig.f(x + H * k3, np.zeros(6))
-            if method in ab:
-                hist.insert(0, k1)
-            x = x + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        else:
-            rig.f(x, f)
-            if method == 'euler':
-                x = x + H * f
-            else:
-                hist.insert(0, f.copy())
-                del hist[len(ab[method]):]
-                x = x + H * sum(c * g for c, g in zip(ab[method], hist))
+        stepper.step(x)                                   # in place
         traj[i + 1] = x
         if not np.all(np.isfinite(x)) or abs(x[1]) > 200:
             raise AssertionError(f'{method}: diverged at t = {(i + 1) * H:.3f} s: {x}')

@@ -59,11 +59,17 @@ def test_absolute_constraints_consistent(ref):
     np.testing.assert_allclose(Gd @ Y, -gam, atol=1e-5 * max(1.0, np.max(np.abs(gam))))
 
 
-def test_static_loads(cfg, ref):
-    s = check_static(cfg, ref)
-    assert s['plant_vs_lever_max_rel'] < TOL['static_loads_rel'], s
+@pytest.mark.parametrize('name', ['sedan_macpherson', 'sedan_trailing_arm', 'sedan_double_wishbone',
+                                  'bmw320i_commonroad'])
+def test_static_loads(name):
+    c = load_vehicle_config(name)
+    r = AbsoluteVehicle(c)                             # own instance (0.2 s): others share `ref`
+    r.static_equilibrium()
+    assert r.nv - r.nc == 15
+    s = check_static(c, r)
+    assert s['plant_vs_lever_max_rel'] < TOL['static_loads_rel'] and s['pass'], s
     assert s['plant_vs_absolute_max_rel'] < 1e-4, s
-    assert abs(s['total_weight'] - refs.mass_properties(cfg)['mass'] * 9.80665) < 1e-6 * s['total_weight']
+    assert abs(s['total_weight'] - refs.mass_properties(c)['mass'] * 9.80665) < 1e-6 * s['total_weight']
 
 
 def test_bicycle_linear_range(cfg, ref):
@@ -107,13 +113,3 @@ def test_convergence_orders(cfg):
     for m, (p, tol) in expect.items():
         order = c[m]['order']
         assert order is not None and abs(order - p) < tol, (m, c[m])
-
-
-@pytest.mark.parametrize('name', ['sedan_trailing_arm', 'sedan_double_wishbone', 'bmw320i_commonroad'])
-def test_static_loads_other_vehicles(name):
-    c = load_vehicle_config(name)
-    r = AbsoluteVehicle(c)
-    r.static_equilibrium()
-    assert r.nv - r.nc == 15
-    s = check_static(c, r)
-    assert s['plant_vs_absolute_max_rel'] < 1e-4 and s['pass'], s

@@ -28,19 +28,14 @@ def test_bump_section4(cfg):
     assert c['max_constraint_violation'] < 1e-6
 
 
-def test_step_steer(cfg):
-    c = compare_absolute(cfg, paper.scenario('step-steer', 0.35, duration=2.0), 0.35, ('rk4', 0.002),
-                         ('yaw_rate', 'ay', 'roll'), log=lambda *a: None)
-    assert not c.get('diverged'), c
-    for s, v in c['signals'].items():
-        assert v['difference_pct_of_peak'] < 100 * TOL['absolute_vs_plant_peak'], (s, v)
-
-
-@pytest.mark.parametrize('name', ['sedan_trailing_arm', 'sedan_double_wishbone'])
-def test_step_steer_other_vehicles(name):
-    """Same check on the semi-trailing-arm and double-wishbone variants."""
+@pytest.mark.parametrize('name, integrator', [
+    ('sedan_macpherson', ('rk4', 0.002)),
+    ('sedan_trailing_arm', ('ab2', 0.001)),       # semi-trailing-arm variant
+    ('sedan_double_wishbone', ('ab2', 0.001)),    # double-wishbone variant
+])
+def test_step_steer(name, integrator):
     c = compare_absolute(load_vehicle_config(name), paper.scenario('step-steer', 0.35, duration=2.0),
-                         0.35, ('ab2', 0.001), ('yaw_rate', 'ay', 'roll'), log=lambda *a: None)
+                         0.35, integrator, ('yaw_rate', 'ay', 'roll'), log=lambda *a: None)
     assert not c.get('diverged'), c
     for s, v in c['signals'].items():
         assert v['difference_pct_of_peak'] < 100 * TOL['absolute_vs_plant_peak'], (s, v)

@@ -44,6 +44,8 @@ def ecu_profile(t):
 
 def make_ecu_commands(path):
     """Commands via rosbags (a foreign logger), reference = replay of those commands."""
+    from msg_adapters.inputs import FLOAT_CHANNELS
+    from vehicle_sim.recording.topics import STATE_KEYS, resolve
     from vehicle_sim.replay import samples
     from vehicle_sim.replay.pipeline import ReplayJob, replay_bag
     from vehicle_sim.replay.reader import open_bag
@@ -54,49 +56,30 @@ def make_ecu_commands(path):
     commands = []
     for i in range(n + 1):
         t = ECU_T0_NS + i * ECU_PERIOD_NS
-        for ch, value in zip(('steering', 'throttle', 'brake'), ecu_profile(i * ECU_PERIOD_NS / 1e9)):
+        for ch, value in zip(FLOAT_CHANNELS, ecu_profile(i * ECU_PERIOD_NS / 1e9)):
             commands.append((ECU_TOPICS[ch], 'std_msgs/msg/Float32', t, f32(data=value)))
     custom = {'vehicle_sim.vehicle': 'sedan_macpherson', 'vehicle_sim.integrator': 'ab2',
               'vehicle_sim.step': '0.002', 'vehicle_sim.initial_speed': repr(ECU_INITIAL_SPEED),
               'vehicle_sim.initial_pose': '[0.0, 0.0, 0.0]', 'vehicle_sim.road': 'flat'}
     scratch = path.parent / f'.{path.name}.tmp'
-    for p in (scratch,):
-        if p.exists():
-            shutil.rmtree(p)
+    if scratch.exists():
+        shutil.rmtree(scratch)
     scratch.mkdir(parents=True)
-    cmd_bag = _write(scratch / 'commands', commands, custom)
+    cmd_bag = samples.write_bag(scratch / 'commands', commands, 'sqlite3', custom_data=custom)
     # the plant's response to these commands, written at 50 Hz as the validated reference
     entry = replay_bag(ReplayJob(
         input=str(cmd_bag), output=str(scratch / 'response'), label='ecu', report_dir=str(scratch),
         maps=dict(ECU_TOPICS), conventions={'steering': 'normalized'}, plots='none',
-        rates=dict.fromkeys(('odom', 'imu', 'wheel_states', 'tire_states'), REFERENCE_RATE_HZ)))
+        rates=dict.fromkeys(STATE_KEYS, REFERENCE_RATE_HZ)))
     if entry['status'] == 'error':
         raise SystemExit(f'ecu_commands: {entry["error"]}')
-    keep = ('/vehicle/odom', '/vehicle/imu', '/vehicle/wheel_states', '/vehicle/tire_states')
+    keep = tuple(resolve(key) for key in STATE_KEYS)
     with open_bag(scratch / 'response') as bag:
         data = bag.read(list(keep))
     reference = [(topic, data[topic].msgtype, t, msg) for topic in keep
                  for t, msg in zip(data[topic].log_ns.tolist(), data[topic].messages)]
-    _write(path, sorted(commands + reference, key=lambda m: m[2]), custom)
+    samples.write_bag(path, sorted(commands + reference, key=lambda m: m[2]), 'sqlite3', custom_data=custom)
     shutil.rmtree(scratch)
-
-
-def _write(path, messages, custom):
-    """sqlite3 rosbag2 via rosbags (re-serializes: zero padding, deterministic)."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from vehicle_sim.replay.samples import jazzy
-    store = jazzy()
-    writer = Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3)
-    for key, value in custom.items():
-        writer.set_custom_data(key, value)
-    writer.open()
-    conns = {}
-    for topic, type_name, t, msg in messages:
-        if topic not in conns:
-            conns[topic] = writer.add_connection(topic, type_name, typestore=store)
-        writer.write(conns[topic], t, bytes(store.serialize_cdr(msg, type_name)))
-    writer.close()
-    return path
 
 
 def make_step_steer(path):
@@ -114,9 +97,10 @@ def make_node_closed_loop(path):
     run this under tools/hermetic."""
     import tempfile
     import vehicle_sim.demo as demo
+    from vehicle_sim.recording.topics import STATE_KEYS
     node_process = demo.NodeProcess
     rates = {f'{key}_rate': NODE_SAMPLE_RATE_HZ
-             for key in ('odom', 'imu', 'wheel_states', 'tire_states')}
+             for key in STATE_KEYS}
     demo.NodeProcess = lambda params, **kw: node_process(dict(params, **rates), **kw)
     try:
         with tempfile.TemporaryDirectory() as runs:

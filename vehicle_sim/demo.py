@@ -100,6 +100,7 @@ def add_arguments(parser):
 def run(args):
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     import rclpy
+    from msg_adapters.inputs import FLOAT_CHANNELS
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
@@ -135,7 +136,7 @@ def run(args):
 
     client.create_subscription(Odometry, 'odom', on_odom, qos)
     client.create_subscription(Imu, 'imu', on_imu, qos)
-    pubs = {n: client.create_publisher(Float64, f'cmd/{n}', qos) for n in ('steering', 'throttle', 'brake')}
+    pubs = {n: client.create_publisher(Float64, f'cmd/{n}', qos) for n in FLOAT_CHANNELS}
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(client)
     spin_thread = spin_in_thread(executor)

@@ -1,13 +1,14 @@
 """Live benchmark: the node in real time with every publisher and recording on.
 
-`vehicle-sim bench --live` (the lead wires add_arguments/run into commands/bench.py):
-starts `vehicle_sim_node` as a subprocess (so its CPU time is its own), drives it with a
-gentle command stream at 50 Hz, subscribes to every output topic, and after `--duration`
-seconds stops it with SIGINT and reports: step period p50/p99/max error, overruns, dropped
-steps, sim-vs-wall drift, node CPU share (process CPU time / wall time over the measured
-window) and delivered message rates. The node's own timing report (JSON, written at
-shutdown) supplies the period figures. Discovery stays on localhost unless the caller set
-ROS_AUTOMATIC_DISCOVERY_RANGE.
+`vehicle-sim bench --live` starts `vehicle_sim_node` as a subprocess (so its CPU time is its
+own), drives it with a gentle command stream at 50 Hz, subscribes to every output topic, and
+after `--duration` seconds stops it with SIGINT and reports: step period p50/p99/max error,
+overruns, dropped steps, sim-vs-wall drift, ticks started > 0.2 ms late, node CPU share
+(process CPU time / wall time over the measured window), the VM's CPU steal in that window
+and delivered message rates. The node's own timing report (JSON and per-tick samples,
+written at shutdown) supplies the period figures. `--param NAME:=VALUE` passes any node
+parameter (e.g. `sched_slice:=0` to see what the short slice buys). Discovery stays on
+localhost unless the caller set ROS_AUTOMATIC_DISCOVERY_RANGE.
 
 Also home of NodeProcess, shared with vehicle_sim.demo.
 """
@@ -109,6 +110,8 @@ def add_arguments(parser):
                         help='run the node without recording (to see what recording costs)')
     parser.add_argument('--realtime-priority', type=int, default=0,
                         help='SCHED_FIFO priority for the node\'s stepping thread (0 = off)')
+    parser.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE',
+                        help='another node parameter, e.g. sched_slice:=0 (repeatable)')
 
 
 def run(args):
@@ -120,18 +123,26 @@ def run(args):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64
 
+    from msg_adapters.inputs import FLOAT_CHANNELS
     from msg_adapters.outputs import message_class
     from vehicle_sim.recording import topics as tp
 
+    extra = {}
+    for item in args.param:
+        name, sep, value = item.partition(':=')
+        if not sep or not name:
+            print(f'bench: --param {item!r}: expected NAME:=VALUE', file=sys.stderr)
+            return 2
+        extra[name] = value
     out_dir = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix='vehicle_sim_bench_'))
     out_dir.mkdir(parents=True, exist_ok=True)
     bag = out_dir / 'bag'
     report_path = out_dir / 'node_timing.json'
-    node = NodeProcess({'vehicle': args.vehicle, 'record': '""' if args.no_record else str(bag),
-                        'publish_clock': True,
-                        'timing_report': str(report_path), 'command_timeout': 1.0,
-                        'realtime_priority': args.realtime_priority},
-                       log_path=out_dir / 'node.log')
+    params = {'vehicle': args.vehicle, 'record': '""' if args.no_record else str(bag),
+              'publish_clock': True, 'timing_report': str(report_path), 'command_timeout': 1.0,
+              'realtime_priority': args.realtime_priority}
+    params.update(extra)
+    node = NodeProcess(params, log_path=out_dir / 'node.log')
     context = Context()
     rclpy.init(context=context)
     client = Node('vehicle_sim_bench', namespace='/vehicle', context=context)
@@ -146,7 +157,7 @@ def run(args):
             first.setdefault(key, time.monotonic())
         client.create_subscription(message_class(spec.type_name), spec.name, cb,
                                    tp.qos_profile(spec.qos) if spec.key == 'clock' else qos)
-    pubs = {n: client.create_publisher(Float64, f'cmd/{n}', qos) for n in ('steering', 'throttle', 'brake')}
+    pubs = {n: client.create_publisher(Float64, f'cmd/{n}', qos) for n in FLOAT_CHANNELS}
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(client)
     spin_thread = spin_in_thread(executor)
@@ -163,16 +174,17 @@ def run(args):
         while time.monotonic() < t_end_warm:
             _drive(pubs, Float64, time.monotonic())
             time.sleep(0.02)
-        c0, w0, n0 = node.cpu_time(), time.monotonic(), dict(counts)
+        c0, w0, n0, s0 = node.cpu_time(), time.monotonic(), dict(counts), _steal_time()
         t_end = w0 + args.duration
         while time.monotonic() < t_end and node.alive():
             _drive(pubs, Float64, time.monotonic())
             time.sleep(0.02)
-        c1, w1, n1 = node.cpu_time(), time.monotonic(), dict(counts)
+        c1, w1, n1, s1 = node.cpu_time(), time.monotonic(), dict(counts), _steal_time()
         wall = w1 - w0
         result['duration_s'] = wall
         result['node_cpu_share'] = (c1 - c0) / wall if c0 is not None and c1 is not None else None
         result['rates_hz'] = {k: (n1[k] - n0[k]) / wall for k in counts}
+        result['cpu_steal_s'] = s1 - s0 if s0 is not None and s1 is not None else None
     finally:
         rc = node.stop()
         stop_spinning(context, executor, spin_thread, client)
@@ -182,12 +194,33 @@ def run(args):
     except (OSError, ValueError):
         timing = {}
     result['node'] = timing
+    result['late_ticks'] = _late_ticks(report_path)
     result['bag'] = str(bag)
     if args.json:
         print(json.dumps(result, indent=1, sort_keys=True))
     else:
         print(format_report(result))
     return 0 if rc == 0 else 1
+
+
+def _steal_time():
+    """CPU time the hypervisor gave to others while this VM wanted it, s (Linux), or None."""
+    try:
+        fields = Path('/proc/stat').read_text().split('\n', 1)[0].split()
+        return int(fields[8]) / os.sysconf('SC_CLK_TCK')
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def _late_ticks(report_path, threshold=0.0002):
+    """(ticks, ticks started > threshold s late) from the node's per-tick samples."""
+    import numpy as np
+    try:
+        with np.load(str(report_path.with_suffix('')) + '_ticks.npz') as ticks:
+            late = ticks['late']
+    except (OSError, KeyError, ValueError):
+        return None
+    return {'ticks': int(late.size), 'threshold_s': threshold, 'late': int((late > threshold).sum())}
 
 
 def _drive(pubs, Float64, t):
@@ -212,6 +245,10 @@ def format_report(r):
             f"  overruns {t['overruns']} ticks, dropped steps {t['dropped_steps']} of {t['steps'] + t['dropped_steps']}",
             f"  drift sim - wall {t['drift'] * ms:+.1f} ms over {t['wall_running']:.1f} s",
         ]
+        lt = r.get('late_ticks')
+        if lt and lt['ticks']:
+            lines.append(f"  ticks started > {lt['threshold_s'] * ms:g} ms late: {lt['late']} of {lt['ticks']} "
+                         f"({100.0 * lt['late'] / lt['ticks']:.2f} %)")
         rec = t.get('recording', {})
         if rec:
             lines.append(f"  recording {rec['written']} messages, {rec['dropped']} dropped, "
@@ -219,6 +256,8 @@ def format_report(r):
     share = r.get('node_cpu_share')
     lines.append(f"  node CPU share {share * 100:.0f} % of one core" if share is not None
                  else '  node CPU share n/a')
+    if r.get('cpu_steal_s') is not None:
+        lines.append(f"  CPU steal (whole VM, measured window) {r['cpu_steal_s']:.2f} s")
     rates = r.get('rates_hz', {})
     if rates:
         lines.append('  delivered rates: ' + ', '.join(f'{k} {v:.1f} Hz' for k, v in sorted(rates.items())))

@@ -191,14 +191,12 @@ class VehicleSimNode(Node):
         if p['record']:
             from vehicle_sim.recording.process_writer import ProcessBagWriter
             self.recorder = ProcessBagWriter(os.path.expanduser(p['record']))
-            # the run setup, so `vehicle-sim replay` rebuilds the same plant (see run.py)
-            for key, value in (('vehicle', p['vehicle']), ('integrator', p['integrator']),
-                               ('step', repr(self.step_size)),
-                               ('initial_speed', repr(float(p['initial_speed']))),
-                               ('initial_pose', repr([float(p['initial_x']), float(p['initial_y']),
-                                                      float(p['initial_yaw'])])),
-                               ('road', p['road'] or 'flat'), ('input_convention', p['input_convention'])):
-                self.recorder.set_custom_data(f'vehicle_sim.{key}', str(value))
+            # the run setup, so `vehicle-sim replay` rebuilds the same plant
+            for key, value in tp.run_setup(
+                    p['vehicle'], p['integrator'], self.step_size, p['initial_speed'],
+                    (p['initial_x'], p['initial_y'], p['initial_yaw']), p['road'],
+                    p['input_convention']).items():
+                self.recorder.set_custom_data(key, value)
             for spec in tp.command_topics(p['input_convention']):       # as received
                 self._rec[spec.key] = self.recorder.add_topic(
                     self.resolve_topic_name(spec.name), spec.type_name, [tp.QOS_RECORDED])
@@ -620,9 +618,9 @@ class VehicleSimNode(Node):
         period, late, work = self.tick_stats.since(start_tick)
         period = period[1:] if start_tick == 0 else period
         err = period - self.step_size if period.size else np.zeros(0)
-        wall = (time.perf_counter() - self._wall_start) if self._wall_start else 0.0
-        paused = self._paused_wall + ((time.perf_counter() - self._paused_since)
-                                      if self._paused_since is not None else 0.0)
+        now = time.perf_counter()
+        wall = (now - self._wall_start) if self._wall_start else 0.0
+        paused = self._paused_until(now)
 
         def pct(a, q):
             return float(np.percentile(a, q)) if a.size else 0.0
@@ -726,9 +724,12 @@ class VehicleSimNode(Node):
         tick = self._last_tick
         if not self._wall_start or tick is None:
             return 0.0
+        return self._steps_run * self.step_size - (tick - self._wall_start - self._paused_until(tick))
+
+    def _paused_until(self, t):
+        """Wall time spent paused up to perf_counter time t, s."""
         since = self._paused_since
-        paused = self._paused_wall + ((tick - since) if since is not None and tick > since else 0.0)
-        return self._steps_run * self.step_size - (tick - self._wall_start - paused)
+        return self._paused_wall + ((t - since) if since is not None and t > since else 0.0)
 
     # ------------------------------------------------------------------------- shutdown
     def shutdown(self):

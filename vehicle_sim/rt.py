@@ -5,6 +5,7 @@ OSError when the kernel refuses. None needs privileges except SCHED_FIFO.
 """
 import ctypes
 import ctypes.util
+import functools
 import os
 import sys
 
@@ -22,6 +23,7 @@ class _SchedAttr(ctypes.Structure):
                 ('sched_deadline', ctypes.c_uint64), ('sched_period', ctypes.c_uint64)]
 
 
+@functools.lru_cache(maxsize=1)     # find_library runs ldconfig: once is enough
 def _libc():
     if not sys.platform.startswith('linux'):
         return None

@@ -98,14 +98,15 @@ def _road(text):
     if text is None:
         return None
     import yaml
+    from vehicle_sim.replay.errors import one_line
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as err:
-        raise ValueError(f'--road {text!r}: not a road spec ({" ".join(str(err).split())})') from None
+        raise ValueError(f'--road {text!r}: not a road spec ({one_line(err)})') from None
 
 
 def _rates(items):
-    keys = ('odom', 'imu', 'wheel_states', 'tire_states')
+    from vehicle_sim.recording.topics import STATE_KEYS as keys
     rates = {}
     for item in items:
         key, sep, value = item.partition('=')

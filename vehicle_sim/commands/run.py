@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from ..model.integrators import INTEGRATORS
+from ..recording.topics import STATE_KEYS, run_setup
 from ..model.scenarios import SCENARIOS, find_step_steer_angle, make_scenario, run_scenario
 
 NS_PER_S = 1_000_000_000
@@ -64,11 +65,9 @@ class BagSink:
         setter = getattr(self.writer, "set_custom_data", None)
         if setter is None:
             return
-        for key, value in (("vehicle", vehicle), ("integrator", model.integrator_name),
-                           ("step", repr(model.step_size)), ("initial_speed", repr(model.initial_speed)),
-                           ("initial_pose", json.dumps(list(model.initial_pose))),
-                           ("road", json.dumps(road) if not isinstance(road, str) else road)):
-            setter(f"vehicle_sim.{key}", str(value))
+        for key, value in run_setup(vehicle, model.integrator_name, model.step_size,
+                                    model.initial_speed, model.initial_pose, road).items():
+            setter(key, value)
 
     def write_initial(self, model):
         self._write_outputs(model, 0)
@@ -92,7 +91,7 @@ class BagSink:
 
     def _write_outputs(self, model, k):
         t_ns = k * self.step_ns
-        for key in ("odom", "imu", "wheel_states", "tire_states"):
+        for key in STATE_KEYS:
             self.writer.write(self.out[key], t_ns, self._serialize(self.msgs.fill(key, model.outputs, t_ns)))
 
     def close(self):

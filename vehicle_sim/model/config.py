@@ -48,7 +48,7 @@ class VehicleConfigError(ValueError):
 class Field:
     """One leaf of the schema.
 
-    kind: 'float' | 'int' | 'bool' | 'str' | 'vec3' | 'floats' (list of numbers) |
+    kind: 'float' | 'bool' | 'str' | 'vec3' | 'floats' (list of numbers) |
           'enum' (str, values in ``choices``) | 'hardpoints' (dict name -> vec3, per type)
     check: optional callable(value) -> error text or None (after type conversion)
     default: REQUIRED, None (optional, left None) or a value (filled when absent)
@@ -266,24 +266,18 @@ def _is_number(v):
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-def _number(path, v, integer=False):
+def _number(path, v):
     if not _is_number(v):
         raise VehicleConfigError(path, f'must be a number, got {type(v).__name__} {v!r}')
     if not math.isfinite(v):
         raise VehicleConfigError(path, f'must be finite, got {v!r}')
-    if integer:
-        if int(v) != v:
-            raise VehicleConfigError(path, f'must be an integer, got {v!r}')
-        return int(v)
     return float(v)
 
 
-def _convert(path, field, value, suspension_type=None):
+def _convert(path, field, value):
     kind = field.kind
     if kind == 'float':
         return _number(path, value)
-    if kind == 'int':
-        return _number(path, value, integer=True)
     if kind == 'bool':
         if not isinstance(value, bool):
             raise VehicleConfigError(path, f'must be true or false, got {value!r}')
@@ -377,7 +371,7 @@ def _check_suspension(path, axle):
         raise VehicleConfigError(f'{path}.steered', f'{type_name} cannot be steered')
     # geometry check: the loop must close over the whole fit range
     try:
-        kin = make_suspension(axle, {'axle': path.rsplit('.', 1)[-1]})
+        kin = make_suspension(axle)
         r0, r1 = kin.variable_ranges(0)
         for x0 in (r0[0], 0.0, r0[1]):
             for x1 in ((r1[0], 0.0, r1[1]) if r1 else (0.0,)):

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 
-CORNERS = ('front_left', 'front_right', 'rear_left', 'rear_right')
 _AXLE_OF_CORNER = ('front', 'front', 'rear', 'rear')
 
 

@@ -90,22 +90,6 @@ class Integrator:
         raise NotImplementedError
 
 
-class Euler(Integrator):
-    name = "euler"
-
-    def step(self, x):
-        if self.fused is not None:
-            self.fused(x, self.hist, self._hcoef, self.quaternion_start)
-        else:
-            x += self.h * self.hist[0]
-            self.post(x)
-        self._push(x)
-
-    def __init__(self, f, post, n, h):
-        super().__init__(f, post, n, h)
-        self._hcoef = np.array([self.h])
-
-
 class RK4(Integrator):
     name = "rk4"
     evaluations_per_step = 4
@@ -134,6 +118,13 @@ class AdamsBashforth(Integrator):
             x += self._xs
             self.post(x)
         self._push(x)
+
+
+class Euler(AdamsBashforth):
+    """Explicit Euler = Adams-Bashforth of order 1 (one history entry, no start-up)."""
+
+    name = "euler"
+    order = 1
 
 
 class AB2(AdamsBashforth):

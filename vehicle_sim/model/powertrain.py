@@ -92,7 +92,6 @@ class Powertrain:
         current speed directly (a run may start at speed)."""
         self.gear_index = 0
         self.engine_speed = self.idle_speed          # rpm
-        self._spin_rate = None                       # turbine_speed: 0 until update()
         self.torque_ratio = self.stall_torque_ratio
         self._since_shift = math.inf
         self._fresh = True
@@ -111,12 +110,6 @@ class Powertrain:
         """Engaged gear, 1 = first."""
         return self.gear_index + 1
 
-    @property
-    def turbine_speed(self) -> float:
-        """Turbine rpm from the driven wheels at the last update(), 0 before it."""
-        spin = getattr(self, '_spin_rate', None)
-        return 0.0 if spin is None else self._turbine_rpm(spin, self.gear_index)
-
     def _turbine_rpm(self, wheel_spin_rate, gear_index) -> float:
         w = float(np.dot(self.speed_weights, wheel_spin_rate))
         return max(0.0, w * self.gear_ratios[gear_index] * self.final_drive * RPM_PER_RAD_S)
@@ -130,7 +123,6 @@ class Powertrain:
     def update(self, wheel_spin_rate, dt: float = 0.002) -> None:
         """Gear selection (once per step). wheel_spin_rate (4) rad/s; dt: step, s."""
         self._since_shift += dt
-        self._spin_rate = wheel_spin_rate      # turbine_speed is computed when asked
         n_t = self.schedule_speed(wheel_spin_rate)
         if not math.isfinite(n_t):
             return

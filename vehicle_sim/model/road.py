@@ -43,6 +43,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .spatial import cross
+
 _NS = 29                         # rays per wheel for non-flat roads
 _THETA_MAX = math.radians(70.0)
 
@@ -68,14 +70,6 @@ class ContactResult:
         self.lateral = np.zeros((4, 3))
         self.lateral[:, 1] = 1.0
         self.inclination = np.zeros(4)
-
-
-def _cross_rows(a, b, out):
-    """Row-wise cross product a x b into out (n, 3) (np.cross has no ``out``)."""
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
 
 
 def _normalise_rows(v):
@@ -156,15 +150,15 @@ class Road:
         d[:, 1] = az * ay / cg
         d[:, 2] = (az * az - 1.0) / cg
         self._contact_sampled(c, a, d, radius, r)
-        _cross_rows(a, r.normal, r.forward)
+        cross(a, r.normal, r.forward)
         _normalise_rows(r.forward)
-        _cross_rows(r.normal, r.forward, r.lateral)
+        cross(r.normal, r.forward, r.lateral)
         r.inclination[:] = np.arcsin(np.minimum(np.maximum(-np.einsum('ij,ij->i', a, r.normal), -1.0), 1.0))
         return r
 
     def _contact_sampled(self, c, a, d, R, r):
         f = self._f
-        _cross_rows(d, a, f)                          # forward in the wheel plane (a x -d)
+        cross(d, a, f)                          # forward in the wheel plane (a x -d)
         # ray directions e = cos(theta) d + sin(theta) f: E[k] = component k, (4, NS)
         E = self._E
         np.multiply(d.T[:, :, None], self._cos, out=E)

@@ -84,13 +84,12 @@ def _launch_and_stop_driver(top_speed=60.0 * KMH, brake_pedal=0.6):
             if state["phase"] == "launch":
                 return 0.0, 1.0, 0.0
             return 0.0, 0.0, brake_pedal
-        drive.state = state
         return drive
     return make
 
 
 # ---------------------------------------------------------------------- catalogue
-def make_scenario(name: str, steering_wheel_angle: float | None = None, **kw) -> Scenario:
+def make_scenario(name: str, steering_wheel_angle: float | None = None) -> Scenario:
     if name == "bump":
         return Scenario("bump", "paper section 4: 40 km/h, circular bump 0.5 m wide 0.05 m high 10 m ahead",
                         {"type": "bump", "start": 10.0, "width": 0.5, "height": 0.05},
@@ -100,7 +99,7 @@ def make_scenario(name: str, steering_wheel_angle: float | None = None, **kw) ->
                         {"type": "bump", "start": 3.0, "width": 1.0, "height": 0.15},
                         36.0 * KMH, 2.5, cruise_driver(36.0 * KMH))
     if name == "step-steer":
-        angle = steering_wheel_angle if steering_wheel_angle is not None else kw.get("angle")
+        angle = steering_wheel_angle
         return Scenario("step-steer", "paper section 5: 80 km/h, 1 s straight, 200 deg/s ramp to the "
                         "angle giving 4 m/s^2 steady lateral acceleration, 5 s",
                         "flat", 80.0 * KMH, 5.0,

@@ -39,13 +39,6 @@ class SteeringSystem:
         """Pinion + column inertia plus the rack mass reflected to the pinion, kg m^2."""
         return self.pinion_inertia + self.rack_mass * self.pinion_radius ** 2
 
-    def rack_travel(self, pinion_angle: float) -> float:
-        return self.pinion_radius * pinion_angle
-
-    def clamp(self, steering_wheel_angle: float) -> float:
-        lock = self.steering_wheel_lock
-        return min(lock, max(-lock, float(steering_wheel_angle)))
-
     def column_torque(self, steering_wheel_angle, steering_wheel_rate, pinion_angle, pinion_rate) -> float:
         """Torque on the pinion from the column, N m: k (theta_sw - theta_p) + c (w_sw - w_p).
 

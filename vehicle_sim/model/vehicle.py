@@ -144,8 +144,8 @@ class VehicleModel:
         self.initial_pose = tuple(float(v) for v in initial_pose)
 
         axles = config["axles"]
-        self.front = make_suspension(axles["front"], {"axle": "front"})
-        self.rear = make_suspension(axles["rear"], {"axle": "rear"})
+        self.front = make_suspension(axles["front"])
+        self.rear = make_suspension(axles["rear"])
         self.surrogates = _surrogates(axles, self.front, self.rear)
         self.tire = GimTire.from_config(config)
         self.suspension_forces = SuspensionForces.from_config(config)
@@ -264,6 +264,8 @@ class VehicleModel:
         self._A = np.eye(3)
         self._X = np.zeros((4, 2))
         self._Xd = np.zeros((4, 2))
+        self._qx = np.zeros(L.nq + 1)    # q, qd with the dummy (always 0) coordinate appended
+        self._qdx = np.zeros(L.nq + 1)
         self._T = np.zeros((nb, 3, L.nq + 1))
         self._R = np.zeros((nb, 3, L.nq + 1))
         self._rho = np.zeros((nb, 3))
@@ -422,9 +424,8 @@ class VehicleModel:
         sw_angle, throttle, brake = self._inputs
 
         # --- suspension super-elements: carrier poses and derivatives (eq. 3-5)
-        qx = self._qx = getattr(self, "_qx", np.zeros(nq + 1))
+        qx, qdx = self._qx, self._qdx
         qx[:nq] = q
-        qdx = self._qdx = getattr(self, "_qdx", np.zeros(nq + 1))
         qdx[:nq] = qd
         X, Xd = self._X, self._Xd
         np.take(qx, L.var, out=X)
@@ -768,7 +769,6 @@ class VehicleModel:
             r = r_new
         put(x, z)
         self._derivative(x, f)
-        self._static_residual = float(np.abs(f[acc_idx]).max())
         self._rolling_radius_static = float(np.mean(self._last_rolling_radius))
         self._inputs[:] = 0.0
         return x.copy()

@@ -48,7 +48,8 @@ class ProcessBagWriter:
     write() never blocks and never does more than append to a buffer; pump() moves the buffer
     to the child without blocking (write() also pumps once 64 KiB are waiting, for callers
     that never pump). close() sends the rest, waits for the child to finish the bag and
-    collects its counts. Not thread-safe by design beyond a lock around the buffer.
+    collects its counts. A lock serializes them: the node writes from the stepping thread and,
+    for the ~/pause events, from the executor.
     """
 
     def __init__(self, path, storage='mcap', flush_period=0.5, compression='zstd',
@@ -65,7 +66,6 @@ class ProcessBagWriter:
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env, process_group=0)
         self._fd = self._proc.stdin.fileno()
         self._out = self._proc.stdout.fileno()
-        self.flush_period = float(flush_period)
         self.max_buffer = int(max_buffer)
         self._buf = bytearray()
         self._lock = threading.Lock()
@@ -291,6 +291,8 @@ _PARENT_GONE = False
 
 class _Child:
     def __init__(self, bag, flush_period):
+        from msg_adapters.cdr import canonical
+        self.canonicalize = canonical
         self.bag = bag
         self.canonical = {}
         self.written = 0
@@ -309,8 +311,7 @@ class _Child:
             try:
                 type_name = self.canonical.get(handle)
                 if type_name is not None:
-                    from msg_adapters.cdr import canonical
-                    payload = canonical(payload, type_name)
+                    payload = self.canonicalize(payload, type_name)
                 bag.write(handle, t, payload)      # may flush on message time
                 self.written += 1
             except Exception as exc:  # noqa: BLE001 -- disk full, bad payload: report, keep draining
@@ -325,11 +326,11 @@ class _Child:
             spec = json.loads(payload)
             bag.set_custom_data(spec['key'], spec['value'])
 
-    def progress(self, force_flush=False):
+    def progress(self):
         now = time.monotonic()
         if self.bag.flush_count != self.flushes_seen:
             self.last_flush_wall = now
-        elif (force_flush or now - self.last_flush_wall >= self.wall_period) and self.error is None:
+        elif now - self.last_flush_wall >= self.wall_period and self.error is None:
             self.last_flush_wall = now
             try:
                 self.bag.flush()

@@ -71,6 +71,10 @@ OUTPUT_TOPICS = (
               'timing, inputs, rejections, recording status at 1 Hz'),
 )
 
+# The outputs that carry the plant's state: what `vehicle-sim run` writes besides the
+# applied inputs, and what a replay compares.
+STATE_KEYS = ('odom', 'imu', 'wheel_states', 'tire_states')
+
 # Recorded only (not published): the node's service calls that change the run, as
 # std_msgs/String 'reset' / 'pause' / 'resume' logged at the simulation time they took
 # effect ('reset': before the step starting then). Replay applies 'reset'.
@@ -100,6 +104,19 @@ def command_topics(convention='float64'):
             text = 'normalized steering -1..1 (+1 = full left lock)'
         specs.append(TopicSpec(key, name, type_name, 'in', QOS_COMMAND, text))
     return tuple(specs)
+
+
+def run_setup(vehicle, integrator, step, initial_speed, initial_pose, road, input_convention=None):
+    """metadata.yaml custom_data entries (`vehicle_sim.*`) that let `vehicle-sim replay`
+    rebuild the plant that made a bag (step s, initial_speed m/s, initial_pose (x, y, yaw))."""
+    import json
+    setup = {'vehicle': str(vehicle), 'integrator': str(integrator), 'step': repr(float(step)),
+             'initial_speed': repr(float(initial_speed)),
+             'initial_pose': json.dumps([float(v) for v in initial_pose]),
+             'road': (road or 'flat') if isinstance(road, str) or not road else json.dumps(road)}
+    if input_convention is not None:
+        setup['input_convention'] = str(input_convention)
+    return {f'vehicle_sim.{key}': value for key, value in setup.items()}
 
 
 def output_topic(key):

@@ -166,7 +166,7 @@ class BagWriter:
         """Close the current chunk and write it out (crash point). metadata.yaml is rewritten
         here only when topics or custom data changed; its message counts are written at
         close(), and repair() rebuilds them after a crash. (Rewriting it at every flush cost
-        ~10 ms of CPU per flush, which measurably delayed the live plant's ticks.)"""
+        a YAML dump per flush, which measurably delayed the live plant's ticks.)"""
         self._check_open()
         self._writer.flush()
         self.flush_count += 1

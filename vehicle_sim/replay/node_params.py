@@ -8,7 +8,9 @@ default publish rates.
 """
 from pathlib import Path
 
-OUTPUT_KEYS = ('odom', 'imu', 'wheel_states', 'tire_states')
+from vehicle_sim.recording.topics import STATE_KEYS as OUTPUT_KEYS
+
+from .errors import one_line
 JOY_FIELDS = {'joy_steering_axis': 'steering_axis', 'joy_throttle_axis': 'throttle_axis',
               'joy_brake_axis': 'brake_axis', 'joy_steering_range': 'steering_range',
               'joy_throttle_range': 'throttle_range', 'joy_brake_range': 'brake_range',
@@ -25,7 +27,7 @@ def load_node_params(path):
     except OSError as err:
         raise ValueError(f'{path}: cannot read: {err.strerror or err}') from None
     except yaml.YAMLError as err:
-        raise ValueError(f'{path}: not valid YAML: {" ".join(str(err).split())}') from None
+        raise ValueError(f'{path}: not valid YAML: {one_line(err)}') from None
     if not isinstance(data, dict):
         raise ValueError(f'{path}: expected a mapping of node name -> ros__parameters')
     for value in data.values():

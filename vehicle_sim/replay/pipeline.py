@@ -17,10 +17,9 @@ from .errors import BagError, describe_exception, one_line
 from .lockstep import (NS, ModelDivergedDuringReplay, ScheduledTopic, StepInputs,
                        inputs_from_applied, inputs_from_commands, reset_steps, run_lockstep,
                        step_ns, step_start_times)
-from vehicle_sim.recording.topics import EVENT_RESET, EVENTS_TOPIC
+from msg_adapters.inputs import FLOAT_CHANNELS as CHANNELS
+from vehicle_sim.recording.topics import EVENT_RESET, EVENTS_TOPIC, STATE_KEYS as REFERENCE_KEYS
 
-CHANNELS = ('steering', 'throttle', 'brake')
-REFERENCE_KEYS = ('odom', 'imu', 'wheel_states', 'tire_states')
 DEFAULT_VEHICLE = 'sedan_macpherson'
 DEFAULT_INTEGRATOR = 'ab2'
 DEFAULT_STEP = 0.002

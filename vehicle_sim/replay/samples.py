@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .lockstep import NS, ScheduledTopic, StepInputs, run_lockstep, step_ns, step_start_times
+from msg_adapters.inputs import FLOAT_CHANNELS as CHANNELS
 
-CHANNELS = ('steering', 'throttle', 'brake')
+from .lockstep import NS, ScheduledTopic, StepInputs, run_lockstep, step_ns, step_start_times
 
 
 def jazzy():
@@ -24,12 +24,15 @@ def jazzy():
     return get_typestore(Stores.ROS2_JAZZY)
 
 
-def write_bag(path, messages, storage='mcap', typestore=None):
-    """messages: iterable of (topic, type name, log_ns, message object or CDR bytes)."""
+def write_bag(path, messages, storage='mcap', typestore=None, custom_data=None):
+    """messages: iterable of (topic, type name, log_ns, message object or CDR bytes);
+    custom_data: metadata.yaml custom_data entries (e.g. the vehicle_sim.* run setup)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     store = typestore or jazzy()
     plugin = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}[storage]
     writer = Writer(Path(path), version=9, storage_plugin=plugin)
+    for key, value in (custom_data or {}).items():
+        writer.set_custom_data(key, value)
     writer.open()
     conns = {}
     try:
@@ -84,7 +87,7 @@ def record_run(path, model, inputs, step=0.002, t0_ns=0, namespace='/vehicle', r
     from msg_adapters.outputs import OutputMessages
     from vehicle_sim.recording import BagWriter
     from vehicle_sim.recording.topics import QOS_RECORDED, output_topic, resolve
-    from .pipeline import REFERENCE_KEYS, default_rates
+    from .pipeline import REFERENCE_KEYS, _schedule_for, default_rates
 
     h_ns = step_ns(step)
     rates = dict(default_rates(), **(rates or {}))
@@ -111,10 +114,10 @@ def record_run(path, model, inputs, step=0.002, t0_ns=0, namespace='/vehicle', r
         schedule = []
         for key in REFERENCE_KEYS:
             spec = output_topic(key)
-            period = max(1, int(round(NS / (rates[key] * h_ns))))
-            handle = writer.add_topic(resolve(spec.name, namespace), spec.type_name, QOS_RECORDED)
-            schedule.append((ScheduledTopic(key, resolve(spec.name, namespace), spec.type_name,
-                                            period), handle))
+            topic = resolve(spec.name, namespace)
+            handle = writer.add_topic(topic, spec.type_name, QOS_RECORDED)
+            schedule.append((_schedule_for(path, key, topic, spec.type_name, None, t0_ns, h_ns,
+                                           rates), handle))
         run_lockstep(model, inputs, schedule, OutputMessages(), writer.write, t0_ns, h_ns,
                      applied_handle=applied_handle)
     finally:

@@ -24,6 +24,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from .errors import one_line
+
 LIMIT_KEYS = ('rms', 'max', 'nrms', 'atol')
 RULE_KEYS = frozenset(LIMIT_KEYS + ('match', 'skip', 'note'))
 
@@ -129,5 +131,5 @@ def load_tolerances(path=None):
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as err:
-        raise ToleranceError(f'{path}: not valid YAML: {" ".join(str(err).split())}') from None
+        raise ToleranceError(f'{path}: not valid YAML: {one_line(err)}') from None
     return Tolerances(data, source=path)

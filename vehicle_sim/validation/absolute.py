@@ -255,7 +255,7 @@ class AbsoluteVehicle:
         c = float(n @ (self._points[pj][1] - self._points[pi][1]))
         self._dot2.append((bn, n, pi, pj, c, spinner, gain))
 
-    def _corner_carrier(self, sec, k, side):
+    def _corner_carrier(self, sec, side):
         susp = sec['suspension']
         R = static_rotation(susp, side)
         ui = sec['unsprung']['inertia']
@@ -308,7 +308,7 @@ class AbsoluteVehicle:
         c = self.chassis
         for side in (0, 1):
             k = k0 + side
-            R, J, m = self._corner_carrier(sec, k, side)
+            R, J, m = self._corner_carrier(sec, side)
             wc = self._hp(sec, 'wheel_center', side)
             body = self._add_body(f'knuckle{k}', m, J, wc)
             self._wheel(k, sec, body, wc, R)
@@ -344,7 +344,7 @@ class AbsoluteVehicle:
         m_tot = 0.0
         Rs = []
         for side in (0, 1):
-            R, Jk, m = self._corner_carrier(sec, k0 + side, side)
+            R, Jk, m = self._corner_carrier(sec, side)
             d = wcs[side] - centre
             J += Jk + m * (d @ d * np.eye(3) - np.outer(d, d))   # parallel axes: rigid pair
             m_tot += m
@@ -379,7 +379,7 @@ class AbsoluteVehicle:
     def _build_trailing_arm(self, sec, k0):
         for side in (0, 1):
             k = k0 + side
-            R, J, m = self._corner_carrier(sec, k, side)
+            R, J, m = self._corner_carrier(sec, side)
             wc = self._hp(sec, 'wheel_center', side)
             body = self._add_body(f'arm{k}', m, J, wc)
             self._wheel(k, sec, body, wc, R)
@@ -393,7 +393,7 @@ class AbsoluteVehicle:
         c = self.chassis
         for side in (0, 1):
             k = k0 + side
-            R, J, m = self._corner_carrier(sec, k, side)
+            R, J, m = self._corner_carrier(sec, side)
             wc = self._hp(sec, 'wheel_center', side)
             knuckle = self._add_body(f'knuckle{k}', m, J, wc)
             self._wheel(k, sec, knuckle, wc, R)
@@ -489,8 +489,6 @@ class AbsoluteVehicle:
         sign = 1.0 if math.atan2(h[1], h[0]) > 0.0 else -1.0
         row = self._rack_pinion_row
         self.t_g[row] = sign * self.steering_sys.pinion_radius
-        self.rack_gain = float(self.t_g[row])
-        self.rack_steer_gain = math.atan2(h[1], h[0]) / s        # rad of FL steer per m of rack
 
     # ------------------------------------------------------------------ kinematics
     def _unpack(self, x):
@@ -656,7 +654,7 @@ class AbsoluteVehicle:
         u = np.einsum('kij,kj->ki', A[hw], np.array(self.wheel_axis_local))
         wp = self.wheel_point
         wc = P[wp]
-        con = self.road.contact(wc, u, self.tire.R0, getattr(self, '_cbuf', None))
+        con = self.road.contact(wc, u, self.tire.R0)
         nrm = con.normal.copy()
         # road.py can return a degenerate normal (zero when nothing penetrates, or along the
         # spin axis at a grazing contact on a bump edge; H7_FINDINGS.md): use the road
@@ -668,7 +666,6 @@ class AbsoluteVehicle:
             nn = np.column_stack([-np.broadcast_to(gx, cp[:, 0].shape), -np.broadcast_to(gy, cp[:, 0].shape),
                                   np.ones(len(cp))])
             nrm[bad] = nn / np.linalg.norm(nn, axis=1)[:, None]
-            self.degenerate_normals = getattr(self, 'degenerate_normals', 0) + int(bad.sum())
         xc = _cross(u, nrm)
         xc /= np.linalg.norm(xc, axis=1)[:, None]
         yc = _cross(nrm, xc)
@@ -830,7 +827,6 @@ class AbsoluteVehicle:
             x = self.displace(x, dz)
             lam = lam + step[n:]
         self.static_residual = float(np.max(np.abs(residual(x, lam)[0])))
-        self.static_lambda = lam
         ev = self.evaluate(0.0, x, None)
         self.static_loads = ev['tire'].fz.copy()
         self.static_rolling_radius = ev['tire'].effective_rolling_radius.copy()

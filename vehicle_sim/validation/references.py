@@ -58,6 +58,15 @@ def static_loads_lever(cfg: dict) -> np.ndarray:
     return np.array([f, f, r, r])
 
 
+def _static_loads(ref: AbsoluteVehicle, static_loads=None):
+    """The given tire loads, else the reference's static equilibrium (computed once), N."""
+    if static_loads is None:
+        if not hasattr(ref, 'static_loads'):
+            ref.static_equilibrium()
+        static_loads = ref.static_loads
+    return static_loads
+
+
 # ---------------------------------------------------------------------- steering geometry
 def steering_geometry(ref: AbsoluteVehicle, ds: float = 1e-4) -> dict:
     """Road-wheel angle per rack travel (FL, FR), overall ratio, kingpin trail, from the
@@ -99,10 +108,7 @@ def bicycle_parameters(cfg: dict, ref: AbsoluteVehicle | None = None, static_loa
     compliance: the aligning moment (pneumatic + mechanical trail) twists the column
     (stiffness k) through the ratio G: C_f_eff = C_f / (1 + C_f t / (k G^2))."""
     ref = ref or AbsoluteVehicle(cfg)
-    if static_loads is None:
-        if not hasattr(ref, 'static_loads'):
-            ref.static_equilibrium()
-        static_loads = ref.static_loads
+    static_loads = _static_loads(ref, static_loads)
     mp = mass_properties(cfg)
     tire = GimTire.from_config(cfg)
     fz = np.asarray(static_loads, float)
@@ -151,48 +157,30 @@ def bicycle_response(p: dict, speed: float, compliant: bool = True) -> dict:
 
 
 # ---------------------------------------------------------------------- quarter car
-def motion_ratios(ref: AbsoluteVehicle, dz: float = 1e-4) -> np.ndarray:
+def motion_ratios(ref: AbsoluteVehicle, lo=None, up=None) -> np.ndarray:
     """d(spring length)/d(wheel-centre vertical travel) per corner (4), by moving each
-    axle's carrier with the chassis (and rack) held, from the absolute kinematics."""
+    axle's carrier with the chassis (and rack) held, from the absolute kinematics.
+    lo, up: point indices of the element's ends (default the springs)."""
+    lo = ref.spring_lo if lo is None else lo
+    up = ref.spring_up if up is None else up
+    r, A, *_ = ref._unpack(ref.x_design)
+    s_all = np.einsum('kij,kj->ki', A[ref.pt_body], ref.pt_local)
     out = np.zeros(4)
     for k in range(4):
         host = ref.wheel_host[k]
-        x = ref.x_design.copy()
-        # null-space direction of the constraint Jacobian with only this host free
-        _, G, _ = ref.constraints(x)
-        Gh = G[:, 6 * host:6 * host + 6]
-        _, sv, vt = np.linalg.svd(Gh[np.any(Gh != 0, axis=1)])
-        null = vt[np.sum(sv > 1e-9 * sv[0]):]
         # the host velocity that moves wheel k's centre up; for a solid axle the partner
         # wheel moves up equally (axle bounce: the ride motion)
-        r, A, th, v, w, thd = ref._unpack(x)
-        s_all = np.einsum('kij,kj->ki', A[ref.pt_body], ref.pt_local)
-
-        def vel(point, zv):
-            vv = zv[:3] + np.cross(zv[3:], s_all[point])
-            return vv
         partner = [kk for kk in range(4) if ref.wheel_host[kk] == host and kk != k]
-        rows = [np.array([vel(ref.wheel_point[k], n)[2] for n in null])]
-        target = [1.0]
-        for kk in partner:
-            rows.append(np.array([vel(ref.wheel_point[kk], n)[2] for n in null]))
-            target.append(1.0)
-        coef = np.linalg.lstsq(np.array(rows), np.array(target), rcond=None)[0]
-        zdot = coef @ null
-        e = s_all[ref.spring_lo[k]] + r[host] - (s_all[ref.spring_up[k]] + r[ref.chassis])
+        zdot = _host_null_motion(ref, host, {k: 1.0, **{kk: 1.0 for kk in partner}})
+        e = s_all[lo[k]] + r[host] - (s_all[up[k]] + r[ref.chassis])
         e /= np.linalg.norm(e)
-        out[k] = -float(e @ vel(ref.spring_lo[k], zdot))      # compression per unit bump
+        out[k] = -float(e @ (zdot[:3] + np.cross(zdot[3:], s_all[lo[k]])))   # compression per unit bump
     return out
 
 
 def damper_ratios(ref: AbsoluteVehicle) -> np.ndarray:
     """d(damper length)/d(travel) per corner, same method as motion_ratios."""
-    saved = ref.spring_lo.copy(), ref.spring_up.copy()
-    ref.spring_lo, ref.spring_up = ref.damper_lo, ref.damper_up
-    try:
-        return motion_ratios(ref)
-    finally:
-        ref.spring_lo, ref.spring_up = saved
+    return motion_ratios(ref, ref.damper_lo, ref.damper_up)
 
 
 def _table_slope(sec, curve):
@@ -206,10 +194,7 @@ def quarter_car(cfg: dict, ref: AbsoluteVehicle | None = None, static_loads=None
     """Per axle: wheel rate, ride rate, ride frequency, damping ratio, wheel hop, and the
     exact eigenvalues of the linear 2-DOF quarter car (sprung share + unsprung)."""
     ref = ref or AbsoluteVehicle(cfg)
-    if static_loads is None:
-        if not hasattr(ref, 'static_loads'):
-            ref.static_equilibrium()
-        static_loads = ref.static_loads
+    static_loads = _static_loads(ref, static_loads)
     mr = motion_ratios(ref)
     dr = damper_ratios(ref)
     res = {}
@@ -358,20 +343,13 @@ def roll_coefficients(ref: AbsoluteVehicle) -> dict:
         # roll phi' = 1: relative to the body the left wheel rebounds, the right one bumps
         vz = {ks[0]: -half[0], ks[1]: +half[1]}
         steer, camber = [], []
-        if len(hosts) == 1:
-            z = _host_null_motion(ref, hosts[0], vz)
-            w = z[3:]
-            for k in ks:
+        # one carrier for both wheels (solid axle): one motion; else each wheel's own
+        for group in ([ks] if len(hosts) == 1 else [(k,) for k in ks]):
+            w = _host_null_motion(ref, int(ref.wheel_host[group[0]]), {k: vz[k] for k in group})[3:]
+            for k in group:
                 steer.append(w[2])
                 u = ref.wheel_axis_local[k]
                 camber.append(-np.cross(w, u)[2] - 1.0)        # relative + the body's own roll
-        else:
-            for k in ks:
-                z = _host_null_motion(ref, int(ref.wheel_host[k]), {k: vz[k]})
-                w = z[3:]
-                steer.append(w[2])
-                u = ref.wheel_axis_local[k]
-                camber.append(-np.cross(w, u)[2] - 1.0)
         out[axle] = {'roll_steer': float(np.mean(steer)), 'roll_camber': float(np.mean(camber))}
     return out
 

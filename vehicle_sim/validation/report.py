@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model import VehicleModel, load_vehicle_config
+from ..model.vehicle import GRAVITY
 from ..model.road import CircularBumpRoad
 from ..model.scenarios import KMH, Scenario, cruise_driver, iso7401_metrics, run_scenario
 from . import paper
@@ -119,7 +120,7 @@ def check_bicycle(cfg, ref, angle=0.05, duration=4.0, integrator='ab2', step=0.0
     last = res.time >= res.time[-1] - 1.0
     roll_gradient = float(np.mean(s['roll'][last]) / np.mean(s['ay'][last]))
     coeffs = refs.roll_coefficients(ref)
-    kg = (float(cfg['axles']['front']['tire']['camber_stiffness']), float(cfg['axles']['rear']['tire']['camber_stiffness']))
+    kg = _camber_stiffness(cfg)
     rigid = refs.bicycle_response(p, V, compliant=False)
     compl = refs.bicycle_response(p, V, compliant=True)
     roll = refs.bicycle_with_roll(p, coeffs, roll_gradient, kg, V)
@@ -213,7 +214,6 @@ def check_ride(cfg, ref, speed=1.0, rear=True, log=print) -> dict:
         d['pass'] = bool(d['frequency_error_rel'] < TOL['ride_frequency_rel']
                          and d['damping_error_rel'] < TOL['ride_damping_rel'])
         out[axle] = d
-        m0 = d['two_mode_fit']['modes'][0]
         log(f'  ride {axle}: two-mode fit {m0["fn_hz"]:.3f} Hz zeta {m0["zeta"]:.3f} (other mode amplitude '
             f'{d["two_mode_fit"]["modes"][1]["amplitude"] / max(m0["amplitude"], 1e-12):.2f} of it)')
         log(f'  ride {axle}: decay fn {d["fn_hz"]:.3f} Hz zeta {d["zeta"]:.3f}; quarter car '
@@ -223,6 +223,11 @@ def check_ride(cfg, ref, speed=1.0, rear=True, log=print) -> dict:
     out['_t'] = t
     out['_zf'], out['_zr'] = zf, zr
     return out
+
+
+def _camber_stiffness(cfg):
+    """(front, rear) tire camber stiffness from the vehicle config, N/rad."""
+    return tuple(float(cfg['axles'][a]['tire']['camber_stiffness']) for a in ('front', 'rear'))
 
 
 def check_understeer(cfg, ref, bicycle: dict, sw_max=1.0, duration=20.0, log=print) -> dict:
@@ -238,13 +243,12 @@ def check_understeer(cfg, ref, bicycle: dict, sw_max=1.0, duration=20.0, log=pri
                                              p['steering_ratio'])
     sel = (np.abs(s['ay']) > 0.3) & (np.abs(s['ay']) < 3.0)
     roll_grad = float(np.polyfit(s['ay'][sel], s['roll'][sel], 1)[0]) if np.count_nonzero(sel) > 5 else float('nan')
-    kg = (float(cfg['axles']['front']['tire']['camber_stiffness']), float(cfg['axles']['rear']['tire']['camber_stiffness']))
-    pp = refs.bicycle_parameters(cfg, ref)
-    bic = refs.bicycle_with_roll(pp, bicycle['roll_coefficients'], roll_grad, kg, V)
+    kg = _camber_stiffness(cfg)
+    bic = refs.bicycle_with_roll(p, bicycle['roll_coefficients'], roll_grad, kg, V)
     ug['bicycle_understeer_gradient_deg_per_g'] = bic['understeer_gradient_deg_per_g']
-    ug['bicycle_no_roll_deg_per_g'] = math.degrees(refs.bicycle_response(pp, V)['understeer_gradient'] * 9.80665)
-    ug['bicycle_rigid_deg_per_g'] = math.degrees(refs.bicycle_response(pp, V, False)['understeer_gradient'] * 9.80665)
-    ug['roll_gradient_deg_per_g'] = math.degrees(roll_grad * 9.80665)
+    ug['bicycle_no_roll_deg_per_g'] = math.degrees(refs.bicycle_response(p, V)['understeer_gradient'] * GRAVITY)
+    ug['bicycle_rigid_deg_per_g'] = math.degrees(refs.bicycle_response(p, V, False)['understeer_gradient'] * GRAVITY)
+    ug['roll_gradient_deg_per_g'] = math.degrees(roll_grad * GRAVITY)
     ug['max_lateral_acceleration'] = float(np.max(np.abs(s['ay'])))
     ug['diverged'] = res.diverged
     log(f'  ISO 4138: understeer gradient plant {ug.get("understeer_gradient_deg_per_g", float("nan")):.2f} deg/g, '
@@ -396,7 +400,7 @@ def _fmt_table(tab: dict) -> list:
     for m in methods:
         cells = []
         for h in steps:
-            r = next((x for x in tab['rows'] if x['method'] == m and x['step'] == h), None)
+            r = _row(tab, m, h)
             if r is None:
                 cells.append('')
             elif r['diverged']:
@@ -423,7 +427,7 @@ def _paper_pattern(tab: dict, paper_cells: dict) -> list:
         ours = []
         for h in steps:
             i = paper.PAPER_STEPS.index(h) if h in paper.PAPER_STEPS else None
-            r = next((x for x in tab['rows'] if x['method'] == m and x['step'] == h), None)
+            r = _row(tab, m, h)
             if r is None or i is None:
                 continue
             p = cells[i]
@@ -719,8 +723,13 @@ def run_validation(out_dir, quick=False, vehicle='sedan_macpherson', figures=Tru
     return R
 
 
+def _row(tab, method, step):
+    """The row of a timing table for (method, step s), or None."""
+    return next((x for x in tab['rows'] if x['method'] == method and abs(x['step'] - step) < 1e-12), None)
+
+
 def _err(tab, m, h):
-    r = next((x for x in tab['rows'] if x['method'] == m and abs(x['step'] - h) < 1e-12), None)
+    r = _row(tab, m, h)
     if r is None or r['diverged'] or not r['error']:
         return None
     return r['error'][tab['signals'][0]]['max_pct']
@@ -737,7 +746,7 @@ def _notes(R):
         xs = [f'{r["method"]}@{r["step"] * 1e3:g}ms' for r in tab['rows'] if r['diverged']]
         paper_x = [f'{m}@{h * 1e3:g}ms' for m, cells in paper.PAPER_TABLE[pk].items()
                    for h, c in zip(paper.PAPER_STEPS, cells) if c == 'X'
-                   and any(r['method'] == m and abs(r['step'] - h) < 1e-12 for r in tab['rows'])]
+                   and _row(tab, m, h) is not None]
         if tab['reference']['diverged']:
             n.append(f'- {pk}: the fine reference itself diverges ({tab["reference"]["diverged"]}); this is a '
                      'configuration limit (suspension travel beyond the surrogate fit range / bump stops too soft '

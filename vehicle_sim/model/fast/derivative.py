@@ -94,9 +94,6 @@ class FastDerivative:
     def _build_work(self):
         m, L = self.model, self.model.L
         nq, nq1 = L.nq, L.nq + 1
-        if not hasattr(m, "_qx"):
-            m._qx = np.zeros(nq1)
-            m._qdx = np.zeros(nq1)
         tr = m.tire.result
         cb = m._contact_buffers()
         if cb is None:                        # road without make_contact_buffers: its own result

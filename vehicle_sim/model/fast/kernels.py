@@ -85,11 +85,6 @@ I_COLS = 24            # (10, 3) nonzero Jacobian columns of each body, -1 padde
 N_I = 54
 
 
-def int_index(name_offset):
-    """Position of integer constant ``name_offset`` (an I_* value) in I."""
-    return N_W + N_K + name_offset
-
-
 # ------------------------------------------------------------------------- small helpers
 @jit
 def _cross(a0, a1, a2, b0, b1, b2, out, k):

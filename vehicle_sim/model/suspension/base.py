@@ -26,7 +26,6 @@ import numpy as np
 
 MIRROR = np.diag([1.0, -1.0, 1.0])   # y -> -y: left-side geometry to right-side geometry
 LOOP_TOLERANCE = 1e-12               # loop-closure residual tolerance, m (or rad)
-POSE_KEYS = ('wheel_center', 'rotation', 'spring_lower', 'damper_lower', 'tie_rod_outer')
 CHASSIS_KEYS = ('spring_upper', 'damper_upper', 'tie_rod_inner')
 
 
@@ -150,7 +149,7 @@ class SuspensionKinematics(ABC):
     """Loop closure of one axle's suspension (both corners).
 
     Built from the axle's YAML section (``axles.front`` / ``axles.rear``, validated by
-    config.py; ``side_info`` an optional dict such as ``{'axle': 'front'}``).  Subclasses
+    config.py).  Subclasses
     declare ``type_name``, ``required_hardpoints`` (left side, the names config.py accepts)
     and ``can_steer``.
     """
@@ -158,9 +157,8 @@ class SuspensionKinematics(ABC):
     required_hardpoints = ()
     can_steer = False        # the type has a steer variable (kingpin + tie rod)
 
-    def __init__(self, axle_section, side_info=None):
+    def __init__(self, axle_section):
         susp = axle_section['suspension']
-        self.axle_name = (side_info or {}).get('axle', '')
         self.steered = bool(axle_section.get('steered', False))
         if self.steered and not self.can_steer:
             raise KinematicsError(f'{self.type_name} cannot be steered')
@@ -176,10 +174,6 @@ class SuspensionKinematics(ABC):
     @abstractmethod
     def n_coords(self):
         """Number of the axle's relative coordinates."""
-
-    @abstractmethod
-    def coordinate_names(self):
-        """Names of the axle's relative coordinates, in order."""
 
     @abstractmethod
     def corner_variables(self, corner):
@@ -199,20 +193,6 @@ class SuspensionKinematics(ABC):
     def chassis_points(self, corner):
         """Chassis-fixed attachment points: dict spring_upper, damper_upper, tie_rod_inner or None."""
 
-    def design_pose(self, corner):
-        return self.pose(corner, 0.0, 0.0)
-
-    def spring_length(self, corner, x0, x1=0.0):
-        return float(np.linalg.norm(self.pose(corner, x0, x1)['spring_lower']
-                                    - self.chassis_points(corner)['spring_upper']))
-
-    def damper_length(self, corner, x0, x1=0.0):
-        return float(np.linalg.norm(self.pose(corner, x0, x1)['damper_lower']
-                                    - self.chassis_points(corner)['damper_upper']))
-
-    def description(self):
-        return f'{self.type_name} ({self.axle_name or "axle"}, steered={self.steered})'
-
 
 def _check_corner(corner):
     if corner not in (0, 1):
@@ -231,11 +211,6 @@ class IndependentSuspension(SuspensionKinematics):
     @property
     def n_coords(self):
         return 4 if self.steered else 2
-
-    def coordinate_names(self):
-        if self.steered:
-            return ('z_left', 'delta_left', 'z_right', 'delta_right')
-        return ('z_left', 'z_right')
 
     def corner_variables(self, corner):
         _check_corner(corner)

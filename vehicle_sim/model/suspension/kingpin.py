@@ -26,11 +26,9 @@ _EY = np.array([0.0, 1.0, 0.0])
 
 class KingpinSuspension(IndependentSuspension):
     can_steer = True
-    # points carried by the knuckle (besides the wheel centre); the subclass may override
-    knuckle_seats = ('spring_lower', 'damper_lower')
 
-    def __init__(self, axle_section, side_info=None):
-        super().__init__(axle_section, side_info)
+    def __init__(self, axle_section):
+        super().__init__(axle_section)
         hp = self.hardpoints
         susp = axle_section['suspension']
         self.steer_range = tuple(float(v) for v in susp.get('steer_range', (-0.7, 0.7)))
@@ -134,9 +132,3 @@ class KingpinSuspension(IndependentSuspension):
         phi = self._phi_for_inner(ball, axis, base, self._tri + s * _EY, near=phi0)
         delta_left = phi - phi0
         return delta_left if corner == 0 else -delta_left
-
-    def kingpin_axis(self, corner, x0=0.0):
-        """Unit kingpin axis (lower -> upper point) at travel x0, chassis frame."""
-        theta = self._theta_for_travel(float(x0))
-        axis = self._knuckle_base(theta)[2]
-        return axis if corner == 0 else np.array([axis[0], -axis[1], axis[2]])

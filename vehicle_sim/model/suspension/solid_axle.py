@@ -17,8 +17,8 @@ both coordinates.
 """
 import numpy as np
 
-from .base import (MIRROR, KinematicsError, LOOP_TOLERANCE, SuspensionKinematics, rot_x, rot_y,
-                   rot_z)
+from .base import (MIRROR, KinematicsError, LOOP_TOLERANCE, SuspensionKinematics, _check_corner,
+                   rot_x, rot_y, rot_z)
 
 
 class SolidAxle(SuspensionKinematics):
@@ -28,8 +28,8 @@ class SolidAxle(SuspensionKinematics):
                            'spring_lower', 'spring_upper', 'damper_lower', 'damper_upper')
     can_steer = False
 
-    def __init__(self, axle_section, side_info=None):
-        super().__init__(axle_section, side_info)
+    def __init__(self, axle_section):
+        super().__init__(axle_section)
         susp = axle_section['suspension']
         hp = self.hardpoints
         self.roll_range = tuple(float(v) for v in susp.get('roll_range', (-0.12, 0.12)))
@@ -68,21 +68,13 @@ class SolidAxle(SuspensionKinematics):
     def n_coords(self):
         return 2
 
-    def coordinate_names(self):
-        return ('bounce', 'roll')
-
     def corner_variables(self, corner):
-        self._check(corner)
+        _check_corner(corner)
         return (0, 1)
 
     def variable_ranges(self, corner):
-        self._check(corner)
+        _check_corner(corner)
         return (self.travel_range, self.roll_range)
-
-    @staticmethod
-    def _check(corner):
-        if corner not in (0, 1):
-            raise ValueError(f'corner must be 0 (left) or 1 (right), got {corner!r}')
 
     # -- loop closure --------------------------------------------------------------------
     @staticmethod
@@ -132,7 +124,7 @@ class SolidAxle(SuspensionKinematics):
         return self._residual(self.solve_axle(bounce, roll)[2], bounce, roll)
 
     def pose(self, corner, x0, x1=0.0):
-        self._check(corner)
+        _check_corner(corner)
         centre, rot, _ = self.solve_axle(x0, x1)
         out = {k: centre + rot @ off for k, off in self._offsets[corner].items()}
         out['rotation'] = rot @ self._static[corner]
@@ -140,7 +132,7 @@ class SolidAxle(SuspensionKinematics):
         return out
 
     def chassis_points(self, corner):
-        self._check(corner)
+        _check_corner(corner)
         hp = self.hardpoints
         m = np.eye(3) if corner == 0 else MIRROR
         return {'spring_upper': m @ hp['spring_upper'], 'damper_upper': m @ hp['damper_upper'],

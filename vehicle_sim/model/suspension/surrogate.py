@@ -19,12 +19,12 @@ derivative basis a single power table.
 import numpy as np
 from numpy.polynomial import chebyshev as npcheb
 
+from ..outputs import CORNER_NAMES
 from .base import IndependentSuspension, mirror_pose
 
 N_CHANNELS = 21
 CHANNELS = {'wheel_center': slice(0, 3), 'rotation': slice(3, 12), 'spring_lower': slice(12, 15),
             'damper_lower': slice(15, 18), 'tie_rod_outer': slice(18, 21)}
-CORNER_NAMES = ('front_left', 'front_right', 'rear_left', 'rear_right')
 
 
 def pose_channels(pose, out=None):

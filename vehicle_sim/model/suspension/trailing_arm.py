@@ -21,8 +21,8 @@ class TrailingArm(IndependentSuspension):
                            'spring_lower', 'spring_upper', 'damper_lower', 'damper_upper')
     can_steer = False
 
-    def __init__(self, axle_section, side_info=None):
-        super().__init__(axle_section, side_info)
+    def __init__(self, axle_section):
+        super().__init__(axle_section)
         hp = self.hardpoints
         self.steer_range = None
         self._p = hp['pivot_inner']

@@ -172,8 +172,6 @@ class GimTire:
         self._half_R0 = 0.5 * self.R0
         self._two_R0 = 2.0 * self.R0
         self._dmu = self.mu0 - self.mu1
-        self._inv_sx = 1.0 / self.sigma_x
-        self._inv_sy = 1.0 / self.sigma_y
         self._tc_sx = self.tau_c / self.sigma_x
         self._tc_sy = self.tau_c / self.sigma_y
         self._inv_tb = 1.0 / self.tau_b
@@ -207,10 +205,6 @@ class GimTire:
     def initial_states(self) -> np.ndarray:
         """Transient states (4, 2): [u, w] deflections, zero (unstrained)."""
         return np.zeros((4, 2))
-
-    def static_deflection(self, fz) -> np.ndarray:
-        """Radial deflection (4) carrying the vertical loads fz at rest, m."""
-        return np.asarray(fz, dtype=float) / self.kz
 
     # ------------------------------------------------------------------ main
     def evaluate(self, deflection, deflection_rate, v_x, v_y, omega, camber, states, h=None,

@@ -62,7 +62,8 @@ setup(
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
         'plot': ['matplotlib'],
         'validation': ['scipy', 'commonroad-vehicle-models'],
-        'test': ['pytest', 'scipy'],
+        # pytest-xdist: `make test` runs the suite on every core (one DDS domain per worker)
+        'test': ['pytest', 'pytest-xdist', 'scipy'],
         # compiled model derivative (vehicle_sim/model/fast): ~35x faster steps; optional,
         # the same source runs (slowly) without it
         'fast': ['numba>=0.68'],

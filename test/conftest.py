@@ -18,12 +18,17 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 
 def confine_ros_discovery(environ=os.environ):
     """Force LOCALHOST discovery and no static peers (which DDS contacts whatever the range);
-    a random domain unless a LOCALHOST setup (tools/hermetic) already chose one."""
+    a random domain unless a LOCALHOST setup (tools/hermetic) already chose one. Under
+    pytest-xdist each worker (gw0, gw1, ...) takes the next domain, so two workers' nodes --
+    same names, same topics -- never see each other."""
     if environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST':
         environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         environ['ROS_DOMAIN_ID'] = str(random.randint(1, 101))
     environ.pop('ROS_STATIC_PEERS', None)
     environ.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 101)))
+    worker = environ.get('PYTEST_XDIST_WORKER', '')
+    if worker.startswith('gw') and worker[2:].isdigit():
+        environ['ROS_DOMAIN_ID'] = str((int(environ['ROS_DOMAIN_ID']) - 1 + int(worker[2:])) % 101 + 1)
     return environ
 
 

@@ -42,6 +42,7 @@ class FakeModel:
         self.initial_pose = tuple(float(v) for v in initial_pose)
         self.outputs = ModelOutputs()
         self.diverge_at_step = None      # tests set this to provoke ModelDiverged
+        self.diverge_on_full_throttle = False
         self._inputs = (0.0, 0.0, 0.0)
         self.reset()
 
@@ -64,6 +65,8 @@ class FakeModel:
     def step(self):
         if self.diverge_at_step is not None and self.step_count >= self.diverge_at_step:
             raise ModelDiverged(f'fake divergence at step {self.step_count}')
+        if self.diverge_on_full_throttle and self._inputs[1] >= 1.0:
+            raise ModelDiverged(f'fake divergence at full throttle, step {self.step_count}')
         h = self.step_size
         sw, thr, brk = self._inputs
         delta = sw / self.steering_ratio
@@ -116,3 +119,11 @@ def node_factory(vehicle, integrator, step, road, initial_speed, initial_pose):
     """vehicle_sim_node `model_factory` hook: -p model_factory:=test/fake_model.py:node_factory"""
     return (FakeModel(step=step, initial_speed=initial_speed, initial_pose=initial_pose),
             FakeModel.steering_wheel_lock)
+
+
+def diverging_node_factory(vehicle, integrator, step, road, initial_speed, initial_pose):
+    """node_factory whose model diverges at the first step with full throttle (a test sends
+    throttle 1.0 to put the node into the diverged state when it wants)."""
+    model, lock = node_factory(vehicle, integrator, step, road, initial_speed, initial_pose)
+    model.diverge_on_full_throttle = True
+    return model, lock

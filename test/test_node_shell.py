@@ -62,23 +62,69 @@ def test_stepping_thread_asks_for_a_short_scheduler_slice(sim):
     assert all(not sub.callback_group.can_execute(sub) for sub, _ in sim.node._subs)
 
 
-@pytest.mark.parametrize('stop', ['node_shutdown', 'context_shutdown'])
-def test_drift_is_the_lateness_of_the_last_tick_and_the_dropped_steps(sim, stop):
-    """drift = -(lateness of the last tick) - dropped steps * h, also when the context goes
-    away under the stepping thread (its publish fails mid-tick: that tick's steps ran)."""
-    import rclpy
-    sim.drive(0.3, throttle=0.2)
-    node = sim.node
+@pytest.mark.parametrize('stop', ['node_shutdown', 'context_shutdown', 'context_shutdown_mid_tick'])
+def test_drift_counts_catch_up_dropped_steps_and_the_tick_cut_short_exactly(stop):
+    """The node's stepping thread on a scripted clock (test/fake_clock.py), exact values:
+    tick 50 is 2.3 steps late (caught up), tick 80 stalls 260.5 steps (250 caught up, 11
+    dropped), tick 120 is 1.5 steps late (due 2), and the stop comes
+    - node.shutdown() in the wait for tick 120: the summary is taken after that tick's 2
+      steps ran: drift -0.5 h - 11 h;
+    - the context goes away in that wait: tick 120 runs no step and ends the loop: -13.5 h;
+    - the context goes away during tick 120's first step (every step publishes): its publish
+      fails, that step counts, the second never runs: -12.5 h.
+    (The old wall-clock version expected -lateness - dropped h, wrong whenever the last tick
+    caught up, which a loaded machine makes likely: the flaky failure of issue 10.)"""
+    import threading
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+    from fake_clock import FakeClock
+    from vehicle_sim.node import VehicleSimNode
+    h = 0.002
+    reached, proceed = threading.Event(), threading.Event()
+    ctx = Context()
+    rclpy.init(context=ctx)
+    actions = {}
     if stop == 'node_shutdown':
+        def at_stop():
+            reached.set()
+            proceed.wait(10.0)
+        actions[120] = at_stop
+    elif stop == 'context_shutdown':
+        actions[120] = lambda: rclpy.shutdown(context=ctx)
+    clock = FakeClock(late={50: 2.3 * h, 80: 260.5 * h, 120: 1.5 * h}, actions=actions)
+    node = VehicleSimNode(context=ctx, model_factory=fake_factory, autostart=False, clock=clock,
+                          parameter_overrides=[Parameter('applied_inputs_rate', value=500.0)])
+    if stop == 'context_shutdown_mid_tick':
+        model, model_step = node.model, node.model.step
+
+        def step():
+            model_step()
+            if clock.sleeps == 121:                  # in tick 120
+                rclpy.shutdown(context=ctx)
+        model.step = step
+    try:
+        node.start()
+        if stop == 'node_shutdown':
+            assert reached.wait(10.0)
+            closer = threading.Thread(target=node.shutdown)
+            closer.start()
+            assert wait_for(node.stepper.stop_event.is_set, timeout=5.0)
+            proceed.set()
+            closer.join(10.0)
+        else:
+            assert wait_for(lambda: not node._thread.is_alive(), timeout=10.0)
+            node.shutdown()
+        ran_last = {'node_shutdown': 2, 'context_shutdown': 0, 'context_shutdown_mid_tick': 1}[stop]
+        summary = node.timing_summary()
+        assert node.dropped_steps == 11 and node.tick_stats.n == 121
+        assert summary['steps'] == node.total_steps == 118 + 3 + 250 + ran_last
+        assert summary['drift'] == pytest.approx(-0.5 * h - 11 * h - (2 - ran_last) * h, abs=1e-9)
+    finally:
+        proceed.set()
         node.shutdown()
-    else:
-        rclpy.shutdown(context=sim.context)
-        assert wait_for(lambda: not node._thread.is_alive(), timeout=2.0)
-    summary = node.timing_summary()
-    stats = node.tick_stats
-    last_late = stats.late[(stats.n - 1) % stats.capacity]
-    assert summary['steps'] == node.total_steps > 100
-    assert summary['drift'] == pytest.approx(-last_late - node.dropped_steps * node.step_size, abs=1e-9)
+        node.destroy_node()
+        if ctx.ok():
+            rclpy.shutdown(context=ctx)
 
 
 def test_commands_are_applied_and_recorded_per_step(sim):
@@ -232,39 +278,109 @@ def test_a_recorded_reset_replays_step_for_step(tmp_path):
         assert compared > 50 and same == compared, topic
 
 
-@pytest.mark.parametrize('signame', ['SIGINT', 'SIGTERM'])
-def test_signal_shutdown_closes_the_bag_with_nothing_lost(tmp_path, signame):
-    """The node as a process (main()): a stop signal closes the bag completely."""
+@pytest.fixture
+def busy_core():
+    """Another process keeps one of the machine's cores busy during the test (it ends itself
+    after 60 s should the test die without cleaning up)."""
+    import subprocess
+    import sys
+    hog = subprocess.Popen([sys.executable, '-c', 'import time\nend = time.monotonic() + 60\n'
+                            'while time.monotonic() < end:\n    pass'])
+    try:
+        yield hog
+    finally:
+        hog.kill()
+        hog.wait()
+
+
+STOP_STATES = [('stepping', 'SIGINT'), ('stepping', 'SIGTERM'), ('paused', 'SIGTERM'),
+               ('diverged', 'SIGINT'), ('command_burst', 'SIGTERM')]
+
+
+@pytest.mark.parametrize('state, signame', STOP_STATES)
+def test_a_stop_signal_ends_the_node_within_2_s_and_closes_the_bag_with_nothing_lost(
+        tmp_path, busy_core, state, signame):
+    """The node as a process (main()), recording, while another process keeps a core busy:
+    SIGINT or SIGTERM in any state (stepping, paused, diverged, a command burst arriving) ends
+    it within 2 s (the issue's bound; measured 0.4-1.1 s with both cores busy), exit 0, the bag
+    complete, every step and every message accounted for."""
     import json
     import signal
     import subprocess
     import sys
     from pathlib import Path
+    from nav_msgs.msg import Odometry
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
     from rosbags.highlevel import AnyReader
+    from std_msgs.msg import Float64
+    from std_srvs.srv import SetBool
     from vehicle_sim.live_bench import ros_environment
     from vehicle_sim.recording.writer import is_complete
+    factory = 'diverging_node_factory' if state == 'diverged' else 'node_factory'
     fake = Path(__file__).resolve().parent / 'fake_model.py'
     bag, report = tmp_path / 'bag', tmp_path / 'report.json'
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'vehicle_sim.node', '--ros-args', '-p', f'model_factory:={fake}:node_factory',
+        [sys.executable, '-m', 'vehicle_sim.node', '--ros-args', '-p', f'model_factory:={fake}:{factory}',
          '-p', f'record:={bag}', '-p', f'timing_report:={report}', '-p', 'initial_speed:=5'],
         env=ros_environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctx = Context()
+    rclpy.init(context=ctx)
+    client = Node('stop_test_client', namespace='/vehicle', context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(client)
+    odom = []
+    client.create_subscription(Odometry, 'odom', odom.append, 10)
     try:
-        assert wait_for(lambda: (bag / 'metadata.yaml').exists(), timeout=20.0)
-        time.sleep(1.5)
+        deadline = time.monotonic() + 30.0                    # the node is up and stepping
+        while not odom and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        assert odom, 'no odometry from the node'
+        if state == 'paused':
+            cli = client.create_client(SetBool, '/vehicle/vehicle_sim/pause')
+            assert cli.wait_for_service(timeout_sec=10.0)
+            future = cli.call_async(SetBool.Request(data=True))
+            executor.spin_until_future_complete(future, timeout_sec=10.0)
+            assert future.done() and future.result().success
+        pub = client.create_publisher(Float64, 'cmd/throttle', 10)
+        assert wait_for(lambda: pub.get_subscription_count() > 0, timeout=10.0)
+        if state == 'diverged':
+            pub.publish(Float64(data=1.0))            # the diverging fake model's trigger
+        time.sleep(1.0)
+        if state == 'command_burst':
+            for _ in range(2000):
+                pub.publish(Float64(data=0.3))
+        t_signal = time.monotonic()
         proc.send_signal(getattr(signal, signame))
-        out, _ = proc.communicate(timeout=15.0)
+        try:
+            out, _ = proc.communicate(timeout=30.0)
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGUSR1)          # the node prints its threads' stacks
+            time.sleep(1.0)
+            proc.kill()
+            out, _ = proc.communicate()
+            pytest.fail(f'no exit within 30 s of {signame} ({state}):\n{out}')
+        exit_after = time.monotonic() - t_signal
     finally:
+        executor.shutdown(timeout_sec=1.0)
+        client.destroy_node()
+        rclpy.shutdown(context=ctx)
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 0, out
+    assert exit_after < 2.0, f'{exit_after:.2f} s from {signame} to exit ({state})\n{out}'
     assert is_complete(bag / 'bag_0.mcap')
     summary = json.loads(report.read_text())
-    assert summary['recording']['dropped'] == 0
+    assert summary['recording']['dropped'] == 0 and not summary['recording']['error']
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-    assert counts['/vehicle/applied_inputs'] == summary['steps'] > 100       # every step is in the bag
-    assert -0.1 < summary['drift'] <= 0.0      # the tick cut short by the signal counts its time too
+    assert counts['/vehicle/applied_inputs'] == summary['steps'] > 0     # every step is in the bag
+    if state == 'diverged':
+        assert 'model step failed' in out and 'fake divergence' in out
+    if state == 'stepping':
+        assert summary['steps'] > 100
+        assert -0.1 < summary['drift'] <= 0.0
     assert sum(counts.values()) == summary['recording']['written']
 
 

@@ -42,6 +42,7 @@ from std_srvs.srv import SetBool, Trigger
 from msg_adapters import outputs as mo
 from msg_adapters.inputs import CONVENTIONS, CommandInputs, JoyMapping
 from vehicle_sim.recording import topics as tp
+from vehicle_sim.stepper import Stepper, WallClock
 
 NODE_NAME = 'vehicle_sim'
 DEFAULT_NAMESPACE = '/vehicle'
@@ -94,43 +95,10 @@ class PolledCallbackGroup(CallbackGroup):
         pass
 
 
-class TickStats:
-    """Per-tick timing samples in preallocated ring buffers (seconds)."""
-
-    def __init__(self, capacity=1 << 19):
-        self.capacity = capacity
-        self.period = np.zeros(capacity)     # tick start - previous tick start
-        self.late = np.zeros(capacity)       # tick start - its deadline
-        self.work = np.zeros(capacity)       # time spent stepping + publishing in the tick
-        self.at = np.zeros(capacity)         # tick start since the stepping began
-        self.n = 0
-
-    def add(self, period, late, work, at):
-        i = self.n % self.capacity
-        self.period[i] = period
-        self.late[i] = late
-        self.work[i] = work
-        self.at[i] = at
-        self.n += 1
-
-    def save(self, path):
-        """All retained samples as .npz (period, late, work, at), for timing analysis."""
-        start = max(0, self.n - self.capacity)
-        idx = np.arange(start, self.n) % self.capacity
-        np.savez_compressed(path, period=self.period[idx], late=self.late[idx],
-                            work=self.work[idx], at=self.at[idx])
-
-    def since(self, start):
-        """Arrays (period, late, work) for ticks start..n-1 (at most `capacity`)."""
-        start = max(start, self.n - self.capacity)
-        idx = np.arange(start, self.n) % self.capacity
-        return self.period[idx], self.late[idx], self.work[idx]
-
-
 class VehicleSimNode(Node):
     """Node `vehicle_sim` (default namespace /vehicle). See docs/NODE.md."""
 
-    def __init__(self, model_factory=None, autostart=True, **node_kwargs):
+    def __init__(self, model_factory=None, autostart=True, clock=None, **node_kwargs):
         node_kwargs.setdefault('namespace', DEFAULT_NAMESPACE)
         super().__init__(NODE_NAME, **node_kwargs)
         self._declare_parameters()
@@ -165,19 +133,20 @@ class VehicleSimNode(Node):
         self._paused = False
         self._diverged = None                 # error text once the model diverged
         self._timed_out = None
-        self.overruns = 0                     # ticks that started >= one period late
-        self.dropped_steps = 0                # steps skipped beyond the catch-up bound
         self.step_errors = 0                  # unexpected errors outside the model step
-        self.tick_stats = TickStats()
         self.step_time_sum = 0.0
         self.step_time_max = 0.0
         self.step_time_n = 0
-        self._wall_start = None
-        self._paused_wall = 0.0
-        self._paused_since = None
-        self._steps_run = 0                   # steps executed while running (drift reference)
-        self._last_tick = None                # wall time of the latest tick (its steps done)
         self._diag_prev = None
+        # the real-time loop (vehicle_sim.stepper): deadlines, catch-up, drift, tick stats;
+        # `clock` is injectable (tests drive the node's ticks with a fake clock)
+        self.stepper = Stepper(self.step_size, self._tick,
+                               clock=clock or WallClock(float(p['spin_margin'])),
+                               max_catchup_steps=int(p['max_catchup_steps']),
+                               slack_job=self._slack_job)
+        self.tick_stats = self.stepper.stats
+        self._now = self.stepper.clock.now      # command ages and timeouts use the same clock
+        self._slack_count = 0
 
         # -- publishers (reliable, volatile; see recording.topics) --
         self._pubs = {}
@@ -224,7 +193,6 @@ class VehicleSimNode(Node):
         self.create_service(SetBool, '~/pause', self._on_pause)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self._stop = threading.Event()
         self._reset_request = threading.Event()
         self._reset_done = threading.Event()
         self._thread = None
@@ -354,7 +322,11 @@ class VehicleSimNode(Node):
                 self._divisors[key] = value
             else:
                 self._params[key] = value
-                if key == 'publish_clock':
+                if key == 'max_catchup_steps':
+                    self.stepper.max_catchup_steps = int(value)
+                elif key == 'spin_margin' and isinstance(self.stepper.clock, WallClock):
+                    self.stepper.clock.spin_margin = float(value)
+                elif key == 'publish_clock':
                     self._publish_clock = bool(value)
                 elif key == 'timeout_brake':
                     self.inputs.safe_brake = float(value)
@@ -366,7 +338,7 @@ class VehicleSimNode(Node):
         logger = self.get_logger()
 
         def callback(raw):
-            now = time.perf_counter()
+            now = self._now()
             rec = self._rec.get(key)
             if rec is not None:
                 self.recorder.write(rec, self.sim_time_ns, raw)
@@ -418,12 +390,7 @@ class VehicleSimNode(Node):
     def _on_pause(self, request, response):
         paused = bool(request.data)
         if paused != self._paused:
-            now = time.perf_counter()
-            if paused:
-                self._paused_since = now
-            elif self._paused_since is not None:
-                self._paused_wall += now - self._paused_since
-                self._paused_since = None
+            self.stepper.set_paused(paused)
             self._paused = paused
             self._record_event(tp.EVENT_PAUSE if paused else tp.EVENT_RESUME)
         response.success = True
@@ -439,6 +406,14 @@ class VehicleSimNode(Node):
     @property
     def sim_time_ns(self):
         return (self._step_offset + self.model.step_count) * self.step_ns
+
+    @property
+    def overruns(self):
+        return self.stepper.overruns
+
+    @property
+    def dropped_steps(self):
+        return self.stepper.dropped_steps
 
     @property
     def paused(self):
@@ -476,71 +451,54 @@ class VehicleSimNode(Node):
 
     def _run(self):
         self._set_scheduling()
-        h = self.step_size
-        clock = time.perf_counter
-        sleep = time.sleep
-        stats = self.tick_stats
-        rec = self.recorder
-        self._wall_start = clock()
-        deadline = self._wall_start + h
-        prev_tick = None
-        next_slack_job = self._wall_start + 1.0
-        slack_jobs = 0
-        while not self._stop.is_set():
-            margin = self._params['spin_margin']
-            remaining = deadline - clock()
-            if remaining > margin:
-                sleep(remaining - margin)
-            while clock() < deadline:     # spin the last `margin` (sleep wake-up is coarse)
-                pass
-            tick = clock()
-            late = tick - deadline
-            due = 1 + int(late / h)        # steps whose deadline has passed
-            if due > 1:
-                self.overruns += 1
-            n = min(due, self._params['max_catchup_steps'])
-            if due > n:
-                self.dropped_steps += due - n
-            deadline += due * h            # stay on the original time grid
-            shutting_down = False
-            try:
-                self._take_commands()
-                if self._reset_request.is_set():
-                    self._do_reset()
-                    self._reset_request.clear()
-                    self._reset_done.set()
-                if not self._paused and self._diverged is None:
-                    for _ in range(n):
-                        if not self._step_once():
-                            break
-                if rec is not None:
-                    rec.pump()
-            except Exception as exc:  # noqa: BLE001 -- e.g. publish after context shutdown
-                shutting_down = not self.context.ok()
-                if not shutting_down:
-                    self.step_errors += 1
-                    self.get_logger().error(f'stepping thread: {type(exc).__name__}: {exc}',
-                                            throttle_duration_sec=2.0)
-            work = clock() - tick
-            stats.add(0.0 if prev_tick is None else tick - prev_tick, late, work, tick - self._wall_start)
-            prev_tick = self._last_tick = tick       # the steps of this tick are done (drift)
-            if shutting_down:
-                break
-            # Once a second, in the slack before the next deadline (or late by a second when
-            # there is never slack): /diagnostics, then garbage collection on our terms (young
-            # generations every second, everything once a minute; a collection holds the GIL).
-            if tick >= next_slack_job and (deadline - clock() > 0.0012 or tick > next_slack_job + 1.0):
-                slack_jobs += 1
-                next_slack_job += 1.0
-                try:
-                    self._publish_diagnostics()
-                except Exception as exc:  # noqa: BLE001
-                    if not self.context.ok():
+        self.stepper.run()
+
+    def _tick(self, n):
+        """One tick of the stepper: take the waiting commands, serve a reset, run n model
+        steps (none while paused or diverged), hand the recording over. Returns (steps run,
+        keep going); a failure because the rclpy context went away ends the loop."""
+        if not self.context.ok():     # rclpy shut down (a signal) since the last tick
+            return 0, False
+        model = self.model
+        first = None              # model.step_count before this tick's steps
+        try:
+            self._take_commands()
+            if self._reset_request.is_set():
+                self._do_reset()
+                self._reset_request.clear()
+                self._reset_done.set()
+            first = model.step_count
+            if not self._paused and self._diverged is None:
+                for _ in range(n):
+                    if not self._step_once():
                         break
-                    self.get_logger().error(f'diagnostics: {type(exc).__name__}: {exc}',
-                                            throttle_duration_sec=10.0)
-                if deadline - clock() > 0.001:
-                    gc.collect(2 if slack_jobs % 60 == 0 else 1)
+            if self.recorder is not None:
+                self.recorder.pump()
+        except Exception as exc:  # noqa: BLE001 -- e.g. publish after context shutdown
+            if not self.context.ok():     # a step that ran before the failure still counts
+                return (0 if first is None else model.step_count - first), False
+            self.step_errors += 1
+            self.get_logger().error(f'stepping thread: {type(exc).__name__}: {exc}',
+                                    throttle_duration_sec=2.0)
+        return (0 if first is None else model.step_count - first), True
+
+    def _slack_job(self):
+        """Once a second in the slack: /diagnostics, then garbage collection on our terms
+        (young generations every second, everything once a minute; a collection holds the
+        GIL). False ends the loop (the context went away)."""
+        self._slack_count += 1
+        try:
+            self._publish_diagnostics()
+        except Exception as exc:  # noqa: BLE001
+            if not self.context.ok():
+                return False
+            self.get_logger().error(f'diagnostics: {type(exc).__name__}: {exc}',
+                                    throttle_duration_sec=10.0)
+        if self.recorder is not None:
+            self.recorder.keep_up()         # lift the writer's SCHED_IDLE while it lags
+        if self.stepper.time_to_deadline() > 0.001:
+            gc.collect(2 if self._slack_count % 60 == 0 else 1)
+        return True
 
     def _take_commands(self, limit=20):
         """Run the command callbacks for the messages waiting (at most `limit` per topic and
@@ -557,7 +515,7 @@ class VehicleSimNode(Node):
     def _step_once(self):
         """One model step, record applied inputs, publish what is due. False on divergence."""
         model = self.model
-        now = time.perf_counter()
+        now = self._now()
         p = self._params
         sw, thr, brk, timed_out = self.inputs.applied(now, p['command_timeout'], 0.0,
                                                       p['timeout_brake'])
@@ -585,7 +543,6 @@ class VehicleSimNode(Node):
         self.step_time_n += 1
         if dt > self.step_time_max:
             self.step_time_max = dt
-        self._steps_run += 1
         total = self.total_steps
         t_ns = total * self.step_ns
         out = model.outputs
@@ -615,18 +572,18 @@ class VehicleSimNode(Node):
     # ------------------------------------------------------------------------- diagnostics
     def timing_summary(self, start_tick=0):
         """Timing statistics over ticks start_tick.. (seconds unless noted)."""
+        st = self.stepper
         period, late, work = self.tick_stats.since(start_tick)
         period = period[1:] if start_tick == 0 else period
         err = period - self.step_size if period.size else np.zeros(0)
-        now = time.perf_counter()
-        wall = (now - self._wall_start) if self._wall_start else 0.0
-        paused = self._paused_until(now)
+        now = st.clock.now()
+        wall = st.elapsed()
 
         def pct(a, q):
             return float(np.percentile(a, q)) if a.size else 0.0
         return {
             'ticks': int(self.tick_stats.n),
-            'steps': int(self._steps_run),
+            'steps': int(st.steps_run),
             'step_size': self.step_size,
             'period_p50': pct(period, 50), 'period_p99': pct(period, 99),
             'period_max': float(period.max()) if period.size else 0.0,
@@ -637,28 +594,29 @@ class VehicleSimNode(Node):
             'tick_work_max': float(work.max()) if work.size else 0.0,
             'step_time_mean': self.step_time_sum / self.step_time_n if self.step_time_n else 0.0,
             'step_time_max': self.step_time_max,
-            'overruns': int(self.overruns), 'dropped_steps': int(self.dropped_steps),
-            'wall_running': wall - paused,
-            'sim_running': self._steps_run * self.step_size,
-            'drift': self.timing_summary_drift(),
+            'overruns': int(st.overruns), 'dropped_steps': int(st.dropped_steps),
+            'wall_running': wall - (st.paused_time(now) if st.start_time is not None else 0.0),
+            'sim_running': st.steps_run * self.step_size,
+            'drift': st.drift(),
             'cpu_time': time.process_time(),
             'wall_time': wall,
         }
 
     def _publish_diagnostics(self):
-        now = time.perf_counter()
+        st = self.stepper
+        now = st.clock.now()
         n_ticks = self.tick_stats.n
         prev = self._diag_prev
-        self._diag_prev = (now, n_ticks, self._steps_run, self.overruns, self.dropped_steps,
+        self._diag_prev = (now, n_ticks, st.steps_run, st.overruns, st.dropped_steps,
                            self.inputs.rejected_total(), self.step_time_sum, self.step_time_n)
         if prev is None:
-            prev = (self._wall_start or now, 0, 0, 0, 0, 0, 0.0, 0)
+            prev = (st.start_time if st.start_time is not None else now, 0, 0, 0, 0, 0, 0.0, 0)
         wall = max(1e-9, now - prev[0])
         period, late, work = self.tick_stats.since(prev[1])
         err = np.abs(period - self.step_size) if period.size else np.zeros(0)
-        rtf = (self._steps_run - prev[2]) * self.step_size / wall
-        new_overruns = self.overruns - prev[3]
-        new_dropped = self.dropped_steps - prev[4]
+        rtf = (st.steps_run - prev[2]) * self.step_size / wall
+        new_overruns = st.overruns - prev[3]
+        new_dropped = st.dropped_steps - prev[4]
         new_rejects = self.inputs.rejected_total() - prev[5]
         n_steps = self.step_time_n - prev[7]
         step_mean = (self.step_time_sum - prev[6]) / n_steps if n_steps else 0.0
@@ -671,10 +629,10 @@ class VehicleSimNode(Node):
             'tick_work_max_ms': float(work.max()) * 1e3 if work.size else 0.0,
             'period_error_mean_ms': float(err.mean()) * 1e3 if err.size else 0.0,
             'period_error_max_ms': float(err.max()) * 1e3 if err.size else 0.0,
-            'overruns': self.overruns, 'overruns_last_s': new_overruns,
-            'dropped_steps': self.dropped_steps, 'dropped_steps_last_s': new_dropped,
+            'overruns': st.overruns, 'overruns_last_s': new_overruns,
+            'dropped_steps': st.dropped_steps, 'dropped_steps_last_s': new_dropped,
             'real_time_factor': rtf,
-            'drift_s': self.timing_summary_drift(),
+            'drift_s': st.drift(),
         }
         ages = self.inputs.ages(now)
         cmd = {f'age_{c}_s': ('never' if a is None else a) for c, a in ages.items()}
@@ -717,20 +675,6 @@ class VehicleSimNode(Node):
         if self.recorder is not None and 'diagnostics' in self._rec:
             self.recorder.write(self._rec['diagnostics'], self.sim_time_ns, data)
 
-    def timing_summary_drift(self):
-        """Simulated minus wall time since the stepping began (s, pauses excluded), taken at
-        the latest tick once its steps are done: -(its lateness) when on the time grid,
-        minus the dropped steps, minus the time the model was stopped by a divergence."""
-        tick = self._last_tick
-        if not self._wall_start or tick is None:
-            return 0.0
-        return self._steps_run * self.step_size - (tick - self._wall_start - self._paused_until(tick))
-
-    def _paused_until(self, t):
-        """Wall time spent paused up to perf_counter time t, s."""
-        since = self._paused_since
-        return self._paused_wall + ((t - since) if since is not None and t > since else 0.0)
-
     # ------------------------------------------------------------------------- shutdown
     def shutdown(self):
         """Stop stepping, close the bag (everything queued is written), write the timing
@@ -738,17 +682,18 @@ class VehicleSimNode(Node):
         if self._shut:
             return
         self._shut = True
-        self._stop.set()
+        self.stepper.stop()
         if self._thread is not None:
             self._thread.join(5.0)
         summary = self.timing_summary()
         if self.recorder is not None:
+            t_close = time.perf_counter()
             self.recorder.close()
             rs = self.recorder.stats()
             summary['recording'] = rs
-            print(f"[vehicle_sim] bag closed: {rs['path']} ({rs['written']} messages, "
-                  f"{rs['dropped']} dropped{', error ' + rs['error'] if rs['error'] else ''})",
-                  file=sys.stderr, flush=True)
+            print(f"[vehicle_sim] bag closed in {time.perf_counter() - t_close:.2f} s: {rs['path']} "
+                  f"({rs['written']} messages, {rs['dropped']} dropped"
+                  f"{', error ' + rs['error'] if rs['error'] else ''})", file=sys.stderr, flush=True)
         summary['rejected'] = self.inputs.rejected_by_reason()
         report = self._params.get('timing_report')
         if report:
@@ -773,11 +718,41 @@ def tune_runtime():
     gc.set_threshold(50000, 50, 1000)
 
 
+def _quiet_second_signals():
+    """Once the node is stopping, a further Ctrl-C / SIGTERM must not interrupt the bag's
+    close with a KeyboardInterrupt: say what is going on instead (SIGKILL still kills)."""
+    import signal
+
+    def note(signum, frame):
+        print('vehicle_sim_node: closing the bag, please wait (SIGKILL abandons it)',
+              file=sys.stderr, flush=True)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, note)
+
+
 def main(args=None):
-    rclpy.init(args=args)
+    """Exit codes: 0 stopped (SIGINT/SIGTERM/shutdown), 1 bad parameter or vehicle file,
+    2 bad command line (rclpy arguments, --params-file), 130 interrupted during start-up."""
+    import faulthandler
+    import signal
+    if hasattr(signal, 'SIGUSR1'):       # `kill -USR1 PID` prints every thread's stack (a hang)
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
+    try:
+        rclpy.init(args=args)
+    except KeyboardInterrupt:
+        return 130
+    except Exception as exc:  # noqa: BLE001 -- e.g. a missing or unparsable --params-file
+        print(f'vehicle_sim_node: bad command line: {type(exc).__name__}: '
+              f'{str(exc).strip().splitlines()[0] if str(exc).strip() else exc!r}', file=sys.stderr)
+        return 2
     node = None
     try:
         node = VehicleSimNode(autostart=False)
+    except KeyboardInterrupt:          # Ctrl-C while the model is built / compiled
+        print('vehicle_sim_node: interrupted during start-up', file=sys.stderr)
+        if rclpy.ok():
+            rclpy.shutdown()
+        return 130
     except Exception as exc:  # noqa: BLE001 -- bad parameter / config: say why, exit non-zero
         print(f'vehicle_sim_node: {type(exc).__name__}: {exc}', file=sys.stderr)
         if rclpy.ok():
@@ -788,10 +763,16 @@ def main(args=None):
     executor = SingleThreadedExecutor()      # services and parameters only (see top)
     executor.add_node(node)
     try:
-        executor.spin()
+        # Not executor.spin(): on SIGINT/SIGTERM rclpy's deferred signal handler triggers the
+        # executor's guard condition *before* it shuts the context down (signal_handler.cpp),
+        # so a spin() that wakes in between sees the context still ok and waits forever -- the
+        # SIGTERM hang of issue 10. Waiting at most 0.25 s at a time bounds the reaction.
+        while node.context.ok():
+            executor.spin_once(timeout_sec=0.25)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        _quiet_second_signals()
         node.shutdown()
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()

@@ -79,6 +79,9 @@ class ProcessBagWriter:
         self.error = None
         self._closed = False
         self._final = None
+        self.close_scheduling = ''
+        self.child_promoted = False     # normal scheduling while behind (keep_up)
+        self.promotions = 0
         ready = self._read_reply(start_timeout)
         if not ready or 'ready' not in ready:
             self._proc.kill()
@@ -136,7 +139,31 @@ class ProcessBagWriter:
         return {'path': str(self.path), 'enqueued': self.enqueued, 'written': self.written,
                 'dropped': self.dropped, 'buffered_bytes': len(self._buf),
                 'max_buffer_seen': self.max_buffer_seen, 'flushes': self.flushes,
+                'promotions': self.promotions,
                 'error': self.error or ''}
+
+    def keep_up(self, behind_bytes=256 << 10):
+        """Call about once a second. The child records under SCHED_IDLE, which a machine busy on
+        every core starves: while it is more than `behind_bytes` behind (buffer + pipe, ~0.3 s
+        of the node's stream) it gets normal scheduling, and SCHED_IDLE again once it caught up
+        (where the OS allows: root / CAP_SYS_NICE / RLIMIT_NICE; rt.can_leave_idle_scheduling).
+        Returns the backlog in bytes."""
+        from vehicle_sim import rt
+        with self._lock:
+            if self._closed:
+                return 0
+            backlog = len(self._buf) + _pipe_fill(self._fd)
+        try:
+            if backlog > behind_bytes and not self.child_promoted:
+                rt.set_normal_scheduling(self._proc.pid)
+                self.child_promoted = True
+                self.promotions += 1
+            elif backlog < behind_bytes // 8 and self.child_promoted:
+                rt.set_idle_scheduling(self._proc.pid)
+                self.child_promoted = False
+        except (OSError, AttributeError):
+            pass
+        return backlog
 
     def topic_counts(self):
         """{topic: messages written} once closed (the child's count), else {}."""
@@ -148,6 +175,7 @@ class ProcessBagWriter:
             if self._closed:
                 return
             self._closed = True
+            self._promote_child()
             try:
                 os.set_blocking(self._fd, True)
                 if self._buf and self.error is None:
@@ -165,12 +193,15 @@ class ProcessBagWriter:
             reply = self._read_reply(deadline - time.monotonic())
             if reply is None:
                 break
+        # Once the child confirmed the closed bag, its own interpreter exit is no reason to
+        # wait (a loaded machine makes that the slow part); it is reaped if it is still there.
         try:
-            self._proc.wait(max(0.1, deadline - time.monotonic()))
+            self._proc.wait(0.2 if self._final is not None else max(0.1, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
-            self._proc.kill()
-            self._proc.wait()
-            self._set_error('writer process did not finish the bag in time (killed)')
+            if self._final is None:
+                self._proc.kill()
+                self._proc.wait()
+                self._set_error('writer process did not finish the bag in time (killed)')
         if self._final is None:           # the child died: what it did not confirm is lost
             self._set_error(f'writer process exited ({self._proc.returncode}) without closing the bag')
             self.dropped += self.enqueued - self.written
@@ -185,6 +216,17 @@ class ProcessBagWriter:
         return False
 
     # -- internals ------------------------------------------------------------------------
+    def _promote_child(self):
+        """The child records under SCHED_IDLE: it runs only on a CPU nothing else wants. To
+        finish the bag now, also when every core is busy (a loaded machine, a test suite in
+        parallel), it goes back to normal scheduling first -- allowed to root / CAP_SYS_NICE /
+        RLIMIT_NICE >= 20; otherwise it finishes when a CPU is idle (docs/NODE.md)."""
+        from vehicle_sim import rt
+        try:
+            self.close_scheduling = rt.set_normal_scheduling(self._proc.pid)
+        except (OSError, AttributeError) as exc:
+            self.close_scheduling = f'unchanged ({exc})'
+
     def _send(self, kind, payload):
         with self._lock:
             if self._closed:
@@ -267,6 +309,18 @@ class ProcessBagWriter:
             if b'\n' in data:
                 return self._consume(data)
             self._partial += data
+
+
+def _pipe_fill(fd):
+    """Bytes waiting in the pipe behind fd (Linux FIONREAD works on either end), 0 if unknown."""
+    import array
+    import termios
+    n = array.array('i', [0])
+    try:
+        fcntl.ioctl(fd, termios.FIONREAD, n, True)
+    except OSError:
+        return 0
+    return n[0]
 
 
 # -- the child --------------------------------------------------------------------------------
@@ -352,15 +406,6 @@ def _child_main(argv):
     args = parser.parse_args(argv)
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, signal.SIG_IGN)     # the bag ends when the pipe does
-    # The bag is best effort next to the plant: SCHED_IDLE runs it only on a CPU nothing else
-    # wants (2 cores, the plant uses ~1/3 of one), the buffer and the pipe absorb the waits.
-    try:
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-    except (OSError, AttributeError):
-        try:
-            os.nice(args.nice)
-        except OSError:
-            pass
     try:
         from vehicle_sim.recording.writer import BagWriter
         bag = BagWriter(args.path, compression=args.compression,
@@ -369,6 +414,17 @@ def _child_main(argv):
         _reply({'error': str(exc), 'type': type(exc).__name__})
         return 1
     _reply({'ready': True, 'mcap': bag.mcap_name})
+    # The bag is best effort next to the plant: SCHED_IDLE runs it only on a CPU nothing else
+    # wants (2 cores, the plant uses ~1/3 of one), the buffer and the pipe absorb the waits;
+    # the parent lifts it while it falls behind and at close (ProcessBagWriter.keep_up/close).
+    # Set after the start-up (imports, file creation) so a busy machine does not delay it.
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (OSError, AttributeError):
+        try:
+            os.nice(args.nice)
+        except OSError:
+            pass
     child = _Child(bag, args.flush_period)
     fd = sys.stdin.fileno()
     buf = bytearray()

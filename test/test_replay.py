@@ -478,8 +478,10 @@ def test_recorded_resets_map_to_steps_and_clear_held_commands():
     from msg_adapters.inputs import CommandInputs
     from vehicle_sim.replay.lockstep import inputs_from_commands, reset_steps, step_start_times
     starts = step_start_times(0, 2_000_000, 5)
-    assert reset_steps([4_000_000, 3_000_000, 99_000_000], starts) == {2}
+    assert reset_steps([4_000_000, 3_000_000, 99_000_000], 0, 2_000_000, 5) == {2}
+    assert reset_steps([-5, 0], 0, 2_000_000, 5) == {0}
     events = [(0, 'cmd_throttle', SimpleNamespace(data=0.5)),
               (8_000_000, 'cmd_throttle', SimpleNamespace(data=0.25))]
-    held = inputs_from_commands(CommandInputs('float64'), events, starts, 0, resets=reset_steps([4_000_000], starts))
+    held = inputs_from_commands(CommandInputs('float64'), events, starts, 0,
+                                resets=reset_steps([4_000_000], 0, 2_000_000, 5))
     assert list(held.throttle) == [0.5, 0.5, 0.0, 0.0, 0.25]

@@ -3,10 +3,20 @@
 Each command module exposes ``add_arguments(parser)`` and ``main(args) -> int``. Only the
 module of the command being run is imported (so a slow or broken import in one command
 cannot affect another), and a command whose module is not there is simply not offered.
+
+Exit codes, the same for every command (``exit_code_of`` is the one place that maps an
+exception a command lets through to a code and a one-line message; no traceback):
+  0 done / passed, 1 the run diverged or a comparison failed (the command's verdict),
+  2 bad input or cannot run (an option value, a vehicle file, a bag, a file that cannot be
+  read or written, e.g. a full disk), 130 interrupted (Ctrl-C; a second Ctrl-C while the
+  command closes its bag is ignored, so the bag is finished).
 """
 import argparse
 import importlib
 import importlib.util
+import math
+import os
+import signal
 import sys
 
 import vehicle_sim
@@ -17,9 +27,68 @@ COMMANDS = {
     'bench': 'measure step time per integrator / vehicle',
     'replay': 'drive the model open loop from a recorded bag and compare',
     'play': 'publish a recorded bag to a live vehicle_sim node',
+    'repair': 'complete a bag left by a killed recorder or a full disk',
     'validate': 'reproduce the paper figures and independent reference checks',
 }
 COMMANDS_PACKAGE = 'vehicle_sim.commands'
+
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class UsageError(ValueError):
+    """A bad option value or combination: one line on stderr, exit 2."""
+
+
+def check_step(step, option='--step', max_step=0.05):
+    """A fixed step in s as the commands accept it: finite, in (0, max_step], whole ns."""
+    if not (math.isfinite(step) and 0.0 < step <= max_step):
+        raise UsageError(f'{option} must be in (0, {max_step:g}] s, got {step!r}')
+    from vehicle_sim.replay.lockstep import step_ns
+    try:
+        step_ns(step)
+    except ValueError:
+        raise UsageError(f'{option} must be a whole number of nanoseconds (bag time stamps), '
+                         f'got {step!r}') from None
+    return float(step)
+
+
+def positive_int(value, option):
+    """An option that counts something: an int >= 1."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise UsageError(f'{option} must be an integer >= 1, got {value!r}')
+    return value
+
+
+def exit_code_of(exc):
+    """(exit code, one-line message or None) for an exception a command let through, or None
+    for an exception that is a bug (it keeps its traceback)."""
+    from vehicle_sim.replay.errors import one_line
+    if isinstance(exc, KeyboardInterrupt):
+        return EXIT_INTERRUPTED, 'interrupted'
+    if isinstance(exc, BrokenPipeError):
+        return EXIT_FAILED, None            # stdout closed (`| head`): nothing to say
+    if isinstance(exc, (UsageError, FileNotFoundError)):
+        return EXIT_BAD_INPUT, one_line(exc)
+    try:
+        from vehicle_sim.model.config import VehicleConfigError
+    except ImportError:  # pragma: no cover
+        VehicleConfigError = ()
+    if isinstance(exc, VehicleConfigError):
+        return EXIT_BAD_INPUT, f'bad vehicle file: {one_line(exc)}'
+    if isinstance(exc, OSError):
+        what = f'{exc.filename}: ' if getattr(exc, 'filename', None) else ''
+        return EXIT_BAD_INPUT, f'{what}{one_line(exc.strerror or exc)}'
+    if isinstance(exc, MemoryError):
+        return EXIT_BAD_INPUT, f'out of memory{": " + one_line(exc) if str(exc) else ""}'
+    return None
+
+
+def _interrupt_once(signum, frame):
+    """First Ctrl-C: KeyboardInterrupt; later ones are ignored while the command unwinds
+    (closing its bag), so a second Ctrl-C cannot leave a half-written bag or a traceback."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    raise KeyboardInterrupt
 
 
 def _version():
@@ -78,23 +147,60 @@ def build_parser(argv=()):
 def main(argv=None):
     """Entry point; returns the command's exit code (console script passes it to sys.exit)."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    previous = None
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        try:
+            previous = signal.signal(signal.SIGINT, _interrupt_once)
+        except ValueError:            # not the main thread: leave signals alone
+            pass
+    prog = 'vehicle-sim'
     try:
-        parser = build_parser(argv)
-    except ImportError as exc:
-        # A command module that needs an optional dependency that is missing.
-        print(f'vehicle-sim: cannot load command: {exc}', file=sys.stderr)
-        return 1
-    args = parser.parse_args(argv)
-    command_main = getattr(args, '_command_main', None)
-    if command_main is None:
-        parser.print_help(sys.stderr)
-        return 2
-    try:
+        try:
+            parser = build_parser(argv)
+        except ImportError as exc:
+            # A command module that needs an optional dependency that is missing.
+            print(f'vehicle-sim: cannot load command: {exc}', file=sys.stderr)
+            return 1
+        args = parser.parse_args(argv)
+        command_main = getattr(args, '_command_main', None)
+        if command_main is None:
+            parser.print_help(sys.stderr)
+            return 2
+        prog = f'vehicle-sim {args.command}'
         rc = command_main(args)
-    except KeyboardInterrupt:
-        return 130
-    return 0 if rc is None else int(rc)
+        return 0 if rc is None else int(rc)
+    except (Exception, KeyboardInterrupt) as exc:
+        mapped = exit_code_of(exc)
+        if mapped is None:
+            raise
+        code, message = mapped
+        if message:
+            _say_error(f'{prog}: error: {message}' if code == EXIT_BAD_INPUT else f'{prog}: {message}')
+        if isinstance(exc, BrokenPipeError):
+            _silence(sys.stdout)
+        return code
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _say_error(text):
+    try:
+        print(text, file=sys.stderr, flush=True)
+    except (OSError, ValueError):
+        pass
+
+
+def _silence(stream):
+    """Point a closed pipe at /dev/null so the interpreter's exit flush stays quiet."""
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), stream.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    # `python -m vehicle_sim.cli`: run the imported module's main, so the commands and this
+    # dispatcher share one UsageError class (this file as __main__ would define a second one)
+    from vehicle_sim.cli import main as _main
+    sys.exit(_main())

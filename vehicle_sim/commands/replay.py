@@ -154,6 +154,7 @@ def _say(text, stream=None):
 
 
 def main(args):
+    from vehicle_sim.cli import check_step, positive_int
     from vehicle_sim.replay.errors import one_line
     from vehicle_sim.replay.tolerances import ToleranceError, default_tolerances_path, load_tolerances
     try:
@@ -170,10 +171,11 @@ def main(args):
             from vehicle_sim.replay.node_params import job_settings, load_node_params
             node = job_settings(load_node_params(args.node_params))
         rates = dict(node.get('rates', {}), **rates)
-        if args.duration is not None and not args.duration > 0:
-            raise ValueError(f'--duration must be > 0, got {args.duration}')
-        if args.jobs < 1:
-            raise ValueError(f'--jobs must be >= 1, got {args.jobs}')
+        if args.duration is not None and not (0 < args.duration < float('inf')):
+            raise ValueError(f'--duration must be a number > 0, got {args.duration}')
+        if args.step is not None:
+            check_step(args.step)
+        positive_int(args.jobs, '--jobs')
         tolerances = args.tolerances or str(default_tolerances_path())
         load_tolerances(tolerances)      # fail early, once, on a bad file
     except (ValueError, ToleranceError, FileNotFoundError) as err:
@@ -195,7 +197,7 @@ def main(args):
                       initial_pose=_first(pose, node.get('initial_pose')),
                       road=_first(road, node.get('road')),
                       integrator=args.integrator or node.get('integrator'),
-                      step=args.step or node.get('step'), inputs=args.inputs,
+                      step=_first(args.step, node.get('step')), inputs=args.inputs,
                       command_convention=node.get('command_convention'),
                       command_options=node.get('command_options', {}),
                       maps=maps, conventions=conventions, namespace=args.namespace,

@@ -4,8 +4,10 @@ The bag carries the live node's topics and types (vehicle_sim.recording.topics):
 the commands the scenario driver sent (`/vehicle/cmd/*`, std_msgs/Float64), the
 inputs the model applied each step (`/vehicle/applied_inputs`) and the outputs
 (`odom`, `imu`, `wheel_states`, `tire_states`), one message per step unless
-``--decimate N``. Exit codes: 0 done, 1 the run diverged (the bag holds the
-messages up to the last good step), 2 bad arguments.
+``--decimate N``. Exit codes (vehicle_sim.cli): 0 done, 1 the run diverged (the bag holds
+the messages up to the last good step), 2 bad input (an option, the vehicle file, a run too
+long for memory, a bag that cannot be written), 130 interrupted (the bag is closed with the
+steps run so far and says so in custom_data ``vehicle_sim.bag_status``).
 """
 
 from __future__ import annotations
@@ -15,11 +17,14 @@ import math
 import sys
 from pathlib import Path
 
+from ..cli import UsageError, check_step, positive_int
 from ..model.integrators import INTEGRATORS
 from ..recording.topics import STATE_KEYS, run_setup
 from ..model.scenarios import SCENARIOS, find_step_steer_angle, make_scenario, run_scenario
 
 NS_PER_S = 1_000_000_000
+# run_scenario keeps ~24 float64 time histories per step (metrics, plots): 5e6 steps ~ 1 GB.
+MAX_STEPS = 5_000_000
 
 
 def add_arguments(p):
@@ -94,14 +99,25 @@ class BagSink:
         for key in STATE_KEYS:
             self.writer.write(self.out[key], t_ns, self._serialize(self.msgs.fill(key, model.outputs, t_ns)))
 
-    def close(self):
-        self.writer.close()
+    def close(self, status=None):
+        self.writer.close(status)
+
+
+def check_arguments(args, scenario):
+    """Refuse, up front and in one line (UsageError), what the run cannot do."""
+    check_step(args.step)
+    positive_int(args.decimate, "--decimate")
+    if args.steering_wheel_angle is not None and not math.isfinite(args.steering_wheel_angle):
+        raise UsageError(f"--steering-wheel-angle must be a finite number, got {args.steering_wheel_angle}")
+    steps = int(round(scenario.duration / args.step))
+    if steps > MAX_STEPS:
+        raise UsageError(f"--step {args.step:g} s needs {steps} steps for the {scenario.duration:g} s of "
+                         f"{scenario.name}; a run keeps every step in memory, at most {MAX_STEPS} steps "
+                         f"(a step >= {scenario.duration / MAX_STEPS:g} s)")
 
 
 def main(args) -> int:
-    if not (math.isfinite(args.step) and 0.0 < args.step <= 0.05):
-        print(f"vehicle-sim run: --step must be in (0, 0.05] s, got {args.step}", file=sys.stderr)
-        return 2
+    check_arguments(args, make_scenario(args.scenario, steering_wheel_angle=args.steering_wheel_angle))
     angle = args.steering_wheel_angle
     if args.scenario == "step-steer" and angle is None:
         angle = find_step_steer_angle(args.vehicle, 4.0, args.integrator, args.step)
@@ -116,15 +132,19 @@ def main(args) -> int:
         try:
             sink = BagSink(args.out, args.step, args.decimate)
         except (FileExistsError, OSError) as exc:
-            print(f"vehicle-sim run: cannot write {args.out}: {exc}", file=sys.stderr)
+            print(f"vehicle-sim run: error: cannot write {args.out}: {exc}", file=sys.stderr)
             return 2
         sink.describe_run(model, args.vehicle, scenario.road)
         sink.write_initial(model)
     try:
         res = run_scenario(scenario, model=model, on_step=sink.on_step if sink else None)
-    finally:
+    except BaseException as exc:       # Ctrl-C, a full disk: the bag says the run was cut short
         if sink is not None:
-            sink.close()
+            sink.close(f"interrupted: {type(exc).__name__} at t = {model.time:.6g} s of "
+                       f"{scenario.duration:g} s")
+        raise
+    if sink is not None:
+        sink.close()
     m = res.metrics
     if args.json:
         print(json.dumps({"scenario": args.scenario, "vehicle": args.vehicle, "integrator": args.integrator,

@@ -299,6 +299,65 @@ def _convert(path, field, value):
     raise AssertionError(f'schema kind {kind!r}')
 
 
+# Physical ranges: a value can be well-formed (a positive, finite number) and still describe
+# no road vehicle (a 1e-9 kg chassis, a 1 um wheel): the model then diverges at its first step
+# or runs as nonsense. Each leaf named here must lie in [lo, hi] (every element for lists);
+# '*' in a key path stands for both axles. Wide on purpose: a city car to a heavy truck.
+PHYSICAL_RANGES = {
+    'chassis.mass': (100.0, 60000.0, 'kg'),
+    'chassis.inertia.ixx': (10.0, 1e6, 'kg m^2'),
+    'chassis.inertia.iyy': (10.0, 1e6, 'kg m^2'),
+    'chassis.inertia.izz': (10.0, 1e6, 'kg m^2'),
+    'axles.*.unsprung.mass': (5.0, 2000.0, 'kg'),
+    'axles.*.unsprung.inertia.ixx': (0.01, 500.0, 'kg m^2'),
+    'axles.*.unsprung.inertia.iyy': (0.01, 500.0, 'kg m^2'),
+    'axles.*.unsprung.inertia.izz': (0.01, 500.0, 'kg m^2'),
+    'axles.*.wheel.spin_inertia': (0.05, 200.0, 'kg m^2'),
+    'axles.*.suspension.spring.rate': (1e3, 2e6, 'N/m'),
+    'axles.*.suspension.spring.free_length': (0.05, 2.0, 'm'),
+    'axles.*.tire.unloaded_radius': (0.15, 1.5, 'm'),
+    'axles.*.tire.width': (0.05, 1.2, 'm'),
+    'axles.*.tire.vertical_stiffness': (2e4, 1e7, 'N/m'),
+    'axles.*.tire.longitudinal_stiffness': (1e3, 2e6, 'N'),
+    'axles.*.tire.cornering_stiffness': (1e3, 2e6, 'N/rad'),
+    'axles.*.tire.relaxation_length_longitudinal': (0.005, 3.0, 'm'),
+    'axles.*.tire.relaxation_length_lateral': (0.005, 3.0, 'm'),
+    'axles.*.tire.carcass_damping_time': (1e-4, 1.0, 's'),
+    'axles.*.tire.sliding_relaxation_time': (1e-4, 1.0, 's'),
+    'steering.pinion_radius': (1e-3, 0.05, 'm/rad'),
+    'steering.pinion_inertia': (1e-3, 10.0, 'kg m^2'),
+    'steering.rack_mass': (0.0, 100.0, 'kg'),
+    'steering.column_stiffness': (1.0, 1e5, 'N m/rad'),
+    'steering.steering_wheel_lock': (0.5, 20.0, 'rad'),
+    'powertrain.engine.idle_speed': (300.0, 3000.0, 'rpm'),
+    'powertrain.engine.torque': (0.0, 2e4, 'N m'),
+    'powertrain.gear_ratios': (0.2, 20.0, '-'),
+    'powertrain.final_drive': (1.0, 20.0, '-'),
+    'brakes.max_torque_front': (0.0, 5e4, 'N m'),
+    'brakes.max_torque_rear': (0.0, 5e4, 'N m'),
+}
+
+
+def _physical_leaves(cfg):
+    """(key path, value, (lo, hi, unit)) for every PHYSICAL_RANGES leaf of a validated config."""
+    for pattern, limits in PHYSICAL_RANGES.items():
+        for path in ([pattern.replace('*', a) for a in ('front', 'rear')] if '*' in pattern
+                     else [pattern]):
+            node = cfg
+            for key in path.split('.'):
+                node = node[key]
+            yield path, node, limits
+
+
+def _check_physical(cfg):
+    for path, value, (lo, hi, unit) in _physical_leaves(cfg):
+        for i, v in enumerate(value if isinstance(value, list) else [value]):
+            if not lo <= v <= hi:
+                where = f'{path}[{i}]' if isinstance(value, list) else path
+                raise VehicleConfigError(where, f'{v:g} {unit} is not physical for a road vehicle: '
+                                                f'must be in [{lo:g}, {hi:g}] {unit}')
+
+
 def _validate_section(path, schema, data):
     """Check ``data`` against ``schema``; return a new dict with defaults filled."""
     if data is None and schema.optional:
@@ -385,6 +444,7 @@ def validate_vehicle_config(data, source='<config>'):
     if not isinstance(data, dict):
         raise VehicleConfigError(source, f'top level must be a mapping, got {type(data).__name__}')
     cfg = _validate_section('', SCHEMA, data)
+    _check_physical(cfg)
     for axle in ('front', 'rear'):
         path = f'axles.{axle}'
         for curve in ('bump', 'rebound'):
@@ -435,13 +495,16 @@ def load_vehicle_config(name_or_path):
     try:
         text = path.read_text(encoding='utf-8')
     except OSError as exc:
-        raise VehicleConfigError(str(path), f'cannot read: {exc}') from None
+        raise VehicleConfigError(str(path), f'cannot read: {exc.strerror or exc}') from None
+    except UnicodeDecodeError as exc:
+        raise VehicleConfigError(str(path), f'not a text (UTF-8 YAML) file: byte {exc.start} is '
+                                            f'{exc.object[exc.start:exc.start + 1]!r}') from None
     try:
         data = yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f'{path}:{mark.line + 1}' if mark is not None else str(path)
-        problem = getattr(exc, 'problem', None) or str(exc)
+        problem = ' '.join(str(getattr(exc, 'problem', None) or exc).split())
         raise VehicleConfigError(where, f'YAML syntax error: {problem}') from None
     cfg = validate_vehicle_config(data, str(path))
     cfg['source_path'] = str(path)

@@ -292,11 +292,12 @@ _PARENT_GONE = False
 class _Child:
     def __init__(self, bag, flush_period):
         from msg_adapters.cdr import canonical
+        from vehicle_sim.recording.writer import BagWriteError
+        self.write_error = BagWriteError
         self.canonicalize = canonical
         self.bag = bag
         self.canonical = {}
-        self.written = 0
-        self.dropped = 0
+        self.received = 0           # messages that came through the pipe
         self.error = None
         self.wall_period = 2.0 * flush_period
         self.last_flush_wall = time.monotonic()
@@ -305,18 +306,19 @@ class _Child:
     def handle(self, kind, handle, t, payload):
         bag = self.bag
         if kind == _MESSAGE:
-            if self.error is not None:
-                self.dropped += 1
-                return
+            self.received += 1
+        if self.error is not None:      # the bag stopped: drain the pipe, count, write nothing
+            return
+        if kind == _MESSAGE:
             try:
                 type_name = self.canonical.get(handle)
                 if type_name is not None:
                     payload = self.canonicalize(payload, type_name)
                 bag.write(handle, t, payload)      # may flush on message time
-                self.written += 1
-            except Exception as exc:  # noqa: BLE001 -- disk full, bad payload: report, keep draining
+            except self.write_error as exc:  # disk full: the bag says so, and how to repair it
+                self.error = str(exc)
+            except Exception as exc:  # noqa: BLE001 -- bad payload: report, keep draining
                 self.error = f'write: {exc}'
-                self.dropped += 1
         elif kind == _TOPIC:
             spec = json.loads(payload)
             h = bag.add_topic(spec['name'], spec['type'], spec['qos'])
@@ -325,6 +327,15 @@ class _Child:
         elif kind == _CUSTOM:
             spec = json.loads(payload)
             bag.set_custom_data(spec['key'], spec['value'])
+
+    @property
+    def written(self):
+        """Messages in the file (a failed bag counts what is on disk, see BagWriter)."""
+        return self.bag.message_count
+
+    @property
+    def dropped(self):
+        return self.received - self.written
 
     def progress(self):
         now = time.monotonic()
@@ -335,7 +346,7 @@ class _Child:
             try:
                 self.bag.flush()
             except Exception as exc:  # noqa: BLE001
-                self.error = f'flush: {exc}'
+                self.error = str(exc)
         if self.bag.flush_count != self.flushes_seen or self.error:
             self.flushes_seen = self.bag.flush_count
             _reply({'written': self.written, 'flushes': self.flushes_seen, 'dropped': self.dropped,
@@ -395,7 +406,7 @@ def _child_main(argv):
     try:
         bag.close()
     except Exception as exc:  # noqa: BLE001
-        child.error = child.error or f'close: {exc}'
+        child.error = child.error or str(exc)
     _reply({'closed': True, 'written': child.written, 'dropped': child.dropped,
             'flushes': bag.flush_count, 'topics': bag.topic_counts(), 'error': child.error or ''})
     return 0

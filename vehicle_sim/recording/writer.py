@@ -13,10 +13,21 @@ what the caller passes: simulation time), so the same messages give bit-identica
 Crash safety: `flush()` closes the current chunk and writes it (plus its message indexes) to
 the file, so after SIGKILL the file holds everything up to the last
 flush, ending on a record boundary. Such a file has no summary/footer: the `mcap` stream
-readers read it; rosbags needs the footer, so run `repair(path)` first (it rewrites a complete
-file and metadata.yaml from the readable records; `vehicle-sim` readers may call it).
+readers read it; rosbags needs the footer, so run `repair(path)` first (`vehicle-sim repair
+BAG`: it rewrites a complete file and metadata.yaml from the readable records).
+
+A bag tells the truth about itself: until close() has written the footer and the final
+metadata.yaml, metadata.yaml carries ``custom_data`` ``vehicle_sim.bag_status`` (STATUS_KEY)
+= 'recording', so a bag left by a killed recorder is marked incomplete (`bag_status()`), and
+`vehicle-sim replay` / `play` refuse it with the repair command. A write that fails (disk
+full) raises `BagWriteError` (one line: what failed, how many messages the file holds, how to
+repair), the writer stops, and metadata.yaml (if the disk still takes it) says
+'incomplete: ...' with the counts the file really holds. A cleanly closed bag has no status
+key (its metadata.yaml counts are the file's); close(status='interrupted: ...') keeps one
+that says a run was cut short although the bag itself is complete.
 """
 import os
+import shutil
 from pathlib import Path
 
 import yaml
@@ -30,6 +41,17 @@ ROS_DISTRO = 'jazzy'         # message definitions are Jazzy's (rosbags Stores.R
 _CHUNK_SIZE = 1 << 20        # bytes; chunks also close on every flush()
 
 _TYPESTORE = None
+
+STATUS_KEY = 'vehicle_sim.bag_status'   # metadata.yaml custom_data key; absent = complete
+STATUS_RECORDING = 'recording'
+
+
+class BagWriteError(OSError):
+    """Writing the bag failed (e.g. disk full); ``str()`` is one line with the repair hint."""
+
+
+def repair_hint(path):
+    return f'repair it with: vehicle-sim repair {path}'
 
 
 def _typestore():
@@ -122,6 +144,8 @@ class BagWriter:
         self.flush_every_ns = int(flush_every_ns) if flush_every_ns else None
         self._next_flush_ns = None
         self.flush_count = 0
+        self.failure = None         # BagWriteError text once a write failed
+        self._status = STATUS_RECORDING
         self._write_metadata_yaml()
 
     # -- API ------------------------------------------------------------------------------
@@ -146,10 +170,14 @@ class BagWriter:
         return handle
 
     def write(self, handle, log_time_ns, cdr_bytes):
-        """Append one serialized (CDR) message at log_time_ns (ns; use simulation time)."""
+        """Append one serialized (CDR) message at log_time_ns (ns; use simulation time).
+        Raises BagWriteError if the file cannot be written (then and on every later call)."""
         self._check_open()
         t = int(log_time_ns)
-        self._writer.add_message(channel_id=handle, log_time=t, data=cdr_bytes, publish_time=t)
+        try:
+            self._writer.add_message(channel_id=handle, log_time=t, data=cdr_bytes, publish_time=t)
+        except OSError as exc:
+            raise self._fail('write', exc) from None
         self._counts[handle - 1] += 1
         if self._t_min is None or t < self._t_min:
             self._t_min = t
@@ -168,21 +196,34 @@ class BagWriter:
         close(), and repair() rebuilds them after a crash. (Rewriting it at every flush cost
         a YAML dump per flush, which measurably delayed the live plant's ticks.)"""
         self._check_open()
-        self._writer.flush()
-        self.flush_count += 1
-        if self._metadata_dirty:
-            self._write_metadata_yaml()
+        try:
+            self._writer.flush()
+            self.flush_count += 1
+            if self._metadata_dirty:
+                self._write_metadata_yaml()
+        except OSError as exc:
+            raise self._fail('flush', exc) from None
 
-    def close(self):
-        """Write the summary, footer and final metadata.yaml. Idempotent."""
+    def close(self, status=None):
+        """Write the summary, footer and final metadata.yaml. Idempotent. ``status``: a note
+        kept in the final metadata (STATUS_KEY), e.g. 'interrupted: ...' for a run cut short.
+        A writer that failed earlier just releases its file; a failure here raises
+        BagWriteError (the bag is then marked incomplete)."""
         if self._closed:
             return
-        info = self._metadata()['rosbag2_bagfile_information']
-        self._writer.add_metadata('rosbag2', {'serialized_metadata': _dump_yaml(info).strip()})
-        self._writer.finish()
-        self._file.close()
-        self._closed = True
-        self._write_metadata_yaml()
+        if self.failure is not None:
+            self._closed = True
+            return
+        try:
+            self._status = status
+            info = self._metadata()['rosbag2_bagfile_information']
+            self._writer.add_metadata('rosbag2', {'serialized_metadata': _dump_yaml(info).strip()})
+            self._writer.finish()
+            self._file.close()
+            self._closed = True
+            self._write_metadata_yaml()
+        except OSError as exc:
+            raise self._fail('close', exc) from None
 
     def set_custom_data(self, key, value):
         """Add a string entry to metadata.yaml ``custom_data`` (rosbag2 v8+), e.g. the run
@@ -207,12 +248,38 @@ class BagWriter:
 
     # -- internals ------------------------------------------------------------------------
     def _check_open(self):
+        if self.failure is not None:
+            raise BagWriteError(self.failure)
         if self._closed:
             raise ValueError(f'bag {self.path} is closed')
 
+    def _fail(self, what, exc):
+        """Stop writing after an I/O error: count what the file really holds, mark the bag
+        incomplete (if metadata.yaml can still be written), return the BagWriteError."""
+        reason = exc.strerror or str(exc) or type(exc).__name__
+        self._closed = True
+        try:
+            self._file.close()
+        except OSError:
+            pass
+        counts, t_min, t_max = readable_counts(self.mcap_path, [t[0] for t in self._topics])
+        self._counts, self._t_min, self._t_max = counts, t_min, t_max
+        n = sum(counts)
+        self.failure = (f'{self.path}: incomplete bag: {what} failed ({reason}) with {n} messages '
+                        f'in the file; free space, then {repair_hint(self.path)}')
+        self._status = f'incomplete: {what} failed ({reason}) with {n} messages in the file'
+        try:
+            self._write_metadata_yaml()
+        except OSError:
+            pass                      # the 'recording' status written earlier stays
+        return BagWriteError(self.failure)
+
     def _metadata(self):
+        custom = dict(getattr(self, '_custom', None) or {})
+        if getattr(self, '_status', None):
+            custom[STATUS_KEY] = self._status
         return rosbag2_metadata(self.mcap_name, self._topics, self._counts, self._t_min, self._t_max,
-                                getattr(self, '_custom', None) or None)
+                                custom or None)
 
     def _write_metadata_yaml(self):
         tmp = self.metadata_path.with_name('metadata.yaml.tmp')
@@ -258,13 +325,71 @@ def is_complete(mcap_path):
         return f.read(8) == b'\x89MCAP0\r\n'
 
 
+def _read_metadata(bag_dir):
+    """metadata.yaml's rosbag2_bagfile_information ({} if missing or unreadable)."""
+    try:
+        meta = yaml.safe_load((Path(bag_dir) / 'metadata.yaml').read_text(encoding='utf-8'))
+        return dict(meta['rosbag2_bagfile_information'])
+    except (OSError, yaml.YAMLError, TypeError, KeyError, ValueError):
+        return {}
+
+
+def bag_status(path):
+    """Why a rosbag2 MCAP bag (directory or .mcap file) is incomplete, or None if it is
+    complete: an MCAP file without footer, or metadata.yaml still marked 'recording' /
+    'incomplete: ...' (a recorder that was killed or hit a full disk)."""
+    path = Path(path)
+    bag_dir = path if path.is_dir() else path.parent
+    mcaps = [path] if path.suffix == '.mcap' else sorted(bag_dir.glob('*.mcap'))
+    info = _read_metadata(bag_dir) if (bag_dir / 'metadata.yaml').is_file() else {}
+    status = str((info.get('custom_data') or {}).get(STATUS_KEY) or '')
+    if status.startswith('incomplete'):
+        return status.partition(': ')[2] or status
+    if any(not is_complete(m) for m in mcaps):
+        return ('not closed: the MCAP file has no footer (the recorder was killed, or the file '
+                'is truncated or corrupt)')
+    if status == STATUS_RECORDING:
+        return 'not closed: metadata.yaml was not finished (the recorder was killed)'
+    return None
+
+
+def _records(src):
+    """The complete records of an MCAP file, in file order, up to a truncated/garbled tail."""
+    with open(src, 'rb') as f:
+        try:
+            for record in StreamReader(f, record_size_limit=1 << 31).records:
+                if isinstance(record, Footer):
+                    return
+                yield record
+        except Exception:  # noqa: BLE001 -- truncated/garbled tail: stop at what was read
+            return
+
+
+def readable_counts(mcap_path, topic_names):
+    """([messages per topic in topic_names order], t_min, t_max) that a reader gets from the
+    file as it is on disk (complete records only)."""
+    index = {name: i for i, name in enumerate(topic_names)}
+    by_channel, counts, t_min, t_max = {}, [0] * len(topic_names), None, None
+    for record in _records(mcap_path):
+        if isinstance(record, Channel):
+            by_channel[record.id] = index.get(record.topic)
+        elif isinstance(record, Message) and by_channel.get(record.channel_id) is not None:
+            counts[by_channel[record.channel_id]] += 1
+            t = record.log_time
+            t_min = t if t_min is None or t < t_min else t_min
+            t_max = t if t_max is None or t > t_max else t_max
+    return counts, t_min, t_max
+
+
 def repair(path, compression='zstd'):
-    """Make a bag left by a crash (no summary/footer) readable by every reader.
+    """Make a bag left by a crash or a full disk complete and true for every reader.
 
     Reads the records that are complete (everything up to the last flush), rewrites the MCAP
-    file with summary, footer and rosbag2 metadata record, and rewrites metadata.yaml.
+    file with summary, footer and rosbag2 metadata record, and rewrites metadata.yaml with
+    the counts the file holds and the old custom_data (the run setup) minus the status.
     `path` is the bag directory (or its .mcap file). Returns the number of messages kept.
-    A complete file is left untouched (returns its count from metadata.yaml).
+    A complete bag is left untouched (returns its count from metadata.yaml). Needs free
+    space for one copy of the file.
     """
     path = Path(path)
     bag_dir = path.parent if path.suffix == '.mcap' else path
@@ -272,43 +397,35 @@ def repair(path, compression='zstd'):
     if not mcaps:
         raise FileNotFoundError(f'no .mcap file in {bag_dir}')
     src = mcaps[0]
-    if is_complete(src):
-        meta = yaml.safe_load((bag_dir / 'metadata.yaml').read_text(encoding='utf-8'))
-        return int(meta['rosbag2_bagfile_information']['message_count'])
-    schemas, channels, messages = {}, {}, []
-    with open(src, 'rb') as f:
-        try:
-            for record in StreamReader(f, record_size_limit=1 << 31).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    messages.append(record)
-                elif isinstance(record, Footer):
-                    break
-        except Exception:  # noqa: BLE001 -- truncated/garbled tail: keep what was read
-            pass
+    info = _read_metadata(bag_dir)
+    if bag_status(bag_dir) is None:
+        return int(info['message_count'])
     tmp_dir = bag_dir.with_name(bag_dir.name + '.repair-tmp')
-    if tmp_dir.exists():
-        for p in tmp_dir.iterdir():
-            p.unlink()
-        tmp_dir.rmdir()
+    shutil.rmtree(tmp_dir, ignore_errors=True)
     out = BagWriter(tmp_dir, compression=compression, file_name=src.name)
-    handles = {}
-    for cid in sorted(channels):
-        ch = channels[cid]
-        schema = schemas.get(ch.schema_id)
-        if schema is None:
-            continue
-        handles[cid] = out.add_topic(ch.topic, schema.name, ch.metadata.get('offered_qos_profiles', ''))
-    kept = 0
-    for m in messages:
-        h = handles.get(m.channel_id)
-        if h is not None:
-            out.write(h, m.log_time, m.data)
-            kept += 1
-    out.close()
+    for key, value in sorted((info.get('custom_data') or {}).items()):
+        if key != STATUS_KEY:
+            out.set_custom_data(key, value)
+    schemas, handles, kept = {}, {}, 0
+    try:
+        for record in _records(src):
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel) and record.schema_id in schemas \
+                    and record.id not in handles:
+                handles[record.id] = out.add_topic(record.topic, schemas[record.schema_id].name,
+                                                   record.metadata.get('offered_qos_profiles', ''))
+            elif isinstance(record, Message) and record.channel_id in handles:
+                out.write(handles[record.channel_id], record.log_time, record.data)
+                kept += 1
+        out.close()
+    except BaseException:             # e.g. no space for the copy: the original stays as it was
+        try:
+            out._file.close()
+        except OSError:
+            pass
+        shutil.rmtree(tmp_dir, ignore_errors=True)
+        raise
     # keep rosbag2's file name: the repaired file replaces the original
     os.replace(tmp_dir / src.name, src)
     os.replace(tmp_dir / 'metadata.yaml', bag_dir / 'metadata.yaml')

@@ -15,6 +15,10 @@ initial state is published at t0 before the first step (as the node and `vehicle
 Resets (the node's ~/reset, recorded as an 'reset' event at t_k): before step k the model
 and the output messages return to their initial state, and so do the held commands (after
 the commands logged at t_k were fed: the node takes them first in that tick), as in the node.
+
+Memory follows the work, not the time span: the per-step inputs are made block by block
+(`step_blocks`, BLOCK steps each) while the model steps, so a bag with a 1e6 s gap between
+two messages costs the same memory as a short one (and `--duration` stops early).
 """
 from dataclasses import dataclass
 
@@ -23,6 +27,7 @@ import numpy as np
 from .errors import one_line
 
 NS = 1_000_000_000
+BLOCK = 1 << 15     # steps per block of per-step inputs (~1 MB of arrays)
 
 
 def step_ns(step):
@@ -54,45 +59,63 @@ def hold_index(sample_ns, step_starts_ns):
     return np.searchsorted(sample_ns, step_starts_ns, side='right') - 1
 
 
-def inputs_from_applied(values, sample_ns, step_starts_ns, initial=(0.0, 0.0, 0.0)):
-    """Zero-order hold of recorded applied inputs. values: (n, 3) array; sample_ns sorted."""
-    idx = hold_index(sample_ns, step_starts_ns)
+def step_blocks(t0_ns, h_ns, n_steps, block=BLOCK):
+    """(index of the first step, step start times) for consecutive blocks of the steps."""
+    for k0 in range(0, int(n_steps), block):
+        yield k0, step_start_times(int(t0_ns) + k0 * int(h_ns), h_ns, min(block, n_steps - k0))
+
+
+def applied_input_blocks(values, sample_ns, blocks, initial=(0.0, 0.0, 0.0)):
+    """StepInputs per block (step_blocks): zero-order hold of recorded applied inputs.
+    values: (n, 3) array; sample_ns sorted."""
     table = np.vstack([np.asarray(initial, dtype=np.float64)[None, :],
                        np.asarray(values, dtype=np.float64).reshape(-1, 3)])
-    chosen = table[idx + 1]
-    return StepInputs(chosen[:, 0].copy(), chosen[:, 1].copy(), chosen[:, 2].copy())
+    for _, starts in blocks:
+        chosen = table[hold_index(sample_ns, starts) + 1]
+        yield StepInputs(chosen[:, 0].copy(), chosen[:, 1].copy(), chosen[:, 2].copy())
 
 
-def reset_steps(reset_ns, step_starts_ns):
+def inputs_from_applied(values, sample_ns, step_starts_ns, initial=(0.0, 0.0, 0.0)):
+    """applied_input_blocks for one block of step start times."""
+    return next(applied_input_blocks(values, sample_ns, [(0, step_starts_ns)], initial))
+
+
+def reset_steps(reset_ns, t0_ns, h_ns, n_steps):
     """Indices of the steps a reset logged at reset_ns precedes (first step start >= it)."""
-    idx = np.searchsorted(step_starts_ns, np.asarray(reset_ns, dtype=np.int64), side='left')
-    return frozenset(int(k) for k in idx if k < len(step_starts_ns))
+    first = (max(0, -((int(t0_ns) - int(r)) // int(h_ns))) for r in reset_ns)   # ceil
+    return frozenset(k for k in first if k < n_steps)
 
 
-def inputs_from_commands(command_inputs, events, step_starts_ns, t0_ns, resets=frozenset()):
+def command_input_blocks(command_inputs, events, blocks, t0_ns, resets=frozenset()):
     """Feed command messages through a CommandInputs and sample it at every step start.
 
     events: list of (log_ns, handler_key, message) in any order (sorted here, stable:
-    same-time messages keep their given order); resets: step indices (reset_steps()) before
-    which the held commands return to zero. Returns StepInputs.
+    same-time messages keep their given order); blocks: step_blocks(); resets: step indices
+    (reset_steps()) before which the held commands return to zero. Yields StepInputs per
+    block; the messages are fed as the blocks are taken (command_inputs.counts grow).
     """
     events = sorted(events, key=lambda e: e[0])
-    n = len(step_starts_ns)
-    out = np.empty((n, 3))
     i, n_events = 0, len(events)
     handlers = {}
-    for k, t_k in enumerate(step_starts_ns.tolist()):
-        while i < n_events and events[i][0] <= t_k:
-            log_ns, key, msg = events[i]
-            handler = handlers.get(key) or handlers.setdefault(key, command_inputs.handler(key))
-            handler(msg, (log_ns - t0_ns) / NS)
-            i += 1
-        if k in resets:
-            command_inputs.reset()
-        out[k, 0] = command_inputs.steering
-        out[k, 1] = command_inputs.throttle
-        out[k, 2] = command_inputs.brake
-    return StepInputs(out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy())
+    for k0, starts in blocks:
+        out = np.empty((len(starts), 3))
+        for j, t_k in enumerate(starts.tolist()):
+            while i < n_events and events[i][0] <= t_k:
+                log_ns, key, msg = events[i]
+                handler = handlers.get(key) or handlers.setdefault(key, command_inputs.handler(key))
+                handler(msg, (log_ns - t0_ns) / NS)
+                i += 1
+            if k0 + j in resets:
+                command_inputs.reset()
+            out[j, 0] = command_inputs.steering
+            out[j, 1] = command_inputs.throttle
+            out[j, 2] = command_inputs.brake
+        yield StepInputs(out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy())
+
+
+def inputs_from_commands(command_inputs, events, step_starts_ns, t0_ns, resets=frozenset()):
+    """command_input_blocks for one block of step start times; returns StepInputs."""
+    return next(command_input_blocks(command_inputs, events, [(0, step_starts_ns)], t0_ns, resets))
 
 
 @dataclass
@@ -115,7 +138,8 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
                  progress=None, resets=frozenset()):
     """Step ``model`` through ``inputs``; hand serialized outputs to ``sink``.
 
-    schedule: [(ScheduledTopic, handle)]; messages: msg_adapters.outputs.OutputMessages;
+    inputs: StepInputs, or an iterable of StepInputs blocks (applied_input_blocks,
+    command_input_blocks) taken one at a time; schedule: [(ScheduledTopic, handle)]; messages: msg_adapters.outputs.OutputMessages;
     sink(handle, t_ns, cdr_bytes); applied_handle: handle for applied_inputs (the inputs each
     step used, from the model outputs' applied_* fields, logged at the step's start time, as
     the node records them) or None; resets: step indices before which model and messages
@@ -124,10 +148,7 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
     """
     from msg_adapters.outputs import serialize
 
-    steering = inputs.steering.tolist()
-    throttle = inputs.throttle.tolist()
-    brake = inputs.brake.tolist()
-    n = len(steering)
+    blocks = [inputs] if isinstance(inputs, StepInputs) else inputs
     out = model.outputs
     plan = [(spec.period, spec.phase % spec.period, spec.key, handle) for spec, handle in schedule]
     fill = messages.fill
@@ -137,28 +158,30 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
     for spec, handle in schedule:
         if spec.initial:
             sink(handle, t0_ns, serialize(fill(spec.key, out, t0_ns)))
-    for k in range(n):
-        if k in resets:
-            model.reset()
-            messages.reset()
-        set_inputs(steering[k], throttle[k], brake[k])
-        try:
-            step()
-        except Exception as err:  # ModelDiverged, or anything numerical from the model
-            raise ModelDivergedDuringReplay(f'model failed at simulation time '
-                                            f'{(k + 1) * h_ns / NS:.4f} s: {one_line(err)}') from None
-        if applied_handle is not None:   # what the step used (after the model's clamping)
-            used = (float(out.applied_steering_wheel_angle), float(out.applied_throttle),
-                    float(out.applied_brake))
-            if used != last_used:        # unstamped message: same values, same bytes
-                last_used, applied_bytes = used, serialize(fill_applied(out))
-            sink(applied_handle, t0_ns + k * h_ns, applied_bytes)
-        count = k + 1
-        t_ns = t0_ns + count * h_ns
-        for period, phase, key, handle in plan:
-            if (count - phase) % period == 0:
-                sink(handle, t_ns, serialize(fill(key, out, t_ns)))
-        if progress is not None and (k & 1023) == 0:
-            progress.update(k)
+    k = 0
+    for block in blocks:
+        for sw, th, br in zip(block.steering.tolist(), block.throttle.tolist(), block.brake.tolist()):
+            if k in resets:
+                model.reset()
+                messages.reset()
+            set_inputs(sw, th, br)
+            try:
+                step()
+            except Exception as err:  # ModelDiverged, or anything numerical from the model
+                raise ModelDivergedDuringReplay(f'model failed at simulation time '
+                                                f'{(k + 1) * h_ns / NS:.4f} s: {one_line(err)}') from None
+            if applied_handle is not None:   # what the step used (after the model's clamping)
+                used = (float(out.applied_steering_wheel_angle), float(out.applied_throttle),
+                        float(out.applied_brake))
+                if used != last_used:        # unstamped message: same values, same bytes
+                    last_used, applied_bytes = used, serialize(fill_applied(out))
+                sink(applied_handle, t0_ns + k * h_ns, applied_bytes)
+            k += 1
+            t_ns = t0_ns + k * h_ns
+            for period, phase, key, handle in plan:
+                if (k - phase) % period == 0:
+                    sink(handle, t_ns, serialize(fill(key, out, t_ns)))
+            if progress is not None and ((k - 1) & 1023) == 0:
+                progress.update(k - 1)
     if progress is not None:
-        progress.update(n)
+        progress.update(k)

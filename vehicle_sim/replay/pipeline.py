@@ -8,15 +8,15 @@ import math
 import os
 import shutil
 import time
+from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .errors import BagError, describe_exception, one_line
-from .lockstep import (NS, ModelDivergedDuringReplay, ScheduledTopic, StepInputs,
-                       inputs_from_applied, inputs_from_commands, reset_steps, run_lockstep,
-                       step_ns, step_start_times)
+from .lockstep import (NS, ModelDivergedDuringReplay, ScheduledTopic, applied_input_blocks,
+                       command_input_blocks, reset_steps, run_lockstep, step_blocks, step_ns)
 from msg_adapters.inputs import FLOAT_CHANNELS as CHANNELS
 from vehicle_sim.recording.topics import EVENT_RESET, EVENTS_TOPIC, STATE_KEYS as REFERENCE_KEYS
 
@@ -271,6 +271,8 @@ def replay_bag(job):
         entry['error'] = err.problem if str(err.path) == str(job.input) else str(err)
     except ModelDivergedDuringReplay as err:
         entry['error'] = one_line(err)
+    except OSError as err:          # the response bag cannot be written (disk full ...)
+        entry['error'] = one_line(err)
     except Exception as err:  # noqa: BLE001 -- one bag's failure must not stop the batch
         if os.environ.get('VEHICLE_SIM_DEBUG'):
             raise
@@ -302,7 +304,7 @@ class _Plan:
 
     def resets(self):
         """Step indices the recorded resets precede."""
-        return reset_steps(self.reset_ns, step_start_times(self.t0, self.h_ns, self.n_steps))
+        return reset_steps(self.reset_ns, self.t0, self.h_ns, self.n_steps)
 
 
 def _replay(job, entry):
@@ -310,18 +312,17 @@ def _replay(job, entry):
     tolerances = load_tolerances(job.tolerances)
     plan = _read_bag(job, entry)
     _time_base(job, plan)
-    model, lock = _build_model(job, plan, entry)
-    step_inputs = _step_inputs(job, plan, lock, entry)
     if job.duration is not None:
-        limit = max(1, int(round(float(job.duration) * NS / plan.h_ns)))
-        if limit < plan.n_steps:
-            plan.n_steps = limit
-            step_inputs = StepInputs(step_inputs.steering[:limit], step_inputs.throttle[:limit],
-                                     step_inputs.brake[:limit])
+        plan.n_steps = min(plan.n_steps, max(1, int(round(float(job.duration) * NS / plan.h_ns))))
+    model, lock = _build_model(job, plan, entry)
+    step_inputs, describe_inputs = _step_inputs(job, plan, lock, entry)
     entry['t0_ns'] = plan.t0
     entry['steps'] = int(plan.n_steps)
     entry['sim_duration_s'] = plan.n_steps * plan.h_ns / NS
-    captured = _run(job, plan, model, step_inputs, entry)
+    try:
+        captured = _run(job, plan, model, step_inputs, entry)
+    finally:
+        describe_inputs()
     if not plan.references:
         entry['status'], entry['exit_code'] = 'no_reference', 0
         return
@@ -406,16 +407,18 @@ def _build_model(job, plan, entry):
 
 
 def _step_inputs(job, plan, steering_lock, entry):
-    """Per-step inputs from the applied inputs or through the command adapters."""
+    """(per-step input blocks, a function that fills entry['commands'] once they are used)
+    from the applied inputs or through the command adapters."""
     from msg_adapters.inputs import CommandInputs
-    starts = step_start_times(plan.t0, plan.h_ns, plan.n_steps)
+    blocks = step_blocks(plan.t0, plan.h_ns, plan.n_steps)
     if plan.use_applied:
         applied = plan.data[plan.applied_topic]
         entry['input_source'] = 'applied_inputs'
         entry['commands'] = {'applied_inputs': {
             'topic': plan.applied_topic, 'type': applied.msgtype, 'convention': 'applied',
             'samples': len(applied), 'rejected': 0}}
-        return inputs_from_applied(_applied_inputs(job.input, applied), applied.log_ns, starts)
+        return (applied_input_blocks(_applied_inputs(job.input, applied), applied.log_ns, blocks),
+                lambda: None)
     options = dict(job.command_options)
     if options.get('joy') is not None:
         from msg_adapters.inputs import JoyMapping
@@ -429,21 +432,23 @@ def _step_inputs(job, plan, steering_lock, entry):
         d = plan.data.get(topic)
         if d is not None:
             events.extend((int(t), key, m) for t, m in zip(d.log_ns.tolist(), d.messages))
-    step_inputs = inputs_from_commands(cmd, events, starts, plan.t0, resets=plan.resets())
-    for key, topic, ch in plan.command_plan:
-        d = plan.data.get(topic)
-        label = ('joy' if ch == 'joy' else 'pedal' if ch != 'steering' else
-                 'normalized' if plan.convention.endswith('normalized') else 'angle')
-        rejected = sum(n for r, n in cmd.counts[ch].items() if r not in ('clamped', 'deadman'))
-        described[ch] = {'topic': topic, 'type': plan.data[topic].msgtype if d else None,
-                         'convention': label, 'samples': 0 if d is None else len(d),
-                         'rejected': int(rejected)}
-    if plan.convention != 'joy':
-        for ch in CHANNELS:
-            described.setdefault(ch, None)   # not in the bag: held at 0
+    step_inputs = command_input_blocks(cmd, events, blocks, plan.t0, resets=plan.resets())
+
+    def describe():          # rejections counted over the messages the replay fed
+        for key, topic, ch in plan.command_plan:
+            d = plan.data.get(topic)
+            label = ('joy' if ch == 'joy' else 'pedal' if ch != 'steering' else
+                     'normalized' if plan.convention.endswith('normalized') else 'angle')
+            rejected = sum(n for r, n in cmd.counts[ch].items() if r not in ('clamped', 'deadman'))
+            described[ch] = {'topic': topic, 'type': plan.data[topic].msgtype if d else None,
+                             'convention': label, 'samples': 0 if d is None else len(d),
+                             'rejected': int(rejected)}
+        if plan.convention != 'joy':
+            for ch in CHANNELS:
+                described.setdefault(ch, None)   # not in the bag: held at 0
+        entry['commands'] = described
     entry['input_source'] = 'commands'
-    entry['commands'] = described
-    return step_inputs
+    return step_inputs, describe
 
 
 def _run(job, plan, model, step_inputs, entry):
@@ -471,15 +476,15 @@ def _run(job, plan, model, step_inputs, entry):
             handle = writer.add_topic(topic, spec.type_name, QOS_RECORDED)
             schedule.append((sched, handle))
             if topic in plan.data:
-                by_handle[handle] = captured[topic] = (spec.type_name, [], [])
+                by_handle[handle] = captured[topic] = _ReferenceCapture(spec.type_name,
+                                                                        plan.data[topic])
         write = writer.write
 
         def sink(handle, t_ns, payload):
             write(handle, t_ns, payload)
-            slot = by_handle.get(handle)
-            if slot is not None:
-                slot[1].append(t_ns)
-                slot[2].append(payload)
+            capture = by_handle.get(handle)
+            if capture is not None:
+                capture.add(t_ns, payload)
 
         progress = (Progress(plan.n_steps, label=Path(job.input).name, min_total=25_000)
                     if job.progress else None)
@@ -498,7 +503,45 @@ def _run(job, plan, model, step_inputs, entry):
         entry['output_messages'] = writer.topic_counts()
     sim_s = plan.n_steps * plan.h_ns / NS
     entry['sim_seconds_per_wall_second'] = sim_s / run_wall if run_wall > 0 else None
-    return captured
+    return {topic: capture.result() for topic, capture in captured.items()}
+
+
+class _ReferenceCapture:
+    """The replayed messages of one reference topic that the comparison needs: for every
+    reference time (header stamp and log time), the replayed sample at or just before it and
+    the one at or just after it, which is all linear interpolation and the byte-for-byte check
+    use. Memory follows the reference, not the replayed time span."""
+
+    def __init__(self, type_name, reference):
+        from .signals import message_times
+        self.type_name = type_name
+        self.ref = sorted(set(message_times(reference).tolist()) | set(reference.log_ns.tolist()))
+        self.times, self.payloads = [], []
+        self._pending = None         # the newest sample, not kept (yet)
+        self._right = 0              # bisect_right(ref, time of the newest sample)
+
+    def add(self, t_ns, payload):
+        ref = self.ref
+        pending, self._pending = self._pending, None
+        if pending is not None and bisect_left(ref, t_ns) > bisect_left(ref, pending[0]):
+            self._keep(*pending)     # a reference time in [pending, t): newest sample before it
+        right = bisect_right(ref, t_ns)
+        if right > self._right:      # a reference time in (previous, t]: first sample after it
+            self._keep(t_ns, payload)
+        else:
+            self._pending = (t_ns, payload)
+        self._right = right
+
+    def _keep(self, t_ns, payload):
+        self.times.append(t_ns)
+        self.payloads.append(payload)
+
+    def result(self):
+        """(type name, times, payloads) of the kept samples, in time order."""
+        if self._pending is not None and bisect_left(self.ref, self._pending[0]) < len(self.ref):
+            self._keep(*self._pending)
+        self._pending = None
+        return self.type_name, self.times, self.payloads
 
 
 def _compare(job, plan, captured, tolerances, entry):

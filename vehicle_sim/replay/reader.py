@@ -112,6 +112,7 @@ class Bag:
         self._is_ros2 = kind == 'rosbag2'
         self._resolved = resolved
         self._jazzy = get_typestore(Stores.ROS2_JAZZY)
+        _refuse_incomplete(self.path, resolved, self.storage)
         try:
             self._reader = AnyReader([resolved], default_typestore=self._jazzy)
             self._reader.open()
@@ -255,6 +256,19 @@ class Bag:
             return self._reader.deserialize(raw, msgtype)
         from msg_adapters.cdr import deserialize_lenient
         return deserialize_lenient(raw, msgtype, self._reader.typestore)
+
+
+def _refuse_incomplete(path, resolved, storage):
+    """BagError naming the repair command for an MCAP bag a recorder did not finish."""
+    if storage != 'mcap':
+        return
+    from vehicle_sim.recording.writer import bag_status, repair_hint
+    try:
+        problem = bag_status(resolved)
+    except OSError as err:
+        raise BagError(path, f'cannot read: {err.strerror or err}') from None
+    if problem:
+        raise BagError(path, f'incomplete bag: {problem}; {repair_hint(path)}')
 
 
 def _storage_files(path, relative_paths):

@@ -125,6 +125,7 @@ KILL_SCRIPT = textwrap.dedent('''
     from vehicle_sim.recording.process_writer import ProcessBagWriter
     ts = get_typestore(Stores.ROS2_JAZZY)
     w = ProcessBagWriter(sys.argv[1], flush_period=0.2)
+    w.set_custom_data('vehicle_sim.vehicle', 'sedan_macpherson')
     h = w.add_topic('/vehicle/cmd/throttle', 'std_msgs/msg/Float64')
     print(w._proc.pid, flush=True)
     k = 0
@@ -220,6 +221,33 @@ def test_sigkill_of_both_leaves_readable_bag_and_repair_completes_it(tmp_path):
     values = _values(bag)
     assert values == [float(k) for k in range(len(values))]
     assert repair(bag) == kept          # a complete bag is left alone
+
+
+def test_sigkill_of_both_marks_the_bag_incomplete_and_replay_and_play_name_repair(tmp_path, capsys):
+    from vehicle_sim.cli import main as cli_main
+    from vehicle_sim.recording.writer import STATUS_KEY, bag_status
+    bag = tmp_path / 'killed'
+    proc, writer_pid = _start_killable(bag)
+    try:
+        _wait_written(proc, 300)
+    finally:
+        os.kill(writer_pid, signal.SIGKILL)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['custom_data'] == {STATUS_KEY: 'recording', 'vehicle_sim.vehicle': 'sedan_macpherson'}
+    problem = ('incomplete bag: not closed: the MCAP file has no footer (the recorder was killed, or '
+               f'the file is truncated or corrupt); repair it with: vehicle-sim repair {bag}')
+    assert bag_status(bag) == problem.split(': ', 1)[1].split(';')[0]
+    assert cli_main(['replay', str(bag), '--out', str(tmp_path / 'out'), '--plots', 'none']) == 2
+    assert capsys.readouterr().err == f'vehicle-sim replay: error: {bag}: {problem}\n'
+    assert cli_main(['play', str(bag)]) == 2
+    assert capsys.readouterr().err == f'vehicle-sim play: error: {bag}: {problem}\n'
+    assert cli_main(['repair', str(bag)]) == 0
+    kept = int(capsys.readouterr().out.rsplit(': ', 1)[1].split()[0])
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert bag_status(bag) is None and meta['message_count'] == kept == len(_values(bag)) > 0
+    assert meta['custom_data'] == {'vehicle_sim.vehicle': 'sedan_macpherson'}   # run setup kept
 
 
 def test_type_hashes_match_the_installed_interfaces():

@@ -269,7 +269,7 @@ class BagWriter:
                         f'in the file; free space, then {repair_hint(self.path)}')
         self._status = f'incomplete: {what} failed ({reason}) with {n} messages in the file'
         try:
-            self._write_metadata_yaml()
+            self._write_metadata_yaml(in_place=True)
         except OSError:
             pass                      # the 'recording' status written earlier stays
         return BagWriteError(self.failure)
@@ -281,10 +281,22 @@ class BagWriter:
         return rosbag2_metadata(self.mcap_name, self._topics, self._counts, self._t_min, self._t_max,
                                 custom or None)
 
-    def _write_metadata_yaml(self):
+    def _write_metadata_yaml(self, in_place=False):
+        """Replace metadata.yaml atomically (temporary file + rename). ``in_place``: on a full
+        disk (no room for the temporary file) overwrite the file where it is, which needs no
+        new blocks while it stays within the old file's last block."""
+        text = _dump_yaml(self._metadata()).encode('utf-8')
         tmp = self.metadata_path.with_name('metadata.yaml.tmp')
-        tmp.write_text(_dump_yaml(self._metadata()), encoding='utf-8')
-        os.replace(tmp, self.metadata_path)
+        try:
+            tmp.write_bytes(text)
+            os.replace(tmp, self.metadata_path)
+        except OSError:
+            tmp.unlink(missing_ok=True)
+            if not in_place:
+                raise
+            with open(self.metadata_path, 'r+b') as f:
+                f.write(text)
+                f.truncate()
         self._metadata_dirty = False
 
 

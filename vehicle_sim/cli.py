@@ -63,18 +63,15 @@ def positive_int(value, option):
 def exit_code_of(exc):
     """(exit code, one-line message or None) for an exception a command let through, or None
     for an exception that is a bug (it keeps its traceback)."""
-    from vehicle_sim.replay.errors import one_line
-    if isinstance(exc, KeyboardInterrupt):
+    if isinstance(exc, KeyboardInterrupt):  # imports nothing: Ctrl-C may have cut one short
         return EXIT_INTERRUPTED, 'interrupted'
     if isinstance(exc, BrokenPipeError):
         return EXIT_FAILED, None            # stdout closed (`| head`): nothing to say
+    from vehicle_sim.replay.errors import one_line
     if isinstance(exc, (UsageError, FileNotFoundError)):
         return EXIT_BAD_INPUT, one_line(exc)
-    try:
-        from vehicle_sim.model.config import VehicleConfigError
-    except ImportError:  # pragma: no cover
-        VehicleConfigError = ()
-    if isinstance(exc, VehicleConfigError):
+    config = sys.modules.get('vehicle_sim.model.config')   # not loaded: not a config error
+    if config is not None and isinstance(exc, config.VehicleConfigError):
         return EXIT_BAD_INPUT, f'bad vehicle file: {one_line(exc)}'
     if isinstance(exc, OSError):
         what = f'{exc.filename}: ' if getattr(exc, 'filename', None) else ''
@@ -84,9 +81,16 @@ def exit_code_of(exc):
     return None
 
 
+_interrupted = False
+
+
 def _interrupt_once(signum, frame):
     """First Ctrl-C: KeyboardInterrupt; later ones are ignored while the command unwinds
-    (closing its bag), so a second Ctrl-C cannot leave a half-written bag or a traceback."""
+    (closing its bag), so a second Ctrl-C cannot leave a half-written bag or a traceback.
+    Remembered: a library that turns the KeyboardInterrupt into another error (numpy's
+    import does) still ends the command as interrupted."""
+    global _interrupted
+    _interrupted = True
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     raise KeyboardInterrupt
 
@@ -153,11 +157,15 @@ def main(argv=None):
             previous = signal.signal(signal.SIGINT, _interrupt_once)
         except ValueError:            # not the main thread: leave signals alone
             pass
+    global _interrupted
+    _interrupted = False
     prog = 'vehicle-sim'
     try:
         try:
             parser = build_parser(argv)
         except ImportError as exc:
+            if _interrupted:
+                raise KeyboardInterrupt from None
             # A command module that needs an optional dependency that is missing.
             print(f'vehicle-sim: cannot load command: {exc}', file=sys.stderr)
             return 1
@@ -170,7 +178,7 @@ def main(argv=None):
         rc = command_main(args)
         return 0 if rc is None else int(rc)
     except (Exception, KeyboardInterrupt) as exc:
-        mapped = exit_code_of(exc)
+        mapped = exit_code_of(KeyboardInterrupt() if _interrupted else exc)
         if mapped is None:
             raise
         code, message = mapped

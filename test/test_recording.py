@@ -230,6 +230,9 @@ def test_sigkill_of_both_marks_the_bag_incomplete_and_replay_and_play_name_repai
     proc, writer_pid = _start_killable(bag)
     try:
         _wait_written(proc, 300)
+        deadline = time.monotonic() + 20.0       # the writer has put the run setup on disk
+        while time.monotonic() < deadline and 'vehicle_sim.vehicle' not in (bag / 'metadata.yaml').read_text():
+            time.sleep(0.05)
     finally:
         os.kill(writer_pid, signal.SIGKILL)
         os.kill(proc.pid, signal.SIGKILL)

@@ -68,14 +68,16 @@ def exit_code_of(exc):
     if isinstance(exc, BrokenPipeError):
         return EXIT_FAILED, None            # stdout closed (`| head`): nothing to say
     from vehicle_sim.replay.errors import one_line
-    if isinstance(exc, (UsageError, FileNotFoundError)):
+    if isinstance(exc, UsageError):
         return EXIT_BAD_INPUT, one_line(exc)
     config = sys.modules.get('vehicle_sim.model.config')   # not loaded: not a config error
     if config is not None and isinstance(exc, config.VehicleConfigError):
         return EXIT_BAD_INPUT, f'bad vehicle file: {one_line(exc)}'
-    if isinstance(exc, OSError):
-        what = f'{exc.filename}: ' if getattr(exc, 'filename', None) else ''
-        return EXIT_BAD_INPUT, f'{what}{one_line(exc.strerror or exc)}'
+    if isinstance(exc, OSError):          # also FileNotFoundError('unknown vehicle ...')
+        if not exc.strerror:
+            return EXIT_BAD_INPUT, one_line(exc)
+        what = f'{exc.filename}: ' if exc.filename else ''
+        return EXIT_BAD_INPUT, f'{what}{one_line(exc.strerror)}'
     if isinstance(exc, MemoryError):
         return EXIT_BAD_INPUT, f'out of memory{": " + one_line(exc) if str(exc) else ""}'
     return None
@@ -151,14 +153,14 @@ def build_parser(argv=()):
 def main(argv=None):
     """Entry point; returns the command's exit code (console script passes it to sys.exit)."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    global _interrupted
+    _interrupted = False
     previous = None
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         try:
             previous = signal.signal(signal.SIGINT, _interrupt_once)
         except ValueError:            # not the main thread: leave signals alone
             pass
-    global _interrupted
-    _interrupted = False
     prog = 'vehicle-sim'
     try:
         try:
@@ -185,7 +187,7 @@ def main(argv=None):
         if message:
             _say_error(f'{prog}: error: {message}' if code == EXIT_BAD_INPUT else f'{prog}: {message}')
         if isinstance(exc, BrokenPipeError):
-            _silence(sys.stdout)
+            silence_closed_pipe(sys.stdout)
         return code
     finally:
         if previous is not None:
@@ -199,7 +201,7 @@ def _say_error(text):
         pass
 
 
-def _silence(stream):
+def silence_closed_pipe(stream):
     """Point a closed pipe at /dev/null so the interpreter's exit flush stays quiet."""
     try:
         os.dup2(os.open(os.devnull, os.O_WRONLY), stream.fileno())

@@ -146,11 +146,8 @@ def _say(text, stream=None):
     try:
         print(text, file=stream, flush=True)
     except BrokenPipeError:
-        import os
-        try:
-            os.dup2(os.open(os.devnull, os.O_WRONLY), stream.fileno())
-        except (OSError, ValueError):
-            pass
+        from vehicle_sim.cli import silence_closed_pipe
+        silence_closed_pipe(stream)
 
 
 def main(args):

@@ -339,6 +339,11 @@ class _Child:
 
     def progress(self):
         now = time.monotonic()
+        if self.error is None:
+            try:
+                self.bag.sync_metadata()       # topics / run setup on disk before any flush
+            except Exception as exc:  # noqa: BLE001
+                self.error = str(exc)
         if self.bag.flush_count != self.flushes_seen:
             self.last_flush_wall = now
         elif now - self.last_flush_wall >= self.wall_period and self.error is None:

@@ -204,6 +204,17 @@ class BagWriter:
         except OSError as exc:
             raise self._fail('flush', exc) from None
 
+    def sync_metadata(self):
+        """Rewrite metadata.yaml now if topics or custom data changed since it was written
+        (not for new messages: their counts come at close), so a recorder killed before its
+        first flush still leaves the run setup on disk. Leaves the MCAP file alone."""
+        self._check_open()
+        if self._metadata_dirty:
+            try:
+                self._write_metadata_yaml()
+            except OSError as exc:
+                raise self._fail('metadata', exc) from None
+
     def close(self, status=None):
         """Write the summary, footer and final metadata.yaml. Idempotent. ``status``: a note
         kept in the final metadata (STATUS_KEY), e.g. 'interrupted: ...' for a run cut short.
@@ -337,7 +348,7 @@ def is_complete(mcap_path):
         return f.read(8) == b'\x89MCAP0\r\n'
 
 
-def _read_metadata(bag_dir):
+def read_metadata(bag_dir):
     """metadata.yaml's rosbag2_bagfile_information ({} if missing or unreadable)."""
     try:
         meta = yaml.safe_load((Path(bag_dir) / 'metadata.yaml').read_text(encoding='utf-8'))
@@ -353,7 +364,7 @@ def bag_status(path):
     path = Path(path)
     bag_dir = path if path.is_dir() else path.parent
     mcaps = [path] if path.suffix == '.mcap' else sorted(bag_dir.glob('*.mcap'))
-    info = _read_metadata(bag_dir) if (bag_dir / 'metadata.yaml').is_file() else {}
+    info = read_metadata(bag_dir) if (bag_dir / 'metadata.yaml').is_file() else {}
     status = str((info.get('custom_data') or {}).get(STATUS_KEY) or '')
     if status.startswith('incomplete'):
         return status.partition(': ')[2] or status
@@ -409,7 +420,7 @@ def repair(path, compression='zstd'):
     if not mcaps:
         raise FileNotFoundError(f'no .mcap file in {bag_dir}')
     src = mcaps[0]
-    info = _read_metadata(bag_dir)
+    info = read_metadata(bag_dir)
     if bag_status(bag_dir) is None:
         return int(info['message_count'])
     tmp_dir = bag_dir.with_name(bag_dir.name + '.repair-tmp')

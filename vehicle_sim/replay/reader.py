@@ -67,15 +67,10 @@ def _resolve_path(path):
 
 
 def _bag_info(path):
-    """The ``rosbag2_bagfile_information`` of a bag directory's metadata.yaml ({} if none)."""
-    if not path.is_dir():
-        return {}
-    try:
-        import yaml
-        meta = yaml.safe_load((path / 'metadata.yaml').read_text(encoding='utf-8'))
-        return dict(meta['rosbag2_bagfile_information'])
-    except Exception:  # the reader itself reports a broken metadata.yaml
-        return {}
+    """The ``rosbag2_bagfile_information`` of a bag directory's metadata.yaml ({} if none;
+    the reader itself reports a broken metadata.yaml)."""
+    from vehicle_sim.recording.writer import read_metadata
+    return read_metadata(path) if path.is_dir() else {}
 
 
 def _storage_name(path, kind, info):

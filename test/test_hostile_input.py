@@ -8,6 +8,7 @@ import resource
 import signal
 import subprocess
 import sys
+import time
 import tracemalloc
 from pathlib import Path
 
@@ -185,12 +186,15 @@ def test_ctrl_c_twice_during_a_run_is_exit_130_and_the_bag_is_closed(tmp_path):
     bag = tmp_path / 'bag'
     proc = subprocess.Popen([sys.executable, '-m', 'vehicle_sim.cli', 'run', 'launch-and-stop',
                              '--out', str(bag)], stderr=subprocess.PIPE, text=True)
+    def stepping():          # the bag's MCAP file grows once the run steps (chunks of 1 MiB)
+        mcap = bag / 'bag_0.mcap'
+        return (bag / 'metadata.yaml').exists() and mcap.exists() and mcap.stat().st_size > 100_000
+
     try:
-        # BagSink writes its first chunk once the run is stepping (~1 MiB of messages)
-        while proc.poll() is None and not (bag / 'metadata.yaml').exists():
-            os.sched_yield()
-        while proc.poll() is None and os.path.getsize(bag / 'bag_0.mcap') < 100_000:
-            os.sched_yield()
+        deadline = time.monotonic() + 120.0
+        while proc.poll() is None and not stepping() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert stepping(), 'the run did not start stepping'
         proc.send_signal(signal.SIGINT)
         proc.send_signal(signal.SIGINT)
         err = proc.stderr.read()

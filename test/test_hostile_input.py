@@ -81,8 +81,10 @@ def _set(dotted, value):
      "{path}:5: YAML syntax error: expected ',' or ']', but got '<stream end>'"),
     (lambda p: _vehicle(p, data=b'\x89PNG\r\n\x1a\n' + bytes(64)),
      "{path}: not a text (UTF-8 YAML) file: byte 0 is b'\\x89'"),
+    (lambda p: _vehicle(p, data=b'#' * (1 << 21)),
+     '{path}: larger than 1024 KiB: not a vehicle file (the shipped ones are ~10 KiB)'),
 ], ids=['missing-key', 'nan', 'string', 'tiny-mass', 'negative-stiffness', 'zero-radius',
-        'tiny-radius', 'yaml-syntax', 'binary'])
+        'tiny-radius', 'yaml-syntax', 'binary', 'huge-file'])
 def test_run_with_a_bad_vehicle_file_is_one_line_and_exit_2(tmp_path, capsys, make, message):
     path = make(tmp_path)
     rc = cli.main(['run', 'bump', '--vehicle', str(path), '--out', str(tmp_path / 'bag')])
@@ -143,6 +145,23 @@ def test_replay_bad_step_is_refused(tmp_path, capsys, value, message):
     rc = cli.main(['replay', str(bag), '--step', value, '--out', str(tmp_path / 'out')])
     assert rc == 2
     assert _stderr_line(capsys) == f'vehicle-sim replay: error: {message}'
+
+
+@pytest.mark.parametrize('option, make, message', [
+    ('--tolerances', lambda p: _vehicle(p, data=b'\x89PNG\r\n' + bytes(16), name='tol.yaml'),
+     "{path}: not a text (UTF-8 YAML) file: byte 0 is b'\\x89'"),
+    ('--node-params', lambda p: _vehicle(p, data=b'#' * (1 << 21), name='params.yaml'),
+     '{path}: larger than 1024 KiB: not a parameter file'),
+    ('--initial-speed', lambda p: 'nan', '--initial-speed must be a finite number, got nan'),
+    ('--initial-pose', lambda p: '0,inf,0', "--initial-pose '0,inf,0': expected X,Y,YAW (three finite numbers)"),
+], ids=['binary-tolerances', 'huge-node-params', 'nan-speed', 'inf-pose'])
+def test_replay_bad_files_and_values_are_one_line(tmp_path, capsys, option, make, message):
+    bag = samples.write_bag(tmp_path / 'bag', samples.scalar_messages(
+        '/vehicle/cmd/throttle', 'std_msgs/msg/Float64', [0, 10_000_000], [0.5, 0.0]))
+    value = make(tmp_path)
+    rc = cli.main(['replay', str(bag), option, str(value), '--out', str(tmp_path / 'out')])
+    assert rc == 2
+    assert _stderr_line(capsys) == f'vehicle-sim replay: error: {message.format(path=value)}'
 
 
 # -- one place maps exceptions to exit codes ------------------------------------------------------

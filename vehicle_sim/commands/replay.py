@@ -4,6 +4,7 @@ Exit code: 0 every bag passed (or had no reference to compare), 1 a comparison f
 2 a bag (or the options) could not be used. See docs/REPLAY.md.
 """
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -89,8 +90,8 @@ def _pose(text):
         pose = tuple(float(v) for v in text.split(','))
     except ValueError:
         pose = ()
-    if len(pose) != 3:
-        raise ValueError(f'--initial-pose {text!r}: expected X,Y,YAW (three numbers)')
+    if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
+        raise ValueError(f'--initial-pose {text!r}: expected X,Y,YAW (three finite numbers)')
     return pose
 
 
@@ -168,6 +169,8 @@ def main(args):
             from vehicle_sim.replay.node_params import job_settings, load_node_params
             node = job_settings(load_node_params(args.node_params))
         rates = dict(node.get('rates', {}), **rates)
+        if args.initial_speed is not None and not math.isfinite(args.initial_speed):
+            raise ValueError(f'--initial-speed must be a finite number, got {args.initial_speed}')
         if args.duration is not None and not (0 < args.duration < float('inf')):
             raise ValueError(f'--duration must be a number > 0, got {args.duration}')
         if args.step is not None:

@@ -16,6 +16,7 @@ import numpy as np
 import yaml
 
 REQUIRED = object()   # Field default meaning "must be given"
+MAX_FILE_BYTES = 1 << 20   # a vehicle file larger than this is refused unread
 
 
 class _Loader(yaml.SafeLoader):
@@ -486,6 +487,22 @@ def _resolve(name_or_path):
     raise FileNotFoundError(f'unknown vehicle {name_or_path!r} (no file, no {candidate})')
 
 
+def read_small_text(path, what, limit=MAX_FILE_BYTES):
+    """The UTF-8 text of a small input file (vehicle, tolerance, parameter file). Raises
+    OSError (cannot read) or ValueError naming the reason in one line, without the path:
+    larger than ``limit`` bytes (refused unread: no /dev/zero or multi-GB file in memory),
+    or not UTF-8 text (a binary file)."""
+    with open(path, 'rb') as f:
+        raw = f.read(limit + 1)
+    if len(raw) > limit:
+        raise ValueError(f'larger than {limit >> 10} KiB: not a {what}')
+    try:
+        return raw.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        raise ValueError(f'not a text (UTF-8 YAML) file: byte {exc.start} is '
+                         f'{raw[exc.start:exc.start + 1]!r}') from None
+
+
 def load_vehicle_config(name_or_path):
     """Load ``config/vehicles/<name>.yaml`` (or a path): validated dict with defaults filled.
 
@@ -493,12 +510,11 @@ def load_vehicle_config(name_or_path):
     """
     path = _resolve(name_or_path)
     try:
-        text = path.read_text(encoding='utf-8')
+        text = read_small_text(path, 'vehicle file (the shipped ones are ~10 KiB)')
     except OSError as exc:
         raise VehicleConfigError(str(path), f'cannot read: {exc.strerror or exc}') from None
-    except UnicodeDecodeError as exc:
-        raise VehicleConfigError(str(path), f'not a text (UTF-8 YAML) file: byte {exc.start} is '
-                                            f'{exc.object[exc.start:exc.start + 1]!r}') from None
+    except ValueError as exc:
+        raise VehicleConfigError(str(path), str(exc)) from None
     try:
         data = yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as exc:

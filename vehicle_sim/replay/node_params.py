@@ -21,11 +21,14 @@ def load_node_params(path):
     """{parameter: value} from a ROS 2 parameter file (``/**:`` or ``<node>:`` with
     ``ros__parameters``), or a flat mapping. Raises ValueError naming the file."""
     import yaml
+    from vehicle_sim.model.config import read_small_text
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text(encoding='utf-8'))
+        data = yaml.safe_load(read_small_text(path, 'parameter file'))
     except OSError as err:
         raise ValueError(f'{path}: cannot read: {err.strerror or err}') from None
+    except ValueError as err:
+        raise ValueError(f'{path}: {err}') from None
     except yaml.YAMLError as err:
         raise ValueError(f'{path}: not valid YAML: {one_line(err)}') from None
     if not isinstance(data, dict):

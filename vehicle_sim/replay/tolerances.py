@@ -124,10 +124,13 @@ def load_tolerances(path=None):
     """Load a tolerance file (None: the shipped defaults). Raises ToleranceError."""
     import yaml
     path = Path(path) if path is not None else default_tolerances_path()
+    from vehicle_sim.model.config import read_small_text
     try:
-        text = path.read_text(encoding='utf-8')
+        text = read_small_text(path, 'tolerance file')
     except OSError as err:
         raise ToleranceError(f'{path}: cannot read tolerance file: {err.strerror or err}') from None
+    except ValueError as err:
+        raise ToleranceError(f'{path}: {err}') from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as err:

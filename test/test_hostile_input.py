@@ -164,6 +164,16 @@ def test_replay_bad_files_and_values_are_one_line(tmp_path, capsys, option, make
     assert _stderr_line(capsys) == f'vehicle-sim replay: error: {message.format(path=value)}'
 
 
+@pytest.mark.parametrize('args, message', [
+    (['--step', '0'], '--step must be in (0, 0.05] s, got 0.0'),
+    (['--steps', '0'], '--steps must be an integer >= 1, got 0'),
+    (['--steps', '100000000000'], '--steps must be at most 10000000, got 100000000000'),
+])
+def test_bench_bad_values_are_one_line(capsys, args, message):
+    assert cli.main(['bench', '--integrator', 'euler', *args]) == 2
+    assert _stderr_line(capsys) == f'vehicle-sim bench: error: {message}'
+
+
 # -- one place maps exceptions to exit codes ------------------------------------------------------
 def test_exit_codes_of_exceptions():
     assert cli.exit_code_of(KeyboardInterrupt()) == (130, 'interrupted')

@@ -57,10 +57,20 @@ def bench_model(vehicle, integrator, step, steps):
             "max_step_s": float(cost.max()), "real_time_factor": step / med}
 
 
+MAX_STEPS = 10_000_000      # the per-step costs are kept (8 B each) for median and p99
+
+
 def main(args) -> int:
+    from ..cli import UsageError, check_step, positive_int
     if args.live:
+        if not (0 < args.duration < math.inf and 0 <= args.warmup < math.inf):
+            raise UsageError(f"--duration must be a number > 0 and --warmup >= 0, got {args.duration} "
+                             f"and {args.warmup}")
         from .. import live_bench
         return live_bench.run(args)
+    check_step(args.step)
+    if positive_int(args.steps, "--steps") > MAX_STEPS:
+        raise UsageError(f"--steps must be at most {MAX_STEPS}, got {args.steps}")
     rows = [bench_model(args.vehicle, name, args.step, args.steps)
             for name in (args.integrator or list(INTEGRATORS))]
     if args.json:

@@ -4,6 +4,7 @@ Exit code: 0 every bag passed (or had no reference to compare), 1 a comparison f
 2 a bag (or the options) could not be used. See docs/REPLAY.md.
 """
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -89,8 +90,8 @@ def _pose(text):
         pose = tuple(float(v) for v in text.split(','))
     except ValueError:
         pose = ()
-    if len(pose) != 3:
-        raise ValueError(f'--initial-pose {text!r}: expected X,Y,YAW (three numbers)')
+    if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
+        raise ValueError(f'--initial-pose {text!r}: expected X,Y,YAW (three finite numbers)')
     return pose
 
 
@@ -146,14 +147,12 @@ def _say(text, stream=None):
     try:
         print(text, file=stream, flush=True)
     except BrokenPipeError:
-        import os
-        try:
-            os.dup2(os.open(os.devnull, os.O_WRONLY), stream.fileno())
-        except (OSError, ValueError):
-            pass
+        from vehicle_sim.cli import silence_closed_pipe
+        silence_closed_pipe(stream)
 
 
 def main(args):
+    from vehicle_sim.cli import check_step, positive_int
     from vehicle_sim.replay.errors import one_line
     from vehicle_sim.replay.tolerances import ToleranceError, default_tolerances_path, load_tolerances
     try:
@@ -170,10 +169,13 @@ def main(args):
             from vehicle_sim.replay.node_params import job_settings, load_node_params
             node = job_settings(load_node_params(args.node_params))
         rates = dict(node.get('rates', {}), **rates)
-        if args.duration is not None and not args.duration > 0:
-            raise ValueError(f'--duration must be > 0, got {args.duration}')
-        if args.jobs < 1:
-            raise ValueError(f'--jobs must be >= 1, got {args.jobs}')
+        if args.initial_speed is not None and not math.isfinite(args.initial_speed):
+            raise ValueError(f'--initial-speed must be a finite number, got {args.initial_speed}')
+        if args.duration is not None and not (0 < args.duration < float('inf')):
+            raise ValueError(f'--duration must be a number > 0, got {args.duration}')
+        if args.step is not None:
+            check_step(args.step)
+        positive_int(args.jobs, '--jobs')
         tolerances = args.tolerances or str(default_tolerances_path())
         load_tolerances(tolerances)      # fail early, once, on a bad file
     except (ValueError, ToleranceError, FileNotFoundError) as err:
@@ -195,7 +197,7 @@ def main(args):
                       initial_pose=_first(pose, node.get('initial_pose')),
                       road=_first(road, node.get('road')),
                       integrator=args.integrator or node.get('integrator'),
-                      step=args.step or node.get('step'), inputs=args.inputs,
+                      step=_first(args.step, node.get('step')), inputs=args.inputs,
                       command_convention=node.get('command_convention'),
                       command_options=node.get('command_options', {}),
                       maps=maps, conventions=conventions, namespace=args.namespace,

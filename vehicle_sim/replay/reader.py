@@ -67,15 +67,10 @@ def _resolve_path(path):
 
 
 def _bag_info(path):
-    """The ``rosbag2_bagfile_information`` of a bag directory's metadata.yaml ({} if none)."""
-    if not path.is_dir():
-        return {}
-    try:
-        import yaml
-        meta = yaml.safe_load((path / 'metadata.yaml').read_text(encoding='utf-8'))
-        return dict(meta['rosbag2_bagfile_information'])
-    except Exception:  # the reader itself reports a broken metadata.yaml
-        return {}
+    """The ``rosbag2_bagfile_information`` of a bag directory's metadata.yaml ({} if none;
+    the reader itself reports a broken metadata.yaml)."""
+    from vehicle_sim.recording.writer import read_metadata
+    return read_metadata(path) if path.is_dir() else {}
 
 
 def _storage_name(path, kind, info):
@@ -112,6 +107,7 @@ class Bag:
         self._is_ros2 = kind == 'rosbag2'
         self._resolved = resolved
         self._jazzy = get_typestore(Stores.ROS2_JAZZY)
+        _refuse_incomplete(self.path, resolved, self.storage)
         try:
             self._reader = AnyReader([resolved], default_typestore=self._jazzy)
             self._reader.open()
@@ -255,6 +251,19 @@ class Bag:
             return self._reader.deserialize(raw, msgtype)
         from msg_adapters.cdr import deserialize_lenient
         return deserialize_lenient(raw, msgtype, self._reader.typestore)
+
+
+def _refuse_incomplete(path, resolved, storage):
+    """BagError naming the repair command for an MCAP bag a recorder did not finish."""
+    if storage != 'mcap':
+        return
+    from vehicle_sim.recording.writer import bag_status, repair_hint
+    try:
+        problem = bag_status(resolved)
+    except OSError as err:
+        raise BagError(path, f'cannot read: {err.strerror or err}') from None
+    if problem:
+        raise BagError(path, f'incomplete bag: {problem}; {repair_hint(path)}')
 
 
 def _storage_files(path, relative_paths):

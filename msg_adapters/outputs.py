@@ -48,11 +48,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-CORNERS = ('front_left', 'front_right', 'rear_left', 'rear_right')
-WHEEL_JOINTS = tuple(f'{c}_wheel' for c in CORNERS)
-STEER_JOINTS = tuple(f'{c}_steer' for c in CORNERS)
-SUSPENSION_JOINTS = tuple(f'{c}_suspension' for c in CORNERS)
-WHEEL_STATE_NAMES = WHEEL_JOINTS + STEER_JOINTS + SUSPENSION_JOINTS
+from .names import (BASE_FRAME, CORNERS, IMU_FRAME, ODOM_FRAME, STEER_JOINTS,  # noqa: F401
+                    SUSPENSION_JOINTS, WHEEL_JOINTS, WHEEL_STATE_NAMES)
 TIRE_QUANTITIES = ('normal_load', 'slip_ratio', 'slip_angle', 'fx', 'fy', 'mz')
 TIRE_FIELDS = ('tire_normal_load', 'tire_slip_ratio', 'tire_slip_angle', 'tire_fx', 'tire_fy', 'tire_mz')
 TIRE_STATE_NAMES = tuple(f'{c}_{q}' for c in CORNERS for q in TIRE_QUANTITIES)
@@ -87,7 +84,7 @@ class OutputMessages:
     clock. `fill(key, out, t_ns)` dispatches by key.
     """
 
-    def __init__(self, odom_frame='odom', base_frame='base_link', imu_frame='imu_link',
+    def __init__(self, odom_frame=ODOM_FRAME, base_frame=BASE_FRAME, imu_frame=IMU_FRAME,
                  pose_variance=1e-9, twist_variance=1e-9, imu_variance=1e-9):
         self.odom = Odometry()
         self.odom.header.frame_id = odom_frame

@@ -18,6 +18,7 @@ COMMANDS = {
     'replay': 'drive the model open loop from a recorded bag and compare',
     'play': 'publish a recorded bag to a live vehicle_sim node',
     'validate': 'reproduce the paper figures and independent reference checks',
+    'urdf': 'write the URDF robot model of a vehicle file (robot_description)',
 }
 COMMANDS_PACKAGE = 'vehicle_sim.commands'
 

@@ -46,7 +46,8 @@ def test_generated_class_has_the_fields_of_the_vendored_msg(pkg, path):
 
 
 def _roundtrip(context, samples):
-    """Publish each (topic suffix, message) on its own topic and return what arrived, by suffix."""
+    """Publish each (topic suffix, message) on its own topic; return what arrived and the type
+    hash each publisher advertises in discovery, by suffix."""
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -68,11 +69,13 @@ def _roundtrip(context, samples):
             for pub, msg in pubs:
                 pub.publish(msg)
             executor.spin_once(timeout_sec=0.05)
+        hashes = {key: str(node.get_publishers_info_by_topic(f'{prefix}/{key}')[0].topic_type_hash)
+                  for key, _ in samples}
     finally:
         executor.remove_node(node)
         executor.shutdown()
         node.destroy_node()
-    return received
+    return received, hashes
 
 
 def test_messages_travel_over_rclpy(ros_context):
@@ -99,10 +102,23 @@ def test_messages_travel_over_rclpy(ros_context):
     ctl.longitudinal.velocity, ctl.longitudinal.is_defined_acceleration = 4.0, True
     samples = [('tf', TFMessage(transforms=[tf, tf])), ('ackermann', ack), ('control', ctl)]
 
-    received = _roundtrip(ros_context, samples)
+    received, hashes = _roundtrip(ros_context, samples)
     assert set(received) == {k for k, _ in samples}, 'not every type arrived within 10 s'
     for key, msg in samples:
         assert received[key] == msg, key
+
+    # The type hash DDS discovery advertises (Jazzy matches endpoints by it) is the RIHS01
+    # hash of the definition: for TFMessage, rosbags' own copy of the Jazzy definitions (an
+    # independent source and hash implementation) gives the same, so these types match the
+    # apt packages'; for the others rosbags hashes the vendored text the same way.
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    store = get_typestore(Stores.ROS2_JAZZY)
+    assert hashes['tf'] == store.hash_rihs01('tf2_msgs/msg/TFMessage')
+    for pkg, path in VENDORED:
+        if pkg != 'tf2_msgs':
+            store.register(get_types_from_msg(path.read_text(), f'{pkg}/msg/{path.stem}'))
+    assert hashes['ackermann'] == store.hash_rihs01('ackermann_msgs/msg/AckermannDriveStamped')
+    assert hashes['control'] == store.hash_rihs01('autoware_control_msgs/msg/Control')
 
 
 def _share_directory(pkg):

@@ -1,0 +1,65 @@
+"""ModelOutputs -> /tf, fixed frames -> /tf_static (tf2_msgs/TFMessage, REP-105).
+
+- /tf: one TransformStamped odom -> base_link, the same pose and the same stamp as the odom
+  message of that step (fill_odom and fill_tf read the same ModelOutputs fields; give them
+  the same t_ns). base_link is the sprung-mass CG with design-frame axes (docs/NODE.md).
+  Preallocated and refilled in place, like OutputMessages.
+- /tf_static: one TransformStamped per fixed frame (vehicle_sim.robot_description.
+  fixed_frames: base_link -> imu_link), published once, transient local, depth 1
+  (TF_STATIC_QOS: the tf2 convention, so late joiners get it).
+
+tf2_msgs is not in the PyPI wheels: a venv gets it from `make setup` (interfaces/), a Jazzy
+install from apt. This module imports it; outputs.py does not, so the rest works without it.
+"""
+from geometry_msgs.msg import TransformStamped
+from tf2_msgs.msg import TFMessage
+
+from .names import BASE_FRAME, ODOM_FRAME
+from .outputs import set_stamp
+
+TF_TOPIC = '/tf'
+TF_STATIC_TOPIC = '/tf_static'
+
+
+def tf_static_qos():
+    """QoS of /tf_static as tf2_ros.StaticTransformBroadcaster offers it: reliable, transient
+    local, keep last 1 (one message holds every static transform)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class TransformMessages:
+    """The preallocated /tf message of the plant's pose: odom -> base_link."""
+
+    def __init__(self, odom_frame=ODOM_FRAME, base_frame=BASE_FRAME):
+        self._odom_to_base = TransformStamped()
+        self._odom_to_base.header.frame_id = odom_frame
+        self._odom_to_base.child_frame_id = base_frame
+        self.tf = TFMessage(transforms=[self._odom_to_base])
+
+    def fill_tf(self, out, t_ns):
+        """Refill and return the TFMessage for ModelOutputs `out` stamped t_ns (integer ns)."""
+        m = self._odom_to_base
+        set_stamp(m.header.stamp, t_ns)
+        t, q = m.transform.translation, m.transform.rotation
+        pos, quat = out.position, out.orientation
+        t.x, t.y, t.z = float(pos[0]), float(pos[1]), float(pos[2])
+        q.x, q.y, q.z, q.w = float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])
+        return self.tf
+
+
+def static_tf_message(fixed_frames, t_ns):
+    """TFMessage for /tf_static from FixedFrame-like items (.parent, .child, .translation xyz m,
+    .rotation quaternion xyzw), stamped t_ns (the sim time at start-up)."""
+    msg = TFMessage()
+    for frame in fixed_frames:
+        ts = TransformStamped()
+        set_stamp(ts.header.stamp, t_ns)
+        ts.header.frame_id, ts.child_frame_id = frame.parent, frame.child
+        tr, ro = ts.transform.translation, ts.transform.rotation
+        tr.x, tr.y, tr.z = (float(v) for v in frame.translation)
+        ro.x, ro.y, ro.z, ro.w = (float(v) for v in frame.rotation)
+        msg.transforms.append(ts)
+    return msg

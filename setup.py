@@ -48,6 +48,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE_NAME]),
         ('share/' + PACKAGE_NAME, ['package.xml']),
+        ('share/' + PACKAGE_NAME + '/launch', ['launch/vehicle_sim.launch.py']),
     ] + _config_data_files(),
     install_requires=[
         'setuptools',

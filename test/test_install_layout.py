@@ -24,11 +24,12 @@ PACKAGE = 'vehicle_sim'
 REQUIRED_EXEC_DEPENDS = {
     'rclpy', 'std_msgs', 'geometry_msgs', 'nav_msgs', 'sensor_msgs', 'std_srvs',
     'rosgraph_msgs', 'diagnostic_msgs', 'python3-numpy', 'python3-yaml',
+    'tf2_msgs', 'ackermann_msgs', 'autoware_control_msgs', 'launch', 'launch_ros', 'robot_state_publisher',
 }
 # PyPI-only dependencies with no rosdep key: listing them would break `rosdep install`.
 NO_ROSDEP_KEY = {'mcap', 'python3-mcap', 'mcap-ros2-support', 'rosbags', 'python3-rosbags'}
 SOURCES = ['setup.py', 'setup.cfg', 'pyproject.toml', 'package.xml', 'README.md',
-           'resource', 'config', 'vehicle_sim', 'msg_adapters']
+           'resource', 'config', 'launch', 'vehicle_sim', 'msg_adapters']
 SCRIPTS = ['vehicle_sim_node', 'vehicle-sim']
 SCRIPT_DIR = {'pip': 'bin', 'colcon': f'lib/{PACKAGE}'}
 
@@ -142,6 +143,12 @@ def test_every_config_file_installed(installed):
         copy = installed_config / rel
         assert copy.is_file(), f'config/{rel} not installed'
         assert copy.read_bytes() == (REPO / 'config' / rel).read_bytes()
+
+
+def test_launch_file_installed_where_ros2_launch_looks(installed):
+    _, prefix = installed
+    launch = prefix / 'share' / PACKAGE / 'launch' / 'vehicle_sim.launch.py'
+    assert launch.read_bytes() == (REPO / 'launch' / 'vehicle_sim.launch.py').read_bytes()
 
 
 def test_console_scripts(installed):

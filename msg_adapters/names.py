@@ -13,3 +13,4 @@ WHEEL_STATE_NAMES = WHEEL_JOINTS + STEER_JOINTS + SUSPENSION_JOINTS
 ODOM_FRAME = 'odom'
 BASE_FRAME = 'base_link'
 IMU_FRAME = 'imu_link'
+REAR_AXLE_FRAME = 'rear_axle'    # fixed: on the ground under the rear-axle centre

@@ -71,8 +71,9 @@ def test_the_imu_link_is_a_fixed_child_of_base_link_at_the_configured_imu_point(
     joint = robot.joint_map['imu_joint']
     assert (joint.type, joint.parent, joint.child) == ('fixed', 'base_link', 'imu')
     assert joint.origin.xyz == pytest.approx([-0.5 + 0.993, 0.1, 0.7 - 0.58], abs=1e-12)
-    (frame,) = fixed_frames(cfg, imu_frame='imu')
-    assert frame.translation == pytest.approx(joint.origin.xyz, abs=1e-12)
+    frame = fixed_frames(cfg, imu_frame='imu')[0]
+    assert frame.child == 'imu' and frame.translation == pytest.approx(joint.origin.xyz, abs=1e-12)
+    assert {j.child for j in robot.joints if j.type == 'fixed'} == {f.child for f in fixed_frames(cfg, imu_frame='imu')}
 
 
 def test_cli_writes_the_urdf_and_refuses_an_unknown_vehicle_in_one_line(tmp_path):

@@ -62,15 +62,22 @@ def test_tf_cdr_decodes_with_the_jazzy_definition_of_tfmessage(turning_car):
     assert ts.transform.translation.x == tf.transforms[0].transform.translation.x
 
 
-def test_tf_static_holds_the_imu_at_its_configured_point_in_base_link():
+def test_tf_static_holds_the_imu_and_the_rear_axle_point_in_base_link():
+    """imu_link at the configured IMU point; rear_axle on the ground under the rear-axle
+    centre: sedan_macpherson's header says wheelbase 2.70 m and its CG is 0.993 m behind the
+    front axle at 0.58 m, so rear_axle = (-(2.70 - 0.993), 0, -0.58) from base_link."""
     cfg = load_vehicle_config('sedan_macpherson')
     cfg['imu']['position'] = [-0.8, 0.05, 0.9]
     msg = tf_adapters.static_tf_message(fixed_frames(cfg), 7)
-    (ts,) = msg.transforms
-    assert (ts.header.frame_id, ts.child_frame_id, ts.header.stamp.nanosec) == ('base_link', 'imu_link', 7)
-    tr, ro = ts.transform.translation, ts.transform.rotation
-    assert (tr.x, tr.y, tr.z) == pytest.approx((-0.8 + 0.993, 0.05, 0.9 - 0.58), abs=1e-12)
-    assert (ro.x, ro.y, ro.z, ro.w) == (0.0, 0.0, 0.0, 1.0)               # imu axes = base_link axes
+    by_child = {ts.child_frame_id: ts for ts in msg.transforms}
+    assert sorted(by_child) == ['imu_link', 'rear_axle']
+    for ts in msg.transforms:
+        assert (ts.header.frame_id, ts.header.stamp.nanosec) == ('base_link', 7)
+        ro = ts.transform.rotation
+        assert (ro.x, ro.y, ro.z, ro.w) == (0.0, 0.0, 0.0, 1.0)           # base_link axes
+    imu, rear = by_child['imu_link'].transform.translation, by_child['rear_axle'].transform.translation
+    assert (imu.x, imu.y, imu.z) == pytest.approx((-0.8 + 0.993, 0.05, 0.9 - 0.58), abs=1e-12)
+    assert (rear.x, rear.y, rear.z) == pytest.approx((-(2.70 - 0.993), 0.0, -0.58), abs=1e-3)
 
 
 def test_tf_static_reaches_a_subscriber_that_joins_later(ros_context):
@@ -97,4 +104,4 @@ def test_tf_static_reaches_a_subscriber_that_joins_later(ros_context):
         executor.shutdown()
         node.destroy_node()
     assert received, 'the late subscriber got no /tf_static within 10 s'
-    assert [t.child_frame_id for t in received[0].transforms] == ['imu_link']
+    assert [t.child_frame_id for t in received[0].transforms] == ['imu_link', 'rear_axle']

@@ -5,6 +5,7 @@ works without ROS.
 Tree (frames REP-103/105, base_link = sprung-mass CG with design-frame axes, as odometry):
 
     base_link ── imu_link                                  fixed (imu.position - chassis.cg)
+      ├─ rear_axle                                         fixed (on the ground under the rear axle)
       └─ <corner>_suspension  prismatic, axis z   -> <corner>_suspension_link
            └─ <corner>_steer  revolute, axis z    -> <corner>_steer_link
                 └─ <corner>_wheel  continuous, axis y -> <corner>_wheel_link (the tire)
@@ -25,8 +26,8 @@ import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
-from msg_adapters.names import (BASE_FRAME, CORNERS, IMU_FRAME, STEER_JOINTS, SUSPENSION_JOINTS,
-                                WHEEL_JOINTS)
+from msg_adapters.names import (BASE_FRAME, CORNERS, IMU_FRAME, REAR_AXLE_FRAME, STEER_JOINTS,
+                                SUSPENSION_JOINTS, WHEEL_JOINTS)
 
 UNSTEERED_STEER_LIMIT = 0.1     # rad: display range for the toe change of an unsteered axle
 BODY_WHEEL_CLEARANCE = 0.05     # m, between the body box side and the inner tire face
@@ -80,12 +81,21 @@ def wheel_geometry(vehicle):
     return tuple(wheels)
 
 
-def fixed_frames(vehicle, base_frame=BASE_FRAME, imu_frame=IMU_FRAME):
-    """Frames rigidly attached to base_link (for /tf_static and the URDF): the IMU, with
-    base_link axes at the configured IMU point."""
+def fixed_frames(vehicle, base_frame=BASE_FRAME, imu_frame=IMU_FRAME,
+                 rear_axle_frame=REAR_AXLE_FRAME):
+    """Frames rigidly attached to base_link (for /tf_static and the URDF), base_link axes:
+    - imu_frame at the configured IMU point;
+    - rear_axle_frame on the design ground plane under the midpoint of the rear wheel centres
+      (body-fixed: at design ride height on the ground; Autoware's base_link, the point where
+      Ackermann/pure-pursuit controllers measure speed and path)."""
     cfg = _config(vehicle)
-    imu = [float(a - b) for a, b in zip(cfg['imu']['position'], cfg['chassis']['cg'])]
-    return (FixedFrame(base_frame, imu_frame, tuple(imu), (0.0, 0.0, 0.0, 1.0)),)
+    cg = cfg['chassis']['cg']
+    identity = (0.0, 0.0, 0.0, 1.0)
+    imu = tuple(float(a - b) for a, b in zip(cfg['imu']['position'], cg))
+    rear_x = cfg['axles']['rear']['suspension']['hardpoints']['wheel_center'][0]
+    rear_axle = (float(rear_x - cg[0]), float(-cg[1]), float(-cg[2]))
+    return (FixedFrame(base_frame, imu_frame, imu, identity),
+            FixedFrame(base_frame, rear_axle_frame, rear_axle, identity))
 
 
 def body_box(vehicle):
@@ -138,7 +148,7 @@ def _joint(robot, name, kind, parent, child, xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0,
     return j
 
 
-def urdf(vehicle, base_frame=BASE_FRAME, imu_frame=IMU_FRAME):
+def urdf(vehicle, base_frame=BASE_FRAME, imu_frame=IMU_FRAME, rear_axle_frame=REAR_AXLE_FRAME):
     """URDF (XML string) of a vehicle: name, path or loaded config."""
     cfg = _config(vehicle)
     robot = ET.Element('robot', name=cfg['name'])
@@ -160,7 +170,7 @@ def urdf(vehicle, base_frame=BASE_FRAME, imu_frame=IMU_FRAME):
     ET.SubElement(inertial, 'inertia', **{k: _f(inertia.get(k, 0.0))
                                           for k in ('ixx', 'ixy', 'ixz', 'iyy', 'iyz', 'izz')})
 
-    for frame in fixed_frames(cfg, base_frame, imu_frame):
+    for frame in fixed_frames(cfg, base_frame, imu_frame, rear_axle_frame):
         ET.SubElement(robot, 'link', name=frame.child)
         _joint(robot, f'{frame.child}_joint', 'fixed', frame.parent, frame.child,
                frame.translation, _rpy(frame.rotation))

@@ -4,7 +4,7 @@ Exit code 0 when written, 2 when the vehicle file cannot be loaded or FILE canno
 """
 import sys
 
-from msg_adapters.names import BASE_FRAME, IMU_FRAME
+from msg_adapters.names import BASE_FRAME, IMU_FRAME, REAR_AXLE_FRAME
 
 
 def add_arguments(parser):
@@ -12,13 +12,16 @@ def add_arguments(parser):
     parser.add_argument('--out', metavar='FILE', help='write the URDF here (default: stdout)')
     parser.add_argument('--base-frame', default=BASE_FRAME, help='root link (default: %(default)s)')
     parser.add_argument('--imu-frame', default=IMU_FRAME, help='IMU link (default: %(default)s)')
+    parser.add_argument('--rear-axle-frame', default=REAR_AXLE_FRAME,
+                        help='link on the ground under the rear-axle centre (default: %(default)s)')
 
 
 def main(args):
     from vehicle_sim.model.config import VehicleConfigError
     from vehicle_sim.robot_description import urdf
     try:
-        text = urdf(args.vehicle, base_frame=args.base_frame, imu_frame=args.imu_frame)
+        text = urdf(args.vehicle, base_frame=args.base_frame, imu_frame=args.imu_frame,
+                    rear_axle_frame=args.rear_axle_frame)
     except (VehicleConfigError, OSError) as err:
         print(f'vehicle-sim urdf: error: {err}', file=sys.stderr)
         return 2

@@ -9,14 +9,14 @@ tf2_msgs:
   version: 0.36.4
   license: BSD-3-Clause
   description: tf2 transform messages (only the .msg part of tf2_msgs)
-  source: https://github.com/ros2/geometry2 tf2_msgs/msg, branch jazzy, commit c016de4a4041ff6945aae1c287f2b3ebb86ce33a
+  source: https://github.com/ros2/geometry2 tf2_msgs/msg, branch jazzy at commit 646342c6164e837d69460e3d28e7a025396544f6
 ackermann_msgs:
   version: 2.0.2
   license: BSD-3-Clause
   description: ROS 2 messages for robots using Ackermann steering
-  source: https://github.com/ros-drivers/ackermann_msgs msg, branch ros2, commit d23a40a9b4da01e70ab28ebe7f5cb865ef99d025
+  source: https://github.com/ros-drivers/ackermann_msgs msg, branch ros2 at commit f61ddd8978bc1604b8beab958bb057ed344225d0
 autoware_control_msgs:
   version: 1.12.0
   license: Apache-2.0
   description: Autoware control messages
-  source: https://github.com/autowarefoundation/autoware_msgs autoware_control_msgs/msg, branch main, commit f54db16ea4825616e5f5eace7335742559071d3c
+  source: https://github.com/autowarefoundation/autoware_msgs autoware_control_msgs/msg, branch main at commit 7025d8f7df0ead43037d86f8a4ffda8b397d0293

@@ -39,8 +39,10 @@ def _nodes(context):
     vehicle, record, namespace = arg('vehicle'), arg('record'), arg('namespace')
     use_sim_time = arg('use_sim_time') == 'true'        # the argument's choices: true | false
     params_file = arg('params_file') or _default_params_file()
-    plant_overrides = {'vehicle': vehicle, 'record': record, 'publish_clock': use_sim_time}
-    if not use_sim_time:
+    plant_overrides = {'vehicle': vehicle, 'record': record}
+    if use_sim_time:
+        plant_overrides['publish_clock'] = True          # whatever the params file says
+    else:
         plant_overrides['time_origin'] = 'wall'
     return [
         Node(package=PACKAGE, executable='vehicle_sim_node', name='vehicle_sim',

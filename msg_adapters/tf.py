@@ -5,8 +5,8 @@
   the same t_ns). base_link is the sprung-mass CG with design-frame axes (docs/NODE.md).
   Preallocated and refilled in place, like OutputMessages.
 - /tf_static: one TransformStamped per fixed frame (vehicle_sim.robot_description.
-  fixed_frames: base_link -> imu_link), published once, transient local, depth 1
-  (TF_STATIC_QOS: the tf2 convention, so late joiners get it).
+  fixed_frames: base_link -> imu_link, rear_axle), published once, latched (topics and QoS:
+  vehicle_sim.recording.topics.GRAPH_TOPICS).
 
 tf2_msgs is not in the PyPI wheels: a venv gets it from `make setup` (interfaces/), a Jazzy
 install from apt. This module imports it; outputs.py does not, so the rest works without it.
@@ -16,19 +16,6 @@ from tf2_msgs.msg import TFMessage
 
 from .names import BASE_FRAME, ODOM_FRAME
 from .outputs import set_stamp
-
-TF_TOPIC = '/tf'
-TF_STATIC_TOPIC = '/tf_static'
-
-
-def tf_static_qos():
-    """QoS of /tf_static as tf2_ros.StaticTransformBroadcaster offers it: reliable, transient
-    local, keep last 1 (one message holds every static transform)."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    return QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
 
 class TransformMessages:
     """The preallocated /tf message of the plant's pose: odom -> base_link."""

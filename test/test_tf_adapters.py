@@ -10,6 +10,7 @@ tf_adapters = pytest.importorskip('msg_adapters.tf', reason='tf2_msgs missing: r
                                   exc_type=ImportError)
 
 from msg_adapters import outputs as mo  # noqa: E402
+from vehicle_sim.recording.topics import GRAPH_TOPICS, qos_profile  # noqa: E402
 from vehicle_sim.model import VehicleModel, load_vehicle_config  # noqa: E402
 from vehicle_sim.robot_description import fixed_frames  # noqa: E402
 
@@ -88,14 +89,16 @@ def test_tf_static_reaches_a_subscriber_that_joins_later(ros_context):
     from tf2_msgs.msg import TFMessage
 
     topic = f'tf_static_{uuid.uuid4().hex[:8]}'
+    (spec,) = [t for t in GRAPH_TOPICS if t.key == 'tf_static']
+    assert (spec.name, spec.type_name) == ('/tf_static', 'tf2_msgs/msg/TFMessage')
     node = Node('vehicle_sim_tf_static_test', context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)
     received = []
     try:
-        pub = node.create_publisher(TFMessage, topic, tf_adapters.tf_static_qos())
+        pub = node.create_publisher(TFMessage, topic, qos_profile(spec.qos))
         pub.publish(tf_adapters.static_tf_message(fixed_frames('sedan_macpherson'), 0))
-        node.create_subscription(TFMessage, topic, received.append, tf_adapters.tf_static_qos())
+        node.create_subscription(TFMessage, topic, received.append, qos_profile(spec.qos))
         deadline = time.monotonic() + 10.0
         while not received and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
@@ -105,3 +108,14 @@ def test_tf_static_reaches_a_subscriber_that_joins_later(ros_context):
         node.destroy_node()
     assert received, 'the late subscriber got no /tf_static within 10 s'
     assert [t.child_frame_id for t in received[0].transforms] == ['imu_link', 'rear_axle']
+
+
+@pytest.mark.parametrize('spec', GRAPH_TOPICS, ids=[t.key for t in GRAPH_TOPICS])
+def test_graph_topics_are_publishable_and_recordable(spec):
+    """Each ROS-graph topic's type is a real rclpy class here and has a bag schema (the
+    recorder's ROS2_JAZZY message definitions), so the node can publish and record it."""
+    from vehicle_sim.recording.writer import message_definition
+    cls = mo.message_class(spec.type_name)
+    assert mo.type_name(cls) == spec.type_name
+    msgdef, rihs01 = message_definition(spec.type_name)
+    assert msgdef and rihs01.startswith('RIHS01_')

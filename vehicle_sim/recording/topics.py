@@ -40,6 +40,10 @@ QOS_COMMAND = qos_dict('best_effort', 10)      # subscriptions: accept reliable 
 QOS_OUTPUT = qos_dict('reliable', 10)          # publications: what echo/hz/bag/Foxglove expect
 QOS_CLOCK = qos_dict('reliable', 1)
 QOS_RECORDED = qos_dict('reliable', 10)        # offered QoS written into bags (what `play` offers)
+QOS_TF = qos_dict('reliable', 100)             # /tf: tf2_ros TransformBroadcaster's profile
+# /tf_static and robot_description: latched, a late subscriber gets the last message (the
+# tf2_ros StaticTransformBroadcaster and robot_state_publisher profile)
+QOS_LATCHED = qos_dict('reliable', 1, 'transient_local')
 
 
 @dataclass(frozen=True)
@@ -69,6 +73,17 @@ OUTPUT_TOPICS = (
               'simulation time (when publish_clock)'),
     TopicSpec('diagnostics', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'out', QOS_OUTPUT,
               'timing, inputs, rejections, recording status at 1 Hz'),
+)
+
+# The plant in a ROS graph (docs/ROS_GRAPH.md): messages from msg_adapters.tf and
+# vehicle_sim.robot_description. tf2_msgs is not in the PyPI wheels (make setup builds it).
+GRAPH_TOPICS = (
+    TopicSpec('tf', '/tf', 'tf2_msgs/msg/TFMessage', 'out', QOS_TF,
+              'odom -> base_link: the odom pose, with the odom stamp'),
+    TopicSpec('tf_static', '/tf_static', 'tf2_msgs/msg/TFMessage', 'out', QOS_LATCHED,
+              'base_link -> imu_link, rear_axle: once at start-up'),
+    TopicSpec('robot_description', 'robot_description', 'std_msgs/msg/String', 'out', QOS_LATCHED,
+              'URDF of the vehicle file; joint names = wheel_states names'),
 )
 
 # The outputs that carry the plant's state: what `vehicle-sim run` writes besides the

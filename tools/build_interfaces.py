@@ -197,6 +197,9 @@ def main(argv=None):
         prefix = Path(args.prefix).resolve()
         build_dir = Path(args.build_dir).resolve()
         build_dir.mkdir(parents=True, exist_ok=True)
+        # the generated package.xml files must not turn a colcon workspace holding this
+        # checkout into one that builds a second tf2_msgs beside the apt package
+        (build_dir / 'COLCON_IGNORE').touch()
         env = dict(os.environ)
         env['AMENT_PREFIX_PATH'] = os.pathsep.join(
             [str(prefix)] + [d for d in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if d])

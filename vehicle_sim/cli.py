@@ -29,6 +29,7 @@ COMMANDS = {
     'play': 'publish a recorded bag to a live vehicle_sim node',
     'repair': 'complete a bag left by a killed recorder or a full disk',
     'validate': 'reproduce the paper figures and independent reference checks',
+    'urdf': 'write the URDF robot model of a vehicle file (robot_description)',
 }
 COMMANDS_PACKAGE = 'vehicle_sim.commands'
 

@@ -14,7 +14,13 @@ IFACE_SRC := interfaces/packages.yaml tools/build_interfaces.py $(wildcard inter
 HERMETIC := sh tools/hermetic
 EXTRAS  := ros,msgbuild,plot,test,fast
 
-.PHONY: all setup sysdeps demo test clean
+.PHONY: all setup sysdeps demo test test-stress clean
+
+# The suite runs on TEST_WORKERS pytest-xdist workers (one DDS domain each, test/conftest.py),
+# work-stealing so the long validation runs do not leave a worker idle; the 10 slowest tests
+# are listed at the end.
+TEST_WORKERS ?= 2
+PYTEST_ARGS := -q -n $(TEST_WORKERS) --dist worksteal --durations=10
 
 all: test
 
@@ -68,7 +74,12 @@ demo: setup
 	fi
 
 test: setup
-	$(HERMETIC) $(PY) -m pytest test -q
+	$(HERMETIC) $(PY) -m pytest test $(PYTEST_ARGS)
+
+# The whole suite three times in a row while another process keeps one core busy: the suite
+# must not need an idle machine (tools/stress-test).
+test-stress: setup
+	$(HERMETIC) env PY=$(PY) sh tools/stress-test 3 $(PYTEST_ARGS)
 
 clean:
 	rm -rf build install log *.egg-info .pytest_cache

@@ -494,8 +494,6 @@ class VehicleSimNode(Node):
                 return False
             self.get_logger().error(f'diagnostics: {type(exc).__name__}: {exc}',
                                     throttle_duration_sec=10.0)
-        if self.recorder is not None:
-            self.recorder.keep_up()         # lift the writer's SCHED_IDLE while it lags
         if self.stepper.time_to_deadline() > 0.001:
             gc.collect(2 if self._slack_count % 60 == 0 else 1)
         return True

@@ -80,8 +80,13 @@ class ProcessBagWriter:
         self._closed = False
         self._final = None
         self.close_scheduling = ''
-        self.child_promoted = False     # normal scheduling while behind (keep_up)
+        self.child_promoted = False     # normal scheduling while it lags (_keep_up)
         self.promotions = 0
+        self._last_reply = time.monotonic()
+        self._next_keep_up = 0.0
+        # s without a confirmed flush while data waits: the child lags (it flushes every
+        # flush_period of message time, and after 2 flush_periods of wall time)
+        self.LAG_S = 2.0 * float(flush_period) + 0.2
         ready = self._read_reply(start_timeout)
         if not ready or 'ready' not in ready:
             self._proc.kill()
@@ -127,11 +132,17 @@ class ProcessBagWriter:
                 self._pump_locked()
             return True
 
+    KEEP_UP_PERIOD = 0.1      # s between checks that the child keeps up (_keep_up)
+
     def pump(self):
         """Hand what is buffered to the child, without blocking. Returns bytes still waiting."""
         with self._lock:
             if self._buf:
                 self._pump_locked()
+            now = time.monotonic()
+            if now >= self._next_keep_up and not self._closed:
+                self._next_keep_up = now + self.KEEP_UP_PERIOD
+                self._keep_up(now)
             return len(self._buf)
 
     def stats(self):
@@ -142,28 +153,28 @@ class ProcessBagWriter:
                 'promotions': self.promotions,
                 'error': self.error or ''}
 
-    def keep_up(self, behind_bytes=256 << 10):
-        """Call about once a second. The child records under SCHED_IDLE, which a machine busy on
-        every core starves: while it is more than `behind_bytes` behind (buffer + pipe, ~0.3 s
-        of the node's stream) it gets normal scheduling, and SCHED_IDLE again once it caught up
-        (where the OS allows: root / CAP_SYS_NICE / RLIMIT_NICE; rt.can_leave_idle_scheduling).
-        Returns the backlog in bytes."""
+    def _keep_up(self, now):
+        """The child records under SCHED_IDLE, which a machine busy on every core starves: the
+        bag would then fall behind without bound (and a SIGKILL of both would lose all of it).
+        While data is waiting for the child and it has confirmed no flush for LAG_S (it flushes
+        every flush_period of message time), it gets normal scheduling; SCHED_IDLE again once
+        it confirms flushes and the backlog is small. Where the OS allows it (root,
+        CAP_SYS_NICE, RLIMIT_NICE >= 20: rt.can_leave_idle_scheduling); else it stays idle.
+        Called with the lock held, every KEEP_UP_PERIOD s from pump()."""
         from vehicle_sim import rt
-        with self._lock:
-            if self._closed:
-                return 0
-            backlog = len(self._buf) + _pipe_fill(self._fd)
+        self._poll_replies()
+        backlog = len(self._buf) + _pipe_fill(self._fd)
+        silent = now - self._last_reply
         try:
-            if backlog > behind_bytes and not self.child_promoted:
+            if not self.child_promoted and backlog and silent > self.LAG_S:
                 rt.set_normal_scheduling(self._proc.pid)
                 self.child_promoted = True
                 self.promotions += 1
-            elif backlog < behind_bytes // 8 and self.child_promoted:
+            elif self.child_promoted and backlog < (64 << 10) and silent < self.LAG_S / 2:
                 rt.set_idle_scheduling(self._proc.pid)
                 self.child_promoted = False
         except (OSError, AttributeError):
             pass
-        return backlog
 
     def topic_counts(self):
         """{topic: messages written} once closed (the child's count), else {}."""
@@ -262,6 +273,7 @@ class ProcessBagWriter:
             self.error = text
 
     def _handle_reply(self, reply):
+        self._last_reply = time.monotonic()
         if 'written' in reply:
             self.written = int(reply['written'])
             self.flushes = int(reply.get('flushes', self.flushes))
@@ -462,6 +474,12 @@ def _child_main(argv):
                 off += head + n
             del buf[:off]
         child.progress()
+    # End of input (the parent closed, or died): finish at normal priority where allowed --
+    # a killed parent can no longer lift our SCHED_IDLE, and a busy machine would starve us.
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (OSError, AttributeError):
+        pass
     if buf:
         child.error = child.error or f'{len(buf)} bytes of a truncated frame at the end'
     try:

@@ -14,8 +14,9 @@ class BagError(Exception):
         super().__init__(f'{self.path}: {self.problem}')
 
 
-def one_line(text, limit=300):
-    """Collapse any text (e.g. an exception message) to a single bounded line."""
+def one_line(text, limit=2000):
+    """Collapse any text (e.g. an exception message) to a single bounded line (long enough for
+    two file paths: a repair hint names the bag twice)."""
     flat = ' '.join(str(text).split())
     return flat if len(flat) <= limit else flat[:limit - 3] + '...'
 

@@ -345,9 +345,10 @@ def test_a_stop_signal_ends_the_node_within_2_s_and_closes_the_bag_with_nothing_
             assert future.done() and future.result().success
         pub = client.create_publisher(Float64, 'cmd/throttle', 10)
         assert wait_for(lambda: pub.get_subscription_count() > 0, timeout=10.0)
-        if state == 'diverged':
-            pub.publish(Float64(data=1.0))            # the diverging fake model's trigger
-        time.sleep(1.0)
+        for _ in range(50):           # 1 s; best-effort commands: send the trigger repeatedly
+            if state == 'diverged':
+                pub.publish(Float64(data=1.0))        # the diverging fake model's trigger
+            time.sleep(0.02)
         if state == 'command_burst':
             for _ in range(2000):
                 pub.publish(Float64(data=0.3))

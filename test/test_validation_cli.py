@@ -5,6 +5,7 @@ import json
 import pytest
 
 from vehicle_sim.commands import validate
+from vehicle_sim.validation.report import TOL
 
 
 def test_arguments():
@@ -32,4 +33,12 @@ def test_quick_run(tmp_path):
     assert 'Static wheel loads' in text and 'Table 2' in text
     res = json.loads((tmp_path / 'results.json').read_text())
     assert res['static']['pass'] and res['absolute_step_steer']['pass'] and res['bicycle']['pass']
+    # absolute-coordinate DAE vs plant, default car: the section-4 bump (z, pitch, az) and the
+    # step steer (yaw rate, ay, roll) each within 2 % of the peak; constraints held to 1e-6 m
+    for key in ('absolute_bump', 'absolute_step_steer'):
+        cmp_ = res[key]
+        assert not cmp_.get('diverged'), cmp_
+        for signal, v in cmp_['signals'].items():
+            assert v['difference_pct_of_peak'] < 100 * TOL['absolute_vs_plant_peak'], (key, signal, v)
+        assert cmp_['max_constraint_violation'] < 1e-6, key
     assert any(f.endswith('.png') for f in res['figures'])

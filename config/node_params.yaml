@@ -17,7 +17,13 @@
     tire_states_rate: 100.0
     applied_inputs_rate: 100.0     # live topic; bags hold every step regardless
     clock_rate: 500.0              # only when publish_clock
-    publish_clock: false
+    publish_clock: true            # /clock for nodes with use_sim_time:=true
+    time_origin: zero              # zero | wall: sim time starts at 0 or at the wall time of start-up (read-only)
+    publish_tf: true               # /tf odom -> base_link at the odom rate, odom stamp
+    odom_frame: odom               # (read-only)
+    base_frame: base_link          # sprung-mass CG (read-only)
+    imu_frame: imu_link            # (read-only)
+    initial_pose_keeps_speed: false  # /initialpose: keep the forward speed (false: at rest)
     command_timeout: 0.5           # s without any valid command -> throttle 0, brake timeout_brake; 0 = off
     timeout_brake: 0.5             # 0..1
     record: ""                     # bag directory; "" = no recording (read-only)

@@ -158,6 +158,18 @@ def _wait_written(proc, n):
     return written
 
 
+def _flushed_messages(mcap_file):
+    """Messages readable from a (possibly unfinished) MCAP file."""
+    n = 0
+    try:
+        with open(mcap_file, 'rb') as f:
+            for rec in StreamReader(f).records:
+                n += isinstance(rec, Message)
+    except Exception:  # noqa: BLE001 -- the unfinished end
+        pass
+    return n
+
+
 def _values(bag):
     with AnyReader([bag], default_typestore=TS) as reader:
         return [reader.deserialize(raw, c.msgtype).data for c, t, raw in reader.messages()]
@@ -233,6 +245,8 @@ def test_sigkill_of_both_marks_the_bag_incomplete_and_replay_and_play_name_repai
         deadline = time.monotonic() + 20.0       # the writer has put the run setup on disk
         while time.monotonic() < deadline and 'vehicle_sim.vehicle' not in (bag / 'metadata.yaml').read_text():
             time.sleep(0.05)
+        while time.monotonic() < deadline and not _flushed_messages(bag / 'killed_0.mcap'):
+            time.sleep(0.05)                     # and a first chunk of messages
     finally:
         os.kill(writer_pid, signal.SIGKILL)
         os.kill(proc.pid, signal.SIGKILL)

@@ -103,6 +103,8 @@ class VehicleSimNode(Node):
         super().__init__(NODE_NAME, **node_kwargs)
         self._declare_parameters()
         p = self._params = {name: self.get_parameter(name).value for name in self._param_names}
+        if p['time_origin'] not in ('zero', 'wall'):
+            raise ValueError(f"time_origin {p['time_origin']!r}: expected 'zero' or 'wall'")
         self.step_size = float(p['step_size'])
         self.step_ns = int(round(self.step_size * _NS))
         self.step_rate = _NS / self.step_ns
@@ -121,9 +123,16 @@ class VehicleSimNode(Node):
                            throttle_range=tuple(p['joy_throttle_range']),
                            brake_range=tuple(p['joy_brake_range']),
                            deadband=float(p['joy_deadband']), deadman_button=p['joy_deadman_button']))
+        self.frames = {'odom_frame': p['odom_frame'], 'base_frame': p['base_frame'],
+                       'imu_frame': p['imu_frame']}
         self.messages = mo.OutputMessages(
             pose_variance=p['pose_variance'], twist_variance=p['twist_variance'],
-            imu_variance=p['imu_variance'])
+            imu_variance=p['imu_variance'], **self.frames)
+        # time_origin 'wall': simulation time starts at the wall-clock time of start-up, so tools
+        # that do not use /clock see plausible stamps; every stamp (outputs, /tf, /clock, bag log
+        # times) is origin + steps x step_size, exactly (integer ns)
+        self.time_origin_ns = time.time_ns() if p['time_origin'] == 'wall' else 0
+        self._publish_tf = bool(p['publish_tf'])
         self._divisors = {}
         for key in PERIODIC_KEYS:
             self._divisors[key] = self._rate_divisor(float(p[f'{key}_rate']), key, strict=False)
@@ -150,9 +159,11 @@ class VehicleSimNode(Node):
 
         # -- publishers (reliable, volatile; see recording.topics) --
         self._pubs = {}
-        for spec in tp.OUTPUT_TOPICS:
+        for spec in tp.OUTPUT_TOPICS + tp.GRAPH_TOPICS:
             cls = mo.message_class(spec.type_name)
             self._pubs[spec.key] = self.create_publisher(cls, spec.name, tp.qos_profile(spec.qos))
+        from msg_adapters.tf import TransformMessages
+        self._tf = TransformMessages(odom_frame=p['odom_frame'], base_frame=p['base_frame'])
 
         # -- recording --
         self.recorder = None
@@ -164,18 +175,20 @@ class VehicleSimNode(Node):
             for key, value in tp.run_setup(
                     p['vehicle'], p['integrator'], self.step_size, p['initial_speed'],
                     (p['initial_x'], p['initial_y'], p['initial_yaw']), p['road'],
-                    p['input_convention']).items():
+                    p['input_convention'], frames=self.frames).items():
                 self.recorder.set_custom_data(key, value)
             for spec in tp.command_topics(p['input_convention']):       # as received
                 self._rec[spec.key] = self.recorder.add_topic(
                     self.resolve_topic_name(spec.name), spec.type_name, [tp.QOS_RECORDED])
-            for spec in tp.OUTPUT_TOPICS:        # canonical CDR, encoded in the writer process
+            for spec in tp.OUTPUT_TOPICS + tp.GRAPH_TOPICS:   # canonical CDR, in the writer
                 self._rec[spec.key] = self.recorder.add_topic(
                     self.resolve_topic_name(spec.name), spec.type_name, [tp.QOS_RECORDED],
                     canonicalize=True)
             spec = tp.EVENTS_TOPIC
             self._rec[spec.key] = self.recorder.add_topic(
                 tp.resolve(spec.name, self.get_namespace()), spec.type_name, [tp.QOS_RECORDED])
+            spec = tp.INITIAL_POSE_TOPIC
+            self._rec[spec.key] = self.recorder.add_topic(spec.name, spec.type_name, [tp.QOS_RECORDED])
 
         # -- command subscriptions: raw bytes (recorded as received), best effort depth 10,
         #    polled by the stepping thread (PolledCallbackGroup) --
@@ -189,6 +202,13 @@ class VehicleSimNode(Node):
                                            raw=True, callback_group=polled)
             self._subs.append((sub, callback))
 
+        # RViz's "2D Pose Estimate" (and Autoware/F1TENTH tools): place the car at that pose
+        from geometry_msgs.msg import PoseWithCovarianceStamped
+        spec = tp.INITIAL_POSE_TOPIC
+        self.create_subscription(PoseWithCovarianceStamped, spec.name, self._on_initial_pose,
+                                 tp.qos_profile(spec.qos), raw=True)
+        self._pose_request = None             # (x, y, yaw) for the stepping thread
+        self.initial_pose_rejected = 0
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/pause', self._on_pause)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -197,6 +217,7 @@ class VehicleSimNode(Node):
         self._reset_done = threading.Event()
         self._thread = None
         self._shut = False
+        self._publish_static()
         self.get_logger().info(
             f"vehicle '{p['vehicle']}', integrator {p['integrator']}, step {self.step_size * 1e3:g} ms, "
             f"inputs {p['input_convention']}, recording {'to ' + str(self.recorder.path) if self.recorder else 'off'}")
@@ -223,7 +244,17 @@ class VehicleSimNode(Node):
                      else ' (only when publish_clock)' if key == 'clock' else '')
             d(f'{key}_rate', default, f'{key} publish rate, Hz; 0 = off; must divide the step rate '
               f'(1/step_size){extra}', frange=(0.0, 2000.0))
-        d('publish_clock', False, 'publish simulation time on /clock')
+        d('publish_clock', True, 'publish simulation time on /clock (nodes with use_sim_time:=true '
+          'follow the plant)')
+        d('time_origin', 'zero', "simulation time at start-up: 'zero' (0 s) or 'wall' (the wall-clock "
+          "time, so nodes on wall time see plausible stamps)", True, additional="one of zero, wall")
+        d('publish_tf', True, '/tf odom -> base_link at the odom rate, with the odom stamp')
+        d('odom_frame', 'odom', 'odometry frame (REP-105)', True)
+        d('base_frame', 'base_link', 'vehicle frame: the sprung-mass CG, design axes (docs/ROS_GRAPH.md)',
+          True)
+        d('imu_frame', 'imu_link', 'IMU frame (fixed to base_frame, on /tf_static)', True)
+        d('initial_pose_keeps_speed', False, '/initialpose keeps the current forward speed '
+          '(false: the car is placed at rest)')
         d('command_timeout', 0.5, 'seconds without any valid command before the safe state '
           '(throttle 0, brake timeout_brake) is applied; 0 = never', frange=(0.0, 3600.0))
         d('timeout_brake', 0.5, 'brake pedal applied on command timeout (and Joy deadman release), 0..1',
@@ -313,7 +344,8 @@ class VehicleSimNode(Node):
                 if name.endswith('_rate') and name[:-5] in PERIODIC_KEYS:
                     updates[('div', name[:-5])] = self._rate_divisor(float(prm.value))
                 elif name in ('publish_clock', 'command_timeout', 'timeout_brake',
-                              'max_catchup_steps', 'spin_margin'):
+                              'max_catchup_steps', 'spin_margin', 'publish_tf',
+                              'initial_pose_keeps_speed'):
                     updates[('param', name)] = prm.value
         except ValueError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
@@ -328,6 +360,8 @@ class VehicleSimNode(Node):
                     self.stepper.clock.spin_margin = float(value)
                 elif key == 'publish_clock':
                     self._publish_clock = bool(value)
+                elif key == 'publish_tf':
+                    self._publish_tf = bool(value)
                 elif key == 'timeout_brake':
                     self.inputs.safe_brake = float(value)
         return SetParametersResult(successful=True)
@@ -369,6 +403,45 @@ class VehicleSimNode(Node):
         self.get_logger().info(response.message)
         return response
 
+    def _on_initial_pose(self, raw):
+        """geometry_msgs/PoseWithCovarianceStamped on /initialpose: the stepping thread puts the
+        car there (its yaw; height, roll and pitch settle) at the start of its next tick, at
+        rest or keeping its speed (initial_pose_keeps_speed); recorded (message and event)."""
+        from geometry_msgs.msg import PoseWithCovarianceStamped
+        rec = self._rec.get('initialpose')
+        if rec is not None:
+            self.recorder.write(rec, self.sim_time_ns, raw)
+        try:
+            msg = deserialize_message(raw, PoseWithCovarianceStamped)
+            pos, q = msg.pose.pose.position, msg.pose.pose.orientation
+            yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+            pose = (float(pos.x), float(pos.y), float(yaw))
+        except Exception:  # noqa: BLE001 -- garbage on the wire
+            pose = (math.nan,)
+        if not all(math.isfinite(v) for v in pose) or max(abs(pose[0]), abs(pose[1])) > 1e6:
+            self.initial_pose_rejected += 1
+            self.get_logger().warn('/initialpose rejected: not a finite pose within 1e6 m',
+                                   throttle_duration_sec=2.0)
+            return
+        self._pose_request = pose
+
+    def _place_at_requested_pose(self):
+        """Stepping thread: apply a pending /initialpose (model reset to that pose)."""
+        pose, self._pose_request = self._pose_request, None
+        speed = float(self.model.outputs.velocity[0]) if self._params['initial_pose_keeps_speed'] else 0.0
+        self._record_event(tp.initial_pose_event(pose, speed))
+        with self._lock:
+            self._reset_model_to(pose, speed)
+        self.get_logger().info(f'placed at x {pose[0]:.3f} m, y {pose[1]:.3f} m, yaw {pose[2]:.4f} rad, '
+                               f'{speed:.2f} m/s (/initialpose)')
+
+    def _reset_model_to(self, pose=None, speed=None):
+        """Reset the model (to its initial state, or to pose/speed); time keeps going."""
+        total = self.total_steps
+        tp.reset_model(self.model, pose, speed)
+        self._step_offset = total - self.model.step_count
+        self.messages.reset()
+
     def _record_event(self, text):
         """A run-changing service call into the bag (recording.topics.EVENTS_TOPIC)."""
         if self.recorder is not None:
@@ -378,11 +451,8 @@ class VehicleSimNode(Node):
     def _do_reset(self):
         self._record_event(tp.EVENT_RESET)      # at the start time of the next step
         with self._lock:
-            total = self.total_steps
-            self.model.reset()
-            self._step_offset = total - self.model.step_count
+            self._reset_model_to()
             self.inputs.reset()
-            self.messages.reset()
             if self._diverged:
                 self.get_logger().info('model reset after divergence; stepping again')
             self._diverged = None
@@ -405,7 +475,7 @@ class VehicleSimNode(Node):
 
     @property
     def sim_time_ns(self):
-        return (self._step_offset + self.model.step_count) * self.step_ns
+        return self.time_origin_ns + (self._step_offset + self.model.step_count) * self.step_ns
 
     @property
     def overruns(self):
@@ -467,6 +537,8 @@ class VehicleSimNode(Node):
                 self._do_reset()
                 self._reset_request.clear()
                 self._reset_done.set()
+            if self._pose_request is not None:
+                self._place_at_requested_pose()
             first = model.step_count
             if not self._paused and self._diverged is None:
                 for _ in range(n):
@@ -542,7 +614,7 @@ class VehicleSimNode(Node):
         if dt > self.step_time_max:
             self.step_time_max = dt
         total = self.total_steps
-        t_ns = total * self.step_ns
+        t_ns = self.time_origin_ns + total * self.step_ns
         out = model.outputs
         msgs = self.messages
         rec = self.recorder
@@ -565,7 +637,28 @@ class VehicleSimNode(Node):
             self._pubs[key].publish(data)
             if rec is not None and key in self._rec:
                 rec.write(self._rec[key], t_ns, data)
+            if key == 'odom' and self._publish_tf:      # /tf with the odom pose and stamp
+                data = mo.serialize_raw(self._tf.fill_tf(out, t_ns))
+                self._pubs['tf'].publish(data)
+                if rec is not None:
+                    rec.write(self._rec['tf'], t_ns, data)
         return True
+
+    def _publish_static(self):
+        """/tf_static (base_link -> imu_link, rear_axle) and robot_description (the URDF of
+        the vehicle file), latched, stamped with the start-up sim time; also into the bag."""
+        from msg_adapters.tf import static_tf_message
+        from std_msgs.msg import String
+        from vehicle_sim.robot_description import fixed_frames, urdf
+        p = self._params
+        names = {'base_frame': p['base_frame'], 'imu_frame': p['imu_frame']}
+        t_ns = self.sim_time_ns
+        for key, msg in (('tf_static', static_tf_message(fixed_frames(p['vehicle'], **names), t_ns)),
+                         ('robot_description', String(data=urdf(p['vehicle'], **names)))):
+            data = mo.serialize_raw(msg)
+            self._pubs[key].publish(data)
+            if self.recorder is not None:
+                self.recorder.write(self._rec[key], t_ns, data)
 
     # ------------------------------------------------------------------------- diagnostics
     def timing_summary(self, start_tick=0):

@@ -121,9 +121,12 @@ def command_topics(convention='float64'):
     return tuple(specs)
 
 
-def run_setup(vehicle, integrator, step, initial_speed, initial_pose, road, input_convention=None):
+def run_setup(vehicle, integrator, step, initial_speed, initial_pose, road, input_convention=None,
+              frames=None):
     """metadata.yaml custom_data entries (`vehicle_sim.*`) that let `vehicle-sim replay`
-    rebuild the plant that made a bag (step s, initial_speed m/s, initial_pose (x, y, yaw))."""
+    rebuild the plant that made a bag (step s, initial_speed m/s, initial_pose (x, y, yaw));
+    frames: the message frame names ({odom_frame, base_frame, imu_frame}), written only where
+    they differ from the defaults (REP-105 names)."""
     import json
     setup = {'vehicle': str(vehicle), 'integrator': str(integrator), 'step': repr(float(step)),
              'initial_speed': repr(float(initial_speed)),
@@ -131,7 +134,50 @@ def run_setup(vehicle, integrator, step, initial_speed, initial_pose, road, inpu
              'road': (road or 'flat') if isinstance(road, str) or not road else json.dumps(road)}
     if input_convention is not None:
         setup['input_convention'] = str(input_convention)
+    custom = {k: v for k, v in (frames or {}).items() if DEFAULT_FRAMES.get(k) != v}
+    if custom:
+        setup['frames'] = json.dumps(custom, sort_keys=True)
     return {f'vehicle_sim.{key}': value for key, value in setup.items()}
+
+
+DEFAULT_FRAMES = {'odom_frame': 'odom', 'base_frame': 'base_link', 'imu_frame': 'imu_link'}
+
+# /initialpose (RViz "2D Pose Estimate", Autoware, F1TENTH): recorded as received, plus an event
+INITIAL_POSE_TOPIC = TopicSpec('initialpose', '/initialpose', 'geometry_msgs/msg/PoseWithCovarianceStamped',
+                               'in', QOS_RECORDED, 'place the car at this pose (x, y, yaw)')
+EVENT_INITIAL_POSE = 'initialpose'
+
+
+def initial_pose_event(pose, speed):
+    """Event text of a placement: 'initialpose x y yaw speed' (repr floats: exact)."""
+    return ' '.join([EVENT_INITIAL_POSE] + [repr(float(v)) for v in (*pose, speed)])
+
+
+def parse_event(text):
+    """An events-topic text -> (kind, payload): ('reset', None), ('pause', None),
+    ('initialpose', ((x, y, yaw), speed)), or (text, None) for anything else."""
+    kind, _, rest = str(text).partition(' ')
+    if kind == EVENT_INITIAL_POSE:
+        try:
+            x, y, yaw, speed = (float(v) for v in rest.split())
+            return kind, ((x, y, yaw), speed)
+        except ValueError:
+            return text, None
+    return kind, None
+
+
+def reset_model(model, pose=None, speed=None):
+    """model.reset(), or a reset to pose (x, y, yaw) and forward speed; the model's own
+    initial pose and speed (what ~/reset returns to) are kept. Shared by node and replay."""
+    if pose is None:
+        model.reset()
+        return
+    saved = model.initial_pose, model.initial_speed
+    model.initial_pose, model.initial_speed = tuple(float(v) for v in pose), float(speed)
+    try:
+        model.reset()
+    finally:
+        model.initial_pose, model.initial_speed = saved
 
 
 def output_topic(key):

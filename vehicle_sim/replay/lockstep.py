@@ -80,9 +80,14 @@ def inputs_from_applied(values, sample_ns, step_starts_ns, initial=(0.0, 0.0, 0.
     return next(applied_input_blocks(values, sample_ns, [(0, step_starts_ns)], initial))
 
 
+def event_step(t_ns, t0_ns, h_ns):
+    """Index of the step an event logged at t_ns precedes (the first step start >= it)."""
+    return max(0, -((int(t0_ns) - int(t_ns)) // int(h_ns)))       # ceil
+
+
 def reset_steps(reset_ns, t0_ns, h_ns, n_steps):
     """Indices of the steps a reset logged at reset_ns precedes (first step start >= it)."""
-    first = (max(0, -((int(t0_ns) - int(r)) // int(h_ns))) for r in reset_ns)   # ceil
+    first = (event_step(r, t0_ns, h_ns) for r in reset_ns)
     return frozenset(k for k in first if k < n_steps)
 
 
@@ -135,7 +140,7 @@ class ModelDivergedDuringReplay(RuntimeError):
 
 
 def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_handle=None,
-                 progress=None, resets=frozenset()):
+                 progress=None, resets=frozenset(), placements=None):
     """Step ``model`` through ``inputs``; hand serialized outputs to ``sink``.
 
     inputs: StepInputs, or an iterable of StepInputs blocks (applied_input_blocks,
@@ -143,9 +148,12 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
     sink(handle, t_ns, cdr_bytes); applied_handle: handle for applied_inputs (the inputs each
     step used, from the model outputs' applied_* fields, logged at the step's start time, as
     the node records them) or None; resets: step indices before which model and messages
-    are reset (reset_steps()). Raises ModelDivergedDuringReplay (message names the
-    simulation time).
+    are reset (reset_steps()); placements: {step index: ((x, y, yaw), speed)} of recorded
+    /initialpose placements (after a reset at the same step, as the node does). Raises
+    ModelDivergedDuringReplay (message names the simulation time).
     """
+    from vehicle_sim.recording.topics import reset_model
+    placements = placements or {}
     from msg_adapters.outputs import serialize
 
     blocks = [inputs] if isinstance(inputs, StepInputs) else inputs
@@ -163,6 +171,9 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
         for sw, th, br in zip(block.steering.tolist(), block.throttle.tolist(), block.brake.tolist()):
             if k in resets:
                 model.reset()
+                messages.reset()
+            if k in placements:
+                reset_model(model, *placements[k])
                 messages.reset()
             set_inputs(sw, th, br)
             try:

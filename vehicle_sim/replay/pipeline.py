@@ -4,6 +4,7 @@
 report.py) with status 'error' and a one-line message instead. It runs in a worker process
 under ``--jobs N``, so its argument and result are plain picklable data.
 """
+import json
 import math
 import os
 import shutil
@@ -16,9 +17,11 @@ import numpy as np
 
 from .errors import BagError, describe_exception, one_line
 from .lockstep import (NS, ModelDivergedDuringReplay, ScheduledTopic, applied_input_blocks,
-                       command_input_blocks, reset_steps, run_lockstep, step_blocks, step_ns)
+                       command_input_blocks, event_step, reset_steps, run_lockstep, step_blocks,
+                       step_ns)
 from msg_adapters.inputs import FLOAT_CHANNELS as CHANNELS
-from vehicle_sim.recording.topics import EVENT_RESET, EVENTS_TOPIC, STATE_KEYS as REFERENCE_KEYS
+from vehicle_sim.recording.topics import (EVENT_INITIAL_POSE, EVENT_RESET, EVENTS_TOPIC,
+                                          STATE_KEYS as REFERENCE_KEYS, parse_event)
 
 DEFAULT_VEHICLE = 'sedan_macpherson'
 DEFAULT_INTEGRATOR = 'ab2'
@@ -301,10 +304,16 @@ class _Plan:
     t0: int = 0
     n_steps: int = 0
     reset_ns: list = field(default_factory=list)   # log times of recorded ~/reset calls
+    placements_ns: list = field(default_factory=list)  # (log time, pose, speed) of /initialpose
 
     def resets(self):
         """Step indices the recorded resets precede."""
         return reset_steps(self.reset_ns, self.t0, self.h_ns, self.n_steps)
+
+    def placements(self):
+        """{step index: (pose, speed)} of the recorded /initialpose placements."""
+        steps = ((event_step(t, self.t0, self.h_ns), place) for t, *place in self.placements_ns)
+        return {k: tuple(place) for k, place in steps if k < self.n_steps}
 
 
 def _replay(job, entry):
@@ -363,10 +372,15 @@ def _read_bag(job, entry):
         extra = [events_topic] if events_topic in bag.topics else []
         data = bag.read(wanted + list(references.values()) + extra, keep_raw=references.values())
     events = data.pop(events_topic, None)
-    reset_ns = ([int(t) for t, m in zip(events.log_ns.tolist(), events.messages)
-                 if getattr(m, 'data', None) == EVENT_RESET] if events is not None else [])
+    reset_ns, placements_ns = [], []
+    for t, m in (zip(events.log_ns.tolist(), events.messages) if events is not None else ()):
+        kind, payload = parse_event(getattr(m, 'data', ''))
+        if kind == EVENT_RESET:
+            reset_ns.append(int(t))
+        elif kind == EVENT_INITIAL_POSE and payload is not None:
+            placements_ns.append((int(t), *payload))
     return _Plan(meta, vehicle, integrator, step, h_ns, use_applied, applied_topic, command_plan,
-                 convention, references, data, reset_ns=reset_ns)
+                 convention, references, data, reset_ns=reset_ns, placements_ns=placements_ns)
 
 
 def _time_base(job, plan):
@@ -490,9 +504,10 @@ def _run(job, plan, model, step_inputs, entry):
                     if job.progress else None)
         t_run = time.perf_counter()
         try:
-            run_lockstep(model, step_inputs, schedule, OutputMessages(), sink, plan.t0,
+            frames = json.loads(plan.meta.get('frames') or '{}')   # custom frame names
+            run_lockstep(model, step_inputs, schedule, OutputMessages(**frames), sink, plan.t0,
                          plan.h_ns, applied_handle=applied_handle, progress=progress,
-                         resets=plan.resets())
+                         resets=plan.resets(), placements=plan.placements())
         finally:
             if progress is not None:
                 progress.close()

@@ -1,7 +1,6 @@
 """The node in a ROS graph (issue 14), with the real generated tf2_msgs types (make setup
 builds them from interfaces/; no mocks): /tf and /tf_static, robot_description, /clock, the
 time origin and /initialpose, recorded and replayed. Against the kinematic stand-in."""
-import json
 import math
 import time
 
@@ -13,7 +12,7 @@ rclpy = pytest.importorskip('rclpy')
 pytest.importorskip('tf2_msgs.msg', reason='tf2_msgs not built (make setup builds interfaces/)')
 
 from fake_model import node_factory as fake_factory  # noqa: E402
-from test_node_harness import Harness, wait_for  # noqa: E402
+from test_node_harness import Harness, assert_replays_byte_for_byte, wait_for  # noqa: E402
 
 
 def _stamp_ns(stamp):
@@ -129,9 +128,7 @@ def test_initialpose_places_the_car_at_rest_there(graph):
 def test_a_recorded_initialpose_and_the_graph_topics_replay_step_for_step(tmp_path):
     """/initialpose and /tf, /tf_static, robot_description go into the bag; the replay places
     the car where the node did and reproduces every output byte for byte."""
-    from pathlib import Path
     from rosbags.highlevel import AnyReader
-    from vehicle_sim.cli import main as cli_main
     bag = tmp_path / 'rec'
     h = Harness({'record': str(bag), 'initial_speed': 8.0, 'initial_pose_keeps_speed': True},
                 model_factory=fake_factory)
@@ -151,11 +148,4 @@ def test_a_recorded_initialpose_and_the_graph_topics_replay_step_for_step(tmp_pa
     assert counts['/tf'] == counts['/vehicle/odom'] and counts['/initialpose'] == 1
     assert len(events) == 1 and events[0].startswith('initialpose 10.0 5.0 ')
     assert float(events[0].split()[-1]) > 5.0                   # kept its speed
-    fake = Path(__file__).resolve().parent / 'fake_model.py'
-    out = tmp_path / 'out'
-    rc = cli_main(['replay', str(bag), '--out', str(out), '--model-factory', f'{fake}:node_factory',
-                   '--plots', 'none'])
-    entry = json.loads((out / 'report.json').read_text())['bags'][0]
-    assert rc == 0 and entry['status'] == 'pass', entry.get('failed_signals') or entry.get('error')
-    for topic, (same, compared) in entry['identical_payloads'].items():
-        assert compared > 50 and same == compared, topic
+    assert_replays_byte_for_byte(bag, tmp_path / 'out')

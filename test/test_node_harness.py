@@ -103,3 +103,18 @@ class Harness:
         if self.context.ok():
             rclpy.shutdown(context=self.context)
         self._spin.join(2.0)
+
+
+def assert_replays_byte_for_byte(bag, out):
+    """`vehicle-sim replay` of a node bag recorded with the fake model: PASS, and every output
+    payload identical to the recorded one (more than 50 compared per topic)."""
+    import json
+    from pathlib import Path
+    from vehicle_sim.cli import main as cli_main
+    fake = Path(__file__).resolve().parent / 'fake_model.py'
+    rc = cli_main(['replay', str(bag), '--out', str(out), '--model-factory', f'{fake}:node_factory',
+                   '--plots', 'none'])
+    entry = json.loads((Path(out) / 'report.json').read_text())['bags'][0]
+    assert rc == 0 and entry['status'] == 'pass', entry.get('failed_signals') or entry.get('error')
+    for topic, (same, compared) in entry['identical_payloads'].items():
+        assert compared > 50 and same == compared, topic

@@ -10,7 +10,7 @@ pytestmark = pytest.mark.ros
 rclpy = pytest.importorskip('rclpy')
 
 from fake_model import node_factory as fake_factory  # noqa: E402
-from test_node_harness import Harness, wait_for  # noqa: E402
+from test_node_harness import Harness, assert_replays_byte_for_byte, wait_for  # noqa: E402
 
 
 @pytest.fixture
@@ -246,11 +246,8 @@ def test_a_recorded_reset_replays_step_for_step(tmp_path):
     """~/reset and ~/pause go into the bag as events; the replay resets where the node did and
     reproduces every output byte for byte (without the event it would go on from the
     pre-reset state)."""
-    import json
-    from pathlib import Path
     from std_srvs.srv import SetBool, Trigger
     from rosbags.highlevel import AnyReader
-    from vehicle_sim.cli import main as cli_main
     bag = tmp_path / 'rec'
     h = Harness({'record': str(bag), 'initial_speed': 8.0}, model_factory=fake_factory)
     try:
@@ -268,14 +265,7 @@ def test_a_recorded_reset_replays_step_for_step(tmp_path):
         events = [reader.deserialize(raw, c.msgtype).data for c, t, raw in reader.messages()
                   if c.topic == '/vehicle/vehicle_sim/events']
     assert events == ['reset', 'pause', 'resume']
-    fake = Path(__file__).resolve().parent / 'fake_model.py'
-    out = tmp_path / 'out'
-    rc = cli_main(['replay', str(bag), '--out', str(out), '--model-factory', f'{fake}:node_factory',
-                   '--plots', 'none'])
-    entry = json.loads((out / 'report.json').read_text())['bags'][0]
-    assert rc == 0 and entry['status'] == 'pass', entry.get('failed_signals') or entry.get('error')
-    for topic, (same, compared) in entry['identical_payloads'].items():
-        assert compared > 50 and same == compared, topic
+    assert_replays_byte_for_byte(bag, tmp_path / 'out')
 
 
 @pytest.fixture

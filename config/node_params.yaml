@@ -17,6 +17,9 @@
     tire_states_rate: 100.0
     applied_inputs_rate: 100.0     # live topic; bags hold every step regardless
     clock_rate: 500.0              # only when publish_clock
+    run_mode: realtime             # realtime | fast | lockstep (read-only)
+    real_time_factor: 0.0          # fast: simulated s per wall s; 0 = as fast as possible (read-only)
+    control_period: 0.01           # lockstep: simulated s per command set (whole steps) (read-only)
     publish_clock: true            # /clock for nodes with use_sim_time:=true
     time_origin: zero              # zero | wall: sim time starts at 0 or at the wall time of start-up (read-only)
     publish_tf: true               # /tf odom -> base_link at the odom rate, odom stamp

@@ -7,15 +7,15 @@ context shutdown. Tick indices count the sleeps, from 0. Nothing sleeps for real
 """
 
 
-class FakeClock:
+from vehicle_sim.stepper import VirtualClock
+
+
+class FakeClock(VirtualClock):
     def __init__(self, start=100.0, late=None, actions=None):
-        self.t = float(start)
+        super().__init__(start)
         self.late = dict(late or {})
         self.actions = dict(actions or {})
         self.sleeps = 0
-
-    def now(self):
-        return self.t
 
     def advance(self, seconds):
         """Time passing inside a tick (the work of stepping and publishing)."""

@@ -67,8 +67,8 @@ def test_drift_counts_catch_up_dropped_steps_and_the_tick_cut_short_exactly(stop
     """The node's stepping thread on a scripted clock (test/fake_clock.py), exact values:
     tick 50 is 2.3 steps late (caught up), tick 80 stalls 260.5 steps (250 caught up, 11
     dropped), tick 120 is 1.5 steps late (due 2), and the stop comes
-    - node.shutdown() in the wait for tick 120: the summary is taken after that tick's 2
-      steps ran: drift -0.5 h - 11 h;
+    - node.shutdown() in the wait for tick 120: the loop ends there, the summary is taken
+      after it ended (tick 119 on time): drift -11 h;
     - the context goes away in that wait: tick 120 runs no step and ends the loop: -13.5 h;
     - the context goes away during tick 120's first step (every step publishes): its publish
       fails, that step counts, the second never runs: -12.5 h.
@@ -114,11 +114,17 @@ def test_drift_counts_catch_up_dropped_steps_and_the_tick_cut_short_exactly(stop
         else:
             assert wait_for(lambda: not node._thread.is_alive(), timeout=10.0)
             node.shutdown()
-        ran_last = {'node_shutdown': 2, 'context_shutdown': 0, 'context_shutdown_mid_tick': 1}[stop]
         summary = node.timing_summary()
-        assert node.dropped_steps == 11 and node.tick_stats.n == 121
-        assert summary['steps'] == node.total_steps == 118 + 3 + 250 + ran_last
-        assert summary['drift'] == pytest.approx(-0.5 * h - 11 * h - (2 - ran_last) * h, abs=1e-9)
+        assert node.dropped_steps == 11
+        if stop == 'node_shutdown':
+            assert node.tick_stats.n == 120
+            assert summary['steps'] == node.total_steps == 118 + 3 + 250
+            assert summary['drift'] == pytest.approx(-11 * h, abs=1e-9)
+        else:
+            ran_last = {'context_shutdown': 0, 'context_shutdown_mid_tick': 1}[stop]
+            assert node.tick_stats.n == 121
+            assert summary['steps'] == node.total_steps == 118 + 3 + 250 + ran_last
+            assert summary['drift'] == pytest.approx(-0.5 * h - 11 * h - (2 - ran_last) * h, abs=1e-9)
     finally:
         proceed.set()
         node.shutdown()

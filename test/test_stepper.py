@@ -97,14 +97,14 @@ def test_a_tick_cut_short_by_shutdown_counts_the_steps_it_ran():
 
 
 def test_stop_between_ticks_ends_the_loop_before_the_next_tick():
-    """stop() (the node's shutdown) during the wait for tick 40: tick 40 still runs (it was
-    due when the wait ended), then the loop ends; nothing runs after the stop is seen."""
+    """stop() (the node's shutdown) during the wait for tick 40: the loop ends when the wait
+    does, tick 40 never runs (in lockstep the wait is for a grant that will not come)."""
     clock = FakeClock()
     plant = Plant(clock, 10_000)
     stepper = Stepper(H, plant, clock=clock)
     clock.actions[40] = stepper.stop
     stepper.run()
-    assert len(plant.asked) == 41 and stepper.steps_run == 41
+    assert len(plant.asked) == 40 and stepper.steps_run == 40
     assert stepper.drift() == pytest.approx(0.0, abs=EXACT)
 
 

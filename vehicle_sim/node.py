@@ -42,7 +42,7 @@ from std_srvs.srv import SetBool, Trigger
 from msg_adapters import outputs as mo
 from msg_adapters.inputs import CONVENTIONS, CommandInputs, JoyMapping
 from vehicle_sim.recording import topics as tp
-from vehicle_sim.stepper import Stepper, WallClock
+from vehicle_sim.stepper import LockstepClock, ScaledClock, Stepper, VirtualClock, WallClock
 
 NODE_NAME = 'vehicle_sim'
 DEFAULT_NAMESPACE = '/vehicle'
@@ -149,8 +149,10 @@ class VehicleSimNode(Node):
         self._diag_prev = None
         # the real-time loop (vehicle_sim.stepper): deadlines, catch-up, drift, tick stats;
         # `clock` is injectable (tests drive the node's ticks with a fake clock)
+        self.run_mode = p['run_mode']
+        self._lockstep = None                 # LockstepClock in run_mode 'lockstep'
         self.stepper = Stepper(self.step_size, self._tick,
-                               clock=clock or WallClock(float(p['spin_margin'])),
+                               clock=clock or self._make_clock(p),
                                max_catchup_steps=int(p['max_catchup_steps']),
                                slack_job=self._slack_job)
         self.tick_stats = self.stepper.stats
@@ -192,8 +194,10 @@ class VehicleSimNode(Node):
 
         # -- command subscriptions: raw bytes (recorded as received), best effort depth 10,
         #    polled by the stepping thread (PolledCallbackGroup) --
+        #    (lockstep: run by the executor, each command set grants a control period)
         self._subs = []
-        polled = PolledCallbackGroup()
+        polled = None if self._lockstep is not None else PolledCallbackGroup()
+        self._channels_seen = set()
         for spec in tp.command_topics(p['input_convention']):
             cls = mo.message_class(spec.type_name)
             channel = spec.key[len('cmd_'):]
@@ -201,6 +205,7 @@ class VehicleSimNode(Node):
             sub = self.create_subscription(cls, spec.name, callback, tp.qos_profile(spec.qos),
                                            raw=True, callback_group=polled)
             self._subs.append((sub, callback))
+        self._channels_needed = {spec.key for spec in tp.command_topics(p['input_convention'])}
 
         # RViz's "2D Pose Estimate" (and Autoware/F1TENTH tools): place the car at that pose
         from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -211,6 +216,7 @@ class VehicleSimNode(Node):
         self.initial_pose_rejected = 0
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/pause', self._on_pause)
+        self.create_service(Trigger, '~/step', self._on_step)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._reset_request = threading.Event()
@@ -223,6 +229,26 @@ class VehicleSimNode(Node):
             f"inputs {p['input_convention']}, recording {'to ' + str(self.recorder.path) if self.recorder else 'off'}")
         if autostart:
             self.start()
+
+    def _make_clock(self, p):
+        """The stepper's clock for run_mode: 'realtime' the wall clock; 'fast' simulated time
+        as fast as the CPU allows (real_time_factor 0) or wall time x real_time_factor;
+        'lockstep' simulated time that advances one control_period per command received."""
+        mode = p['run_mode']
+        if mode == 'realtime':
+            return WallClock(float(p['spin_margin']))
+        if mode == 'fast':
+            rtf = float(p['real_time_factor'])
+            return ScaledClock(rtf) if rtf > 0.0 else VirtualClock()
+        if mode == 'lockstep':
+            period = float(p['control_period'])
+            steps = period / self.step_size
+            if period <= 0.0 or abs(steps - round(steps)) > 1e-6 * steps:
+                raise ValueError(f'control_period {period:g} s must be a whole number of steps '
+                                 f'(step_size {self.step_size:g} s)')
+            self._lockstep = LockstepClock(round(steps) * self.step_size)
+            return self._lockstep
+        raise ValueError(f"run_mode {mode!r}: expected 'realtime', 'fast' or 'lockstep'")
 
     # ------------------------------------------------------------------------- parameters
     def _declare_parameters(self):
@@ -244,6 +270,13 @@ class VehicleSimNode(Node):
                      else ' (only when publish_clock)' if key == 'clock' else '')
             d(f'{key}_rate', default, f'{key} publish rate, Hz; 0 = off; must divide the step rate '
               f'(1/step_size){extra}', frange=(0.0, 2000.0))
+        d('run_mode', 'realtime', "'realtime' (one step per step_size of wall clock), 'fast' (as fast as "
+          "the CPU allows, or at real_time_factor) or 'lockstep' (one control_period per command "
+          "received, or per ~/step request)", True, additional='one of realtime, fast, lockstep')
+        d('real_time_factor', 0.0, "run_mode 'fast': simulated s per wall s (0 = as fast as possible)",
+          True, frange=(0.0, 1e4))
+        d('control_period', 0.01, "run_mode 'lockstep': simulated time per command, s (a whole number "
+          'of steps)', True, frange=(0.0005, 10.0))
         d('publish_clock', True, 'publish simulation time on /clock (nodes with use_sim_time:=true '
           'follow the plant)')
         d('time_origin', 'zero', "simulation time at start-up: 'zero' (0 s) or 'wall' (the wall-clock "
@@ -385,7 +418,29 @@ class VehicleSimNode(Node):
             if not handler(msg, now):
                 logger.warn(f'{key}: command rejected ({inputs.last_reason}); holding the last '
                             'valid value', throttle_duration_sec=2.0)
+            if self._lockstep is not None:
+                self._lockstep_command(key)
         return callback
+
+    def _lockstep_command(self, key):
+        """Lockstep: once every command topic of the convention has a message since the last
+        grant (steering, throttle and brake; or the one topic), the plant may run one more
+        control period."""
+        self._channels_seen.add(key)
+        if self._channels_seen >= self._channels_needed:
+            self._channels_seen.clear()
+            self._lockstep.grant()
+
+    def _on_step(self, request, response):
+        """~/step (lockstep): run one more control period without a command."""
+        if self._lockstep is None:
+            response.success = False
+            response.message = f"~/step needs run_mode 'lockstep' (this node runs '{self.run_mode}')"
+            return response
+        self._lockstep.grant()
+        response.success = True
+        response.message = f'granted up to sim time {self._lockstep.horizon:.6f} s'
+        return response
 
     # ------------------------------------------------------------------------- services
     def _on_reset(self, request, response):
@@ -520,7 +575,11 @@ class VehicleSimNode(Node):
                 self.get_logger().warn(f'stepping thread: {what} refused ({exc}); normal scheduling')
 
     def _run(self):
-        self._set_scheduling()
+        if self.run_mode == 'realtime':
+            self._set_scheduling()
+        elif self._lockstep is not None:
+            # the initial state, so a controller on sim time has something to answer
+            self._publish_due(self.total_steps, self.sim_time_ns)
         self.stepper.run()
 
     def _tick(self, n):
@@ -572,7 +631,10 @@ class VehicleSimNode(Node):
 
     def _take_commands(self, limit=20):
         """Run the command callbacks for the messages waiting (at most `limit` per topic and
-        tick: a burst cannot stall the plant; DDS keeps the newest 10)."""
+        tick: a burst cannot stall the plant; DDS keeps the newest 10). In lockstep the
+        executor runs them instead."""
+        if self._lockstep is not None:
+            return
         for sub, callback in self._subs:
             with sub.handle:
                 take = sub.handle.take_message
@@ -622,6 +684,14 @@ class VehicleSimNode(Node):
         if rec is not None:
             applied = mo.serialize_raw(msgs.fill_applied_inputs(out))
             self.recorder.write(self._rec['applied_inputs'], t_start_ns, applied)
+        self._publish_due(total, t_ns, applied)
+        return True
+
+    def _publish_due(self, total, t_ns, applied=None):
+        """Publish (and record) the periodic outputs due after `total` steps, stamped t_ns."""
+        out = self.model.outputs
+        msgs = self.messages
+        rec = self.recorder
         divs = self._divisors
         for key in PERIODIC_KEYS:
             div = divs[key]
@@ -642,7 +712,6 @@ class VehicleSimNode(Node):
                 self._pubs['tf'].publish(data)
                 if rec is not None:
                     rec.write(self._rec['tf'], t_ns, data)
-        return True
 
     def _publish_static(self):
         """/tf_static (base_link -> imu_link, rear_axle) and robot_description (the URDF of

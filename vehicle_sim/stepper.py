@@ -37,6 +37,75 @@ class WallClock:
             pass
 
 
+class VirtualClock:
+    """Simulated time only: sleep_until jumps to the deadline at once. The plant then runs as
+    fast as the CPU allows (run_mode 'fast' with real_time_factor 0), one step per tick, on
+    time by construction. Tests script it (test/fake_clock.py)."""
+
+    def __init__(self, start=0.0):
+        self.t = float(start)
+
+    def now(self):
+        return self.t
+
+    def sleep_until(self, deadline):
+        if deadline > self.t:
+            self.t = deadline
+
+
+class ScaledClock:
+    """Wall time x `factor` (run_mode 'fast' with real_time_factor = factor): one simulated
+    second per 1/factor s of wall clock; sleeps, no spin (the grid is coarse in wall time)."""
+
+    def __init__(self, factor):
+        if not factor > 0.0:
+            raise ValueError(f'real_time_factor must be > 0, got {factor!r}')
+        self.factor = float(factor)
+        self._t0 = time.perf_counter()
+
+    def now(self):
+        return (time.perf_counter() - self._t0) * self.factor
+
+    def sleep_until(self, deadline):
+        remaining = (deadline - self.now()) / self.factor
+        if remaining > 0.0:
+            time.sleep(remaining)
+
+
+class LockstepClock(VirtualClock):
+    """Simulated time that advances only as far as it was granted (run_mode 'lockstep'):
+    grant() allows one more control period (the plant received the command for it, or a step
+    request), sleep_until(deadline) waits until the deadline is granted. wake() (the stepper's
+    stop) ends a wait at once."""
+
+    def __init__(self, control_period, start=0.0):
+        super().__init__(start)
+        self.control_period = float(control_period)
+        self.horizon = float(start)     # granted up to here (s)
+        self.granted = 0
+        self._cond = threading.Condition()
+        self._woken = False
+
+    def grant(self, periods=1):
+        with self._cond:
+            self.horizon += periods * self.control_period
+            self.granted += periods
+            self._cond.notify_all()
+
+    def wake(self):
+        with self._cond:
+            self._woken = True
+            self._cond.notify_all()
+
+    def sleep_until(self, deadline):
+        # 1 ns of slack: the horizon is a float sum of periods, the deadline one of steps
+        with self._cond:
+            while self.horizon < deadline - 1e-9 and not self._woken:
+                self._cond.wait(0.5)
+            if not self._woken:
+                self.t = max(self.t, deadline)
+
+
 class TickStats:
     """Per-tick timing samples in preallocated ring buffers (seconds)."""
 
@@ -141,6 +210,9 @@ class Stepper:
     # -- the loop -------------------------------------------------------------------------------
     def stop(self):
         self.stop_event.set()
+        wake = getattr(self.clock, 'wake', None)
+        if wake is not None:          # a clock that waits for permission (lockstep)
+            wake()
 
     def run(self):
         """The loop; returns when stop() was called or a tick/slack job said to stop."""
@@ -154,6 +226,8 @@ class Stepper:
         next_slack_job = start + 1.0
         while not self.stop_event.is_set():
             clock.sleep_until(deadline)
+            if self.stop_event.is_set():     # stopped during the wait: no further tick
+                break
             tick = now()
             late = tick - deadline
             due = 1 + int(late / h)          # steps whose deadline has passed

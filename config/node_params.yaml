@@ -43,7 +43,9 @@
     joy_deadman_button: -1         # -1 = no deadman
     max_catchup_steps: 250          # 0.5 s at 2 ms
     spin_margin: 0.0003            # s
-    realtime_priority: 0           # SCHED_FIFO priority of the stepping thread; 0 = off (read-only)
+    realtime_priority: -1          # SCHED_FIFO priority of the stepping thread; -1 = auto (10 where allowed), 0 = off (read-only)
+    fifo_spin_margin: 0.0          # s spun before each deadline under SCHED_FIFO (read-only)
+    cpu_affinity: -1               # pin the stepping thread to this CPU; -1 = any (read-only)
     sched_slice: 0.0001            # EEVDF slice of the stepping thread, s; 0 = kernel default (read-only)
     pose_variance: 1.0e-9
     twist_variance: 1.0e-9

@@ -93,8 +93,9 @@ def add_arguments(parser):
     parser.add_argument('--duration', type=float, default=25.0, help='run time after the node is up, s')
     parser.add_argument('--vehicle', default='sedan_macpherson')
     parser.add_argument('--runs-dir', default='runs', help='parent of runs/<timestamp>/ (default ./runs)')
-    parser.add_argument('--realtime-priority', type=int, default=0,
-                        help="SCHED_FIFO priority for the node's stepping thread (0 = off; needs privileges)")
+    parser.add_argument('--realtime-priority', type=int, default=-1,
+                        help="SCHED_FIFO priority for the node's stepping thread (-1 = auto: 10 where "
+                             "allowed; 0 = off)")
 
 
 def run(args):

@@ -108,8 +108,9 @@ def add_arguments(parser):
     parser.add_argument('--json', action='store_true', help='print the report as JSON')
     parser.add_argument('--no-record', action='store_true',
                         help='run the node without recording (to see what recording costs)')
-    parser.add_argument('--realtime-priority', type=int, default=0,
-                        help='SCHED_FIFO priority for the node\'s stepping thread (0 = off)')
+    parser.add_argument('--realtime-priority', type=int, default=-1,
+                        help='SCHED_FIFO priority for the node\'s stepping thread (-1 = auto: 10 '
+                             'where allowed; 0 = off)')
     parser.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE',
                         help='another node parameter, e.g. sched_slice:=0 (repeatable)')
 

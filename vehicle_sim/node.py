@@ -158,6 +158,7 @@ class VehicleSimNode(Node):
         self.tick_stats = self.stepper.stats
         self._now = self.stepper.clock.now      # command ages and timeouts use the same clock
         self._slack_count = 0
+        self.timing_mechanism = f'{self.run_mode} (no real-time scheduling)'
 
         # -- publishers (reliable, volatile; see recording.topics) --
         self._pubs = {}
@@ -312,9 +313,14 @@ class VehicleSimNode(Node):
           'are dropped and counted)', irange=(1, 5000))
         d('spin_margin', 0.0003, 'the stepping thread sleeps until this long before a deadline, '
           'then spins, s (jitter vs CPU)', frange=(0.0, 0.002))
-        d('realtime_priority', 0, 'SCHED_FIFO priority for the stepping thread (1..98; 0 = normal '
-          'scheduling). Needs CAP_SYS_NICE / rtprio limits; refused -> warning, normal scheduling',
-          True, irange=(0, 98))
+        d('realtime_priority', -1, 'SCHED_FIFO priority for the stepping thread (1..98), with sleeps '
+          'to absolute deadlines and no spin; -1 = auto (priority 10 where root/CAP_SYS_NICE or an '
+          'rtprio limit allows it, else normal scheduling); 0 = normal scheduling (EEVDF slice + '
+          'spin_margin)', True, irange=(-1, 98))
+        d('fifo_spin_margin', 0.0, 'under SCHED_FIFO: spin this long before each deadline, s (the '
+          'FIFO wake-up is prompt; 0 = no spin)', True, frange=(0.0, 0.002))
+        d('cpu_affinity', -1, 'pin the stepping thread to this CPU (an isolated core); -1 = any', True,
+          irange=(-1, 1023))
         d('sched_slice', 0.0001, 'EEVDF slice requested for the stepping thread under normal '
           'scheduling, s (Linux >= 6.12, no privileges; short = preempts busy threads on wake-up; '
           '0 = kernel default)', True, frange=(0.0, 0.1))
@@ -389,7 +395,8 @@ class VehicleSimNode(Node):
                 self._params[key] = value
                 if key == 'max_catchup_steps':
                     self.stepper.max_catchup_steps = int(value)
-                elif key == 'spin_margin' and isinstance(self.stepper.clock, WallClock):
+                elif (key == 'spin_margin' and isinstance(self.stepper.clock, WallClock)
+                      and self.stepper.clock.sleep_abs is None):       # not under SCHED_FIFO
                     self.stepper.clock.spin_margin = float(value)
                 elif key == 'publish_clock':
                     self._publish_clock = bool(value)
@@ -556,23 +563,50 @@ class VehicleSimNode(Node):
         self._thread.start()
 
     def _set_scheduling(self):
-        """Scheduling of the stepping thread: 1 us timer slack (its sleeps end on time), and
-        either SCHED_FIFO (realtime_priority > 0, needs privileges) or a short EEVDF slice
-        (sched_slice; unprivileged, Linux >= 6.12) so that it preempts a busy thread when
-        it wakes instead of waiting up to a default slice (1.5 ms on 2 cores)."""
+        """Scheduling of the stepping thread, the best the OS grants (docs/NODE.md, Timing):
+        1 us timer slack (its sleeps end on time); SCHED_FIFO with sleeps to absolute deadlines
+        (clock_nanosleep TIMER_ABSTIME) and fifo_spin_margin where realtime_priority > 0 or
+        -1 (auto) and it is allowed; otherwise a short EEVDF slice (sched_slice; unprivileged,
+        Linux >= 6.12) so that it preempts a busy thread when it wakes instead of waiting up to
+        a default slice (1.5 ms on 2 cores), with the sleep + spin_margin spin. The result is
+        `timing_mechanism` (start-up log, /diagnostics, timing report)."""
         from vehicle_sim import rt
-        prio = int(self._params['realtime_priority'])
-        fair_slice = float(self._params['sched_slice'])
-        calls = [('timer slack', lambda: rt.set_timer_slack(1000))]
+        p = self._params
+        prio = int(p['realtime_priority'])
+        if prio < 0:
+            prio = rt.AUTO_FIFO_PRIORITY if rt.fifo_allowed(rt.AUTO_FIFO_PRIORITY) else 0
+        done = []
+        for what, call in (('timer slack', lambda: rt.set_timer_slack(1000)),
+                           ('cpu_affinity', (lambda: rt.set_affinity(p['cpu_affinity']))
+                            if p['cpu_affinity'] >= 0 else None)):
+            if call is not None:
+                try:
+                    done.append(call())
+                except (OSError, AttributeError, ValueError) as exc:
+                    self.get_logger().warn(f'stepping thread: {what} refused ({exc})')
+        fifo = False
         if prio > 0:
-            calls.append(('realtime_priority', lambda: rt.set_fifo(prio)))
-        elif fair_slice > 0.0:
-            calls.append(('sched_slice', lambda: rt.set_fair_slice(fair_slice)))
-        for what, call in calls:
             try:
-                self.get_logger().info('stepping thread: ' + call())
+                done.append(rt.set_fifo(prio))
+                fifo = True
             except (OSError, AttributeError) as exc:
-                self.get_logger().warn(f'stepping thread: {what} refused ({exc}); normal scheduling')
+                self.get_logger().warn(f'stepping thread: SCHED_FIFO {prio} refused ({exc}); '
+                                       'normal scheduling')
+        clock = self.stepper.clock
+        if fifo and isinstance(clock, WallClock):
+            clock.sleep_abs = rt.absolute_sleeper()
+            clock.spin_margin = float(p['fifo_spin_margin'])
+            done.append(('absolute clock_nanosleep' if clock.sleep_abs else 'sleep')
+                        + f', spin {clock.spin_margin * 1e3:g} ms')
+        else:
+            if float(p['sched_slice']) > 0.0:
+                try:
+                    done.append(rt.set_fair_slice(float(p['sched_slice'])))
+                except (OSError, AttributeError) as exc:
+                    self.get_logger().warn(f'stepping thread: sched_slice refused ({exc})')
+            done.append(f"sleep + spin {float(p['spin_margin']) * 1e3:g} ms")
+        self.timing_mechanism = '; '.join(done)
+        self.get_logger().info('stepping thread: ' + self.timing_mechanism)
 
     def _run(self):
         if self.run_mode == 'realtime':
@@ -758,6 +792,7 @@ class VehicleSimNode(Node):
             'wall_running': wall - (st.paused_time(now) if st.start_time is not None else 0.0),
             'sim_running': st.steps_run * self.step_size,
             'drift': st.drift(),
+            'timing_mechanism': self.timing_mechanism,
             'cpu_time': time.process_time(),
             'wall_time': wall,
         }
@@ -793,6 +828,7 @@ class VehicleSimNode(Node):
             'dropped_steps': st.dropped_steps, 'dropped_steps_last_s': new_dropped,
             'real_time_factor': rtf,
             'drift_s': st.drift(),
+            'mechanism': self.timing_mechanism,
         }
         ages = self.inputs.ages(now)
         cmd = {f'age_{c}_s': ('never' if a is None else a) for c, a in ages.items()}

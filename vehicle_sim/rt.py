@@ -99,3 +99,51 @@ def set_idle_scheduling(pid):
     """Process `pid` to SCHED_IDLE: it runs only on a CPU nothing else wants (always allowed)."""
     os.sched_setscheduler(pid, os.SCHED_IDLE, os.sched_param(0))
     return 'SCHED_IDLE'
+
+
+_CLOCK_MONOTONIC = 1
+_TIMER_ABSTIME = 1
+AUTO_FIFO_PRIORITY = 10     # realtime_priority -1 (auto): this priority where it is granted
+
+
+class _Timespec(ctypes.Structure):
+    _fields_ = [('tv_sec', ctypes.c_long), ('tv_nsec', ctypes.c_long)]
+
+
+def absolute_sleeper():
+    """sleep_abs(t): sleep until CLOCK_MONOTONIC time t (s) with clock_nanosleep(TIMER_ABSTIME):
+    the deadline itself, not a duration computed from it (no drift between reading the clock
+    and sleeping). None where unavailable, or where time.perf_counter is not CLOCK_MONOTONIC
+    (the stepper's clock must be the one slept on)."""
+    libc = _libc()
+    if libc is None or not hasattr(libc, 'clock_nanosleep'):
+        return None
+    import time
+    if 'CLOCK_MONOTONIC' not in time.get_clock_info('perf_counter').implementation:
+        return None
+    nanosleep = libc.clock_nanosleep
+    ts = _Timespec()
+    ref = ctypes.byref(ts)
+
+    def sleep_abs(t):
+        sec = int(t)
+        ts.tv_sec, ts.tv_nsec = sec, int((t - sec) * 1e9)
+        while nanosleep(_CLOCK_MONOTONIC, _TIMER_ABSTIME, ref, None) == 4:   # EINTR: again
+            pass
+    return sleep_abs
+
+
+def fifo_allowed(priority):
+    """True if this process may use SCHED_FIFO at `priority`: root (CAP_SYS_NICE) or an
+    RLIMIT_RTPRIO (limits.conf `rtprio`) of at least that priority."""
+    import resource
+    if os.geteuid() == 0:
+        return True
+    soft, _ = resource.getrlimit(resource.RLIMIT_RTPRIO)
+    return soft == resource.RLIM_INFINITY or soft >= priority
+
+
+def set_affinity(cpu):
+    """Pin this thread to one CPU (an isolated core, e.g. isolcpus=1)."""
+    os.sched_setaffinity(0, {int(cpu)})
+    return f'pinned to CPU {int(cpu)}'

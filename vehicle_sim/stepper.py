@@ -22,17 +22,26 @@ import numpy as np
 
 class WallClock:
     """time.perf_counter, sleeping to an absolute deadline: sleep until `spin_margin` s
-    before it (the kernel's wake-up is coarse), then spin the rest."""
+    before it (the kernel's wake-up is coarse), then spin the rest. With `sleep_abs` (a
+    clock_nanosleep TIMER_ABSTIME on the same clock, vehicle_sim.rt.absolute_sleeper) the
+    sleep targets the deadline itself; under SCHED_FIFO the wake-up is prompt enough to need
+    no spin (spin_margin 0)."""
 
-    def __init__(self, spin_margin=0.0003):
+    def __init__(self, spin_margin=0.0003, sleep_abs=None):
         self.spin_margin = float(spin_margin)
+        self.sleep_abs = sleep_abs
         self.now = time.perf_counter
 
     def sleep_until(self, deadline):
         now = self.now
-        remaining = deadline - now()
-        if remaining > self.spin_margin:
-            time.sleep(remaining - self.spin_margin)
+        wake = deadline - self.spin_margin
+        if self.sleep_abs is not None:
+            if wake > now():
+                self.sleep_abs(wake)
+        else:
+            remaining = wake - now()
+            if remaining > 0.0:
+                time.sleep(remaining)
         while now() < deadline:
             pass
 

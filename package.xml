@@ -21,6 +21,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- mcap, mcap-ros2-support and rosbags have no rosdep keys: colcon users
        `pip install mcap mcap-ros2-support rosbags` (see README.md).

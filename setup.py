@@ -52,6 +52,7 @@ setup(
     install_requires=[
         'setuptools',
         'numpy',
+        'numba>=0.68',      # the model's physics is compiled (vehicle_sim/model/jit.py)
         'pyyaml',
         'mcap',
         'mcap-ros2-support',
@@ -63,9 +64,9 @@ setup(
         'plot': ['matplotlib'],
         'validation': ['scipy', 'commonroad-vehicle-models'],
         'test': ['pytest', 'scipy'],
-        # compiled model derivative (vehicle_sim/model/fast): ~35x faster steps; optional,
-        # the same source runs (slowly) without it
-        'fast': ['numba>=0.68'],
+        # numba is required now (install_requires); the extra stays so that existing
+        # `pip install -e '.[...,fast]'` commands (the Makefile's) keep working
+        'fast': [],
     },
     zip_safe=False,
     entry_points={

@@ -20,9 +20,6 @@ def evaluate(model, x, inputs, gear) -> dict:
     engaged: {"xdot": (n,), "tire": (6, 4) TIRE_CHANNELS, "acc": (6,) chassis Y1}."""
     model._inputs[:] = inputs
     model.powertrain.gear_index = int(gear)
-    fast = getattr(model, "_fast", None)
-    if fast is not None:
-        fast.invalidate()
     out = np.zeros(model.L.n)
     model._derivative(np.array(x, dtype=float), out)
     return {"xdot": out,

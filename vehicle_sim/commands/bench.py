@@ -52,7 +52,7 @@ def bench_model(vehicle, integrator, step, steps):
             cost[i - warm] = dt * 1e-9
     med = float(np.median(cost))
     return {"integrator": integrator, "step": step, "steps": steps,
-            "evaluations_per_step": model._integ.evaluations_per_step,
+            "evaluations_per_step": INTEGRATORS[integrator].evaluations_per_step,
             "median_step_s": med, "p99_step_s": float(np.percentile(cost, 99)),
             "max_step_s": float(cost.max()), "real_time_factor": step / med}
 

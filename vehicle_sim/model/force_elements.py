@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .jit import jit
+
 _AXLE_OF_CORNER = ('front', 'front', 'rear', 'rear')
 
 
@@ -239,3 +241,51 @@ class RotationalSpringDamper:
 
     def torque(self, dtheta, domega):
         return -(self.k * dtheta + self.c * domega)
+
+
+# ------------------------------------------------------------------------- compiled
+@jit
+def interp(v, xs, ys, n):
+    """numpy.interp(v, xs[:n], ys[:n]) for a scalar (numpy's formula, edge values hold)."""
+    if v >= xs[n - 1]:
+        return ys[n - 1]
+    if not v >= xs[0]:
+        return ys[0] if v < xs[0] else v      # NaN in, NaN out
+    lo = 0
+    hi = n - 1
+    while hi - lo > 1:                      # xs[lo] <= v < xs[hi]
+        mid = (lo + hi) // 2
+        if xs[mid] <= v:
+            lo = mid
+        else:
+            hi = mid
+    if xs[lo] == v:
+        return ys[lo]
+    slope = (ys[lo + 1] - ys[lo]) / (xs[lo + 1] - xs[lo])
+    return slope * (v - xs[lo]) + ys[lo]
+
+
+@jit
+def table(xs, ys, n, v, slope):
+    """PiecewiseLinear.__call__ on a padded table row (first n points)."""
+    if v > xs[n - 1]:
+        return ys[n - 1] + slope * (v - xs[n - 1])
+    return interp(v, xs, ys, n)
+
+
+@jit
+def damper_force(p, k, length, rate):
+    """Damper (tables) + bump and rebound stops of corner k at damper ``length`` (m) and
+    length ``rate`` (m/s), + pushes apart (SuspensionForces.damper_force)."""
+    xb = (p.damper_design_length[k] - length) - p.bump_clearance[k]
+    xb = max(xb, 0.0)
+    f = xb * (p.bump_rate[k] + p.bump_cubic[k] * xb * xb)
+    xr = (length - p.damper_design_length[k]) - p.rebound_clearance[k]
+    xr = max(xr, 0.0)
+    f -= xr * (p.rebound_rate[k] + p.rebound_cubic[k] * xr * xr)
+    if rate < 0.0:
+        f += table(p.damper_bump_x[k], p.damper_bump_y[k], p.damper_bump_n[k], -rate, p.damper_bump_slope[k])
+    else:
+        f -= table(p.damper_rebound_x[k], p.damper_rebound_y[k], p.damper_rebound_n[k], rate,
+                   p.damper_rebound_slope[k])
+    return f

@@ -21,13 +21,13 @@ from __future__ import annotations
 import numpy as np
 
 # Adams-Bashforth coefficients, newest derivative first.
-_AB = {
+AB_COEFFICIENTS = _AB = {
     1: np.array([1.0]),
     2: np.array([3.0, -1.0]) / 2.0,
     3: np.array([23.0, -16.0, 5.0]) / 12.0,
 }
 # 3-step Adams-Moulton (order 4): f_{n+1}, f_n, f_{n-1}, f_{n-2}.
-_AM3 = np.array([9.0, 19.0, -5.0, 1.0]) / 24.0
+AM3_COEFFICIENTS = _AM3 = np.array([9.0, 19.0, -5.0, 1.0]) / 24.0
 
 
 class Integrator:
@@ -47,11 +47,6 @@ class Integrator:
         self._k = np.zeros((4, n))
         self._xs = np.zeros(n)
         self._x0 = np.zeros(n)
-        # optional compiled bookkeeping (model.fast.stepping), set by the model when its
-        # derivative is compiled: fused(x, hist, hcoef, quaternion_start), shift(hist)
-        self.fused = None
-        self.shift = None
-        self.quaternion_start = 0
 
     def start(self, x: np.ndarray) -> None:
         """Forget the history and evaluate f at the current state."""
@@ -66,11 +61,8 @@ class Integrator:
     def _push(self, x: np.ndarray) -> None:
         # shift history and evaluate f at the new state into slot 0
         hist = self.hist
-        if self.shift is not None:
-            self.shift(hist)
-        else:
-            for i in range(hist.shape[0] - 1, 0, -1):
-                hist[i] = hist[i - 1]
+        for i in range(hist.shape[0] - 1, 0, -1):
+            hist[i] = hist[i - 1]
         self.f(x, hist[0])
         self.count = min(self.count + 1, self.hist.shape[0])
 
@@ -111,8 +103,6 @@ class AdamsBashforth(Integrator):
     def step(self, x):
         if self.count < self.order:  # start-up with RK4
             self._rk4(x)
-        elif self.fused is not None:
-            self.fused(x, self.hist, self._hcoef, self.quaternion_start)
         else:
             np.dot(self._hcoef, self.hist, out=self._xs)
             x += self._xs
@@ -169,11 +159,14 @@ INTEGRATORS = {cls.name: cls for cls in (Euler, AB2, AB3, RK4, AMPECE)}
 ORDERS = {"euler": 1, "ab2": 2, "ab3": 3, "rk4": 4, "am-pece": 4}
 
 
-def make_integrator(name: str, f, post, n: int, h: float) -> Integrator:
-    try:
-        cls = INTEGRATORS[name]
-    except KeyError:
-        raise ValueError(f"unknown integrator {name!r}; choose one of {sorted(INTEGRATORS)}") from None
+def check_method(name: str, h: float) -> None:
+    """ValueError unless ``name`` is an integrator and h a positive finite step."""
+    if name not in INTEGRATORS:
+        raise ValueError(f"unknown integrator {name!r}; choose one of {sorted(INTEGRATORS)}")
     if not (np.isfinite(h) and h > 0.0):
         raise ValueError(f"step must be a positive finite number of seconds, got {h!r}")
-    return cls(f, post, n, h)
+
+
+def make_integrator(name: str, f, post, n: int, h: float) -> Integrator:
+    check_method(name, h)
+    return INTEGRATORS[name](f, post, n, h)

@@ -33,6 +33,9 @@ import math
 
 import numpy as np
 
+from .force_elements import interp
+from .jit import jit
+
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 
 
@@ -166,3 +169,44 @@ class Powertrain:
         self.engine_speed = n_e
         self.torque_ratio = tr
         return out
+
+
+# ------------------------------------------------------------------------- compiled
+@jit
+def drive_torques(p, d, throttle, spin, gear):
+    """Powertrain.drive_torques on records: d.drive (4) for ``throttle`` at wheel spin
+    rates ``spin`` in gear index ``gear``; d.engine_speed, d.torque_ratio (engine_updated
+    says whether they were set)."""
+    th = throttle
+    th = 0.0 if not math.isfinite(th) else min(1.0, max(0.0, th))
+    w = p.pt_speed_weights
+    wsum = w[0] * spin[0] + w[1] * spin[1] + w[2] * spin[2] + w[3] * spin[3]
+    gear_ratio = p.pt_gear_ratios[gear]
+    n_t = wsum * gear_ratio * p.pt_final_drive * RPM_PER_RAD_S
+    n_t = n_t if n_t > 0.0 else 0.0
+    d.engine_updated = False
+    if not math.isfinite(n_t):
+        for k in range(4):
+            d.drive[k] = 0.0
+        return
+    idle = p.pt_idle_speed
+    n_free = idle + (p.pt_stall_speed - idle) * th
+    if n_t < n_free:                        # converter slipping
+        n_e = n_free
+        tr = p.pt_stall_torque_ratio + (1.0 - p.pt_stall_torque_ratio) * (n_t / n_e)
+    else:
+        n_e = n_t
+        tr = 1.0
+    cpl = (n_t - idle) / (0.2 * idle)
+    cpl = cpl if cpl > 0.0 else 0.0
+    cpl = cpl if cpl < 1.0 else 1.0
+    nmap = p.pt_map_speed.size
+    t_e = th * interp(n_e, p.pt_map_speed, p.pt_map_torque, nmap) - (1.0 - th) * p.pt_drag_torque * cpl
+    ratio = gear_ratio * p.pt_final_drive * tr
+    eta = p.pt_efficiency if t_e >= 0.0 else 1.0 / p.pt_efficiency
+    total = t_e * ratio * eta
+    for k in range(4):
+        d.drive[k] = p.pt_split[k] * total
+    d.engine_speed = n_e
+    d.torque_ratio = tr
+    d.engine_updated = True

@@ -43,10 +43,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .force_elements import interp
+from .jit import jit
 from .spatial import cross
 
 _NS = 29                         # rays per wheel for non-flat roads
 _THETA_MAX = math.radians(70.0)
+RAY_ANGLES = np.linspace(-_THETA_MAX, _THETA_MAX, _NS)   # rad, from the downward in-plane direction
 
 
 class ContactResult:
@@ -85,7 +88,7 @@ class Road:
 
     def __init__(self):
         self._res = ContactResult()
-        th = np.linspace(-_THETA_MAX, _THETA_MAX, _NS)
+        th = RAY_ANGLES
         self._cos = np.cos(th)
         self._sin = np.sin(th)
         self._dtheta = th[1] - th[0]
@@ -434,3 +437,206 @@ def road_from_spec(spec) -> Road:
             raise ValueError(f'road spec {spec!r}: profile needs a path (profile:PATH)')
         return ProfileRoad.from_file(path)
     raise ValueError(f'road spec {spec!r}: unknown road type {kind!r} (flat, bump, profile)')
+
+
+# ------------------------------------------------------------------------- compiled contact
+ROAD_FLAT, ROAD_BUMP, ROAD_PROFILE_X, ROAD_PROFILE_XY = 0, 1, 2, 3
+
+
+def road_params(road):
+    """(road_kind, {bump field: value}, road_table) of ``road`` for VehicleParams: the
+    profile's table is [x, h] (h(x)) or [x, y, h row-major] (h(x, y))."""
+    empty = np.zeros(1)
+    if isinstance(road, FlatRoad):
+        return ROAD_FLAT, {}, empty
+    if isinstance(road, CircularBumpRoad):
+        return ROAD_BUMP, {"bump_center_x": road.center_x, "bump_width": road.width,
+                           "bump_zc": road._zc, "bump_rc2": road._rc2}, empty
+    if isinstance(road, ProfileRoad):
+        if road.y is None:
+            return ROAD_PROFILE_X, {"profile_nx": road.x.size, "profile_ny": 0}, \
+                np.concatenate((road.x, road.h))
+        return ROAD_PROFILE_XY, {"profile_nx": road.x.size, "profile_ny": road.y.size}, \
+            np.concatenate((road.x, road.y, road.h.ravel()))
+    raise ValueError(f"road type {type(road).__name__} has no compiled contact "
+                     "(FlatRoad, CircularBumpRoad, ProfileRoad)")
+
+
+@jit
+def _cell(grid, n, v):
+    """(i, t, inside) of v in the strictly increasing grid[:n] (ProfileRoad._locate)."""
+    lo = 0
+    hi = n
+    while lo < hi:                           # searchsorted(grid, v, 'right')
+        mid = (lo + hi) // 2
+        if v < grid[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    i = min(max(lo - 1, 0), n - 2)
+    t = (v - grid[i]) / (grid[i + 1] - grid[i])
+    return i, min(max(t, 0.0), 1.0), (v >= grid[0]) and (v <= grid[n - 1])
+
+
+@jit
+def road_height_gradient(p, table, x, y):
+    """(height, dh/dx, dh/dy) of the road at world (x, y), m."""
+    kind = p.road_kind
+    if kind == ROAD_BUMP:
+        dx = x - p.bump_center_x
+        h = max(math.sqrt(max(p.bump_rc2 - dx * dx, 0.0)) + p.bump_zc, 0.0)
+        root = math.sqrt(max(p.bump_rc2 - dx * dx, 1e-12))
+        gx = -dx / root * (1.0 if abs(dx) < 0.5 * p.bump_width else 0.0)
+        return h, gx, 0.0
+    nx = p.profile_nx
+    xs = table[:nx]
+    if kind == ROAD_PROFILE_X:
+        hs = table[nx:2 * nx]
+        i, _, inside = _cell(xs, nx, x)
+        gx = (hs[i + 1] - hs[i]) / (xs[i + 1] - xs[i]) if inside else 0.0
+        return interp(x, xs, hs, nx), gx, 0.0
+    if kind == ROAD_PROFILE_XY:
+        ny = p.profile_ny
+        ys = table[nx:nx + ny]
+        hg = table[nx + ny:nx + ny + nx * ny].reshape((nx, ny))
+        i, tx, inx = _cell(xs, nx, x)
+        j, ty, iny = _cell(ys, ny, y)
+        h = ((1 - tx) * (1 - ty) * hg[i, j] + tx * (1 - ty) * hg[i + 1, j]
+             + (1 - tx) * ty * hg[i, j + 1] + tx * ty * hg[i + 1, j + 1])
+        gx = ((1 - ty) * (hg[i + 1, j] - hg[i, j]) + ty * (hg[i + 1, j + 1] - hg[i, j + 1])) / (xs[i + 1] - xs[i])
+        gy = ((1 - tx) * (hg[i, j + 1] - hg[i, j]) + tx * (hg[i + 1, j + 1] - hg[i + 1, j])) / (ys[j + 1] - ys[j])
+        return h, gx if inx else 0.0, gy if iny else 0.0
+    return 0.0, 0.0, 0.0
+
+
+@jit
+def _normalise(v, k):
+    n = math.sqrt(v[k, 0] * v[k, 0] + v[k, 1] * v[k, 1] + v[k, 2] * v[k, 2])
+    n = max(n, 1e-300)
+    for i in range(3):
+        v[k, i] /= n
+
+
+@jit
+def flat_contact(p, d, k):
+    """Closed form for z = 0 (Road.contact's flat branch), wheel k."""
+    c, a = d.wc_world, d.spin_axis_world
+    ax = a[k, 0]
+    ay = a[k, 1]
+    az = a[k, 2]
+    cg = math.sqrt(max(1.0 - az * az, 1e-12))
+    dist = c[k, 2] / cg
+    d.deflection[k] = p.tire_R0[k] - dist
+    kk = dist * az / cg
+    d.contact_point[k, 0] = c[k, 0] + kk * ax
+    d.contact_point[k, 1] = c[k, 1] + kk * ay
+    d.contact_point[k, 2] = 0.0
+    d.normal[k, 0] = 0.0
+    d.normal[k, 1] = 0.0
+    d.normal[k, 2] = 1.0
+    d.forward[k, 0] = ay / cg
+    d.forward[k, 1] = -ax / cg
+    d.forward[k, 2] = 0.0
+    d.lateral[k, 0] = ax / cg
+    d.lateral[k, 1] = ay / cg
+    d.lateral[k, 2] = 0.0
+    d.inclination[k] = math.asin(-az)
+
+
+@jit
+def sampled_penetration(p, d, table, k):
+    """Rays of wheel k (module doc): directions, penetrations; returns the deepest ray."""
+    c, a, E, pen = d.wc_world, d.spin_axis_world, d.ray_dir, d.ray_pen
+    dn, fw = d.ray_down, d.ray_fwd
+    cg = math.sqrt(max(1.0 - a[k, 2] * a[k, 2], 1e-12))
+    dn[k, 0] = a[k, 2] * a[k, 0] / cg
+    dn[k, 1] = a[k, 2] * a[k, 1] / cg
+    dn[k, 2] = (a[k, 2] * a[k, 2] - 1.0) / cg
+    fw[k, 0] = dn[k, 1] * a[k, 2] - dn[k, 2] * a[k, 1]      # d x a: forward in the wheel plane
+    fw[k, 1] = dn[k, 2] * a[k, 0] - dn[k, 0] * a[k, 2]
+    fw[k, 2] = dn[k, 0] * a[k, 1] - dn[k, 1] * a[k, 0]
+    R = p.tire_R0[k]
+    best = 0
+    for j in range(p.ray_cos.size):
+        for i in range(3):
+            E[i, k, j] = dn[k, i] * p.ray_cos[j] + fw[k, i] * p.ray_sin[j]
+        E[2, k, j] = min(E[2, k, j], -1e-6)
+        inv_ez = -1.0 / E[2, k, j]
+        dist = R
+        for _ in range(2):                   # rim point, then one refinement at the hit
+            h, _gx, _gy = road_height_gradient(p, table, c[k, 0] + dist * E[0, k, j], c[k, 1] + dist * E[1, k, j])
+            dist = (c[k, 2] - h) * inv_ez
+        pen[k, j] = R - dist
+        if pen[k, j] > pen[k, best]:
+            best = j
+    return best
+
+
+@jit
+def sampled_contact(p, d, table, k):
+    """Rigid-disc contact of wheel k with a non-flat road (module doc)."""
+    a, E, pen, n = d.spin_axis_world, d.ray_dir, d.ray_pen, d.normal
+    ns = p.ray_cos.size
+    j = sampled_penetration(p, d, table, k)
+    jm = min(max(j, 1), ns - 2)
+    p0 = pen[k, jm - 1]
+    p1 = pen[k, jm]
+    p2 = pen[k, jm + 1]
+    dp = p0 - p2
+    curv = p0 + p2 - 2.0 * p1
+    off = min(max(0.5 * dp / min(curv, -1e-15), -0.5), 0.5) * (1.0 if curv < -1e-15 else 0.0)
+    defl = max(p1 - 0.25 * dp * off, pen[k, j])     # refined peak >= deepest ray
+    d.deflection[k] = defl
+    eb = d.tmp[0]                               # penetration-weighted mean direction
+    for i in range(3):
+        s = 0.0
+        for jj in range(ns):
+            s += E[i, k, jj] * max(pen[k, jj], 0.0)
+        eb[i] = s if defl > 0.0 else E[i, k, j]
+    nrm = max(math.sqrt(eb[0] * eb[0] + eb[1] * eb[1] + eb[2] * eb[2]), 1e-300)
+    for i in range(3):
+        eb[i] /= nrm
+        d.contact_point[k, i] = eb[i] * (p.tire_R0[k] - defl) + d.wc_world[k, i]
+    # normal: in-plane part from the envelope, spin-axis part from the road slope
+    _h, gx, gy = road_height_gradient(p, table, d.contact_point[k, 0], d.contact_point[k, 1])
+    inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+    na = (a[k, 2] - gx * a[k, 0] - gy * a[k, 1]) * inv
+    perp = math.sqrt(max(1.0 - na * na, 0.0))
+    for i in range(3):
+        n[k, i] = a[k, i] * na - eb[i] * perp
+    nn = math.sqrt(n[k, 0] * n[k, 0] + n[k, 1] * n[k, 1] + n[k, 2] * n[k, 2])
+    lat = abs(n[k, 0] * a[k, 0] + n[k, 1] * a[k, 1] + n[k, 2] * a[k, 2]) / max(nn, 1e-300)
+    if defl <= 0.0 or lat > 0.95 or not (math.isfinite(n[k, 0]) and math.isfinite(n[k, 1])
+                                         and math.isfinite(n[k, 2])):
+        n[k, 0] = -gx * inv                 # airborne / grazing: the road's own normal
+        n[k, 1] = -gy * inv
+        n[k, 2] = inv
+    _normalise(n, k)
+    f, lt = d.forward, d.lateral
+    f[k, 0] = a[k, 1] * n[k, 2] - a[k, 2] * n[k, 1]
+    f[k, 1] = a[k, 2] * n[k, 0] - a[k, 0] * n[k, 2]
+    f[k, 2] = a[k, 0] * n[k, 1] - a[k, 1] * n[k, 0]
+    _normalise(f, k)
+    lt[k, 0] = n[k, 1] * f[k, 2] - n[k, 2] * f[k, 1]
+    lt[k, 1] = n[k, 2] * f[k, 0] - n[k, 0] * f[k, 2]
+    lt[k, 2] = n[k, 0] * f[k, 1] - n[k, 1] * f[k, 0]
+    s = -(a[k, 0] * n[k, 0] + a[k, 1] * n[k, 1] + a[k, 2] * n[k, 2])
+    d.inclination[k] = math.asin(min(max(s, -1.0), 1.0))
+
+
+@jit
+def road_contact(p, d, table):
+    """Contact of the four wheels (d.wc_world, d.spin_axis_world, radius p.tire_R0) with
+    the road: d.contact_point, normal, deflection, forward, lateral, inclination. A bump
+    road takes the flat closed form while no wheel is within the bump's reach."""
+    flat = p.road_kind == ROAD_FLAT
+    if p.road_kind == ROAD_BUMP:
+        flat = True
+        for k in range(4):
+            if not abs(d.wc_world[k, 0] - p.bump_center_x) > 0.5 * p.bump_width + p.tire_R0[k]:
+                flat = False
+    for k in range(4):
+        if flat:
+            flat_contact(p, d, k)
+        else:
+            sampled_contact(p, d, table, k)

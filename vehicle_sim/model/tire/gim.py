@@ -99,7 +99,11 @@ stiffnesses (the Gim/UA set has constant K_s, K_a), turn slip.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from ..jit import jit
 
 from ..force_elements import per_corner
 
@@ -392,3 +396,91 @@ def rolling_eigenvalues(tire: GimTire, corner: int, speed: float, spin_inertia: 
         dx[j] = eps * max(1.0, abs(x0[j]))
         jac[:, j] = (f(x0 + dx) - f(x0 - dx)) / (2.0 * dx[j])
     return np.linalg.eigvals(jac)
+
+
+# ------------------------------------------------------------------------- compiled
+@jit
+def gim_tire(p, d, omega, states, h):
+    """GimTire.evaluate for the four corners on records: reads p.tire_* and d.deflection,
+    deflection_rate, v_x, v_y, inclination, spin rates ``omega`` (4) and transient
+    states ``states`` (4, 2); writes d.fz, fx, fy, mz, my, rolling_radius, loaded_radius,
+    contact_length, slip_ratio, slip_angle, friction, tire_state_rate."""
+    inv3h = 1.0 / (3.0 * (h if h else DEFAULT_STEP))
+    for k in range(4):
+        dk = d.deflection[k]
+        vx = d.v_x[k]
+        vy = d.v_y[k]
+        om = omega[k]
+        u = states[k, 0]
+        w = states[k, 1]
+        # vertical (never pulling, zero when airborne)
+        dpos = min(max(dk, 0.0), p.tire_half_R0[k])
+        fz = p.tire_kz[k] * dk + p.tire_cz[k] * d.deflection_rate[k]
+        fz = max(fz, 0.0)
+        fz = fz * (1.0 if dk > 0.0 else 0.0)
+        d.fz[k] = fz
+        rl = p.tire_R0[k] - dpos
+        d.loaded_radius[k] = rl
+        re = p.tire_R0[k] - dpos * (1.0 / 3.0)
+        d.rolling_radius[k] = re
+        cl = math.sqrt(dpos * (p.tire_two_R0[k] - dpos)) * 2.0
+        d.contact_length[k] = cl
+        # kinematic slips -> friction coefficient (sliding-speed dependent)
+        vr = re * om
+        vsx = vr - vx
+        vabs = abs(vx)
+        den = max(max(vabs, abs(vr)), FRICTION_SLIP_SPEED)
+        mu = min(math.hypot(vsx, vy) / den, 1.0)
+        mu = p.tire_mu0[k] - mu * p.tire_dmu[k]
+        d.friction[k] = mu
+        mufz = mu * fz
+        # slips implied by the carcass deflection force (closed-form inverse of Gim's law)
+        fdx = p.tire_kx[k] * u
+        fdy = p.tire_ky[k] * w
+        q = math.hypot(fdx, fdy) / max(mufz, 1e-300)
+        ln = np.cbrt(max(1.0 - q, 0.0))
+        ln2 = ln * ln
+        scl = 3.0 / ((1.0 + ln + ln2) * max(q, 1.0))
+        kasa = scl * fdy
+        ss = scl * fdx * p.tire_inv_Ks[k]
+        direction = math.copysign(1.0, vx)
+        sd = min(ss * direction, 0.999)
+        g = 1.0 / (1.0 - max(sd, 0.0))
+        kap = max(sd, -1.0) * g * direction
+        tan_a = kasa * p.tire_inv_Ka[k] * g
+        # transient deflection rates (carcass spring-damper in series with the contact)
+        lf = vabs / max(ln2, 1e-3)
+        bx = 1.0 / (1.0 + p.tire_tc_sx[k] * lf)
+        by = 1.0 / (1.0 + p.tire_tc_sy[k] * lf)
+        du = (vsx - vabs * kap) * bx
+        dw = (-vy - vabs * tan_a) * by
+        # full sliding: the rate of q = |F_d|/(mu F_z) is limited to (1 - q)/(3h); the
+        # excess is removed along m = (b_x F_dx, b_y F_dy) (module doc)
+        n0 = p.tire_kx[k] * fdx
+        n1 = p.tire_ky[k] * fdy
+        m0 = bx * fdx
+        m1 = by * fdy
+        mn = m0 * n0 + m1 * n1
+        g_den = math.hypot(fdx, fdy) * max(mufz, 1e-300)
+        rate_q = (n0 * du + n1 * dw) / max(g_den, 1e-300)
+        excess = rate_q - (1.0 - q) * inv3h
+        excess = excess * (1.0 if (excess > 0.0 and mn > 0.0) else 0.0)
+        corr = excess * g_den / max(mn, 1e-300)
+        du -= corr * m0
+        dw -= corr * m1
+        if fz <= 0.0:                       # airborne: relax to the unstrained state
+            du = -u * p.tire_inv_tb[k]
+            dw = -w * p.tire_inv_tb[k]
+        d.tire_state_rate[k, 0] = du
+        d.tire_state_rate[k, 1] = dw
+        # forces: carcass spring + damper, camber thrust, friction circle
+        fx = fdx + p.tire_cx[k] * du
+        fy = fdy + p.tire_cy[k] * dw
+        fy += p.tire_Kg[k] * d.inclination[k] * ln2 * (3.0 - 2.0 * ln)
+        lim = min(mufz / max(math.hypot(fx, fy), 1e-300), 1.0)
+        d.fx[k] = fx * lim
+        d.fy[k] = fy * lim
+        d.mz[k] = cl * (-1.0 / 6.0) * ln2 * ln * kasa
+        d.my[k] = p.tire_neg_crr[k] * fz * rl * min(max(om * rl * (1.0 / ROLLING_RESISTANCE_SPEED), -1.0), 1.0)
+        d.slip_ratio[k] = kap
+        d.slip_angle[k] = math.atan(tan_a)

@@ -1,0 +1,270 @@
+"""The whole fixed step, compiled: gear selection, f(x_n) refresh after an input or gear
+change, the integrator (Adams-Bashforth 1-3 = euler/ab2/ab3, RK4, AM-PECE), quaternion
+projection, divergence check and outputs -- one call per step (``model_step``).
+
+Integrators (paper section 3): every method is "first same as last": f at the new state
+is evaluated once at the end of a step and is the first evaluation of the next, so
+Euler and AB cost one evaluation per step, AM-PECE two, RK4 four; multistep methods
+start with RK4 steps. Real-axis stability limits of h*lambda: Euler -2, AB2 -1,
+AB3 -6/11, RK4 -2.785, AM-PECE(3) about -1.3. Units SI.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .jit import jit
+from .powertrain import RPM_PER_RAD_S
+from .stages import GRAVITY, derivative, quat_matrix
+
+METHOD_AB, METHOD_RK4, METHOD_AM_PECE = 0, 1, 2
+#: state check result codes (VehicleModel turns them into ModelDiverged messages)
+OK, NON_FINITE, CHASSIS_SPEED, CHASSIS_RATE, RELATIVE_RATE, FAR_OUT_OF_RANGE = range(6)
+
+
+@jit
+def project(x, reciprocal):
+    """Unit chassis quaternion x[3:7]."""
+    s = x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6]
+    if reciprocal:
+        s = 1.0 / math.sqrt(s)
+        for i in range(3, 7):
+            x[i] *= s
+    else:
+        s = math.sqrt(s)
+        for i in range(3, 7):
+            x[i] /= s
+
+
+@jit
+def rk4(P, D, table, x):
+    """Classical RK4 from hist[0] = f(x)."""
+    d = D[0]
+    h = P[0].h
+    k, xs = d.k, d.xs
+    n = x.size
+    for i in range(n):
+        k[0, i] = d.hist[0, i]
+        xs[i] = k[0, i] * (0.5 * h) + x[i]
+    derivative(P, D, table, xs, k[1])
+    for i in range(n):
+        xs[i] = k[1, i] * (0.5 * h) + x[i]
+    derivative(P, D, table, xs, k[2])
+    for i in range(n):
+        xs[i] = k[2, i] * h + x[i]
+    derivative(P, D, table, xs, k[3])
+    for i in range(n):
+        x[i] += (h / 6.0) * (((k[0, i] + 2.0 * k[1, i]) + 2.0 * k[2, i]) + k[3, i])
+    project(x, False)
+
+
+@jit
+def push(P, D, table, x):
+    """Shift the derivative history and evaluate f at the new state into hist[0]."""
+    d = D[0]
+    order = P[0].order
+    for j in range(order - 1, 0, -1):
+        for i in range(x.size):
+            d.hist[j, i] = d.hist[j - 1, i]
+    derivative(P, D, table, x, d.hist[0])
+    d.hist_count = min(d.hist_count + 1, order)
+
+
+@jit
+def integrate(P, D, table):
+    """One step of the model's method on D.x (hist[0] = f(x_n) on entry and on exit)."""
+    p = P[0]
+    d = D[0]
+    x = d.x
+    n = x.size
+    if d.hist_count < p.order or p.method == METHOD_RK4:
+        rk4(P, D, table, x)
+    elif p.method == METHOD_AB:
+        c = p.ab_coef[p.order - 1]
+        for i in range(n):
+            acc = 0.0
+            for j in range(p.order):
+                acc += c[j] * d.hist[j, i]
+            x[i] += acc
+        project(x, True)
+    else:                                    # AM-PECE: AB3 predictor, AM3 corrector
+        c = p.ab3
+        h = p.h
+        for i in range(n):
+            d.x0[i] = x[i]
+            x[i] += h * (c[0] * d.hist[0, i] + c[1] * d.hist[1, i] + c[2] * d.hist[2, i])
+        project(x, False)
+        derivative(P, D, table, x, d.fp)
+        a = p.am3
+        for i in range(n):
+            x[i] = d.x0[i] + h * (a[0] * d.fp[i] + (a[1] * d.hist[0, i] + a[2] * d.hist[1, i] + a[3] * d.hist[2, i]))
+        project(x, False)
+    push(P, D, table, x)
+
+
+@jit
+def start(P, D, table):
+    """Forget the history and evaluate f at the current state (reset)."""
+    d = D[0]
+    d.hist_count = 0
+    d.x_eval_valid = False
+    derivative(P, D, table, d.x, d.hist[0])
+    d.hist_count = 1
+
+
+@jit
+def reset_step(P, D, table):
+    """After the state is reset: gearbox reset and the gear for the initial speed, inputs
+    as evaluated, f(x_0) (history restarted) and the outputs at t = 0."""
+    p = P[0]
+    d = D[0]
+    d.gear = 0
+    d.gear_fresh = True
+    d.since_shift = math.inf
+    gear_update(p, d)
+    for i in range(3):
+        d.inputs_eval[i] = d.inputs[i]
+    d.inputs_dirty = False
+    start(P, D, table)
+    update_outputs(p, d, 0.0)
+
+
+@jit
+def gear_update(p, d):
+    """Powertrain.update: automatic gearbox on the mean wheel speed (once per step)."""
+    d.since_shift += p.h
+    spin0 = 13 + p.nq + p.spin0
+    w = 0.25 * (d.x[spin0] + d.x[spin0 + 1] + d.x[spin0 + 2] + d.x[spin0 + 3])
+    ng = p.pt_gear_ratios.size
+    n_t = max(0.0, w * p.pt_gear_ratios[d.gear] * p.pt_final_drive * RPM_PER_RAD_S)
+    if not math.isfinite(n_t):
+        return
+    if d.gear_fresh:                          # highest gear 10 % above the down-shift speed
+        d.gear_fresh = False
+        best = 0
+        for g in range(ng):
+            ng_t = max(0.0, w * p.pt_gear_ratios[g] * p.pt_final_drive * RPM_PER_RAD_S)
+            if ng_t > 1.1 * p.pt_shift_down_speed and ng_t < p.pt_shift_up_speed:
+                best = g
+        d.gear = best
+    elif d.since_shift >= p.pt_min_shift_interval:
+        if n_t > p.pt_shift_up_speed and d.gear < ng - 1:
+            d.gear += 1
+            d.since_shift = 0.0
+        elif n_t < p.pt_shift_down_speed and d.gear > 0:
+            d.gear -= 1
+            d.since_shift = 0.0
+
+
+@jit
+def check_state(p, d, x):
+    """OK or the code of the first violated limit (value in d.diverged_value)."""
+    nq = p.nq
+    for i in range(x.size):
+        if not math.isfinite(x[i]):
+            return NON_FINITE
+    vmax = max(abs(x[7 + nq]), abs(x[8 + nq]), abs(x[9 + nq]))
+    d.diverged_value = vmax
+    if vmax > 150.0:
+        return CHASSIS_SPEED
+    wmax = max(abs(x[10 + nq]), abs(x[11 + nq]), abs(x[12 + nq]))
+    d.diverged_value = wmax
+    if wmax > 50.0:
+        return CHASSIS_RATE
+    for i in range(nq):
+        d.diverged_value = abs(x[13 + nq + i])
+        if abs(x[13 + nq + i]) > 2000.0:
+            return RELATIVE_RATE
+    for k in range(4):
+        if d.out_of_range[k]:                 # clamped: how far outside the fit range?
+            for kk in range(4):
+                for j in range(2):
+                    v = x[7 + p.var[kk, j]] if (p.var_used[kk, j] and p.var[kk, j] < nq) else 0.0
+                    span = p.sur_hi[kk, j] - p.sur_lo[kk, j]
+                    if v < p.sur_lo[kk, j] - 0.5 * span or v > p.sur_hi[kk, j] + 0.5 * span:
+                        return FAR_OUT_OF_RANGE
+            return OK
+    return OK
+
+
+@jit
+def update_outputs(p, d, time):
+    """ModelOutputs (the out_* fields) from the state and the last evaluation."""
+    x = d.x
+    nq = p.nq
+    iv = 7 + nq
+    iw = 10 + nq
+    iqd = 13 + nq
+    A = d.A
+    quat_matrix(x, A, False)
+    d.out_time = time
+    for i in range(3):
+        d.out_position[i] = x[i]
+    d.out_position[2] -= d.origin_height
+    d.out_orientation[0] = x[4]
+    d.out_orientation[1] = x[5]
+    d.out_orientation[2] = x[6]
+    d.out_orientation[3] = x[3]
+    d.out_rpy[0] = math.atan2(A[2, 1], A[2, 2])
+    d.out_rpy[1] = -math.asin(max(-1.0, min(1.0, A[2, 0])))
+    d.out_rpy[2] = math.atan2(A[1, 0], A[0, 0])
+    acc, r = d.acc, p.imu_offset
+    w0 = x[iw]
+    w1 = x[iw + 1]
+    w2 = x[iw + 2]
+    # IMU: a + alpha x r + w x (w x r), minus gravity (in chassis axes)
+    e0 = w1 * r[2] - w2 * r[1]
+    e1 = w2 * r[0] - w0 * r[2]
+    e2 = w0 * r[1] - w1 * r[0]
+    d.out_imu_specific_force[0] = acc[0] + (acc[4] * r[2] - acc[5] * r[1]) + (w1 * e2 - w2 * e1) + GRAVITY * A[2, 0]
+    d.out_imu_specific_force[1] = acc[1] + (acc[5] * r[0] - acc[3] * r[2]) + (w2 * e0 - w0 * e2) + GRAVITY * A[2, 1]
+    d.out_imu_specific_force[2] = acc[2] + (acc[3] * r[1] - acc[4] * r[0]) + (w0 * e1 - w1 * e0) + GRAVITY * A[2, 2]
+    for i in range(3):
+        d.out_velocity[i] = x[iv + i]
+        d.out_angular_velocity[i] = x[iw + i]
+        d.out_acceleration[i] = acc[i]
+        d.out_angular_acceleration[i] = acc[3 + i]
+        d.out_imu_angular_velocity[i] = x[iw + i]
+    d.out_speed = math.sqrt(x[iv] * x[iv] + x[iv + 1] * x[iv + 1] + x[iv + 2] * x[iv + 2])
+    for k in range(4):
+        d.out_wheel_spin_angle[k] = x[7 + p.spin0 + k]
+        d.out_wheel_spin_rate[k] = x[iqd + p.spin0 + k]
+        d.out_wheel_drive_torque[k] = d.drive[k]
+        d.out_wheel_brake_torque[k] = d.brake_torque[k]
+        d.out_steer_angle[k] = d.steer[k]
+        d.out_suspension_travel[k] = d.travel[k]
+        d.out_tire_normal_load[k] = d.fz[k]
+        d.out_tire_slip_ratio[k] = d.slip_ratio[k]
+        d.out_tire_slip_angle[k] = d.slip_angle[k]
+        d.out_tire_fx[k] = d.fx[k]
+        d.out_tire_fy[k] = d.fy[k]
+        d.out_tire_mz[k] = d.mz[k]
+    d.out_pinion_angle = x[7 + p.pinion]
+    d.out_applied_steering_wheel_angle = d.inputs_eval[0]
+    d.out_applied_throttle = d.inputs_eval[1]
+    d.out_applied_brake = d.inputs_eval[2]
+
+
+@jit
+def model_step(P, D, table, time_next):
+    """Advance D.x by one step; returns OK, or a check code with D.x restored."""
+    p = P[0]
+    d = D[0]
+    gear = d.gear
+    gear_update(p, d)
+    if d.inputs_dirty or d.gear != gear:
+        # inputs or the gear changed: f(x_n) must see what is in force during this step
+        for i in range(3):
+            d.inputs_eval[i] = d.inputs[i]
+        d.inputs_dirty = False
+        derivative(P, D, table, d.x, d.hist[0])
+    for i in range(d.x.size):
+        d.backup[i] = d.x[i]
+    integrate(P, D, table)
+    code = check_state(p, d, d.x)
+    if code != OK:
+        for i in range(d.x.size):
+            d.x[i] = d.backup[i]
+        return code
+    update_outputs(p, d, time_next)
+    return OK

@@ -17,8 +17,14 @@ from __future__ import annotations
 import numpy as np
 
 from .jit import jit
+from .layout import PARAMS, allocate, fields
 
 _AXLE_OF_CORNER = ('front', 'front', 'rear', 'rear')
+#: the suspension force elements' fields of VehicleParams (layout.py)
+SUSPENSION_PARAMS = ('spring_rate', 'spring_free_length', 'bump_clearance', 'bump_rate', 'bump_cubic',
+                     'rebound_clearance', 'rebound_rate', 'rebound_cubic', 'damper_bump_x', 'damper_bump_y',
+                     'damper_bump_n', 'damper_bump_slope', 'damper_rebound_x', 'damper_rebound_y',
+                     'damper_rebound_n', 'damper_rebound_slope', 'damper_design_length')
 
 
 def axle_section(cfg: dict, axle: str, *keys):
@@ -112,7 +118,7 @@ class SuspensionForces:
         self.rebound_clearance = np.asarray(rebound_clearance, dtype=float).copy()
         self.rebound_rate = np.asarray(rebound_rate, dtype=float).copy()
         self.rebound_cubic = np.asarray(rebound_cubic, dtype=float).copy()
-        self._x = np.zeros(4)
+        self._records = None            # own params record (the Python methods)
 
     @classmethod
     def from_config(cls, cfg: dict) -> 'SuspensionForces':
@@ -136,10 +142,38 @@ class SuspensionForces:
             rebound_cubic=per_corner(cfg, *sus, 'rebound_stop', 'cubic_rate', default=0.0),
         )
 
+    @property
+    def table_size(self) -> int:
+        """Points of the longest damper table (the padded width in the params record)."""
+        return max(tb.x.size for tb in self.bump_tables + self.rebound_tables)
+
+    def write_params(self, p) -> None:
+        """The force-element fields of a params record's views (all but
+        damper_design_length, which is geometry); tables padded with their last point."""
+        p.spring_rate, p.spring_free_length = self.spring_rate, self.free_length
+        for name in ('bump_clearance', 'bump_rate', 'bump_cubic', 'rebound_clearance', 'rebound_rate',
+                     'rebound_cubic'):
+            setattr(p, name, getattr(self, name))
+        n = self.table_size
+        for curve, tables in (('bump', self.bump_tables), ('rebound', self.rebound_tables)):
+            for k, tb in enumerate(tables):
+                getattr(p, f'damper_{curve}_x')[k] = np.pad(tb.x, (0, n - tb.x.size), mode='edge')
+                getattr(p, f'damper_{curve}_y')[k] = np.pad(tb.y, (0, n - tb.y.size), mode='edge')
+            setattr(p, f'damper_{curve}_n', [tb.x.size for tb in tables])
+            setattr(p, f'damper_{curve}_slope', [tb.last_slope for tb in tables])
+
+    def _params(self, design_length=None):
+        if self._records is None:
+            self._records = allocate(fields(PARAMS, SUSPENSION_PARAMS), {'ntab': self.table_size})
+        P, p = self._records
+        self.write_params(p)
+        if design_length is not None:
+            p.damper_design_length = design_length
+        return P
+
     def spring_force(self, length, out):
         """Coil spring force (4), + pushes apart. length: seat-to-seat length, m."""
-        np.subtract(self.free_length, length, out=out)
-        out *= self.spring_rate
+        spring_forces(self._params(), np.ascontiguousarray(length, dtype=float), out)
         return out
 
     def spring_energy(self, length) -> float:
@@ -149,27 +183,12 @@ class SuspensionForces:
 
     def damper_only(self, rate, out):
         """Damper force (4) from the tables, + pushes apart. rate = d(length)/dt, m/s."""
-        for i in range(4):
-            r = float(rate[i])
-            if r < 0.0:
-                out[i] = self.bump_tables[i](-r)
-            else:
-                out[i] = -self.rebound_tables[i](r)
+        damper_forces(self._params(np.zeros(4)), np.zeros(4), np.ascontiguousarray(rate, dtype=float), out, 1)
         return out
 
     def stop_force(self, length, design_length, out):
         """Bump + rebound stop force (4), + pushes apart (progressive: rate x + cubic x^3)."""
-        x = self._x
-        # bump stop: compression beyond the clearance
-        np.subtract(design_length, length, out=x)
-        x -= self.bump_clearance
-        np.maximum(x, 0.0, out=x)
-        out[:] = x * (self.bump_rate + self.bump_cubic * x * x)
-        # rebound stop: extension beyond the clearance
-        np.subtract(length, design_length, out=x)
-        x -= self.rebound_clearance
-        np.maximum(x, 0.0, out=x)
-        out -= x * (self.rebound_rate + self.rebound_cubic * x * x)
+        damper_forces(self._params(design_length), np.ascontiguousarray(length, dtype=float), np.zeros(4), out, 2)
         return out
 
     def damper_force(self, length, design_length, rate, out):
@@ -177,13 +196,8 @@ class SuspensionForces:
 
         length, design_length: damper length now and at design ride height, m;
         rate: d(length)/dt, m/s."""
-        self.stop_force(length, design_length, out)
-        for i in range(4):
-            r = float(rate[i])
-            if r < 0.0:
-                out[i] += self.bump_tables[i](-r)
-            else:
-                out[i] -= self.rebound_tables[i](r)
+        damper_forces(self._params(design_length), np.ascontiguousarray(length, dtype=float),
+                      np.ascontiguousarray(rate, dtype=float), out, 0)
         return out
 
 
@@ -214,12 +228,8 @@ class AntiRollBar:
         Returns (left, right): views (2,) = [front, rear] into ``out`` (4,) which holds
         FL, FR, RL, RR (default: an internal buffer)."""
         out = self._out if out is None else out
-        d0 = self.rate[0] * (dz_left[0] - dz_right[0])
-        d1 = self.rate[1] * (dz_left[1] - dz_right[1])
-        out[0] = -d0
-        out[1] = d0
-        out[2] = -d1
-        out[3] = d1
+        travel = np.array([dz_left[0], dz_right[0], dz_left[1], dz_right[1]], dtype=float)
+        antiroll_forces(self.rate, travel, out)
         return out[0::2], out[1::2]
 
     def energy(self, dz_left, dz_right) -> float:
@@ -274,18 +284,64 @@ def table(xs, ys, n, v, slope):
 
 
 @jit
-def damper_force(p, k, length, rate):
-    """Damper (tables) + bump and rebound stops of corner k at damper ``length`` (m) and
-    length ``rate`` (m/s), + pushes apart (SuspensionForces.damper_force)."""
+def spring_force(p, k, length):
+    """Coil spring of corner k at seat-to-seat ``length`` (m), + pushes apart, N."""
+    return (p.spring_free_length[k] - length) * p.spring_rate[k]
+
+
+@jit
+def stop_force(p, k, length):
+    """Bump + rebound stops of corner k at damper ``length`` (m), + pushes apart, N."""
     xb = (p.damper_design_length[k] - length) - p.bump_clearance[k]
     xb = max(xb, 0.0)
     f = xb * (p.bump_rate[k] + p.bump_cubic[k] * xb * xb)
     xr = (length - p.damper_design_length[k]) - p.rebound_clearance[k]
     xr = max(xr, 0.0)
-    f -= xr * (p.rebound_rate[k] + p.rebound_cubic[k] * xr * xr)
+    return f - xr * (p.rebound_rate[k] + p.rebound_cubic[k] * xr * xr)
+
+
+@jit
+def damper_table_force(p, k, rate):
+    """Damper tables of corner k at length ``rate`` (m/s): +bump(-rate) in compression,
+    -rebound(rate) in extension, N."""
     if rate < 0.0:
-        f += table(p.damper_bump_x[k], p.damper_bump_y[k], p.damper_bump_n[k], -rate, p.damper_bump_slope[k])
-    else:
-        f -= table(p.damper_rebound_x[k], p.damper_rebound_y[k], p.damper_rebound_n[k], rate,
-                   p.damper_rebound_slope[k])
-    return f
+        return table(p.damper_bump_x[k], p.damper_bump_y[k], p.damper_bump_n[k], -rate, p.damper_bump_slope[k])
+    return -table(p.damper_rebound_x[k], p.damper_rebound_y[k], p.damper_rebound_n[k], rate,
+                  p.damper_rebound_slope[k])
+
+
+@jit
+def damper_force(p, k, length, rate):
+    """Damper (tables) + bump and rebound stops of corner k, + pushes apart, N."""
+    return stop_force(p, k, length) + damper_table_force(p, k, rate)
+
+
+@jit
+def antiroll_forces(rate, travel, out):
+    """Anti-roll bars (AntiRollBar): wheel forces ``out`` (4) from the wheel-centre travels
+    (4, FL FR RL RR) and the per-axle rates (2)."""
+    d0 = rate[0] * (travel[0] - travel[1])
+    d1 = rate[1] * (travel[2] - travel[3])
+    out[0] = -d0
+    out[1] = d0
+    out[2] = -d1
+    out[3] = d1
+
+
+@jit
+def spring_forces(P, length, out):
+    """spring_force of the four corners (SuspensionForces.spring_force)."""
+    for k in range(4):
+        out[k] = spring_force(P[0], k, length[k])
+
+
+@jit
+def damper_forces(P, length, rate, out, part):
+    """The four corners' damper_force (part 0), damper tables only (1) or stops only (2)."""
+    for k in range(4):
+        if part == 1:
+            out[k] = damper_table_force(P[0], k, rate[k])
+        elif part == 2:
+            out[k] = stop_force(P[0], k, length[k])
+        else:
+            out[k] = damper_force(P[0], k, length[k], rate[k])

@@ -310,3 +310,10 @@ def allocate(table, sizes):
     """(record array of one zeroed record, its Views)."""
     arr = np.zeros(1, dtype=make_dtype(table, sizes))
     return arr, Views(arr)
+
+
+def fields(table, names):
+    """The rows of ``table`` named ``names``: a subsystem's own small record (the tire,
+    a road, ...) with the same fields, so its compiled kernel runs on either record."""
+    rows = {row[0]: row for row in table}
+    return tuple(rows[n] for n in names)

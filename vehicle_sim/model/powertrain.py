@@ -35,8 +35,16 @@ import numpy as np
 
 from .force_elements import interp
 from .jit import jit
+from .layout import DATA, PARAMS, allocate, fields
 
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
+#: the powertrain's fields of VehicleParams / VehicleData (layout.py)
+POWERTRAIN_PARAMS = ('pt_speed_weights', 'pt_split', 'pt_gear_ratios', 'pt_final_drive', 'pt_idle_speed',
+                     'pt_stall_speed', 'pt_stall_torque_ratio', 'pt_drag_torque', 'pt_efficiency',
+                     'pt_map_speed', 'pt_map_torque', 'pt_shift_up_speed', 'pt_shift_down_speed',
+                     'pt_min_shift_interval')
+POWERTRAIN_DATA = ('drive', 'engine_speed', 'torque_ratio', 'engine_updated', 'gear', 'gear_fresh',
+                   'since_shift')
 
 
 class Powertrain:
@@ -77,6 +85,7 @@ class Powertrain:
         self.split = split
         self.speed_weights = (split > 0) / float(np.count_nonzero(split > 0))
         self._out = np.zeros(4)
+        self._records = None            # own params/data records (the Python methods)
         self.reset()
 
     @classmethod
@@ -99,75 +108,51 @@ class Powertrain:
         self._since_shift = math.inf
         self._fresh = True
 
-    def _initial_gear(self, wheel_spin_rate) -> int:
-        """Highest gear that keeps the schedule speed 10 % above the down-shift speed."""
-        best = 0
-        for g in range(self.gear_ratios.size):
-            n = self.schedule_speed(wheel_spin_rate, g)
-            if n > 1.1 * self.shift_down_speed and n < self.shift_up_speed:
-                best = g
-        return best
-
     @property
     def gear(self) -> int:
         """Engaged gear, 1 = first."""
         return self.gear_index + 1
 
-    def _turbine_rpm(self, wheel_spin_rate, gear_index) -> float:
-        w = float(np.dot(self.speed_weights, wheel_spin_rate))
-        return max(0.0, w * self.gear_ratios[gear_index] * self.final_drive * RPM_PER_RAD_S)
+    def write_params(self, p) -> None:
+        """The pt_* fields of a params record's views (VehicleParams or the powertrain's own)."""
+        p.pt_speed_weights, p.pt_split, p.pt_gear_ratios = self.speed_weights, self.split, self.gear_ratios
+        p.pt_map_speed, p.pt_map_torque = self.speed_map, self.torque_map
+        for name in ('final_drive', 'idle_speed', 'stall_speed', 'stall_torque_ratio', 'drag_torque',
+                     'efficiency', 'shift_up_speed', 'shift_down_speed', 'min_shift_interval'):
+            setattr(p, 'pt_' + name, getattr(self, name))
+
+    def _sync_in(self):
+        """The own records, written from the attributes (which a caller may have changed)."""
+        if self._records is None:
+            sizes = {'nmap': self.speed_map.size, 'ngear': self.gear_ratios.size}
+            self._records = (allocate(fields(PARAMS, POWERTRAIN_PARAMS), sizes),
+                             allocate(fields(DATA, POWERTRAIN_DATA), sizes))
+        (P, p), (D, d) = self._records
+        self.write_params(p)
+        d.gear, d.gear_fresh, d.since_shift = self.gear_index, self._fresh, self._since_shift
+        return P, D, d
 
     def schedule_speed(self, wheel_spin_rate, gear_index=None) -> float:
         """Turbine rpm at the vehicle speed (mean of the four wheel speeds)."""
+        P, _, _ = self._sync_in()
         g = self.gear_index if gear_index is None else gear_index
-        w = 0.25 * float(wheel_spin_rate[0] + wheel_spin_rate[1] + wheel_spin_rate[2] + wheel_spin_rate[3])
-        return max(0.0, w * self.gear_ratios[g] * self.final_drive * RPM_PER_RAD_S)
+        return schedule_speed_records(P, np.ascontiguousarray(wheel_spin_rate, dtype=float), int(g))
 
     def update(self, wheel_spin_rate, dt: float = 0.002) -> None:
         """Gear selection (once per step). wheel_spin_rate (4) rad/s; dt: step, s."""
-        self._since_shift += dt
-        n_t = self.schedule_speed(wheel_spin_rate)
-        if not math.isfinite(n_t):
-            return
-        if self._fresh:
-            self._fresh = False
-            self.gear_index = self._initial_gear(wheel_spin_rate)
-        elif self._since_shift >= self.min_shift_interval:
-            if n_t > self.shift_up_speed and self.gear_index < self.gear_ratios.size - 1:
-                self.gear_index += 1
-                self._since_shift = 0.0
-            elif n_t < self.shift_down_speed and self.gear_index > 0:
-                self.gear_index -= 1
-                self._since_shift = 0.0
-
-    def engine_torque_full(self, rpm):
-        """Full-throttle engine torque at rpm (edge values hold outside the map), N m."""
-        return np.interp(rpm, self.speed_map, self.torque_map)
+        P, D, d = self._sync_in()
+        gear_update_records(P, D, np.ascontiguousarray(wheel_spin_rate, dtype=float), float(dt))
+        self.gear_index, self._fresh, self._since_shift = int(d.gear), bool(d.gear_fresh), float(d.since_shift)
 
     def drive_torques(self, throttle, wheel_spin_rate, out=None) -> np.ndarray:
         """Drive torque per wheel (4), N m (+ drives forward), for throttle 0..1."""
         out = self._out if out is None else out
-        th = float(throttle)
-        th = 0.0 if not math.isfinite(th) else min(1.0, max(0.0, th))
-        n_t = self._turbine_rpm(wheel_spin_rate, self.gear_index)
-        if not math.isfinite(n_t):
-            out[:] = 0.0
-            return out
-        n_free = self.idle_speed + (self.stall_speed - self.idle_speed) * th
-        if n_t < n_free:                               # converter slipping
-            n_e = n_free
-            tr = self.stall_torque_ratio + (1.0 - self.stall_torque_ratio) * (n_t / n_e)
-        else:
-            n_e = n_t
-            tr = 1.0
-        coupling = min(1.0, max(0.0, (n_t - self.idle_speed) / (0.2 * self.idle_speed)))
-        t_e = th * float(self.engine_torque_full(n_e)) - (1.0 - th) * self.drag_torque * coupling
-        ratio = self.gear_ratios[self.gear_index] * self.final_drive * tr
-        eta = self.efficiency if t_e >= 0.0 else 1.0 / self.efficiency
-        total = t_e * ratio * eta
-        np.multiply(self.split, total, out=out)
-        self.engine_speed = n_e
-        self.torque_ratio = tr
+        P, D, d = self._sync_in()
+        drive_torques_records(P, D, float(throttle), np.ascontiguousarray(wheel_spin_rate, dtype=float),
+                              self.gear_index)
+        out[:] = d.drive
+        if d.engine_updated:
+            self.engine_speed, self.torque_ratio = float(d.engine_speed), float(d.torque_ratio)
         return out
 
 
@@ -179,7 +164,7 @@ def drive_torques(p, d, throttle, spin, gear):
     says whether they were set)."""
     th = throttle
     th = 0.0 if not math.isfinite(th) else min(1.0, max(0.0, th))
-    w = p.pt_speed_weights
+    w = p.pt_speed_weights          # turbine speed: the driven wheels
     wsum = w[0] * spin[0] + w[1] * spin[1] + w[2] * spin[2] + w[3] * spin[3]
     gear_ratio = p.pt_gear_ratios[gear]
     n_t = wsum * gear_ratio * p.pt_final_drive * RPM_PER_RAD_S
@@ -210,3 +195,50 @@ def drive_torques(p, d, throttle, spin, gear):
     d.engine_speed = n_e
     d.torque_ratio = tr
     d.engine_updated = True
+
+
+@jit
+def schedule_speed(p, spin, gear):
+    """Turbine rpm in gear index ``gear`` at the vehicle speed (mean of the four wheel speeds)."""
+    w = 0.25 * (spin[0] + spin[1] + spin[2] + spin[3])
+    return max(0.0, w * p.pt_gear_ratios[gear] * p.pt_final_drive * RPM_PER_RAD_S)
+
+
+@jit
+def gear_update(p, d, spin, dt):
+    """Automatic gearbox (module doc), once per step: d.gear, since_shift, gear_fresh."""
+    d.since_shift += dt
+    n_t = schedule_speed(p, spin, d.gear)
+    if not math.isfinite(n_t):
+        return
+    ng = p.pt_gear_ratios.size
+    if d.gear_fresh:                          # highest gear 10 % above the down-shift speed
+        d.gear_fresh = False
+        best = 0
+        for g in range(ng):
+            n = schedule_speed(p, spin, g)
+            if n > 1.1 * p.pt_shift_down_speed and n < p.pt_shift_up_speed:
+                best = g
+        d.gear = best
+    elif d.since_shift >= p.pt_min_shift_interval:
+        if n_t > p.pt_shift_up_speed and d.gear < ng - 1:
+            d.gear += 1
+            d.since_shift = 0.0
+        elif n_t < p.pt_shift_down_speed and d.gear > 0:
+            d.gear -= 1
+            d.since_shift = 0.0
+
+
+@jit
+def schedule_speed_records(P, spin, gear):
+    return schedule_speed(P[0], spin, gear)
+
+
+@jit
+def gear_update_records(P, D, spin, dt):
+    gear_update(P[0], D[0], spin, dt)
+
+
+@jit
+def drive_torques_records(P, D, throttle, spin, gear):
+    drive_torques(P[0], D[0], throttle, spin, gear)

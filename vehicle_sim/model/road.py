@@ -45,11 +45,10 @@ import numpy as np
 
 from .force_elements import interp
 from .jit import jit
-from .spatial import cross
+from .layout import DATA, N_RAYS, PARAMS, allocate, fields
 
-_NS = 29                         # rays per wheel for non-flat roads
 _THETA_MAX = math.radians(70.0)
-RAY_ANGLES = np.linspace(-_THETA_MAX, _THETA_MAX, _NS)   # rad, from the downward in-plane direction
+RAY_ANGLES = np.linspace(-_THETA_MAX, _THETA_MAX, N_RAYS)   # rad, from the downward in-plane direction
 
 
 class ContactResult:
@@ -75,45 +74,50 @@ class ContactResult:
         self.inclination = np.zeros(4)
 
 
-def _normalise_rows(v):
-    n = np.sqrt(np.einsum('ij,ij->i', v, v))
-    v /= np.maximum(n, 1e-300)[:, None]
-    return v
-
-
 class Road:
-    """Base class: subclasses give height(x, y) and gradient(x, y) (vectorised)."""
+    """Base class: the contact and the surface (height, gradient) are compiled
+    (``road_contact``, ``road_height_gradient``), from the parameters ``road_params``
+    gives for the subclass."""
 
     is_flat = False
 
     def __init__(self):
         self._res = ContactResult()
-        th = RAY_ANGLES
-        self._cos = np.cos(th)
-        self._sin = np.sin(th)
-        self._dtheta = th[1] - th[0]
-        self._rows = np.arange(4)
-        self._ones = np.ones(_NS)
-        self._E = np.zeros((3, 4, _NS))
-        self._f = np.zeros((4, 3))
+        self._records = None             # own params/data records and table (compiled calls)
 
     def make_contact_buffers(self) -> ContactResult:
         """A fresh ContactResult to pass as ``out`` (one per caller)."""
         return ContactResult()
 
-    def height(self, x, y):
-        raise NotImplementedError
-
-    def gradient(self, x, y):
-        """(dh/dx, dh/dy), arrays like x."""
-        raise NotImplementedError
-
     def spec(self) -> str:
         raise NotImplementedError
 
-    def flat_reach(self, wheel_center, radius):
-        """Bool (4): True where the road is z = 0 within the wheel's reach (fast path)."""
-        return np.zeros(4, dtype=bool)
+    def _compiled(self):
+        if self._records is None:
+            kind, values, table = road_params(self)
+            (P, p), data = allocate(fields(PARAMS, ROAD_PARAMS), {}), allocate(fields(DATA, ROAD_DATA), {})
+            p.road_kind = kind
+            for name, value in values.items():
+                setattr(p, name, value)
+            p.ray_cos, p.ray_sin = np.cos(RAY_ANGLES), np.sin(RAY_ANGLES)
+            self._records = (P, p), data, table
+        return self._records
+
+    def height(self, x, y):
+        """Road height (m) at world (x, y) (arrays broadcast)."""
+        return self._surface(x, y)[0]
+
+    def gradient(self, x, y):
+        """(dh/dx, dh/dy), arrays like x and y broadcast."""
+        return self._surface(x, y)[1:]
+
+    def _surface(self, x, y):
+        (P, _), _, table = self._compiled()
+        xb, yb = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        out = np.zeros((3,) + xb.shape)
+        road_surface(P, table, np.ascontiguousarray(xb).ravel(), np.ascontiguousarray(yb).ravel(),
+                     out.reshape(3, -1))
+        return out[0], out[1], out[2]
 
     # -------------------------------------------------------------- contact
     def contact(self, wheel_center, spin_axis, radius, out=None) -> ContactResult:
@@ -122,110 +126,20 @@ class Road:
         wheel_center (4,3) world m; spin_axis (4,3) unit, pointing to the wheel's left;
         radius (4,) m. Returns ``out`` (default: the road's own ContactResult)."""
         r = self._res if out is None else out
-        c = wheel_center
-        a = spin_axis
-        ax, ay, az = a[:, 0], a[:, 1], a[:, 2]
-        cg = np.sqrt(np.maximum(1.0 - az * az, 1e-12))   # cos(inclination)
-        if self.is_flat or self.flat_reach(c, radius).all():
-            # closed form: downward in-plane direction d = (az ax, az ay, az^2 - 1)/cg
-            dist = c[:, 2] / cg                           # ray length to z = 0 along d
-            np.subtract(radius, dist, out=r.deflection)
-            k = dist * az / cg
-            cp = r.contact_point
-            cp[:, 0] = c[:, 0] + k * ax
-            cp[:, 1] = c[:, 1] + k * ay
-            cp[:, 2] = 0.0
-            n = r.normal
-            n[:, 0:2] = 0.0
-            n[:, 2] = 1.0
-            f = r.forward
-            f[:, 0] = ay / cg
-            f[:, 1] = -ax / cg
-            f[:, 2] = 0.0
-            lat = r.lateral
-            lat[:, 0] = ax / cg
-            lat[:, 1] = ay / cg
-            lat[:, 2] = 0.0
-            np.arcsin(-az, out=r.inclination)
-            return r
-        d = np.empty((4, 3))
-        d[:, 0] = az * ax / cg
-        d[:, 1] = az * ay / cg
-        d[:, 2] = (az * az - 1.0) / cg
-        self._contact_sampled(c, a, d, radius, r)
-        cross(a, r.normal, r.forward)
-        _normalise_rows(r.forward)
-        cross(r.normal, r.forward, r.lateral)
-        r.inclination[:] = np.arcsin(np.minimum(np.maximum(-np.einsum('ij,ij->i', a, r.normal), -1.0), 1.0))
+        (P, p), (D, d), table = self._compiled()
+        p.tire_R0 = radius
+        d.wc_world = wheel_center
+        d.spin_axis_world = spin_axis
+        road_contact_records(P, D, table)
+        for name in ContactResult.__slots__:
+            getattr(r, name)[...] = getattr(d, name)
         return r
-
-    def _contact_sampled(self, c, a, d, R, r):
-        f = self._f
-        cross(d, a, f)                          # forward in the wheel plane (a x -d)
-        # ray directions e = cos(theta) d + sin(theta) f: E[k] = component k, (4, NS)
-        E = self._E
-        np.multiply(d.T[:, :, None], self._cos, out=E)
-        E += f.T[:, :, None] * self._sin
-        np.minimum(E[2], -1e-6, out=E[2])
-        inv_ez = -1.0 / E[2]
-        cx = c[:, 0:1]
-        cy = c[:, 1:2]
-        cz = c[:, 2:3]
-        # first guess: road height under the rim point, then one refinement at the hit
-        dist = R[:, None] * self._ones
-        for _ in range(2):
-            dist = (cz - self.height(cx + dist * E[0], cy + dist * E[1])) * inv_ez
-        pen = R[:, None] - dist                       # (4, NS)
-        j = pen.argmax(axis=1)
-        rows = self._rows
-        jm = np.minimum(np.maximum(j, 1), _NS - 2)
-        p0 = pen[rows, jm - 1]
-        p1 = pen[rows, jm]
-        p2 = pen[rows, jm + 1]
-        dp = p0 - p2
-        curv = p0 + p2 - 2.0 * p1
-        off = np.minimum(np.maximum(0.5 * dp / np.minimum(curv, -1e-15), -0.5), 0.5)
-        off *= curv < -1e-15
-        defl = np.maximum(p1 - 0.25 * dp * off, pen[rows, j])   # refined peak >= deepest ray
-        r.deflection[:] = defl
-        # penetration-weighted mean direction (the deepest ray when nothing penetrates)
-        ebar = (E * np.maximum(pen, 0.0)).sum(axis=2).T
-        none = defl <= 0.0
-        if none.any():
-            ebar[none] = E[:, rows[none], j[none]].T
-        _normalise_rows(ebar)
-        cp = r.contact_point
-        np.multiply(ebar, (R - defl)[:, None], out=cp)
-        cp += c
-        # normal: in-plane part from the envelope, spin-axis part from the road slope
-        gx, gy = self.gradient(cp[:, 0], cp[:, 1])
-        inv = 1.0 / np.sqrt(1.0 + gx * gx + gy * gy)
-        na = (a[:, 2] - gx * a[:, 0] - gy * a[:, 1]) * inv       # road normal . spin axis
-        perp = np.sqrt(np.maximum(1.0 - na * na, 0.0))
-        n = r.normal
-        np.multiply(a, na[:, None], out=n)
-        n -= ebar * perp[:, None]
-        # Airborne or grazing, the envelope direction says nothing: use the road's own
-        # surface normal there (a normal along the spin axis would leave no contact frame).
-        lateral_part = np.abs(np.einsum('ij,ij->i', n, a)) / np.maximum(np.linalg.norm(n, axis=1), 1e-300)
-        bad = none | (lateral_part > 0.95) | ~np.isfinite(n).all(axis=1)
-        if bad.any():
-            surf = np.stack((-gx, -gy, np.ones_like(gx)), axis=1) * inv[:, None]
-            n[bad] = surf[bad]
-        _normalise_rows(n)
 
 
 class FlatRoad(Road):
     """z = 0 everywhere."""
 
     is_flat = True
-
-    def height(self, x, y):
-        return np.zeros(np.broadcast(np.asarray(x), np.asarray(y)).shape)
-
-    def gradient(self, x, y):
-        z = self.height(x, y)
-        return z, z.copy()
 
     def spec(self) -> str:
         return 'flat'
@@ -249,24 +163,6 @@ class CircularBumpRoad(Road):
         self.center_x = start_x + 0.5 * width
         self._zc = height - self.arc_radius          # arc centre height (<= 0)
         self._rc2 = self.arc_radius ** 2
-
-    def height(self, x, y):
-        # the arc is >= 0 exactly on the chord, so clipping at 0 gives the flat road outside
-        dx = np.asarray(x, dtype=float) - self.center_x
-        h = np.maximum(np.sqrt(np.maximum(self._rc2 - dx * dx, 0.0)) + self._zc, 0.0)
-        return h if np.shape(y) == h.shape else h + 0.0 * np.asarray(y, dtype=float)
-
-    def gradient(self, x, y):
-        dx = np.asarray(x, dtype=float) - self.center_x
-        inside = np.abs(dx) < 0.5 * self.width
-        root = np.sqrt(np.maximum(self._rc2 - dx * dx, 1e-12))
-        gx = -dx / root * inside
-        if np.shape(y) != gx.shape:
-            gx = gx + 0.0 * np.asarray(y, dtype=float)
-        return gx, np.zeros(gx.shape)
-
-    def flat_reach(self, wheel_center, radius):
-        return np.abs(wheel_center[:, 0] - self.center_x) > 0.5 * self.width + radius
 
     def spec(self) -> str:
         return f'bump:start={self.start_x!r},width={self.width!r},height={self.bump_height!r}'
@@ -339,38 +235,6 @@ class ProfileRoad(Road):
             hs.append(num(row[1], f'row {i}'))
         return cls(xs, hs, source=str(path))
 
-    def _locate(self, grid, v):
-        i = np.clip(np.searchsorted(grid, v, side='right') - 1, 0, grid.size - 2)
-        t = (v - grid[i]) / (grid[i + 1] - grid[i])
-        return i, np.clip(t, 0.0, 1.0), (v >= grid[0]) & (v <= grid[-1])
-
-    def height(self, x, y):
-        x = np.asarray(x, dtype=float)
-        if self.y is None:
-            return np.interp(x, self.x, self.h) + 0.0 * np.asarray(y, dtype=float)
-        x, y = np.broadcast_arrays(x, np.asarray(y, dtype=float))
-        i, tx, _ = self._locate(self.x, x)
-        j, ty, _ = self._locate(self.y, y)
-        h = self.h
-        return ((1 - tx) * (1 - ty) * h[i, j] + tx * (1 - ty) * h[i + 1, j]
-                + (1 - tx) * ty * h[i, j + 1] + tx * ty * h[i + 1, j + 1])
-
-    def gradient(self, x, y):
-        x = np.asarray(x, dtype=float)
-        if self.y is None:
-            i, _, inside = self._locate(self.x, x)
-            gx = np.where(inside, (self.h[i + 1] - self.h[i]) / (self.x[i + 1] - self.x[i]), 0.0)
-            return gx + 0.0 * np.asarray(y, dtype=float), np.zeros(np.broadcast(x, np.asarray(y)).shape)
-        x, y = np.broadcast_arrays(x, np.asarray(y, dtype=float))
-        i, tx, inx = self._locate(self.x, x)
-        j, ty, iny = self._locate(self.y, y)
-        h = self.h
-        dx = self.x[i + 1] - self.x[i]
-        dy = self.y[j + 1] - self.y[j]
-        gx = ((1 - ty) * (h[i + 1, j] - h[i, j]) + ty * (h[i + 1, j + 1] - h[i, j + 1])) / dx
-        gy = ((1 - tx) * (h[i, j + 1] - h[i, j]) + tx * (h[i + 1, j + 1] - h[i + 1, j])) / dy
-        return np.where(inx, gx, 0.0), np.where(iny, gy, 0.0)
-
     def spec(self) -> str:
         return f'profile:{self.source}' if self.source else 'profile:<in memory>'
 
@@ -441,6 +305,11 @@ def road_from_spec(spec) -> Road:
 
 # ------------------------------------------------------------------------- compiled contact
 ROAD_FLAT, ROAD_BUMP, ROAD_PROFILE_X, ROAD_PROFILE_XY = 0, 1, 2, 3
+#: the road's fields of VehicleParams / VehicleData (layout.py); tire_R0 = the wheel radii
+ROAD_PARAMS = ("road_kind", "bump_center_x", "bump_width", "bump_zc", "bump_rc2", "profile_nx",
+               "profile_ny", "ray_cos", "ray_sin", "tire_R0")
+ROAD_DATA = ("wc_world", "spin_axis_world", "contact_point", "normal", "deflection", "forward", "lateral",
+             "inclination", "ray_dir", "ray_pen", "ray_down", "ray_fwd", "tmp")
 
 
 def road_params(road):
@@ -640,3 +509,20 @@ def road_contact(p, d, table):
             flat_contact(p, d, k)
         else:
             sampled_contact(p, d, table, k)
+
+
+
+@jit
+def road_contact_records(P, D, table):
+    """road_contact on the first records of P and D (Road.contact)."""
+    road_contact(P[0], D[0], table)
+
+
+@jit
+def road_surface(P, table, x, y, out):
+    """out[0] = height, out[1:3] = gradient at the points (x, y) (Road.height, .gradient)."""
+    for i in range(x.size):
+        h, gx, gy = road_height_gradient(P[0], table, x[i], y[i])
+        out[0, i] = h
+        out[1, i] = gx
+        out[2, i] = gy

@@ -31,7 +31,7 @@ import numpy as np
 from .jit import jit
 from .road import road_contact
 from .tire.gim import gim_tire
-from .force_elements import damper_force
+from .force_elements import antiroll_forces, damper_force, spring_force
 from .powertrain import drive_torques
 
 GRAVITY = 9.80665            # m/s^2
@@ -374,7 +374,7 @@ def suspension_forces(p, d):
         es2 = val[k, 14] - p.spring_upper[k, 2]
         ls = math.sqrt(es0 * es0 + es1 * es1 + es2 * es2)
         d.spring_length[k] = ls
-        d.spring_force[k] = (p.spring_free_length[k] - ls) * p.spring_rate[k]
+        d.spring_force[k] = spring_force(p, k, ls)
         ed0 = val[k, 15] - p.damper_upper[k, 0]
         ed1 = val[k, 16] - p.damper_upper[k, 1]
         ed2 = val[k, 17] - p.damper_upper[k, 2]
@@ -391,12 +391,7 @@ def suspension_forces(p, d):
             gen[k, j] = d.spring_force[k] * lsx + f * (ldx0 if j == 0 else ldx1)
         d.travel[k] = val[k, 2] - p.travel_design[k]
     # anti-roll bars: V = k/2 (dz_L - dz_R)^2 on wheel-centre vertical travel
-    db0 = p.antiroll_rate[0] * (d.travel[0] - d.travel[1])
-    db1 = p.antiroll_rate[1] * (d.travel[2] - d.travel[3])
-    d.bar_force[0] = -db0
-    d.bar_force[1] = db0
-    d.bar_force[2] = -db1
-    d.bar_force[3] = db1
+    antiroll_forces(p.antiroll_rate, d.travel, d.bar_force)
     for k in range(4):
         for j in range(2):
             gen[k, j] += d.bar_force[k] * d1[k, 2, j]

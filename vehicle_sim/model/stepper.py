@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 
 from .jit import jit
-from .powertrain import RPM_PER_RAD_S
+from .powertrain import gear_update
 from .stages import GRAVITY, derivative, quat_matrix
 
 METHOD_AB, METHOD_RK4, METHOD_AM_PECE = 0, 1, 2
@@ -121,39 +121,13 @@ def reset_step(P, D, table):
     d.gear = 0
     d.gear_fresh = True
     d.since_shift = math.inf
-    gear_update(p, d)
+    spin0 = 13 + p.nq + p.spin0
+    gear_update(p, d, d.x[spin0:spin0 + 4], p.h)
     for i in range(3):
         d.inputs_eval[i] = d.inputs[i]
     d.inputs_dirty = False
     start(P, D, table)
     update_outputs(p, d, 0.0)
-
-
-@jit
-def gear_update(p, d):
-    """Powertrain.update: automatic gearbox on the mean wheel speed (once per step)."""
-    d.since_shift += p.h
-    spin0 = 13 + p.nq + p.spin0
-    w = 0.25 * (d.x[spin0] + d.x[spin0 + 1] + d.x[spin0 + 2] + d.x[spin0 + 3])
-    ng = p.pt_gear_ratios.size
-    n_t = max(0.0, w * p.pt_gear_ratios[d.gear] * p.pt_final_drive * RPM_PER_RAD_S)
-    if not math.isfinite(n_t):
-        return
-    if d.gear_fresh:                          # highest gear 10 % above the down-shift speed
-        d.gear_fresh = False
-        best = 0
-        for g in range(ng):
-            ng_t = max(0.0, w * p.pt_gear_ratios[g] * p.pt_final_drive * RPM_PER_RAD_S)
-            if ng_t > 1.1 * p.pt_shift_down_speed and ng_t < p.pt_shift_up_speed:
-                best = g
-        d.gear = best
-    elif d.since_shift >= p.pt_min_shift_interval:
-        if n_t > p.pt_shift_up_speed and d.gear < ng - 1:
-            d.gear += 1
-            d.since_shift = 0.0
-        elif n_t < p.pt_shift_down_speed and d.gear > 0:
-            d.gear -= 1
-            d.since_shift = 0.0
 
 
 @jit
@@ -251,7 +225,8 @@ def model_step(P, D, table, time_next):
     p = P[0]
     d = D[0]
     gear = d.gear
-    gear_update(p, d)
+    spin0 = 13 + p.nq + p.spin0
+    gear_update(p, d, d.x[spin0:spin0 + 4], p.h)
     if d.inputs_dirty or d.gear != gear:
         # inputs or the gear changed: f(x_n) must see what is in force during this step
         for i in range(3):

@@ -236,7 +236,7 @@ class VehicleModel:
         the attributes the rest of the code reads are named views of them."""
         L, sur, t, sf, pt = self.L, self.surrogates, self.tire, self.suspension_forces, self.powertrain
         npow = sur._mono.shape[2]
-        ntab = max(tb.x.size for tb in sf.bump_tables + sf.rebound_tables)
+        ntab = sf.table_size
         sizes = {"nq": L.nq, "nq1": L.nq + 1, "nx": L.n, "npow": npow, "nmono": N_CHANNELS * npow,
                  "ntab": ntab, "nmap": pt.speed_map.size, "ngear": pt.gear_ratios.size}
         self._P, p = allocate(PARAMS, sizes)
@@ -268,28 +268,13 @@ class VehicleModel:
         p.sur_mono = sur._mono.reshape(4, N_CHANNELS, npow, npow).transpose(0, 3, 2, 1).reshape(4, npow, -1)
         p.sur_mid, p.sur_scale, p.sur_clip_lo, p.sur_clip_hi = sur._mid, sur._scale, sur._clip_lo, sur._clip_hi
         p.sur_lo, p.sur_hi, p.var_used = sur.lo, sur.hi, L.var_used
-        for name in ("R0", "half_R0", "two_R0", "kz", "cz", "dmu", "mu0", "kx", "ky", "cx", "cy", "inv_Ks",
-                     "inv_Ka", "tc_sx", "tc_sy", "inv_tb", "neg_crr", "Kg"):
-            setattr(p, "tire_" + name, getattr(t, name if hasattr(t, name) else "_" + name))
-        p.spring_rate, p.spring_free_length = sf.spring_rate, sf.free_length
-        for name in ("bump_clearance", "bump_rate", "bump_cubic", "rebound_clearance", "rebound_rate",
-                     "rebound_cubic"):
-            setattr(p, name, getattr(sf, name))
-        for curve, tables in (("bump", sf.bump_tables), ("rebound", sf.rebound_tables)):
-            for k, tb in enumerate(tables):        # padded with the last point
-                getattr(p, f"damper_{curve}_x")[k] = np.pad(tb.x, (0, ntab - tb.x.size), mode="edge")
-                getattr(p, f"damper_{curve}_y")[k] = np.pad(tb.y, (0, ntab - tb.y.size), mode="edge")
-            setattr(p, f"damper_{curve}_n", [tb.x.size for tb in tables])
-            setattr(p, f"damper_{curve}_slope", [tb.last_slope for tb in tables])
+        t.write_params(p)
+        sf.write_params(p)
         p.antiroll_rate = self.antiroll.rate
         p.brake_max = self.brakes.max_torque
         st = self.steering
         p.column_k, p.column_c, p.steering_lock = st.column.k, st.column.c, st.steering_wheel_lock
-        p.pt_speed_weights, p.pt_split, p.pt_gear_ratios = pt.speed_weights, pt.split, pt.gear_ratios
-        for name in ("final_drive", "idle_speed", "stall_speed", "stall_torque_ratio", "drag_torque",
-                     "efficiency", "shift_up_speed", "shift_down_speed", "min_shift_interval"):
-            setattr(p, "pt_" + name, getattr(pt, name))
-        p.pt_map_speed, p.pt_map_torque = pt.speed_map, pt.torque_map
+        pt.write_params(p)
         kind, fields, self._road_table = road_params(self.road)
         p.road_kind = kind
         for name, value in fields.items():

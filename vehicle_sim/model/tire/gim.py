@@ -104,6 +104,7 @@ import math
 import numpy as np
 
 from ..jit import jit
+from ..layout import DATA, PARAMS, allocate, fields
 
 from ..force_elements import per_corner
 
@@ -114,6 +115,16 @@ ROLLING_RESISTANCE_SPEED = 0.1           # m/s over which sgn(W) in M_y is smoot
 MAX_WHEEL_MODE_DAMPING_RATIO = 0.8
 MAX_WHEEL_MODE_FREQUENCY = 250.0         # rad/s (40 Hz): h omega <= 0.5 at h = 2 ms
 DEFAULT_STEP = 0.002                     # s, if evaluate() is not given the step
+#: the tire's fields of VehicleParams / VehicleData (layout.py): what gim_tire reads and writes
+TIRE_PARAMS = ("tire_R0", "tire_half_R0", "tire_two_R0", "tire_kz", "tire_cz", "tire_dmu", "tire_mu0",
+               "tire_kx", "tire_ky", "tire_cx", "tire_cy", "tire_inv_Ks", "tire_inv_Ka", "tire_tc_sx",
+               "tire_tc_sy", "tire_inv_tb", "tire_neg_crr", "tire_Kg")
+TIRE_INPUTS = ("deflection", "deflection_rate", "v_x", "v_y", "inclination")
+#: TireResult field <- VehicleData field
+TIRE_RESULTS = {"fz": "fz", "fx": "fx", "fy": "fy", "mz": "mz", "my": "my",
+                "effective_rolling_radius": "rolling_radius", "loaded_radius": "loaded_radius",
+                "contact_length": "contact_length", "slip_ratio": "slip_ratio", "slip_angle": "slip_angle",
+                "friction": "friction", "state_derivative": "tire_state_rate"}
 FRICTION_SLIP_SPEED = 1.0                # m/s: floor of the speed dividing the sliding
 #                                           velocity in the friction law (mu only)
 
@@ -172,6 +183,7 @@ class GimTire:
         self.tau_b = arr(sliding_relaxation_time, 'sliding_relaxation_time')
         self.width = None if width is None else arr(width, 'width')
         self.result = TireResult()
+        self._records = None             # the tire's own params/data records (evaluate)
         # derived constants for the hot path
         self._half_R0 = 0.5 * self.R0
         self._two_R0 = 2.0 * self.R0
@@ -223,96 +235,25 @@ class GimTire:
         sliding deflection approaches the friction limit; default 2 ms). Returns ``out`` (default: the tire's own TireResult),
         state_derivative (4, 2) included."""
         r = self.result if out is None else out
-        d = deflection
-        vx = v_x
-        u = states[:, 0]
-        w = states[:, 1]
-
-        # vertical (never pulling, zero when airborne)
-        dpos = np.minimum(np.maximum(d, 0.0), self._half_R0)
-        fz = self.kz * d + self.cz * deflection_rate
-        np.maximum(fz, 0.0, out=fz)
-        fz *= d > 0.0
-        r.fz[:] = fz
-        np.subtract(self.R0, dpos, out=r.loaded_radius)
-        re = r.effective_rolling_radius
-        np.subtract(self.R0, dpos * (1.0 / 3.0), out=re)
-        np.sqrt(dpos * (self._two_R0 - dpos), out=r.contact_length)
-        r.contact_length *= 2.0
-
-        # kinematic slips -> friction coefficient (sliding-speed dependent)
-        vr = re * omega                               # rolling speed R_e W
-        vsx = vr - vx                                 # longitudinal slip velocity, + driving
-        vabs = np.abs(vx)
-        den = np.maximum(np.maximum(vabs, np.abs(vr)), FRICTION_SLIP_SPEED)
-        mu = np.minimum(np.hypot(vsx, v_y) / den, 1.0)
-        mu *= self._dmu
-        np.subtract(self.mu0, mu, out=mu)
-        r.friction[:] = mu
-        mufz = mu * fz
-
-        # slips implied by the carcass deflection force (closed-form inverse of Gim's law)
-        fdx = self.kx * u
-        fdy = self.ky * w
-        q = np.hypot(fdx, fdy) / np.maximum(mufz, 1e-300)
-        ln = np.cbrt(np.maximum(1.0 - q, 0.0))        # adhesion-length ratio l_n
-        ln2 = ln * ln
-        scale = 3.0 / ((1.0 + ln + ln2) * np.maximum(q, 1.0))
-        kasa = scale * fdy                            # K_a S_a
-        ss = scale * fdx * self._inv_Ks               # S_s (signed, + driving)
-        direction = np.copysign(1.0, vx)              # travel direction (+ at rest)
-        sd = np.minimum(ss * direction, 0.999)        # S_s relative to the travel direction
-        g = 1.0 / (1.0 - np.maximum(sd, 0.0))         # driving: kappa = S_s / (1 - S_s)
-        kap = np.maximum(sd, -1.0) * g * direction    # kappa'
-        tan_a = kasa * self._inv_Ka * g               # tan(alpha')
-
-        # transient deflection rates (carcass spring-damper in series with the contact)
-        lf = vabs / np.maximum(ln2, 1e-3)             # |v| K / C_loc
-        bx = 1.0 / (1.0 + self._tc_sx * lf)
-        by = 1.0 / (1.0 + self._tc_sy * lf)
-        du = (vsx - vabs * kap) * bx
-        dw = (-v_y - vabs * tan_a) * by
-
-        # full sliding: the deflection force stays within the friction limit. The rate of
-        # q = |F_d|/(mu F_z) is limited to (1 - q)/(3h): the state approaches the limit
-        # geometrically (continuous rate, eigenvalue -1/(3h)) and returns to it from outside.
-        # The excess is removed along m = (b_x F_dx, b_y F_dy), so that in steady sliding
-        # (remaining rate 0 <=> rate || m) the force is parallel to the sliding velocity.
-        n0 = self.kx * fdx                            # gradient of |F_d|^2 / 2 in (u, w)
-        n1 = self.ky * fdy
-        m0 = bx * fdx
-        m1 = by * fdy
-        mn = m0 * n0 + m1 * n1
-        g_den = np.hypot(fdx, fdy) * np.maximum(mufz, 1e-300)
-        rate_q = (n0 * du + n1 * dw) / np.maximum(g_den, 1e-300)
-        inv3h = 1.0 / (3.0 * (h if h else DEFAULT_STEP))
-        excess = rate_q - (1.0 - q) * inv3h
-        excess *= (excess > 0.0) & (mn > 0.0)
-        corr = excess * g_den / np.maximum(mn, 1e-300)
-        du -= corr * m0
-        dw -= corr * m1
-        air = fz <= 0.0                               # airborne: relax to the unstrained state
-        if air.any():
-            du[air] = -u[air] * self._inv_tb[air]
-            dw[air] = -w[air] * self._inv_tb[air]
-        sd_out = r.state_derivative
-        sd_out[:, 0] = du
-        sd_out[:, 1] = dw
-
-        # forces: carcass spring + damper, camber thrust, friction circle
-        fx = fdx + self.cx * du
-        fy = fdy + self.cy * dw
-        fy += self.Kg * camber * ln2 * (3.0 - 2.0 * ln)
-        lim = np.minimum(mufz / np.maximum(np.hypot(fx, fy), 1e-300), 1.0)
-        np.multiply(fx, lim, out=r.fx)
-        np.multiply(fy, lim, out=r.fy)
-        np.multiply(r.contact_length * (-1.0 / 6.0) * ln2 * ln, kasa, out=r.mz)
-        rl = r.loaded_radius
-        np.multiply(self._neg_crr * fz * rl, np.minimum(np.maximum(
-            omega * rl * (1.0 / ROLLING_RESISTANCE_SPEED), -1.0), 1.0), out=r.my)
-        r.slip_ratio[:] = kap
-        np.arctan(tan_a, out=r.slip_angle)
+        if self._records is None:
+            self._records = (allocate(fields(PARAMS, TIRE_PARAMS), {}),
+                             allocate(fields(DATA, TIRE_INPUTS + tuple(TIRE_RESULTS.values())), {}))
+        (P, p), (D, dv) = self._records
+        self.write_params(p)              # attributes may have been changed since
+        for name, value in zip(TIRE_INPUTS, (deflection, deflection_rate, v_x, v_y, camber)):
+            setattr(dv, name, value)
+        omega = np.ascontiguousarray(np.broadcast_to(np.asarray(omega, dtype=float), (4,)))
+        states = np.ascontiguousarray(np.broadcast_to(np.asarray(states, dtype=float), (4, 2)))
+        gim_tire_records(P, D, omega, states, float(h) if h else 0.0)
+        for name, field in TIRE_RESULTS.items():
+            getattr(r, name)[...] = getattr(dv, field)
         return r
+
+    def write_params(self, p) -> None:
+        """The tire_* fields of a params record's views (VehicleParams or the tire's own)."""
+        for name in TIRE_PARAMS:
+            attr = name[len("tire_"):]
+            setattr(p, name, getattr(self, attr) if hasattr(self, attr) else getattr(self, "_" + attr))
 
     def _gim_slips(self, kappa, tan_alpha, direction):
         """(K_s S_s, K_a S_a) with Gim's bounded slips from kappa, tan(alpha) (signed)."""
@@ -401,7 +342,7 @@ def rolling_eigenvalues(tire: GimTire, corner: int, speed: float, spin_inertia: 
 # ------------------------------------------------------------------------- compiled
 @jit
 def gim_tire(p, d, omega, states, h):
-    """GimTire.evaluate for the four corners on records: reads p.tire_* and d.deflection,
+    """Gim's tire (module doc) for the four corners on records: reads p.tire_* and d.deflection,
     deflection_rate, v_x, v_y, inclination, spin rates ``omega`` (4) and transient
     states ``states`` (4, 2); writes d.fz, fx, fy, mz, my, rolling_radius, loaded_radius,
     contact_length, slip_ratio, slip_angle, friction, tire_state_rate."""
@@ -484,3 +425,9 @@ def gim_tire(p, d, omega, states, h):
         d.my[k] = p.tire_neg_crr[k] * fz * rl * min(max(om * rl * (1.0 / ROLLING_RESISTANCE_SPEED), -1.0), 1.0)
         d.slip_ratio[k] = kap
         d.slip_angle[k] = math.atan(tan_a)
+
+
+@jit
+def gim_tire_records(P, D, omega, states, h):
+    """gim_tire on the first records of P and D (GimTire.evaluate)."""
+    gim_tire(P[0], D[0], omega, states, h)

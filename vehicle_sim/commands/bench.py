@@ -23,6 +23,9 @@ def add_arguments(p):
     p.add_argument("--integrator", action="append", choices=sorted(INTEGRATORS),
                    help="integrator(s) to time (default: all)")
     p.add_argument("--step", type=float, default=0.002, help="step size, s (default 0.002)")
+    p.add_argument("--road", default="flat",
+                   help="road spec (default flat; e.g. bump:start=0,width=400,height=0.05 keeps every "
+                        "wheel on the sampled contact)")
     p.add_argument("--steps", type=int, default=3000, help="timed steps per integrator (default 3000)")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.add_argument("--live", action="store_true",
@@ -36,9 +39,9 @@ def add_arguments(p):
     live_bench.add_arguments(p.add_argument_group("live benchmark (--live)"))
 
 
-def bench_model(vehicle, integrator, step, steps):
+def bench_model(vehicle, integrator, step, steps, road="flat"):
     from ..model import VehicleModel
-    model = VehicleModel(vehicle, integrator=integrator, step=step, initial_speed=80.0 / 3.6)
+    model = VehicleModel(vehicle, integrator=integrator, step=step, initial_speed=80.0 / 3.6, road=road)
     cost = np.zeros(steps)
     warm = 200
     clock = time.perf_counter_ns
@@ -61,12 +64,12 @@ def main(args) -> int:
     if args.live:
         from .. import live_bench
         return live_bench.run(args)
-    rows = [bench_model(args.vehicle, name, args.step, args.steps)
+    rows = [bench_model(args.vehicle, name, args.step, args.steps, args.road)
             for name in (args.integrator or list(INTEGRATORS))]
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
-    print(f"vehicle {args.vehicle}, step {args.step * 1e3:g} ms, {args.steps} timed steps each")
+    print(f"vehicle {args.vehicle}, road {args.road}, step {args.step * 1e3:g} ms, {args.steps} timed steps each")
     print(f"{'integrator':<10} {'f/step':>6} {'median us':>10} {'p99 us':>9} {'max us':>9} {'RTF':>8}")
     for r in rows:
         print(f"{r['integrator']:<10} {r['evaluations_per_step']:>6} {r['median_step_s'] * 1e6:>10.1f} "

@@ -283,10 +283,20 @@ def _shape(shape, sizes):
     return tuple(int(sizes[s]) if isinstance(s, str) else int(s) for s in shape)
 
 
+_DTYPES: dict = {}
+
+
 def make_dtype(table, sizes) -> np.dtype:
-    """The record type of ``table`` with the named sizes resolved."""
-    return np.dtype([(name, (rest[1] if len(rest) > 1 else F8), _shape(shape, sizes))
-                     for name, shape, *rest in table], align=True)
+    """The record type of ``table`` with the named sizes resolved. One dtype OBJECT per
+    layout: numba's dispatcher finds the compiled kernel for an argument's dtype by
+    identity first; an equal but distinct dtype of ~200 fields costs a full comparison
+    (~15 us) on every call."""
+    key = (tuple(row[0] for row in table), tuple(sorted((k, int(v)) for k, v in sizes.items())))
+    dt = _DTYPES.get(key)
+    if dt is None:
+        dt = _DTYPES[key] = np.dtype([(name, (rest[1] if len(rest) > 1 else F8), _shape(shape, sizes))
+                                      for name, shape, *rest in table], align=True)
+    return dt
 
 
 class Views:

@@ -92,41 +92,52 @@ def surrogate_evaluate(p, d):
             for m in range(2, npow):
                 pw[v, 2, m] = pw[v, 0, m - 2] * (m * (m - 1.0))
         # sum over the x1 powers (orders 0, 1, 2); the skipped terms are exact zeros
+        # (unused x1: only the power 0); 1-D row views keep the inner loops vectorisable
         mc = p.sur_mono[c]
+        a0, a1, a2 = a[0], a[1], a[2]
+        m0 = mc[0]
         for i in range(nr):
-            a[0, i] = mc[0, i] * pw[1, 0, 0]
-            a[1, i] = 0.0
-            a[2, i] = 0.0
-        if p.sur_scale[c, 1] != 0.0:
+            a0[i] = m0[i] * pw[1, 0, 0]
+            a1[i] = 0.0
+            a2[i] = 0.0
+        has_x1 = p.sur_scale[c, 1] != 0.0
+        if has_x1:
             for j in range(1, npow):
                 p0 = pw[1, 0, j]
                 p1 = pw[1, 1, j]
+                mj = mc[j]
                 if j == 1:
                     for i in range(nr):
-                        cf = mc[j, i]
-                        a[0, i] += cf * p0
-                        a[1, i] += cf * p1
+                        cf = mj[i]
+                        a0[i] += cf * p0
+                        a1[i] += cf * p1
                 else:
                     p2 = pw[1, 2, j]
                     for i in range(nr):
-                        cf = mc[j, i]
-                        a[0, i] += cf * p0
-                        a[1, i] += cf * p1
-                        a[2, i] += cf * p2
-        # sum over the x0 powers: r = [00, 01, 02, 10, 11, 20] (x1 order, x0 order)
+                        cf = mj[i]
+                        a0[i] += cf * p0
+                        a1[i] += cf * p1
+                        a2[i] += cf * p2
+        # sum over the x0 powers: r = [00, 01, 02, 10, 11, 20] (x1 order, x0 order); the
+        # x1-derivative rows stay exact zeros where x1 is unused
         r[:, :] = 0.0
+        r0, r1, r2, r3, r4, r5 = r[0], r[1], r[2], r[3], r[4], r[5]
         for i in range(npow):
             q0 = pw[0, 0, i]
             q1 = pw[0, 1, i]
             q2 = pw[0, 2, i]
+            b0 = a0[i * 21:i * 21 + 21]
             for k in range(21):
-                row = i * 21 + k
-                r[0, k] += a[0, row] * q0
-                r[1, k] += a[0, row] * q1
-                r[2, k] += a[0, row] * q2
-                r[3, k] += a[1, row] * q0
-                r[4, k] += a[1, row] * q1
-                r[5, k] += a[2, row] * q0
+                r0[k] += b0[k] * q0
+                r1[k] += b0[k] * q1
+                r2[k] += b0[k] * q2
+            if has_x1:
+                b1 = a1[i * 21:i * 21 + 21]
+                b2 = a2[i * 21:i * 21 + 21]
+                for k in range(21):
+                    r3[k] += b1[k] * q0
+                    r4[k] += b1[k] * q1
+                    r5[k] += b2[k] * q0
         s0x = p.sur_scale[c, 0]
         s1x = p.sur_scale[c, 1]
         for k in range(21):                 # chain rule d/dt -> d/dx

@@ -2,17 +2,51 @@
 
 numba is required. To debug a kernel as plain Python (breakpoints, prints), run with
 numba's own switch ``NUMBA_DISABLE_JIT=1``: the same source then runs uncompiled, slowly.
+
+The on-disk cache lives in a directory named after a hash of every source file of the
+model package (and the numba version): numba keys a cached function on its own file's
+time stamp only, so a kernel that inlines a stage from another file (stages.derivative
+calls road.road_contact, tire.gim.gim_tire, ...) would otherwise keep running the old
+version of a changed callee. Base directory: $NUMBA_CACHE_DIR if set, else the package's
+__pycache__ (if writable), else ~/.cache/vehicle_sim.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
+from pathlib import Path
+
 import numba
+from numba.core import config as _numba_config
 
 NUMBA_VERSION = numba.__version__
 
 
+def _cache_dir() -> str:
+    package = Path(__file__).resolve().parent
+    digest = hashlib.sha1(NUMBA_VERSION.encode())
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode())
+        digest.update(path.read_bytes())
+    base = os.environ.get("NUMBA_CACHE_DIR")
+    if not base:
+        pycache = package / "__pycache__"
+        base = str(pycache) if os.access(pycache if pycache.exists() else package, os.W_OK) \
+            else str(Path.home() / ".cache" / "vehicle_sim")
+    return str(Path(base) / f"numba-{digest.hexdigest()[:16]}")
+
+
+CACHE_DIR = _cache_dir()
+
+
 def jit(fn):
-    """Compile ``fn`` (cached on disk). error_model numpy: x/0 gives inf/nan as numpy does
-    (a diverging state is caught by the step's check, never by an exception); no
-    fastmath: it would re-associate sums and drop NaN semantics."""
-    return numba.njit(cache=True, error_model="numpy", nogil=True)(fn)
+    """Compile ``fn`` (cached on disk in CACHE_DIR). error_model numpy: x/0 gives inf/nan
+    as numpy does (a diverging state is caught by the step's check, never by an
+    exception); no fastmath: it would re-associate sums and drop NaN semantics."""
+    saved = _numba_config.CACHE_DIR
+    _numba_config.CACHE_DIR = CACHE_DIR      # read when the dispatcher's cache is created
+    try:
+        return numba.njit(cache=True, error_model="numpy", nogil=True)(fn)
+    finally:
+        _numba_config.CACHE_DIR = saved

@@ -76,7 +76,7 @@ class ContactResult:
 
 class Road:
     """Base class: the contact and the surface (height, gradient) are compiled
-    (``road_contact``, ``road_height_gradient``), from the parameters ``road_params``
+    (``road_contact``, ``road_height``, ``road_gradient``), from the parameters ``road_params``
     gives for the subclass."""
 
     is_flat = False
@@ -348,34 +348,52 @@ def _cell(grid, n, v):
 
 
 @jit
-def road_height_gradient(p, table, x, y):
-    """(height, dh/dx, dh/dy) of the road at world (x, y), m."""
+def road_height(p, table, x, y):
+    """Road height at world (x, y), m."""
+    kind = p.road_kind
+    if kind == ROAD_BUMP:
+        # the arc is >= 0 exactly on the chord: clipping at 0 gives the flat road outside
+        dx = x - p.bump_center_x
+        return max(math.sqrt(max(p.bump_rc2 - dx * dx, 0.0)) + p.bump_zc, 0.0)
+    nx = p.profile_nx
+    xs = table[:nx]
+    if kind == ROAD_PROFILE_X:
+        return interp(x, xs, table[nx:2 * nx], nx)
+    if kind == ROAD_PROFILE_XY:
+        ny = p.profile_ny
+        ys = table[nx:nx + ny]
+        hg = table[nx + ny:nx + ny + nx * ny].reshape((nx, ny))
+        i, tx, _ = _cell(xs, nx, x)
+        j, ty, _ = _cell(ys, ny, y)
+        return ((1 - tx) * (1 - ty) * hg[i, j] + tx * (1 - ty) * hg[i + 1, j]
+                + (1 - tx) * ty * hg[i, j + 1] + tx * ty * hg[i + 1, j + 1])
+    return 0.0
+
+
+@jit
+def road_gradient(p, table, x, y):
+    """(dh/dx, dh/dy) of the road at world (x, y)."""
     kind = p.road_kind
     if kind == ROAD_BUMP:
         dx = x - p.bump_center_x
-        h = max(math.sqrt(max(p.bump_rc2 - dx * dx, 0.0)) + p.bump_zc, 0.0)
         root = math.sqrt(max(p.bump_rc2 - dx * dx, 1e-12))
-        gx = -dx / root * (1.0 if abs(dx) < 0.5 * p.bump_width else 0.0)
-        return h, gx, 0.0
+        return -dx / root * (1.0 if abs(dx) < 0.5 * p.bump_width else 0.0), 0.0
     nx = p.profile_nx
     xs = table[:nx]
     if kind == ROAD_PROFILE_X:
         hs = table[nx:2 * nx]
         i, _, inside = _cell(xs, nx, x)
-        gx = (hs[i + 1] - hs[i]) / (xs[i + 1] - xs[i]) if inside else 0.0
-        return interp(x, xs, hs, nx), gx, 0.0
+        return (hs[i + 1] - hs[i]) / (xs[i + 1] - xs[i]) if inside else 0.0, 0.0
     if kind == ROAD_PROFILE_XY:
         ny = p.profile_ny
         ys = table[nx:nx + ny]
         hg = table[nx + ny:nx + ny + nx * ny].reshape((nx, ny))
         i, tx, inx = _cell(xs, nx, x)
         j, ty, iny = _cell(ys, ny, y)
-        h = ((1 - tx) * (1 - ty) * hg[i, j] + tx * (1 - ty) * hg[i + 1, j]
-             + (1 - tx) * ty * hg[i, j + 1] + tx * ty * hg[i + 1, j + 1])
         gx = ((1 - ty) * (hg[i + 1, j] - hg[i, j]) + ty * (hg[i + 1, j + 1] - hg[i, j + 1])) / (xs[i + 1] - xs[i])
         gy = ((1 - tx) * (hg[i, j + 1] - hg[i, j]) + tx * (hg[i + 1, j + 1] - hg[i + 1, j])) / (ys[j + 1] - ys[j])
-        return h, gx if inx else 0.0, gy if iny else 0.0
-    return 0.0, 0.0, 0.0
+        return gx if inx else 0.0, gy if iny else 0.0
+    return 0.0, 0.0
 
 
 @jit
@@ -425,17 +443,27 @@ def sampled_penetration(p, d, table, k):
     fw[k, 1] = dn[k, 2] * a[k, 0] - dn[k, 0] * a[k, 2]
     fw[k, 2] = dn[k, 0] * a[k, 1] - dn[k, 1] * a[k, 0]
     R = p.tire_R0[k]
-    best = 0
-    for j in range(p.ray_cos.size):
+    ns = p.ray_cos.size
+    dist = d.ray_pen[k]                       # holds the ray lengths until the last line
+    for j in range(ns):
         for i in range(3):
             E[i, k, j] = dn[k, i] * p.ray_cos[j] + fw[k, i] * p.ray_sin[j]
         E[2, k, j] = min(E[2, k, j], -1e-6)
-        inv_ez = -1.0 / E[2, k, j]
-        dist = R
-        for _ in range(2):                   # rim point, then one refinement at the hit
-            h, _gx, _gy = road_height_gradient(p, table, c[k, 0] + dist * E[0, k, j], c[k, 1] + dist * E[1, k, j])
-            dist = (c[k, 2] - h) * inv_ez
-        pen[k, j] = R - dist
+        dist[j] = R
+    e0, e1, e2 = E[0, k], E[1, k], E[2, k]
+    for _ in range(2):                        # rim point, then one refinement at the hit
+        if p.road_kind == ROAD_BUMP:          # inline, so that the rays vectorise
+            for j in range(ns):
+                dx = (c[k, 0] + dist[j] * e0[j]) - p.bump_center_x
+                h = max(math.sqrt(max(p.bump_rc2 - dx * dx, 0.0)) + p.bump_zc, 0.0)
+                dist[j] = (c[k, 2] - h) * (-1.0 / e2[j])
+        else:
+            for j in range(ns):
+                h = road_height(p, table, c[k, 0] + dist[j] * e0[j], c[k, 1] + dist[j] * e1[j])
+                dist[j] = (c[k, 2] - h) * (-1.0 / e2[j])
+    best = 0
+    for j in range(ns):
+        pen[k, j] = R - dist[j]
         if pen[k, j] > pen[k, best]:
             best = j
     return best
@@ -467,7 +495,7 @@ def sampled_contact(p, d, table, k):
         eb[i] /= nrm
         d.contact_point[k, i] = eb[i] * (p.tire_R0[k] - defl) + d.wc_world[k, i]
     # normal: in-plane part from the envelope, spin-axis part from the road slope
-    _h, gx, gy = road_height_gradient(p, table, d.contact_point[k, 0], d.contact_point[k, 1])
+    gx, gy = road_gradient(p, table, d.contact_point[k, 0], d.contact_point[k, 1])
     inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
     na = (a[k, 2] - gx * a[k, 0] - gy * a[k, 1]) * inv
     perp = math.sqrt(max(1.0 - na * na, 0.0))
@@ -522,7 +550,5 @@ def road_contact_records(P, D, table):
 def road_surface(P, table, x, y, out):
     """out[0] = height, out[1:3] = gradient at the points (x, y) (Road.height, .gradient)."""
     for i in range(x.size):
-        h, gx, gy = road_height_gradient(P[0], table, x[i], y[i])
-        out[0, i] = h
-        out[1, i] = gx
-        out[2, i] = gy
+        out[0, i] = road_height(P[0], table, x[i], y[i])
+        out[1, i], out[2, i] = road_gradient(P[0], table, x[i], y[i])

@@ -31,8 +31,10 @@ turns smoothly as the wheel climbs a bump edge, instead of jumping from the grou
 to the edge) and the normal is from the contact point toward the wheel centre,
 with its component along the spin axis taken from the road's own gradient (lateral
 slope). A bump road uses the flat closed form while no wheel is within the bump's reach.
-Cost (4 wheels, CPU): flat ~10 us, sampled (near a bump, profile roads) ~100 us per
-call; test_road.py prints them with -s.
+The contact and the surface are compiled (``road_contact``, ``road_height``,
+``road_gradient`` at the end of this file); ``Road.contact``/``height``/``gradient`` run them
+for tests and the validation reference. Cost in the model (4 wheels): flat ~0.05 us,
+sampled ~2 us per evaluation.
 """
 
 from __future__ import annotations

@@ -40,7 +40,7 @@ from .outputs import ModelOutputs
 from .powertrain import Powertrain
 from .road import RAY_ANGLES, road_from_spec, road_params
 from .spatial import cross, quat_from_rpy, quat_to_matrix, rpy_from_matrix
-from .stages import GRAVITY, derivative
+from .stages import GRAVITY, derivative  # noqa: F401 (GRAVITY re-exported: tests, validation)
 from .stepper import (CHASSIS_RATE, CHASSIS_SPEED, FAR_OUT_OF_RANGE, METHOD_AB, METHOD_AM_PECE,
                       METHOD_RK4, NON_FINITE, RELATIVE_RATE, model_step, reset_step)
 from .steering import SteeringSystem

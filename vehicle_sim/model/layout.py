@@ -32,6 +32,12 @@ PARAMS = (
     # layout of the state and the relative coordinates
     ("nq", (), "relative coordinates (11)", I8),
     ("nx", (), "state size: r 3, p 4, q nq, v 3, w 3, qd nq, tire 8", I8),
+    ("x_p", (), "state index of the chassis quaternion (w, x, y, z), after the position r (0)", I8),
+    ("x_q", (), "state index of the relative coordinates q", I8),
+    ("x_v", (), "state index of the chassis velocity (chassis axes)", I8),
+    ("x_w", (), "state index of the chassis angular velocity", I8),
+    ("x_qd", (), "state index of q'", I8),
+    ("x_tire", (), "state index of the tire transient deflections (4 x 2)", I8),
     ("spin0", (), "index in q of the first spin coordinate", I8),
     ("pinion", (), "index in q of the pinion angle", I8),
     ("dummy", (), "index nq: the always-zero column that unused corner variables map to", I8),

@@ -46,13 +46,14 @@ def cross_into(a0, a1, a2, b0, b1, b2, out, k):
 
 
 @jit
-def quat_matrix(x, A, normalise):
-    """A = rotation of the quaternion x[3:7] (w, x, y, z) (spatial.quat_to_matrix)."""
-    pn = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6]) if normalise else 1.0
-    qw = x[3] / pn
-    qa = x[4] / pn
-    qb = x[5] / pn
-    qc = x[6] / pn
+def quat_matrix(x, i0, A, normalise):
+    """A = rotation of the quaternion x[i0:i0+4] (w, x, y, z) (spatial.quat_to_matrix)."""
+    pn = math.sqrt(x[i0] * x[i0] + x[i0 + 1] * x[i0 + 1] + x[i0 + 2] * x[i0 + 2] + x[i0 + 3] * x[i0 + 3]) \
+        if normalise else 1.0
+    qw = x[i0] / pn
+    qa = x[i0 + 1] / pn
+    qb = x[i0 + 2] / pn
+    qc = x[i0 + 3] / pn
     A[0, 0] = 1.0 - 2.0 * (qb * qb + qc * qc)
     A[0, 1] = 2.0 * (qa * qb - qw * qc)
     A[0, 2] = 2.0 * (qa * qc + qw * qb)
@@ -156,8 +157,8 @@ def corner_kinematics(p, d, x):
     carrier CG rho_c, spin axes, headings, angular-velocity Jacobian columns H_j =
     vee(dC/dx_j C^T), and the velocity-quadratic accelerations (d/dt T) q', (d/dt R) q'."""
     nq = p.nq
-    iq = 7
-    iqd = 13 + nq
+    iq = p.x_q
+    iqd = p.x_qd
     for i in range(nq):
         d.qx[i] = x[iq + i]
         d.qdx[i] = x[iqd + i]
@@ -234,7 +235,7 @@ def body_jacobians(p, d, x):
         for i in range(3):
             d.rho[k, i] = d.rho_c[k, i]
             d.rho[k + 4, i] = d.rho_c[k, i]
-    rack_s = p.rack_gain * x[7 + p.pinion]
+    rack_s = p.rack_gain * x[p.x_q + p.pinion]
     for i in range(3):
         d.rho[8, i] = p.rack_center[i]
         d.rho[9, i] = p.rack_center[i]
@@ -246,9 +247,9 @@ def velocity_transformation(p, d, x):
     """Eq. 3-5: Y_b = B1_b Y_1 + B2_b q' (velocities) and the quadratic-velocity terms
     D_b; body inertias in chassis axes, gravity, wheel centres and spin axes in world."""
     nq = p.nq
-    iv = 7 + nq
-    iw = 10 + nq
-    iqd = 13 + nq
+    iv = p.x_v
+    iw = p.x_w
+    iqd = p.x_qd
     body_jacobians(p, d, x)
     T, R, rho, D_t, D_r, tmp = d.T, d.R, d.rho, d.D_t, d.D_r, d.tmp
     u, A = d.spin_axis, d.A
@@ -328,7 +329,6 @@ def velocity_transformation(p, d, x):
 def tire_forces(p, d, x):
     """Contact-point velocities in the contact frame -> Gim tire -> forces on the carriers
     and moments on the wheels (chassis axes); the tires' torques about the spin axes."""
-    nq = p.nq
     A, tmp = d.A, d.tmp
     for k in range(4):
         for i in range(3):
@@ -351,8 +351,8 @@ def tire_forces(p, d, x):
         d.v_x[k] = sx
         d.v_y[k] = sy
         d.deflection_rate[k] = -sn
-    itire = 13 + 2 * nq
-    gim_tire(p, d, x[13 + nq + p.spin0:13 + nq + p.spin0 + 4], x[itire:itire + 8].reshape((4, 2)), p.h)
+    itire = p.x_tire
+    gim_tire(p, d, x[p.x_qd + p.spin0:p.x_qd + p.spin0 + 4], x[itire:itire + 8].reshape((4, 2)), p.h)
     fw = d.tmp[0]
     for k in range(4):
         for i in range(3):
@@ -422,8 +422,8 @@ def tie_rod_constraints(p, d, x):
     G, e, e_dot = d.G, d.tmp[0], d.tmp[1]
     val, d1, d2, Xd, XdXd = d.sur_val, d.sur_d1, d.sur_d2, d.Xd, d.XdXd
     G[:, :] = 0.0
-    rack_s = p.rack_gain * x[7 + p.pinion]
-    qd_p = x[13 + p.nq + p.pinion]
+    rack_s = p.rack_gain * x[p.x_q + p.pinion]
+    qd_p = x[p.x_qd + p.pinion]
     for k in range(2):
         for i in range(3):
             e[i] = val[k, 18 + i] - p.tie_rod_inner[k, i]
@@ -540,8 +540,7 @@ def coupling_blocks(p, d):
 def assembly(p, d, x):
     """Eq. 6 -> 7: M_g, P_g, M_p; F_g and the state part of tau (T^T f_b + R^T n_b) from
     the body forces less the inertia of the D terms and the gyroscopic torques."""
-    nq = p.nq
-    iw = 10 + nq
+    iw = p.x_w
     chassis_block(p, d)
     coupling_blocks(p, d)
     J, f_b, n_b, tmp, A, rho = d.J, d.f_b, d.n_b, d.tmp, d.A, d.rho
@@ -723,7 +722,7 @@ def driveline_and_brakes(p, d, x):
     """Q = state part + drive torques + Coulomb brakes on the spin coordinates (internal
     carrier-wheel torques) + steering column torque on the pinion."""
     nq = p.nq
-    iqd = 13 + nq
+    iqd = p.x_qd
     for n in range(nq + 1):
         d.Q[n] = d.Q_state[n]
     spin = x[iqd + p.spin0:iqd + p.spin0 + 4]
@@ -742,7 +741,7 @@ def driveline_and_brakes(p, d, x):
     lock = p.steering_lock
     if sw > lock or sw < -lock:
         sw = lock if sw > 0 else -lock
-    d.Q[p.pinion] += -(p.column_k * (x[7 + p.pinion] - sw) + p.column_c * (x[iqd + p.pinion] - 0.0))
+    d.Q[p.pinion] += -(p.column_k * (x[p.x_q + p.pinion] - sw) + p.column_c * (x[iqd + p.pinion] - 0.0))
 
 
 # ------------------------------------------------------------------------- 10. reduced solve
@@ -805,25 +804,26 @@ def state_derivative(p, d, x, out):
     """x' = [A v, quaternion rate, q', Y1_a - w x v, Y1_alpha, q'', tire state rates];
     road-wheel steer angles for the outputs."""
     nq = p.nq
-    iq = 7
-    iv = 7 + nq
-    iw = 10 + nq
-    iqd = 13 + nq
-    itire = 13 + 2 * nq
+    iq = p.x_q
+    iv = p.x_v
+    iw = p.x_w
+    iqd = p.x_qd
+    itire = p.x_tire
     A = d.A
     w0 = x[iw]
     w1 = x[iw + 1]
     w2 = x[iw + 2]
     for i in range(3):
         out[i] = A[i, 0] * x[iv] + A[i, 1] * x[iv + 1] + A[i, 2] * x[iv + 2]
-    pw = x[3]
-    pa = x[4]
-    pb = x[5]
-    pc = x[6]
-    out[3] = 0.5 * (-pa * w0 - pb * w1 - pc * w2)
-    out[4] = 0.5 * (pw * w0 + pb * w2 - pc * w1)
-    out[5] = 0.5 * (pw * w1 + pc * w0 - pa * w2)
-    out[6] = 0.5 * (pw * w2 + pa * w1 - pb * w0)
+    ip = p.x_p
+    pw = x[ip]
+    pa = x[ip + 1]
+    pb = x[ip + 2]
+    pc = x[ip + 3]
+    out[ip] = 0.5 * (-pa * w0 - pb * w1 - pc * w2)
+    out[ip + 1] = 0.5 * (pw * w0 + pb * w2 - pc * w1)
+    out[ip + 2] = 0.5 * (pw * w1 + pc * w0 - pa * w2)
+    out[ip + 3] = 0.5 * (pw * w2 + pa * w1 - pb * w0)
     for n in range(nq):
         out[iq + n] = x[iqd + n]
         out[iqd + n] = d.qdd[n]
@@ -855,7 +855,7 @@ def derivative(P, D, road_table, x, out):
     p = P[0]
     d = D[0]
     if not same_state(d, x):
-        quat_matrix(x, d.A, True)
+        quat_matrix(x, p.x_p, d.A, True)
         corner_kinematics(p, d, x)
         velocity_transformation(p, d, x)
         road_contact(p, d, road_table)

@@ -23,16 +23,16 @@ OK, NON_FINITE, CHASSIS_SPEED, CHASSIS_RATE, RELATIVE_RATE, FAR_OUT_OF_RANGE = r
 
 
 @jit
-def project(x, reciprocal):
-    """Unit chassis quaternion x[3:7]."""
-    s = x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6]
+def project(x, i0, reciprocal):
+    """Unit chassis quaternion x[i0:i0+4]."""
+    s = x[i0] * x[i0] + x[i0 + 1] * x[i0 + 1] + x[i0 + 2] * x[i0 + 2] + x[i0 + 3] * x[i0 + 3]
     if reciprocal:
         s = 1.0 / math.sqrt(s)
-        for i in range(3, 7):
+        for i in range(i0, i0 + 4):
             x[i] *= s
     else:
         s = math.sqrt(s)
-        for i in range(3, 7):
+        for i in range(i0, i0 + 4):
             x[i] /= s
 
 
@@ -55,7 +55,7 @@ def rk4(P, D, table, x):
     derivative(P, D, table, xs, k[3])
     for i in range(n):
         x[i] += (h / 6.0) * (((k[0, i] + 2.0 * k[1, i]) + 2.0 * k[2, i]) + k[3, i])
-    project(x, False)
+    project(x, P[0].x_p, False)
 
 
 @jit
@@ -86,19 +86,19 @@ def integrate(P, D, table):
             for j in range(p.order):
                 acc += c[j] * d.hist[j, i]
             x[i] += acc
-        project(x, True)
+        project(x, p.x_p, True)
     else:                                    # AM-PECE: AB3 predictor, AM3 corrector
         c = p.ab3
         h = p.h
         for i in range(n):
             d.x0[i] = x[i]
             x[i] += h * (c[0] * d.hist[0, i] + c[1] * d.hist[1, i] + c[2] * d.hist[2, i])
-        project(x, False)
+        project(x, P[0].x_p, False)
         derivative(P, D, table, x, d.fp)
         a = p.am3
         for i in range(n):
             x[i] = d.x0[i] + h * (a[0] * d.fp[i] + (a[1] * d.hist[0, i] + a[2] * d.hist[1, i] + a[3] * d.hist[2, i]))
-        project(x, False)
+        project(x, P[0].x_p, False)
     push(P, D, table, x)
 
 
@@ -121,7 +121,7 @@ def reset_step(P, D, table):
     d.gear = 0
     d.gear_fresh = True
     d.since_shift = math.inf
-    spin0 = 13 + p.nq + p.spin0
+    spin0 = p.x_qd + p.spin0
     gear_update(p, d, d.x[spin0:spin0 + 4], p.h)
     for i in range(3):
         d.inputs_eval[i] = d.inputs[i]
@@ -137,23 +137,23 @@ def check_state(p, d, x):
     for i in range(x.size):
         if not math.isfinite(x[i]):
             return NON_FINITE
-    vmax = max(abs(x[7 + nq]), abs(x[8 + nq]), abs(x[9 + nq]))
+    vmax = max(abs(x[p.x_v]), abs(x[p.x_v + 1]), abs(x[p.x_v + 2]))
     d.diverged_value = vmax
     if vmax > 150.0:
         return CHASSIS_SPEED
-    wmax = max(abs(x[10 + nq]), abs(x[11 + nq]), abs(x[12 + nq]))
+    wmax = max(abs(x[p.x_w]), abs(x[p.x_w + 1]), abs(x[p.x_w + 2]))
     d.diverged_value = wmax
     if wmax > 50.0:
         return CHASSIS_RATE
     for i in range(nq):
-        d.diverged_value = abs(x[13 + nq + i])
-        if abs(x[13 + nq + i]) > 2000.0:
+        d.diverged_value = abs(x[p.x_qd + i])
+        if abs(x[p.x_qd + i]) > 2000.0:
             return RELATIVE_RATE
     for k in range(4):
         if d.out_of_range[k]:                 # clamped: how far outside the fit range?
             for kk in range(4):
                 for j in range(2):
-                    v = x[7 + p.var[kk, j]] if (p.var_used[kk, j] and p.var[kk, j] < nq) else 0.0
+                    v = x[p.x_q + p.var[kk, j]] if (p.var_used[kk, j] and p.var[kk, j] < nq) else 0.0
                     span = p.sur_hi[kk, j] - p.sur_lo[kk, j]
                     if v < p.sur_lo[kk, j] - 0.5 * span or v > p.sur_hi[kk, j] + 0.5 * span:
                         return FAR_OUT_OF_RANGE
@@ -165,20 +165,19 @@ def check_state(p, d, x):
 def update_outputs(p, d, time):
     """ModelOutputs (the out_* fields) from the state and the last evaluation."""
     x = d.x
-    nq = p.nq
-    iv = 7 + nq
-    iw = 10 + nq
-    iqd = 13 + nq
+    iv = p.x_v
+    iw = p.x_w
+    iqd = p.x_qd
     A = d.A
-    quat_matrix(x, A, False)
+    quat_matrix(x, p.x_p, A, False)
     d.out_time = time
     for i in range(3):
         d.out_position[i] = x[i]
     d.out_position[2] -= d.origin_height
-    d.out_orientation[0] = x[4]
-    d.out_orientation[1] = x[5]
-    d.out_orientation[2] = x[6]
-    d.out_orientation[3] = x[3]
+    d.out_orientation[0] = x[p.x_p + 1]         # x y z w
+    d.out_orientation[1] = x[p.x_p + 2]
+    d.out_orientation[2] = x[p.x_p + 3]
+    d.out_orientation[3] = x[p.x_p]
     d.out_rpy[0] = math.atan2(A[2, 1], A[2, 2])
     d.out_rpy[1] = -math.asin(max(-1.0, min(1.0, A[2, 0])))
     d.out_rpy[2] = math.atan2(A[1, 0], A[0, 0])
@@ -201,7 +200,7 @@ def update_outputs(p, d, time):
         d.out_imu_angular_velocity[i] = x[iw + i]
     d.out_speed = math.sqrt(x[iv] * x[iv] + x[iv + 1] * x[iv + 1] + x[iv + 2] * x[iv + 2])
     for k in range(4):
-        d.out_wheel_spin_angle[k] = x[7 + p.spin0 + k]
+        d.out_wheel_spin_angle[k] = x[p.x_q + p.spin0 + k]
         d.out_wheel_spin_rate[k] = x[iqd + p.spin0 + k]
         d.out_wheel_drive_torque[k] = d.drive[k]
         d.out_wheel_brake_torque[k] = d.brake_torque[k]
@@ -213,7 +212,7 @@ def update_outputs(p, d, time):
         d.out_tire_fx[k] = d.fx[k]
         d.out_tire_fy[k] = d.fy[k]
         d.out_tire_mz[k] = d.mz[k]
-    d.out_pinion_angle = x[7 + p.pinion]
+    d.out_pinion_angle = x[p.x_q + p.pinion]
     d.out_applied_steering_wheel_angle = d.inputs_eval[0]
     d.out_applied_throttle = d.inputs_eval[1]
     d.out_applied_brake = d.inputs_eval[2]
@@ -225,7 +224,7 @@ def model_step(P, D, table, time_next):
     p = P[0]
     d = D[0]
     gear = d.gear
-    spin0 = 13 + p.nq + p.spin0
+    spin0 = p.x_qd + p.spin0
     gear_update(p, d, d.x[spin0:spin0 + 4], p.h)
     if d.inputs_dirty or d.gear != gear:
         # inputs or the gear changed: f(x_n) must see what is in force during this step

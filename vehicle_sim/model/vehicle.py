@@ -243,6 +243,8 @@ class VehicleModel:
         self._D, d = allocate(DATA, sizes)
         self._pv, self._dv = p, d
         p.nq, p.nx, p.spin0, p.pinion, p.dummy = L.nq, L.n, L.spin0, L.pinion, L.dummy
+        p.x_p, p.x_q, p.x_v, p.x_w, p.x_qd, p.x_tire = (L.p.start, L.q.start, L.v.start, L.w.start,
+                                                          L.qd.start, L.tire.start)
         p.steered = 1 if self.n_constraints else 0
         p.var = L.var
         cols = -np.ones((N_BODIES, 3), dtype=np.int64)

@@ -18,6 +18,7 @@ from .powertrain import gear_update
 from .stages import GRAVITY, derivative, quat_matrix
 
 METHOD_AB, METHOD_RK4, METHOD_AM_PECE = 0, 1, 2
+MODE_STEP, MODE_RESET, MODE_DERIVATIVE = 0, 1, 2     # what model_call does
 #: state check result codes (VehicleModel turns them into ModelDiverged messages)
 OK, NON_FINITE, CHASSIS_SPEED, CHASSIS_RATE, RELATIVE_RATE, FAR_OUT_OF_RANGE = range(6)
 
@@ -241,4 +242,19 @@ def model_step(P, D, table, time_next):
             d.x[i] = d.backup[i]
         return code
     update_outputs(p, d, time_next)
+    return OK
+
+
+@jit
+def model_call(P, D, table, x, out, time_next, mode):
+    """The model's one compiled entry point from Python: MODE_STEP -> model_step (returns
+    its code), MODE_RESET -> reset_step, MODE_DERIVATIVE -> out = f(x). numba optimises a
+    compiled entry point together with everything it calls: one entry point compiles
+    the derivative once instead of once per entry (cold start)."""
+    if mode == MODE_STEP:
+        return model_step(P, D, table, time_next)
+    if mode == MODE_RESET:
+        reset_step(P, D, table)
+    else:
+        derivative(P, D, table, x, out)
     return OK

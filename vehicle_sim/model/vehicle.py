@@ -40,9 +40,10 @@ from .outputs import ModelOutputs
 from .powertrain import Powertrain
 from .road import RAY_ANGLES, road_from_spec, road_params
 from .spatial import cross, quat_from_rpy, quat_to_matrix, rpy_from_matrix
-from .stages import GRAVITY, derivative  # noqa: F401 (GRAVITY re-exported: tests, validation)
+from .stages import GRAVITY  # noqa: F401 (re-exported: tests, validation)
 from .stepper import (CHASSIS_RATE, CHASSIS_SPEED, FAR_OUT_OF_RANGE, METHOD_AB, METHOD_AM_PECE,
-                      METHOD_RK4, NON_FINITE, RELATIVE_RATE, model_step, reset_step)
+                      METHOD_RK4, MODE_DERIVATIVE, MODE_RESET, MODE_STEP, NON_FINITE, RELATIVE_RATE,
+                      model_call)
 from .steering import SteeringSystem
 from .suspension import make_suspension
 from .suspension.surrogate import CornerSurrogates
@@ -355,12 +356,14 @@ class VehicleModel:
         self._inputs[:] = self._inputs_t
         # the first gear update picks the gear for the initial speed: done here, so that
         # the outputs at t = 0 already show the torque of that gear
-        reset_step(self._P, self._D, self._road_table)
+        model_call(self._P, self._D, self._road_table, x, x, 0.0, MODE_RESET)
         self.powertrain.gear_index = int(self._dv.gear)
 
     def step(self) -> None:
         """Advance by exactly one step; raise ModelDiverged if the state leaves the physical range."""
-        code = model_step(self._P, self._D, self._road_table, (self.step_count + 1) * self.step_size)
+        x = self._x
+        code = model_call(self._P, self._D, self._road_table, x, x, (self.step_count + 1) * self.step_size,
+                          MODE_STEP)
         if code:
             raise ModelDiverged(self.time + self.step_size, self._divergence_reason(code))
         self.step_count += 1
@@ -384,7 +387,7 @@ class VehicleModel:
         """out = x' = f(x) (stages.derivative) with the inputs in force and the engaged gear;
         x and out C-contiguous float64 (n,)."""
         self._dv.gear = self.powertrain.gear_index
-        derivative(self._P, self._D, self._road_table, x, out)
+        model_call(self._P, self._D, self._road_table, x, out, 0.0, MODE_DERIVATIVE)
 
     def body_motion(self, x: np.ndarray | None = None) -> dict:
         """Kinematics of every body at state x, from the velocity transformation (eq. 4-5).

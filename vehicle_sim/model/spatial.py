@@ -20,17 +20,6 @@ def quat_to_matrix(p: np.ndarray, out: np.ndarray) -> np.ndarray:
     return out
 
 
-def quat_rate(p: np.ndarray, omega_body: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """p' = 1/2 p (x) [0, omega] for the body-frame angular velocity omega."""
-    w, x, y, z = p
-    a, b, c = omega_body
-    out[0] = 0.5 * (-x * a - y * b - z * c)
-    out[1] = 0.5 * (w * a + y * c - z * b)
-    out[2] = 0.5 * (w * b + z * a - x * c)
-    out[3] = 0.5 * (w * c + x * b - y * a)
-    return out
-
-
 def quat_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """[w, x, y, z] of R = Rz(yaw) Ry(pitch) Rx(roll)."""
     cr, sr = np.cos(roll / 2), np.sin(roll / 2)
@@ -49,28 +38,6 @@ def rpy_from_matrix(A: np.ndarray, out: np.ndarray) -> np.ndarray:
     out[0] = np.arctan2(A[2, 1], A[2, 2])
     out[1] = -np.arcsin(max(-1.0, min(1.0, A[2, 0])))
     out[2] = np.arctan2(A[1, 0], A[0, 0])
-    return out
-
-
-def skew_batch(v: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Cross-product matrices of a stack of vectors v (..., 3) -> (..., 3, 3)."""
-    out[..., 0, 0] = 0.0
-    out[..., 1, 1] = 0.0
-    out[..., 2, 2] = 0.0
-    out[..., 0, 1] = -v[..., 2]
-    out[..., 0, 2] = v[..., 1]
-    out[..., 1, 0] = v[..., 2]
-    out[..., 1, 2] = -v[..., 0]
-    out[..., 2, 0] = -v[..., 1]
-    out[..., 2, 1] = v[..., 0]
-    return out
-
-
-def vee_skew(M: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Axial vector of the skew-symmetric part of a stack of 3x3 matrices (..., 3, 3)."""
-    out[..., 0] = 0.5 * (M[..., 2, 1] - M[..., 1, 2])
-    out[..., 1] = 0.5 * (M[..., 0, 2] - M[..., 2, 0])
-    out[..., 2] = 0.5 * (M[..., 1, 0] - M[..., 0, 1])
     return out
 
 

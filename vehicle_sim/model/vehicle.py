@@ -141,7 +141,7 @@ class VehicleModel:
         self.integrator_name = integrator
         if road is None or isinstance(road, (str, dict)):
             road = road_from_spec(road or "flat")
-        self.road = road
+        self._road = road
         if not np.isfinite(initial_speed):
             raise ValueError(f"initial_speed must be finite, got {initial_speed!r}")
         self.initial_speed = float(initial_speed)
@@ -304,6 +304,11 @@ class VehicleModel:
         self.outputs = ModelOutputs(d)
 
     # ------------------------------------------------------------------ public API
+    @property
+    def road(self):
+        """The road (fixed at construction: its parameters are compiled into the params)."""
+        return self._road
+
     @property
     def time(self) -> float:
         return self.step_count * self.step_size

@@ -29,6 +29,7 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>robot_state_publisher</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- mcap, mcap-ros2-support and rosbags have no rosdep keys: colcon users
        `pip install mcap mcap-ros2-support rosbags` (see README.md).

@@ -53,6 +53,7 @@ setup(
     install_requires=[
         'setuptools',
         'numpy',
+        'numba>=0.68',      # the model's physics is compiled (vehicle_sim/model/jit.py)
         'pyyaml',
         'mcap',
         'mcap-ros2-support',
@@ -74,9 +75,9 @@ setup(
         # pytest-xdist: `make test` runs the suite on every core (one DDS domain per worker);
         # urdfdom-py: ROS's own URDF parser (urdf_parser_py), to check the generated URDF
         'test': ['pytest', 'pytest-xdist', 'scipy', 'urdfdom-py'],
-        # compiled model derivative (vehicle_sim/model/fast): ~35x faster steps; optional,
-        # the same source runs (slowly) without it
-        'fast': ['numba>=0.68'],
+        # numba is required now (install_requires); the extra stays so that existing
+        # `pip install -e '.[...,fast]'` commands (the Makefile's) keep working
+        'fast': [],
     },
     zip_safe=False,
     entry_points={

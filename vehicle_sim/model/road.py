@@ -31,8 +31,10 @@ turns smoothly as the wheel climbs a bump edge, instead of jumping from the grou
 to the edge) and the normal is from the contact point toward the wheel centre,
 with its component along the spin axis taken from the road's own gradient (lateral
 slope). A bump road uses the flat closed form while no wheel is within the bump's reach.
-Cost (4 wheels, CPU): flat ~10 us, sampled (near a bump, profile roads) ~100 us per
-call; test_road.py prints them with -s.
+The contact and the surface are compiled (``road_contact``, ``road_height``,
+``road_gradient`` at the end of this file); ``Road.contact``/``height``/``gradient`` run them
+for tests and the validation reference. Cost in the model (4 wheels): flat ~0.05 us,
+sampled ~2 us per evaluation.
 """
 
 from __future__ import annotations
@@ -43,10 +45,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .spatial import cross
+from .force_elements import interp
+from .jit import jit
+from .layout import DATA, N_RAYS, PARAMS, allocate, fields
 
-_NS = 29                         # rays per wheel for non-flat roads
 _THETA_MAX = math.radians(70.0)
+RAY_ANGLES = np.linspace(-_THETA_MAX, _THETA_MAX, N_RAYS)   # rad, from the downward in-plane direction
 
 
 class ContactResult:
@@ -72,45 +76,50 @@ class ContactResult:
         self.inclination = np.zeros(4)
 
 
-def _normalise_rows(v):
-    n = np.sqrt(np.einsum('ij,ij->i', v, v))
-    v /= np.maximum(n, 1e-300)[:, None]
-    return v
-
-
 class Road:
-    """Base class: subclasses give height(x, y) and gradient(x, y) (vectorised)."""
+    """Base class: the contact and the surface (height, gradient) are compiled
+    (``road_contact``, ``road_height``, ``road_gradient``), from the parameters ``road_params``
+    gives for the subclass."""
 
     is_flat = False
 
     def __init__(self):
         self._res = ContactResult()
-        th = np.linspace(-_THETA_MAX, _THETA_MAX, _NS)
-        self._cos = np.cos(th)
-        self._sin = np.sin(th)
-        self._dtheta = th[1] - th[0]
-        self._rows = np.arange(4)
-        self._ones = np.ones(_NS)
-        self._E = np.zeros((3, 4, _NS))
-        self._f = np.zeros((4, 3))
+        self._records = None             # own params/data records and table (compiled calls)
 
     def make_contact_buffers(self) -> ContactResult:
         """A fresh ContactResult to pass as ``out`` (one per caller)."""
         return ContactResult()
 
-    def height(self, x, y):
-        raise NotImplementedError
-
-    def gradient(self, x, y):
-        """(dh/dx, dh/dy), arrays like x."""
-        raise NotImplementedError
-
     def spec(self) -> str:
         raise NotImplementedError
 
-    def flat_reach(self, wheel_center, radius):
-        """Bool (4): True where the road is z = 0 within the wheel's reach (fast path)."""
-        return np.zeros(4, dtype=bool)
+    def _compiled(self):
+        if self._records is None:
+            kind, values, table = road_params(self)
+            (P, p), data = allocate(fields(PARAMS, ROAD_PARAMS), {}), allocate(fields(DATA, ROAD_DATA), {})
+            p.road_kind = kind
+            for name, value in values.items():
+                setattr(p, name, value)
+            p.ray_cos, p.ray_sin = np.cos(RAY_ANGLES), np.sin(RAY_ANGLES)
+            self._records = (P, p), data, table
+        return self._records
+
+    def height(self, x, y):
+        """Road height (m) at world (x, y) (arrays broadcast)."""
+        return self._surface(x, y)[0]
+
+    def gradient(self, x, y):
+        """(dh/dx, dh/dy), arrays like x and y broadcast."""
+        return self._surface(x, y)[1:]
+
+    def _surface(self, x, y):
+        (P, _), _, table = self._compiled()
+        xb, yb = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        out = np.zeros((3,) + xb.shape)
+        road_surface(P, table, np.ascontiguousarray(xb).ravel(), np.ascontiguousarray(yb).ravel(),
+                     out.reshape(3, -1))
+        return out[0], out[1], out[2]
 
     # -------------------------------------------------------------- contact
     def contact(self, wheel_center, spin_axis, radius, out=None) -> ContactResult:
@@ -119,110 +128,20 @@ class Road:
         wheel_center (4,3) world m; spin_axis (4,3) unit, pointing to the wheel's left;
         radius (4,) m. Returns ``out`` (default: the road's own ContactResult)."""
         r = self._res if out is None else out
-        c = wheel_center
-        a = spin_axis
-        ax, ay, az = a[:, 0], a[:, 1], a[:, 2]
-        cg = np.sqrt(np.maximum(1.0 - az * az, 1e-12))   # cos(inclination)
-        if self.is_flat or self.flat_reach(c, radius).all():
-            # closed form: downward in-plane direction d = (az ax, az ay, az^2 - 1)/cg
-            dist = c[:, 2] / cg                           # ray length to z = 0 along d
-            np.subtract(radius, dist, out=r.deflection)
-            k = dist * az / cg
-            cp = r.contact_point
-            cp[:, 0] = c[:, 0] + k * ax
-            cp[:, 1] = c[:, 1] + k * ay
-            cp[:, 2] = 0.0
-            n = r.normal
-            n[:, 0:2] = 0.0
-            n[:, 2] = 1.0
-            f = r.forward
-            f[:, 0] = ay / cg
-            f[:, 1] = -ax / cg
-            f[:, 2] = 0.0
-            lat = r.lateral
-            lat[:, 0] = ax / cg
-            lat[:, 1] = ay / cg
-            lat[:, 2] = 0.0
-            np.arcsin(-az, out=r.inclination)
-            return r
-        d = np.empty((4, 3))
-        d[:, 0] = az * ax / cg
-        d[:, 1] = az * ay / cg
-        d[:, 2] = (az * az - 1.0) / cg
-        self._contact_sampled(c, a, d, radius, r)
-        cross(a, r.normal, r.forward)
-        _normalise_rows(r.forward)
-        cross(r.normal, r.forward, r.lateral)
-        r.inclination[:] = np.arcsin(np.minimum(np.maximum(-np.einsum('ij,ij->i', a, r.normal), -1.0), 1.0))
+        (P, p), (D, d), table = self._compiled()
+        p.tire_R0 = radius
+        d.wc_world = wheel_center
+        d.spin_axis_world = spin_axis
+        road_contact_records(P, D, table)
+        for name in ContactResult.__slots__:
+            getattr(r, name)[...] = getattr(d, name)
         return r
-
-    def _contact_sampled(self, c, a, d, R, r):
-        f = self._f
-        cross(d, a, f)                          # forward in the wheel plane (a x -d)
-        # ray directions e = cos(theta) d + sin(theta) f: E[k] = component k, (4, NS)
-        E = self._E
-        np.multiply(d.T[:, :, None], self._cos, out=E)
-        E += f.T[:, :, None] * self._sin
-        np.minimum(E[2], -1e-6, out=E[2])
-        inv_ez = -1.0 / E[2]
-        cx = c[:, 0:1]
-        cy = c[:, 1:2]
-        cz = c[:, 2:3]
-        # first guess: road height under the rim point, then one refinement at the hit
-        dist = R[:, None] * self._ones
-        for _ in range(2):
-            dist = (cz - self.height(cx + dist * E[0], cy + dist * E[1])) * inv_ez
-        pen = R[:, None] - dist                       # (4, NS)
-        j = pen.argmax(axis=1)
-        rows = self._rows
-        jm = np.minimum(np.maximum(j, 1), _NS - 2)
-        p0 = pen[rows, jm - 1]
-        p1 = pen[rows, jm]
-        p2 = pen[rows, jm + 1]
-        dp = p0 - p2
-        curv = p0 + p2 - 2.0 * p1
-        off = np.minimum(np.maximum(0.5 * dp / np.minimum(curv, -1e-15), -0.5), 0.5)
-        off *= curv < -1e-15
-        defl = np.maximum(p1 - 0.25 * dp * off, pen[rows, j])   # refined peak >= deepest ray
-        r.deflection[:] = defl
-        # penetration-weighted mean direction (the deepest ray when nothing penetrates)
-        ebar = (E * np.maximum(pen, 0.0)).sum(axis=2).T
-        none = defl <= 0.0
-        if none.any():
-            ebar[none] = E[:, rows[none], j[none]].T
-        _normalise_rows(ebar)
-        cp = r.contact_point
-        np.multiply(ebar, (R - defl)[:, None], out=cp)
-        cp += c
-        # normal: in-plane part from the envelope, spin-axis part from the road slope
-        gx, gy = self.gradient(cp[:, 0], cp[:, 1])
-        inv = 1.0 / np.sqrt(1.0 + gx * gx + gy * gy)
-        na = (a[:, 2] - gx * a[:, 0] - gy * a[:, 1]) * inv       # road normal . spin axis
-        perp = np.sqrt(np.maximum(1.0 - na * na, 0.0))
-        n = r.normal
-        np.multiply(a, na[:, None], out=n)
-        n -= ebar * perp[:, None]
-        # Airborne or grazing, the envelope direction says nothing: use the road's own
-        # surface normal there (a normal along the spin axis would leave no contact frame).
-        lateral_part = np.abs(np.einsum('ij,ij->i', n, a)) / np.maximum(np.linalg.norm(n, axis=1), 1e-300)
-        bad = none | (lateral_part > 0.95) | ~np.isfinite(n).all(axis=1)
-        if bad.any():
-            surf = np.stack((-gx, -gy, np.ones_like(gx)), axis=1) * inv[:, None]
-            n[bad] = surf[bad]
-        _normalise_rows(n)
 
 
 class FlatRoad(Road):
     """z = 0 everywhere."""
 
     is_flat = True
-
-    def height(self, x, y):
-        return np.zeros(np.broadcast(np.asarray(x), np.asarray(y)).shape)
-
-    def gradient(self, x, y):
-        z = self.height(x, y)
-        return z, z.copy()
 
     def spec(self) -> str:
         return 'flat'
@@ -246,24 +165,6 @@ class CircularBumpRoad(Road):
         self.center_x = start_x + 0.5 * width
         self._zc = height - self.arc_radius          # arc centre height (<= 0)
         self._rc2 = self.arc_radius ** 2
-
-    def height(self, x, y):
-        # the arc is >= 0 exactly on the chord, so clipping at 0 gives the flat road outside
-        dx = np.asarray(x, dtype=float) - self.center_x
-        h = np.maximum(np.sqrt(np.maximum(self._rc2 - dx * dx, 0.0)) + self._zc, 0.0)
-        return h if np.shape(y) == h.shape else h + 0.0 * np.asarray(y, dtype=float)
-
-    def gradient(self, x, y):
-        dx = np.asarray(x, dtype=float) - self.center_x
-        inside = np.abs(dx) < 0.5 * self.width
-        root = np.sqrt(np.maximum(self._rc2 - dx * dx, 1e-12))
-        gx = -dx / root * inside
-        if np.shape(y) != gx.shape:
-            gx = gx + 0.0 * np.asarray(y, dtype=float)
-        return gx, np.zeros(gx.shape)
-
-    def flat_reach(self, wheel_center, radius):
-        return np.abs(wheel_center[:, 0] - self.center_x) > 0.5 * self.width + radius
 
     def spec(self) -> str:
         return f'bump:start={self.start_x!r},width={self.width!r},height={self.bump_height!r}'
@@ -336,38 +237,6 @@ class ProfileRoad(Road):
             hs.append(num(row[1], f'row {i}'))
         return cls(xs, hs, source=str(path))
 
-    def _locate(self, grid, v):
-        i = np.clip(np.searchsorted(grid, v, side='right') - 1, 0, grid.size - 2)
-        t = (v - grid[i]) / (grid[i + 1] - grid[i])
-        return i, np.clip(t, 0.0, 1.0), (v >= grid[0]) & (v <= grid[-1])
-
-    def height(self, x, y):
-        x = np.asarray(x, dtype=float)
-        if self.y is None:
-            return np.interp(x, self.x, self.h) + 0.0 * np.asarray(y, dtype=float)
-        x, y = np.broadcast_arrays(x, np.asarray(y, dtype=float))
-        i, tx, _ = self._locate(self.x, x)
-        j, ty, _ = self._locate(self.y, y)
-        h = self.h
-        return ((1 - tx) * (1 - ty) * h[i, j] + tx * (1 - ty) * h[i + 1, j]
-                + (1 - tx) * ty * h[i, j + 1] + tx * ty * h[i + 1, j + 1])
-
-    def gradient(self, x, y):
-        x = np.asarray(x, dtype=float)
-        if self.y is None:
-            i, _, inside = self._locate(self.x, x)
-            gx = np.where(inside, (self.h[i + 1] - self.h[i]) / (self.x[i + 1] - self.x[i]), 0.0)
-            return gx + 0.0 * np.asarray(y, dtype=float), np.zeros(np.broadcast(x, np.asarray(y)).shape)
-        x, y = np.broadcast_arrays(x, np.asarray(y, dtype=float))
-        i, tx, inx = self._locate(self.x, x)
-        j, ty, iny = self._locate(self.y, y)
-        h = self.h
-        dx = self.x[i + 1] - self.x[i]
-        dy = self.y[j + 1] - self.y[j]
-        gx = ((1 - ty) * (h[i + 1, j] - h[i, j]) + ty * (h[i + 1, j + 1] - h[i, j + 1])) / dx
-        gy = ((1 - tx) * (h[i, j + 1] - h[i, j]) + tx * (h[i + 1, j + 1] - h[i + 1, j])) / dy
-        return np.where(inx, gx, 0.0), np.where(iny, gy, 0.0)
-
     def spec(self) -> str:
         return f'profile:{self.source}' if self.source else 'profile:<in memory>'
 
@@ -434,3 +303,254 @@ def road_from_spec(spec) -> Road:
             raise ValueError(f'road spec {spec!r}: profile needs a path (profile:PATH)')
         return ProfileRoad.from_file(path)
     raise ValueError(f'road spec {spec!r}: unknown road type {kind!r} (flat, bump, profile)')
+
+
+# ------------------------------------------------------------------------- compiled contact
+ROAD_FLAT, ROAD_BUMP, ROAD_PROFILE_X, ROAD_PROFILE_XY = 0, 1, 2, 3
+#: the road's fields of VehicleParams / VehicleData (layout.py); tire_R0 = the wheel radii
+ROAD_PARAMS = ("road_kind", "bump_center_x", "bump_width", "bump_zc", "bump_rc2", "profile_nx",
+               "profile_ny", "ray_cos", "ray_sin", "tire_R0")
+ROAD_DATA = ("wc_world", "spin_axis_world", "contact_point", "normal", "deflection", "forward", "lateral",
+             "inclination", "ray_dir", "ray_pen", "ray_down", "ray_fwd", "tmp")
+
+
+def road_params(road):
+    """(road_kind, {bump field: value}, road_table) of ``road`` for VehicleParams: the
+    profile's table is [x, h] (h(x)) or [x, y, h row-major] (h(x, y))."""
+    empty = np.zeros(1)
+    if isinstance(road, FlatRoad):
+        return ROAD_FLAT, {}, empty
+    if isinstance(road, CircularBumpRoad):
+        return ROAD_BUMP, {"bump_center_x": road.center_x, "bump_width": road.width,
+                           "bump_zc": road._zc, "bump_rc2": road._rc2}, empty
+    if isinstance(road, ProfileRoad):
+        if road.y is None:
+            return ROAD_PROFILE_X, {"profile_nx": road.x.size, "profile_ny": 0}, \
+                np.concatenate((road.x, road.h))
+        return ROAD_PROFILE_XY, {"profile_nx": road.x.size, "profile_ny": road.y.size}, \
+            np.concatenate((road.x, road.y, road.h.ravel()))
+    raise ValueError(f"road type {type(road).__name__} has no compiled contact "
+                     "(FlatRoad, CircularBumpRoad, ProfileRoad)")
+
+
+@jit
+def _cell(grid, n, v):
+    """(i, t, inside) of v in the strictly increasing grid[:n] (ProfileRoad._locate)."""
+    lo = 0
+    hi = n
+    while lo < hi:                           # searchsorted(grid, v, 'right')
+        mid = (lo + hi) // 2
+        if v < grid[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    i = min(max(lo - 1, 0), n - 2)
+    t = (v - grid[i]) / (grid[i + 1] - grid[i])
+    return i, min(max(t, 0.0), 1.0), (v >= grid[0]) and (v <= grid[n - 1])
+
+
+@jit
+def road_height(p, table, x, y):
+    """Road height at world (x, y), m."""
+    kind = p.road_kind
+    if kind == ROAD_BUMP:
+        # the arc is >= 0 exactly on the chord: clipping at 0 gives the flat road outside
+        dx = x - p.bump_center_x
+        return max(math.sqrt(max(p.bump_rc2 - dx * dx, 0.0)) + p.bump_zc, 0.0)
+    nx = p.profile_nx
+    xs = table[:nx]
+    if kind == ROAD_PROFILE_X:
+        return interp(x, xs, table[nx:2 * nx], nx)
+    if kind == ROAD_PROFILE_XY:
+        ny = p.profile_ny
+        ys = table[nx:nx + ny]
+        hg = table[nx + ny:nx + ny + nx * ny].reshape((nx, ny))
+        i, tx, _ = _cell(xs, nx, x)
+        j, ty, _ = _cell(ys, ny, y)
+        return ((1 - tx) * (1 - ty) * hg[i, j] + tx * (1 - ty) * hg[i + 1, j]
+                + (1 - tx) * ty * hg[i, j + 1] + tx * ty * hg[i + 1, j + 1])
+    return 0.0
+
+
+@jit
+def road_gradient(p, table, x, y):
+    """(dh/dx, dh/dy) of the road at world (x, y)."""
+    kind = p.road_kind
+    if kind == ROAD_BUMP:
+        dx = x - p.bump_center_x
+        root = math.sqrt(max(p.bump_rc2 - dx * dx, 1e-12))
+        return -dx / root * (1.0 if abs(dx) < 0.5 * p.bump_width else 0.0), 0.0
+    nx = p.profile_nx
+    xs = table[:nx]
+    if kind == ROAD_PROFILE_X:
+        hs = table[nx:2 * nx]
+        i, _, inside = _cell(xs, nx, x)
+        return (hs[i + 1] - hs[i]) / (xs[i + 1] - xs[i]) if inside else 0.0, 0.0
+    if kind == ROAD_PROFILE_XY:
+        ny = p.profile_ny
+        ys = table[nx:nx + ny]
+        hg = table[nx + ny:nx + ny + nx * ny].reshape((nx, ny))
+        i, tx, inx = _cell(xs, nx, x)
+        j, ty, iny = _cell(ys, ny, y)
+        gx = ((1 - ty) * (hg[i + 1, j] - hg[i, j]) + ty * (hg[i + 1, j + 1] - hg[i, j + 1])) / (xs[i + 1] - xs[i])
+        gy = ((1 - tx) * (hg[i, j + 1] - hg[i, j]) + tx * (hg[i + 1, j + 1] - hg[i + 1, j])) / (ys[j + 1] - ys[j])
+        return gx if inx else 0.0, gy if iny else 0.0
+    return 0.0, 0.0
+
+
+@jit
+def _normalise(v, k):
+    n = math.sqrt(v[k, 0] * v[k, 0] + v[k, 1] * v[k, 1] + v[k, 2] * v[k, 2])
+    n = max(n, 1e-300)
+    for i in range(3):
+        v[k, i] /= n
+
+
+@jit
+def flat_contact(p, d, k):
+    """Closed form for z = 0 (Road.contact's flat branch), wheel k."""
+    c, a = d.wc_world, d.spin_axis_world
+    ax = a[k, 0]
+    ay = a[k, 1]
+    az = a[k, 2]
+    cg = math.sqrt(max(1.0 - az * az, 1e-12))
+    dist = c[k, 2] / cg
+    d.deflection[k] = p.tire_R0[k] - dist
+    kk = dist * az / cg
+    d.contact_point[k, 0] = c[k, 0] + kk * ax
+    d.contact_point[k, 1] = c[k, 1] + kk * ay
+    d.contact_point[k, 2] = 0.0
+    d.normal[k, 0] = 0.0
+    d.normal[k, 1] = 0.0
+    d.normal[k, 2] = 1.0
+    d.forward[k, 0] = ay / cg
+    d.forward[k, 1] = -ax / cg
+    d.forward[k, 2] = 0.0
+    d.lateral[k, 0] = ax / cg
+    d.lateral[k, 1] = ay / cg
+    d.lateral[k, 2] = 0.0
+    d.inclination[k] = math.asin(-az)
+
+
+@jit
+def sampled_penetration(p, d, table, k):
+    """Rays of wheel k (module doc): directions, penetrations; returns the deepest ray."""
+    c, a, E, pen = d.wc_world, d.spin_axis_world, d.ray_dir, d.ray_pen
+    dn, fw = d.ray_down, d.ray_fwd
+    cg = math.sqrt(max(1.0 - a[k, 2] * a[k, 2], 1e-12))
+    dn[k, 0] = a[k, 2] * a[k, 0] / cg
+    dn[k, 1] = a[k, 2] * a[k, 1] / cg
+    dn[k, 2] = (a[k, 2] * a[k, 2] - 1.0) / cg
+    fw[k, 0] = dn[k, 1] * a[k, 2] - dn[k, 2] * a[k, 1]      # d x a: forward in the wheel plane
+    fw[k, 1] = dn[k, 2] * a[k, 0] - dn[k, 0] * a[k, 2]
+    fw[k, 2] = dn[k, 0] * a[k, 1] - dn[k, 1] * a[k, 0]
+    R = p.tire_R0[k]
+    ns = p.ray_cos.size
+    dist = d.ray_pen[k]                       # holds the ray lengths until the last line
+    for j in range(ns):
+        for i in range(3):
+            E[i, k, j] = dn[k, i] * p.ray_cos[j] + fw[k, i] * p.ray_sin[j]
+        E[2, k, j] = min(E[2, k, j], -1e-6)
+        dist[j] = R
+    e0, e1, e2 = E[0, k], E[1, k], E[2, k]
+    for _ in range(2):                        # rim point, then one refinement at the hit
+        if p.road_kind == ROAD_BUMP:          # inline, so that the rays vectorise
+            for j in range(ns):
+                dx = (c[k, 0] + dist[j] * e0[j]) - p.bump_center_x
+                h = max(math.sqrt(max(p.bump_rc2 - dx * dx, 0.0)) + p.bump_zc, 0.0)
+                dist[j] = (c[k, 2] - h) * (-1.0 / e2[j])
+        else:
+            for j in range(ns):
+                h = road_height(p, table, c[k, 0] + dist[j] * e0[j], c[k, 1] + dist[j] * e1[j])
+                dist[j] = (c[k, 2] - h) * (-1.0 / e2[j])
+    best = 0
+    for j in range(ns):
+        pen[k, j] = R - dist[j]
+        if pen[k, j] > pen[k, best]:
+            best = j
+    return best
+
+
+@jit
+def sampled_contact(p, d, table, k):
+    """Rigid-disc contact of wheel k with a non-flat road (module doc)."""
+    a, E, pen, n = d.spin_axis_world, d.ray_dir, d.ray_pen, d.normal
+    ns = p.ray_cos.size
+    j = sampled_penetration(p, d, table, k)
+    jm = min(max(j, 1), ns - 2)
+    p0 = pen[k, jm - 1]
+    p1 = pen[k, jm]
+    p2 = pen[k, jm + 1]
+    dp = p0 - p2
+    curv = p0 + p2 - 2.0 * p1
+    off = min(max(0.5 * dp / min(curv, -1e-15), -0.5), 0.5) * (1.0 if curv < -1e-15 else 0.0)
+    defl = max(p1 - 0.25 * dp * off, pen[k, j])     # refined peak >= deepest ray
+    d.deflection[k] = defl
+    eb = d.tmp[0]                               # penetration-weighted mean direction
+    for i in range(3):
+        s = 0.0
+        for jj in range(ns):
+            s += E[i, k, jj] * max(pen[k, jj], 0.0)
+        eb[i] = s if defl > 0.0 else E[i, k, j]
+    nrm = max(math.sqrt(eb[0] * eb[0] + eb[1] * eb[1] + eb[2] * eb[2]), 1e-300)
+    for i in range(3):
+        eb[i] /= nrm
+        d.contact_point[k, i] = eb[i] * (p.tire_R0[k] - defl) + d.wc_world[k, i]
+    # normal: in-plane part from the envelope, spin-axis part from the road slope
+    gx, gy = road_gradient(p, table, d.contact_point[k, 0], d.contact_point[k, 1])
+    inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+    na = (a[k, 2] - gx * a[k, 0] - gy * a[k, 1]) * inv
+    perp = math.sqrt(max(1.0 - na * na, 0.0))
+    for i in range(3):
+        n[k, i] = a[k, i] * na - eb[i] * perp
+    nn = math.sqrt(n[k, 0] * n[k, 0] + n[k, 1] * n[k, 1] + n[k, 2] * n[k, 2])
+    lat = abs(n[k, 0] * a[k, 0] + n[k, 1] * a[k, 1] + n[k, 2] * a[k, 2]) / max(nn, 1e-300)
+    if defl <= 0.0 or lat > 0.95 or not (math.isfinite(n[k, 0]) and math.isfinite(n[k, 1])
+                                         and math.isfinite(n[k, 2])):
+        n[k, 0] = -gx * inv                 # airborne / grazing: the road's own normal
+        n[k, 1] = -gy * inv
+        n[k, 2] = inv
+    _normalise(n, k)
+    f, lt = d.forward, d.lateral
+    f[k, 0] = a[k, 1] * n[k, 2] - a[k, 2] * n[k, 1]
+    f[k, 1] = a[k, 2] * n[k, 0] - a[k, 0] * n[k, 2]
+    f[k, 2] = a[k, 0] * n[k, 1] - a[k, 1] * n[k, 0]
+    _normalise(f, k)
+    lt[k, 0] = n[k, 1] * f[k, 2] - n[k, 2] * f[k, 1]
+    lt[k, 1] = n[k, 2] * f[k, 0] - n[k, 0] * f[k, 2]
+    lt[k, 2] = n[k, 0] * f[k, 1] - n[k, 1] * f[k, 0]
+    s = -(a[k, 0] * n[k, 0] + a[k, 1] * n[k, 1] + a[k, 2] * n[k, 2])
+    d.inclination[k] = math.asin(min(max(s, -1.0), 1.0))
+
+
+@jit
+def road_contact(p, d, table):
+    """Contact of the four wheels (d.wc_world, d.spin_axis_world, radius p.tire_R0) with
+    the road: d.contact_point, normal, deflection, forward, lateral, inclination. A bump
+    road takes the flat closed form while no wheel is within the bump's reach."""
+    flat = p.road_kind == ROAD_FLAT
+    if p.road_kind == ROAD_BUMP:
+        flat = True
+        for k in range(4):
+            if not abs(d.wc_world[k, 0] - p.bump_center_x) > 0.5 * p.bump_width + p.tire_R0[k]:
+                flat = False
+    for k in range(4):
+        if flat:
+            flat_contact(p, d, k)
+        else:
+            sampled_contact(p, d, table, k)
+
+
+
+@jit
+def road_contact_records(P, D, table):
+    """road_contact on the first records of P and D (Road.contact)."""
+    road_contact(P[0], D[0], table)
+
+
+@jit
+def road_surface(P, table, x, y, out):
+    """out[0] = height, out[1:3] = gradient at the points (x, y) (Road.height, .gradient)."""
+    for i in range(x.size):
+        out[0, i] = road_height(P[0], table, x[i], y[i])
+        out[1, i], out[2, i] = road_gradient(P[0], table, x[i], y[i])

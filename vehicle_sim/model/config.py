@@ -235,6 +235,11 @@ SCHEMA = Section({
         'column_stiffness': Field('float', positive, doc='column torsion spring, N m/rad'),
         'column_damping': Field('float', nonneg, doc='N m s/rad'),
         'steering_wheel_lock': Field('float', positive, doc='max |steering-wheel angle|, rad'),
+        'rack_stop_stiffness': Field('float', positive, default=None,
+                                     doc='rack end stops at the lock, referred to the pinion, N m/rad '
+                                         '(default 10 x column_stiffness)'),
+        'rack_stop_damping': Field('float', nonneg, default=20.0,
+                                   doc='damping of the rack end stops while pressed, N m s/rad'),
     }),
     'powertrain': Section({
         'drive': Field('enum', choices=('fwd', 'rwd', 'awd'), doc='driven axle(s)'),

@@ -116,6 +116,8 @@ PARAMS = (
     ("column_k", (), "steering column torsion stiffness, N m/rad"),
     ("column_c", (), "steering column damping, N m s/rad"),
     ("steering_lock", (), "steering wheel lock, rad"),
+    ("rack_stop_k", (), "rack end stop stiffness at the lock, pinion-referred, N m/rad"),
+    ("rack_stop_c", (), "rack end stop damping while pressed, N m s/rad"),
     # powertrain
     ("pt_speed_weights", (4,), "wheel-speed weights of the turbine speed"),
     ("pt_split", (4,), "drive torque split per wheel"),

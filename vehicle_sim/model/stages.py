@@ -741,7 +741,17 @@ def driveline_and_brakes(p, d, x):
     lock = p.steering_lock
     if sw > lock or sw < -lock:
         sw = lock if sw > 0 else -lock
-    d.Q[p.pinion] += -(p.column_k * (x[p.x_q + p.pinion] - sw) + p.column_c * (x[iqd + p.pinion] - 0.0))
+    theta = x[p.x_q + p.pinion]
+    omega = x[iqd + p.pinion]
+    d.Q[p.pinion] += -(p.column_k * (theta - sw) + p.column_c * (omega - 0.0))
+    # rack end stops at the lock (pinion angle = lock): spring + damping while pressed, never
+    # pulling; inactive inside the lock, so ordinary driving is unchanged
+    over = abs(theta) - lock
+    if over > 0.0:
+        sgn = 1.0 if theta > 0.0 else -1.0
+        push = p.rack_stop_k * over + p.rack_stop_c * sgn * omega
+        if push > 0.0:
+            d.Q[p.pinion] -= sgn * push
 
 
 # ------------------------------------------------------------------------- 10. reduced solve

@@ -17,7 +17,7 @@ class SteeringSystem:
     """Parameters of the steering column, pinion and rack."""
 
     def __init__(self, pinion_radius, pinion_inertia, rack_mass, column_stiffness,
-                 column_damping, steering_wheel_lock):
+                 column_damping, steering_wheel_lock, rack_stop_stiffness=None, rack_stop_damping=20.0):
         vals = dict(pinion_radius=pinion_radius, pinion_inertia=pinion_inertia, rack_mass=rack_mass,
                     column_stiffness=column_stiffness, column_damping=column_damping,
                     steering_wheel_lock=steering_wheel_lock)
@@ -27,12 +27,21 @@ class SteeringSystem:
                 raise ValueError(f'steering.{k}: must be finite and > 0, got {v}')
             setattr(self, k, v)
         self.column = RotationalSpringDamper(self.column_stiffness, self.column_damping)
+        # rack end stops: the rack cannot travel past the lock; a steering-wheel step (the
+        # command is a position) would otherwise throw the pinion far beyond it (issue 17)
+        k_stop = 10.0 * self.column_stiffness if rack_stop_stiffness is None else float(rack_stop_stiffness)
+        if not (np.isfinite(k_stop) and k_stop > 0.0 and np.isfinite(rack_stop_damping)
+                and rack_stop_damping >= 0.0):
+            raise ValueError(f'steering.rack_stop_*: stiffness > 0 and damping >= 0, got {k_stop}, '
+                             f'{rack_stop_damping}')
+        self.rack_stop_stiffness, self.rack_stop_damping = k_stop, float(rack_stop_damping)
 
     @classmethod
     def from_config(cls, cfg: dict) -> 'SteeringSystem':
         s = cfg['steering']
         return cls(s['pinion_radius'], s['pinion_inertia'], s['rack_mass'], s['column_stiffness'],
-                   s['column_damping'], s['steering_wheel_lock'])
+                   s['column_damping'], s['steering_wheel_lock'], s.get('rack_stop_stiffness'),
+                   s.get('rack_stop_damping', 20.0))
 
     @property
     def pinion_equivalent_inertia(self) -> float:

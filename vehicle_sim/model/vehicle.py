@@ -277,6 +277,7 @@ class VehicleModel:
         p.brake_max = self.brakes.max_torque
         st = self.steering
         p.column_k, p.column_c, p.steering_lock = st.column.k, st.column.c, st.steering_wheel_lock
+        p.rack_stop_k, p.rack_stop_c = st.rack_stop_stiffness, st.rack_stop_damping
         pt.write_params(p)
         kind, fields, self._road_table = road_params(self.road)
         p.road_kind = kind

@@ -37,11 +37,12 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
-from std_srvs.srv import SetBool, Trigger
+from std_srvs.srv import SetBool
 
 from msg_adapters import outputs as mo
 from msg_adapters.inputs import CONVENTIONS, CommandInputs, JoyMapping
 from vehicle_sim.recording import topics as tp
+from vehicle_sim.services import CoalescedReset, service_qos
 from vehicle_sim.stepper import Stepper, WallClock
 
 NODE_NAME = 'vehicle_sim'
@@ -189,12 +190,10 @@ class VehicleSimNode(Node):
                                            raw=True, callback_group=polled)
             self._subs.append((sub, callback))
 
-        self.create_service(Trigger, '~/reset', self._on_reset)
-        self.create_service(SetBool, '~/pause', self._on_pause)
+        self._resets = CoalescedReset(self, '~/reset', self._on_reset, polled)  # stepping thread
+        self.create_service(SetBool, '~/pause', self._on_pause, qos_profile=service_qos())
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self._reset_request = threading.Event()
-        self._reset_done = threading.Event()
         self._thread = None
         self._shut = False
         self.get_logger().info(
@@ -354,20 +353,12 @@ class VehicleSimNode(Node):
         return callback
 
     # ------------------------------------------------------------------------- services
-    def _on_reset(self, request, response):
-        if self._thread is None or not self._thread.is_alive():
-            self._do_reset()
-        else:
-            self._reset_done.clear()
-            self._reset_request.set()
-            if not self._reset_done.wait(2.0):
-                response.success = False
-                response.message = 'stepping thread did not acknowledge the reset'
-                return response
-        response.success = True
-        response.message = f'reset to the initial state at sim time {self.sim_time_ns / _NS:.3f} s'
-        self.get_logger().info(response.message)
-        return response
+    def _on_reset(self):
+        """~/reset, in the stepping thread: one reset for the requests waiting (services.py)."""
+        self._do_reset()
+        message = f'reset to the initial state at sim time {self.sim_time_ns / _NS:.3f} s'
+        self.get_logger().info(message, throttle_duration_sec=1.0)
+        return message
 
     def _record_event(self, text):
         """A run-changing service call into the bag (recording.topics.EVENTS_TOPIC)."""
@@ -463,10 +454,7 @@ class VehicleSimNode(Node):
         first = None              # model.step_count before this tick's steps
         try:
             self._take_commands()
-            if self._reset_request.is_set():
-                self._do_reset()
-                self._reset_request.clear()
-                self._reset_done.set()
+            self._resets.serve()
             first = model.step_count
             if not self._paused and self._diverged is None:
                 for _ in range(n):

@@ -41,6 +41,7 @@ from std_srvs.srv import SetBool
 
 from msg_adapters import outputs as mo
 from msg_adapters.inputs import CONVENTIONS, CommandInputs, JoyMapping
+from vehicle_sim.graph_check import CommandTypeCheck
 from vehicle_sim.recording import topics as tp
 from vehicle_sim.services import CoalescedReset, service_qos
 from vehicle_sim.stepper import Stepper, WallClock
@@ -193,6 +194,7 @@ class VehicleSimNode(Node):
         self._resets = CoalescedReset(self, '~/reset', self._on_reset, polled)  # stepping thread
         self.create_service(SetBool, '~/pause', self._on_pause, qos_profile=service_qos())
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._type_check = CommandTypeCheck(self, p['input_convention'])   # graph_check.py
 
         self._thread = None
         self._shut = False
@@ -632,6 +634,7 @@ class VehicleSimNode(Node):
         cmd_level = mo.WARN if (to or new_rejects) else mo.OK
         cmd_text = ('timed out: safe state' if to else
                     f'{new_rejects} rejected in the last second' if new_rejects else 'ok')
+        cmd_level, cmd_text = self._type_check.report(cmd, cmd_level, cmd_text)
         if self._diverged:
             model_status = (mo.ERROR, f'diverged, stepping stopped: {self._diverged}')
         elif self._paused:

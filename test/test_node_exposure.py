@@ -112,3 +112,96 @@ def _wrong_types_are_reported_until_they_go(sim, other, wrong):
         other.destroy_publisher(pub)
     status = _commands_status(sim, lambda s: s.get('wrong_type_publishers') == '0')
     assert status['wrong_type_publishers'] == '0' and 'another type' not in status['_message'], status
+
+
+# -- who can reach the plant (defect 2) ------------------------------------------------------
+@pytest.mark.parametrize('env, range_after, says', [
+    ({}, 'LOCALHOST', 'discovery: LOCALHOST (vehicle_sim default: this host only'),
+    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}, 'SUBNET',
+     'discovery: SUBNET (set by ROS_AUTOMATIC_DISCOVERY_RANGE)'),
+    ({'ROS_STATIC_PEERS': '192.0.2.7'}, 'LOCALHOST', 'static peers 192.0.2.7'),
+    ({'ROS_LOCALHOST_ONLY': '1'}, None, 'LOCALHOST (set by ROS_LOCALHOST_ONLY=1'),
+    ({'ROS_DISCOVERY_SERVER': '127.0.0.1:11811'}, None, 'as configured by ROS_DISCOVERY_SERVER'),
+])
+def test_discovery_defaults_to_this_host_unless_the_user_chose(env, range_after, says):
+    """Static peers alone keep LOCALHOST: the peers named are contacted, not the subnet."""
+    from vehicle_sim.discovery import apply_discovery_default
+    line = apply_discovery_default(env)
+    assert env.get('ROS_AUTOMATIC_DISCOVERY_RANGE') == range_after
+    assert says in line and 'SROS2 security off' in line, line
+
+
+def _node_process(env, *params):
+    import subprocess
+    import sys
+    from pathlib import Path
+    fake = Path(__file__).resolve().parent / 'fake_model.py'
+    return subprocess.Popen([sys.executable, '-m', 'vehicle_sim.node', '--ros-args', '-p',
+                             f'model_factory:={fake}:node_factory', *params],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _clean_ros_environment():
+    import os
+    from vehicle_sim.live_bench import ros_environment
+    env = ros_environment()
+    for name in list(env):
+        if name.startswith(('ROS_AUTOMATIC_DISCOVERY', 'ROS_STATIC', 'ROS_LOCALHOST', 'ROS_SECURITY',
+                            'ROS_DISCOVERY_SERVER')):
+            del env[name]
+    env['ROS_DOMAIN_ID'] = os.environ['ROS_DOMAIN_ID']
+    return env
+
+
+def test_the_node_started_directly_says_it_listens_on_localhost_only():
+    """vehicle_sim_node started with no discovery settings at all (as the README's colcon
+    section does) sets LOCALHOST itself and says so in one start-up line. Only inside the
+    private network namespace (tools/hermetic): were the default broken, the node would
+    otherwise discover the LAN."""
+    import signal
+    from conftest import in_private_network_namespace
+    if not in_private_network_namespace():
+        pytest.skip('needs the private network namespace of tools/hermetic (make test)')
+    proc = _node_process(_clean_ros_environment())
+    lines = []
+    try:
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if 'discovery:' in line:
+                break
+        proc.send_signal(signal.SIGINT)      # at once: also a stop during start-up, exit 0
+        out, _ = proc.communicate(timeout=30.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    said = [line for line in lines if 'discovery:' in line]
+    assert said and ('discovery: LOCALHOST (vehicle_sim default: this host only; '
+                     'ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET opens it to the LAN), ROS_DOMAIN_ID '
+                     in said[0]) and 'SROS2 security off' in said[0], ''.join(lines)
+    assert proc.returncode == 0, ''.join(lines) + out
+
+
+@pytest.mark.parametrize('enclave_exists', [True, False])
+def test_security_requested_but_impossible_is_one_line_and_no_start(tmp_path, enclave_exists):
+    """ROS_SECURITY_ENABLE=true, Enforce: with this middleware (the PyPI wheels' Fast DDS has
+    no DDS security plugins) the participant cannot be secured, so the node refuses to start
+    -- exit 1, one line saying why -- rather than run unsecured; likewise when the enclave is
+    missing from the keystore (rcl refuses it)."""
+    keystore = tmp_path / 'keystore'
+    (keystore / 'enclaves' / ('vehicle' if enclave_exists else 'other')).mkdir(parents=True)
+    env = _clean_ros_environment() | {'ROS_SECURITY_ENABLE': 'true', 'ROS_SECURITY_STRATEGY': 'Enforce',
+                                      'ROS_SECURITY_KEYSTORE': str(keystore)}
+    proc = _node_process(env, '--enclave', '/vehicle')
+    out, _ = proc.communicate(timeout=60.0)
+    ours = [line for line in out.splitlines() if line.startswith('vehicle_sim_node:')]
+    assert proc.returncode == 1 and len(ours) == 1 and 'Traceback' not in out, out
+    assert ours[0].startswith('vehicle_sim_node: SROS2 security requested (strategy Enforce, '
+                              f'keystore {keystore}) but not possible: '), ours[0]
+    if enclave_exists:
+        assert "This Fast DDS version doesn't have the security libraries" in ours[0]
+        assert 'built without the DDS security plugins' in ours[0]

@@ -27,9 +27,10 @@ _PACKAGE_PARENT = str(Path(__file__).resolve().parent.parent)
 
 
 def ros_environment():
-    """os.environ with localhost discovery unless the user chose otherwise."""
+    """os.environ with localhost discovery unless the user chose otherwise (discovery.py)."""
+    from vehicle_sim.discovery import apply_discovery_default
     env = dict(os.environ)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    apply_discovery_default(env)
     path = env.get('PYTHONPATH', '')
     if _PACKAGE_PARENT not in path.split(os.pathsep):
         env['PYTHONPATH'] = _PACKAGE_PARENT + (os.pathsep + path if path else '')

@@ -41,6 +41,7 @@ from std_srvs.srv import SetBool
 
 from msg_adapters import outputs as mo
 from msg_adapters.inputs import CONVENTIONS, CommandInputs, JoyMapping
+from vehicle_sim import discovery
 from vehicle_sim.graph_check import CommandTypeCheck
 from vehicle_sim.recording import topics as tp
 from vehicle_sim.services import CoalescedReset, service_qos
@@ -720,17 +721,22 @@ def _quiet_second_signals():
 
 
 def main(args=None):
-    """Exit codes: 0 stopped (SIGINT/SIGTERM/shutdown), 1 bad parameter or vehicle file,
+    """Exit codes: 0 stopped (SIGINT/SIGTERM/shutdown), 1 bad parameter or vehicle file (or
+    SROS2 security requested but impossible),
     2 bad command line (rclpy arguments, --params-file), 130 interrupted during start-up."""
     import faulthandler
     import signal
     if hasattr(signal, 'SIGUSR1'):       # `kill -USR1 PID` prints every thread's stack (a hang)
         faulthandler.register(signal.SIGUSR1, all_threads=True)
+    exposure = discovery.apply_discovery_default()     # LOCALHOST unless asked (discovery.py)
     try:
         rclpy.init(args=args)
     except KeyboardInterrupt:
         return 130
     except Exception as exc:  # noqa: BLE001 -- e.g. a missing or unparsable --params-file
+        if discovery.security_failure(exc):        # SROS2 requested but impossible
+            print(f'vehicle_sim_node: {discovery.security_failure(exc)}', file=sys.stderr)
+            return 1
         print(f'vehicle_sim_node: bad command line: {type(exc).__name__}: '
               f'{str(exc).strip().splitlines()[0] if str(exc).strip() else exc!r}', file=sys.stderr)
         return 2
@@ -743,15 +749,18 @@ def main(args=None):
             rclpy.shutdown()
         return 130
     except Exception as exc:  # noqa: BLE001 -- bad parameter / config: say why, exit non-zero
-        print(f'vehicle_sim_node: {type(exc).__name__}: {exc}', file=sys.stderr)
+        print(f'vehicle_sim_node: {discovery.security_failure(exc) or f"{type(exc).__name__}: {exc}"}',
+              file=sys.stderr)
         if rclpy.ok():
             rclpy.shutdown()
         return 1
-    tune_runtime()            # before the stepping starts: gc.collect() holds the GIL
-    node.start()
-    executor = SingleThreadedExecutor()      # services and parameters only (see top)
-    executor.add_node(node)
+    executor = None
     try:
+        node.get_logger().info(exposure)
+        tune_runtime()            # before the stepping starts: gc.collect() holds the GIL
+        node.start()
+        executor = SingleThreadedExecutor()      # services and parameters only (see top)
+        executor.add_node(node)
         # Not executor.spin(): on SIGINT/SIGTERM rclpy's deferred signal handler triggers the
         # executor's guard condition *before* it shuts the context down (signal_handler.cpp),
         # so a spin() that wakes in between sees the context still ok and waits forever -- the
@@ -760,10 +769,14 @@ def main(args=None):
             executor.spin_once(timeout_sec=0.25)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:  # noqa: BLE001 -- a stop signal before the loop: the context is gone
+        if node.context.ok():
+            raise
     finally:
         _quiet_second_signals()
         node.shutdown()
-        executor.shutdown(timeout_sec=1.0)
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

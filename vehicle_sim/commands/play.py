@@ -29,6 +29,7 @@ def main(args):
 
     def log(text):
         print(text, file=sys.stderr, flush=True)
+    from vehicle_sim import discovery
     try:
         from vehicle_sim.replay.player import PlayOptions, describe, play
         options = PlayOptions(rate=args.rate, clock=args.clock, clock_hz=args.clock_hz,
@@ -40,6 +41,11 @@ def main(args):
         return 2
     except (BagError, ValueError) as err:
         log(f'vehicle-sim play: error: {one_line(err)}')
+        return 2
+    except Exception as err:  # noqa: BLE001 -- SROS2 requested but impossible: one line
+        if not discovery.security_failure(err):
+            raise
+        log(f'vehicle-sim play: error: {discovery.security_failure(err)}')
         return 2
     log(describe(stats))
     return 0

@@ -102,6 +102,8 @@ def play(path, options, log=print, context=None):
         if not classes:
             raise BagError(path, 'no topic to play')
         if own_context:
+            from vehicle_sim.discovery import apply_discovery_default
+            log(apply_discovery_default())      # LOCALHOST unless asked, before rclpy.init
             context = Context()
             rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         node = rclpy.create_node('vehicle_sim_play', context=context)

@@ -205,3 +205,48 @@ def test_security_requested_but_impossible_is_one_line_and_no_start(tmp_path, en
     if enclave_exists:
         assert "This Fast DDS version doesn't have the security libraries" in ours[0]
         assert 'built without the DDS security plugins' in ours[0]
+
+
+def _policy_rules():
+    """config/sros2/vehicle_sim_policy.xml -> {enclave: {(element, rule): {absolute names}}}."""
+    import xml.etree.ElementTree as ET
+    from pathlib import Path
+    root = ET.parse(Path(__file__).resolve().parent.parent / 'config' / 'sros2'
+                    / 'vehicle_sim_policy.xml').getroot()
+    rules = {}
+    for enclave in root.iter('enclave'):
+        grants = rules.setdefault(enclave.get('path'), {})
+        for profile in enclave.iter('profile'):
+            ns, node = profile.get('ns').rstrip('/'), profile.get('node')
+            for group in profile:
+                for rule, verdict in group.attrib.items():
+                    assert verdict == 'ALLOW'
+                    for item in group:
+                        name = item.text.strip()
+                        name = (f'{ns}/{node}/{name[1:]}' if name.startswith('~') else
+                                name if name.startswith('/') else f'{ns}/{name}')
+                        grants.setdefault((group.tag, rule), set()).add(name)
+    return rules
+
+
+def test_the_sros2_policy_lets_only_the_controller_enclave_command_the_plant():
+    """The shipped policy covers the node's whole interface (every convention's command
+    topics, every output, ~/reset, ~/pause) and grants publishing commands and calling the
+    services to exactly one other enclave, /vehicle/controller."""
+    from vehicle_sim.recording import topics as tp
+    rules = _policy_rules()
+    plant, controller = rules['/vehicle/vehicle_sim'], rules['/vehicle/controller']
+    commands = {tp.resolve(s.name) for c in tp.INPUT_CONVENTIONS for s in tp.command_topics(c)}
+    outputs = {tp.resolve(s.name) for s in tp.OUTPUT_TOPICS}
+    services = {'/vehicle/vehicle_sim/reset', '/vehicle/vehicle_sim/pause',
+                '/vehicle/vehicle_sim/set_parameters'}
+    assert plant[('topics', 'subscribe')] == commands
+    assert outputs <= plant[('topics', 'publish')] and not commands & plant[('topics', 'publish')]
+    assert services <= plant[('services', 'reply')]
+    assert commands <= controller[('topics', 'publish')] and services <= controller[('services', 'request')]
+    assert controller[('services', 'request')] <= plant[('services', 'reply')]
+    assert outputs <= controller[('topics', 'subscribe')]
+    allowed = {name for name, grants in rules.items()
+               if commands & grants.get(('topics', 'publish'), set())
+               or services & grants.get(('services', 'request'), set())}
+    assert allowed == {'/vehicle/controller'}

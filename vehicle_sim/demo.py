@@ -11,7 +11,6 @@ Discovery stays on localhost unless ROS_AUTOMATIC_DISCOVERY_RANGE is already set
 import argparse
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -98,7 +97,8 @@ def add_arguments(parser):
 
 
 def run(args):
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    from vehicle_sim.discovery import apply_discovery_default
+    apply_discovery_default()        # LOCALHOST unless asked, before rclpy.init
     import rclpy
     from msg_adapters.inputs import FLOAT_CHANNELS
     from rclpy.context import Context

@@ -116,7 +116,8 @@ def add_arguments(parser):
 
 
 def run(args):
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    from vehicle_sim.discovery import apply_discovery_default
+    apply_discovery_default()        # LOCALHOST unless asked, before rclpy.init
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor

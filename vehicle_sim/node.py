@@ -41,7 +41,10 @@ from std_srvs.srv import SetBool, Trigger
 
 from msg_adapters import outputs as mo
 from msg_adapters.inputs import CONVENTIONS, CommandInputs, JoyMapping
+from vehicle_sim import discovery
+from vehicle_sim.graph_check import CommandTypeCheck
 from vehicle_sim.recording import topics as tp
+from vehicle_sim.services import CoalescedReset, service_qos
 from vehicle_sim.stepper import LockstepClock, ScaledClock, Stepper, VirtualClock, WallClock
 
 NODE_NAME = 'vehicle_sim'
@@ -215,13 +218,13 @@ class VehicleSimNode(Node):
                                  tp.qos_profile(spec.qos), raw=True)
         self._pose_request = None             # (x, y, yaw) for the stepping thread
         self.initial_pose_rejected = 0
-        self.create_service(Trigger, '~/reset', self._on_reset)
-        self.create_service(SetBool, '~/pause', self._on_pause)
-        self.create_service(Trigger, '~/step', self._on_step)
+        self._resets = CoalescedReset(self, '~/reset', self._on_reset,      # stepping thread
+                                      PolledCallbackGroup())
+        self.create_service(SetBool, '~/pause', self._on_pause, qos_profile=service_qos())
+        self.create_service(Trigger, '~/step', self._on_step, qos_profile=service_qos())
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._type_check = CommandTypeCheck(self, p['input_convention'])   # graph_check.py
 
-        self._reset_request = threading.Event()
-        self._reset_done = threading.Event()
         self._thread = None
         self._shut = False
         self._publish_static()
@@ -450,20 +453,12 @@ class VehicleSimNode(Node):
         return response
 
     # ------------------------------------------------------------------------- services
-    def _on_reset(self, request, response):
-        if self._thread is None or not self._thread.is_alive():
-            self._do_reset()
-        else:
-            self._reset_done.clear()
-            self._reset_request.set()
-            if not self._reset_done.wait(2.0):
-                response.success = False
-                response.message = 'stepping thread did not acknowledge the reset'
-                return response
-        response.success = True
-        response.message = f'reset to the initial state at sim time {self.sim_time_ns / _NS:.3f} s'
-        self.get_logger().info(response.message)
-        return response
+    def _on_reset(self):
+        """~/reset, in the stepping thread: one reset for the requests waiting (services.py)."""
+        self._do_reset()
+        message = f'reset to the initial state at sim time {self.sim_time_ns / _NS:.3f} s'
+        self.get_logger().info(message, throttle_duration_sec=1.0)
+        return message
 
     def _on_initial_pose(self, raw):
         """geometry_msgs/PoseWithCovarianceStamped on /initialpose: the stepping thread puts the
@@ -626,10 +621,7 @@ class VehicleSimNode(Node):
         first = None              # model.step_count before this tick's steps
         try:
             self._take_commands()
-            if self._reset_request.is_set():
-                self._do_reset()
-                self._reset_request.clear()
-                self._reset_done.set()
+            self._resets.serve()
             if self._pose_request is not None:
                 self._place_at_requested_pose()
             first = model.step_count
@@ -842,6 +834,7 @@ class VehicleSimNode(Node):
         cmd_level = mo.WARN if (to or new_rejects) else mo.OK
         cmd_text = ('timed out: safe state' if to else
                     f'{new_rejects} rejected in the last second' if new_rejects else 'ok')
+        cmd_level, cmd_text = self._type_check.report(cmd, cmd_level, cmd_text)
         if self._diverged:
             model_status = (mo.ERROR, f'diverged, stepping stopped: {self._diverged}')
         elif self._paused:
@@ -927,17 +920,22 @@ def _quiet_second_signals():
 
 
 def main(args=None):
-    """Exit codes: 0 stopped (SIGINT/SIGTERM/shutdown), 1 bad parameter or vehicle file,
+    """Exit codes: 0 stopped (SIGINT/SIGTERM/shutdown), 1 bad parameter or vehicle file (or
+    SROS2 security requested but impossible),
     2 bad command line (rclpy arguments, --params-file), 130 interrupted during start-up."""
     import faulthandler
     import signal
     if hasattr(signal, 'SIGUSR1'):       # `kill -USR1 PID` prints every thread's stack (a hang)
         faulthandler.register(signal.SIGUSR1, all_threads=True)
+    exposure = discovery.apply_discovery_default()     # LOCALHOST unless asked (discovery.py)
     try:
         rclpy.init(args=args)
     except KeyboardInterrupt:
         return 130
     except Exception as exc:  # noqa: BLE001 -- e.g. a missing or unparsable --params-file
+        if discovery.security_failure(exc):        # SROS2 requested but impossible
+            print(f'vehicle_sim_node: {discovery.security_failure(exc)}', file=sys.stderr)
+            return 1
         print(f'vehicle_sim_node: bad command line: {type(exc).__name__}: '
               f'{str(exc).strip().splitlines()[0] if str(exc).strip() else exc!r}', file=sys.stderr)
         return 2
@@ -950,15 +948,18 @@ def main(args=None):
             rclpy.shutdown()
         return 130
     except Exception as exc:  # noqa: BLE001 -- bad parameter / config: say why, exit non-zero
-        print(f'vehicle_sim_node: {type(exc).__name__}: {exc}', file=sys.stderr)
+        print(f'vehicle_sim_node: {discovery.security_failure(exc) or f"{type(exc).__name__}: {exc}"}',
+              file=sys.stderr)
         if rclpy.ok():
             rclpy.shutdown()
         return 1
-    tune_runtime()            # before the stepping starts: gc.collect() holds the GIL
-    node.start()
-    executor = SingleThreadedExecutor()      # services and parameters only (see top)
-    executor.add_node(node)
+    executor = None
     try:
+        node.get_logger().info(exposure)
+        tune_runtime()            # before the stepping starts: gc.collect() holds the GIL
+        node.start()
+        executor = SingleThreadedExecutor()      # services and parameters only (see top)
+        executor.add_node(node)
         # Not executor.spin(): on SIGINT/SIGTERM rclpy's deferred signal handler triggers the
         # executor's guard condition *before* it shuts the context down (signal_handler.cpp),
         # so a spin() that wakes in between sees the context still ok and waits forever -- the
@@ -967,10 +968,14 @@ def main(args=None):
             executor.spin_once(timeout_sec=0.25)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:  # noqa: BLE001 -- a stop signal before the loop: the context is gone
+        if node.context.ok():
+            raise
     finally:
         _quiet_second_signals()
         node.shutdown()
-        executor.shutdown(timeout_sec=1.0)
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

@@ -17,6 +17,7 @@
             <topic>cmd/throttle</topic>
             <topic>cmd/brake</topic>
             <topic>cmd/joy</topic>
+            <topic>/initialpose</topic>
           </topics>
           <topics publish="ALLOW">
             <topic>odom</topic>
@@ -35,6 +36,7 @@
           <services reply="ALLOW">
             <service>~reset</service>
             <service>~pause</service>
+            <service>~step</service>
             <service>~describe_parameters</service>
             <service>~get_parameter_types</service>
             <service>~get_parameters</service>
@@ -54,6 +56,7 @@
             <topic>cmd/throttle</topic>
             <topic>cmd/brake</topic>
             <topic>cmd/joy</topic>
+            <topic>/initialpose</topic>
             <topic>/rosout</topic>
             <topic>/parameter_events</topic>
           </topics>
@@ -73,6 +76,7 @@
           <services request="ALLOW">
             <service>vehicle_sim/reset</service>
             <service>vehicle_sim/pause</service>
+            <service>vehicle_sim/step</service>
             <service>vehicle_sim/describe_parameters</service>
             <service>vehicle_sim/get_parameter_types</service>
             <service>vehicle_sim/get_parameters</service>

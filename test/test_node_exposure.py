@@ -231,15 +231,16 @@ def _policy_rules():
 
 def test_the_sros2_policy_lets_only_the_controller_enclave_command_the_plant():
     """The shipped policy covers the node's whole interface (every convention's command
-    topics, every output, ~/reset, ~/pause) and grants publishing commands and calling the
+    topics and /initialpose, every output, ~/reset, ~/pause, ~/step) and grants publishing commands and calling the
     services to exactly one other enclave, /vehicle/controller."""
     from vehicle_sim.recording import topics as tp
     rules = _policy_rules()
     plant, controller = rules['/vehicle/vehicle_sim'], rules['/vehicle/controller']
     commands = {tp.resolve(s.name) for c in tp.INPUT_CONVENTIONS for s in tp.command_topics(c)}
-    outputs = {tp.resolve(s.name) for s in tp.OUTPUT_TOPICS}
+    commands.add(tp.INITIAL_POSE_TOPIC.name)          # placing the car is a command too
+    outputs = {tp.resolve(s.name) for s in tp.OUTPUT_TOPICS + tp.GRAPH_TOPICS}
     services = {'/vehicle/vehicle_sim/reset', '/vehicle/vehicle_sim/pause',
-                '/vehicle/vehicle_sim/set_parameters'}
+                '/vehicle/vehicle_sim/step', '/vehicle/vehicle_sim/set_parameters'}
     assert plant[('topics', 'subscribe')] == commands
     assert outputs <= plant[('topics', 'publish')] and not commands & plant[('topics', 'publish')]
     assert services <= plant[('services', 'reply')]

@@ -14,10 +14,57 @@ from __future__ import annotations
 from functools import lru_cache
 
 
+# Interface packages of a Jazzy install that rosbags' Jazzy typestore does not know; their
+# definitions come from the same .msg files the venv's packages are built from (interfaces/).
+EXTRA_PACKAGES = ('ackermann_msgs', 'autoware_control_msgs')
+
+
+def _msg_dirs(pkg):
+    """Candidate msg/ directories of an interface package: the source tree's interfaces/,
+    this prefix's share/ (make setup, plain pip), the ament index (a colcon/apt install)."""
+    import os
+    import sys
+    from pathlib import Path
+    yield Path(__file__).resolve().parent.parent / 'interfaces' / pkg / 'msg'
+    yield Path(sys.prefix) / 'share' / pkg / 'msg'
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        if prefix:
+            yield Path(prefix) / 'share' / pkg / 'msg'
+
+
+@lru_cache(maxsize=1)
+def extra_types():
+    """{type name: definition} of EXTRA_PACKAGES, parsed from their .msg files (first
+    directory found per package; a package found nowhere is left out)."""
+    from rosbags.typesys import get_types_from_msg
+    types = {}
+    for pkg in EXTRA_PACKAGES:
+        for d in _msg_dirs(pkg):
+            files = sorted(d.glob('*.msg')) if d.is_dir() else []
+            for f in files:
+                types.update(get_types_from_msg(f.read_text(encoding='utf-8'), f'{pkg}/msg/{f.stem}'))
+            if files:
+                break
+    return types
+
+
+def register_extra_types(store):
+    """Add extra_types() a typestore lacks; returns the store."""
+    missing = {k: v for k, v in extra_types().items() if k not in store.fielddefs}
+    if missing:
+        store.register(missing)
+    return store
+
+
+def jazzy_typestore():
+    """A new rosbags ROS 2 Jazzy typestore that also knows EXTRA_PACKAGES."""
+    from rosbags.typesys import Stores, get_typestore
+    return register_extra_types(get_typestore(Stores.ROS2_JAZZY))
+
+
 @lru_cache(maxsize=1)
 def typestore():
-    from rosbags.typesys import Stores, get_typestore
-    return get_typestore(Stores.ROS2_JAZZY)
+    return jazzy_typestore()
 
 
 def deserialize_lenient(raw: bytes, type_name: str, store=None):

@@ -11,6 +11,20 @@ Conventions (`input_convention` parameter; topics in vehicle_sim.recording.topic
   steering.steering_wheel_lock), as CARLA and Chrono do.
 - 'joy': sensor_msgs/Joy on cmd/joy; axis indices, ranges and an optional deadman button
   by parameters (JoyMapping).
+Motion conventions (targets, not pedals; msg_adapters.motion turns them into steering-wheel
+angle and pedals every step from the measured motion, see `applied(measured=...)`):
+- 'twist' / 'twist_stamped': geometry_msgs Twist / TwistStamped on cmd_vel (nav2): linear.x
+  target speed m/s, angular.z target yaw rate rad/s (+ = left).
+- 'ackermann': ackermann_msgs/AckermannDriveStamped on cmd/ackermann (F1TENTH): drive.speed
+  m/s, drive.steering_angle road-wheel rad (+ = left), steering_angle_velocity rad/s and
+  acceleration m/s^2 as limits where > 0 (0 = as fast as possible, as the message defines);
+  jerk is not used.
+- 'autoware': autoware_control_msgs/Control on control_cmd: longitudinal.velocity m/s,
+  longitudinal.acceleration m/s^2 (feed-forward, when is_defined_acceleration),
+  lateral.steering_tire_angle rad, steering_tire_rotation_rate rad/s (a limit where > 0 and
+  is_defined_steering_tire_rotation_rate).
+  No reverse gear: a negative target speed means stop. A road-wheel angle beyond the lock
+  (steering_wheel_lock / steering_ratio) and a speed above MAX_SPEED are out of range.
 
 Validation, per message (every case counted in `counts[channel][reason]`):
 - non-numeric / wrong layout ('wrong_type'), NaN ('nan'), +-inf ('inf'): REJECTED -- the
@@ -26,11 +40,17 @@ Only accepted (incl. clamped) messages refresh a channel's receive time (`last_t
 import math
 from dataclasses import dataclass
 
+from .motion import MotionController, MotionTarget
+
 FLOAT_CHANNELS = ('steering', 'throttle', 'brake')     # one scalar topic each
-CHANNELS = FLOAT_CHANNELS + ('joy',)
+MOTION_CHANNELS = {'twist': 'twist', 'twist_stamped': 'twist', 'ackermann': 'ackermann',
+                   'autoware': 'control'}              # convention -> its one channel
+CHANNELS = FLOAT_CHANNELS + ('joy', 'twist', 'ackermann', 'control')
 REJECT_REASONS = ('wrong_type', 'nan', 'inf', 'out_of_range', 'rate', 'deserialize')
 INFO_REASONS = ('clamped', 'deadman')
-CONVENTIONS = ('float64', 'float32', 'float64_normalized', 'float32_normalized', 'joy')
+MOTION_CONVENTIONS = tuple(MOTION_CHANNELS)
+CONVENTIONS = ('float64', 'float32', 'float64_normalized', 'float32_normalized', 'joy') + MOTION_CONVENTIONS
+MAX_SPEED = 100.0            # m/s, largest target speed accepted (clamped or rejected above)
 OUT_OF_RANGE_POLICIES = ('clamp', 'reject')
 
 
@@ -77,13 +97,16 @@ class CommandInputs:
     steering_lock: steering-wheel angle magnitude limit, rad (the vehicle's
       steering.steering_wheel_lock); angles are clamped to +-lock and normalized steering
       maps to it.
-    Handlers `on_steering/on_throttle/on_brake/on_joy(msg, now)` return True if the message
-    was applied; `now` is the receive time in s (any monotonic clock; the live node uses
-    time.monotonic(), replay the bag time).
+    Handlers `on_steering/on_throttle/on_brake/on_joy/on_twist/on_ackermann/on_control(msg,
+    now)` return True if the message was applied; `now` is the receive time in s (any
+    monotonic clock; the live node uses time.monotonic(), replay the bag time).
+    Motion conventions (MOTION_CONVENTIONS) also need `geometry` (motion.VehicleGeometry),
+    `step` (the model step, s: the controller advances by it per `applied(measured=...)` call)
+    and optionally `gains` (motion.SpeedGains).
     """
 
     def __init__(self, convention='float64', steering_lock=8.0, out_of_range='clamp',
-                 joy=None, max_rate=1000.0, safe_brake=1.0):
+                 joy=None, max_rate=1000.0, safe_brake=1.0, geometry=None, step=None, gains=None):
         if convention not in CONVENTIONS:
             raise ValueError(f'input_convention {convention!r}: expected one of {CONVENTIONS}')
         if out_of_range not in OUT_OF_RANGE_POLICIES:
@@ -91,6 +114,16 @@ class CommandInputs:
         if not (math.isfinite(steering_lock) and steering_lock > 0.0):
             raise ValueError(f'steering_lock must be > 0, got {steering_lock}')
         self.convention = convention
+        self.motion = None                 # MotionController for the motion conventions
+        self.target = None                 # MotionTarget: the newest accepted motion command
+        if convention in MOTION_CHANNELS:
+            if geometry is None:
+                raise ValueError(f'input_convention {convention!r} needs the vehicle geometry')
+            if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0.0):
+                raise ValueError(f'input_convention {convention!r} needs the model step > 0, got {step!r}')
+            self.motion = MotionController(geometry, gains)
+            self.step = float(step)
+            steering_lock = geometry.steering_wheel_lock
         self.normalized = convention.endswith('normalized')
         self.steering_lock = float(steering_lock)
         self.out_of_range = out_of_range
@@ -115,7 +148,8 @@ class CommandInputs:
     def handler(self, key):
         """Handler for a command topic key ('cmd_steering', ... 'cmd_joy', see recording.topics)."""
         return {'cmd_steering': self.on_steering, 'cmd_throttle': self.on_throttle,
-                'cmd_brake': self.on_brake, 'cmd_joy': self.on_joy}[key]
+                'cmd_brake': self.on_brake, 'cmd_joy': self.on_joy, 'cmd_twist': self.on_twist,
+                'cmd_ackermann': self.on_ackermann, 'cmd_control': self.on_control}[key]
 
     def on_steering(self, msg, now):
         lo, hi = (-1.0, 1.0) if self.normalized else (-self.steering_lock, self.steering_lock)
@@ -194,9 +228,58 @@ class CommandInputs:
         self._accept(ch, now)
         return True
 
+    def on_twist(self, msg, now):
+        """geometry_msgs Twist, or TwistStamped (its .twist), for 'twist' / 'twist_stamped'."""
+        twist = getattr(msg, 'twist', None) if self.convention == 'twist_stamped' else msg
+        values = self._fields('twist', msg, now, lambda: (twist.linear.x, twist.angular.z))
+        if values is None:
+            return False
+        speed = self._limit('twist', values[0], -math.inf, MAX_SPEED)
+        if speed is None:
+            return False
+        self.target = MotionTarget(speed=speed, yaw_rate=values[1])
+        self._accept('twist', now)
+        return True
+
+    def on_ackermann(self, msg, now):
+        """ackermann_msgs/AckermannDriveStamped (its .drive)."""
+        def read():
+            d = msg.drive
+            return d.speed, d.steering_angle, d.steering_angle_velocity, d.acceleration
+        values = self._fields('ackermann', msg, now, read)
+        if values is None:
+            return False
+        return self._steer_target('ackermann', now, *values[:3], accel_limit=values[3])
+
+    def on_control(self, msg, now):
+        """autoware_control_msgs/Control."""
+        def read():
+            lat, lon = msg.lateral, msg.longitudinal
+            rate = lat.steering_tire_rotation_rate if lat.is_defined_steering_tire_rotation_rate else 0.0
+            accel = lon.acceleration if lon.is_defined_acceleration else 0.0
+            return lon.velocity, lat.steering_tire_angle, rate, accel
+        values = self._fields('control', msg, now, read)
+        if values is None:
+            return False
+        return self._steer_target('control', now, *values[:3], accel_ff=values[3])
+
+    def _steer_target(self, ch, now, speed, steer, steer_rate, accel_limit=0.0, accel_ff=0.0):
+        """Range checks of a road-wheel-angle command, then it becomes the target."""
+        lock = self.motion.geometry.max_steer
+        checked = [self._limit(ch, speed, -math.inf, MAX_SPEED), self._limit(ch, steer, -lock, lock),
+                   self._limit(ch, steer_rate, 0.0, math.inf), self._limit(ch, accel_limit, 0.0, math.inf)]
+        if None in checked:
+            return False
+        self.target = MotionTarget(speed=checked[0], steer=checked[1], steer_rate=checked[2],
+                                   accel_limit=checked[3], accel_ff=accel_ff)
+        self._accept(ch, now)
+        return True
+
     # -- state ------------------------------------------------------------------------------
     def command_channels(self):
         """Channels this convention listens on."""
+        if self.convention in MOTION_CHANNELS:
+            return (MOTION_CHANNELS[self.convention],)
         return ('joy',) if self.convention == 'joy' else FLOAT_CHANNELS
 
     def newest_time(self):
@@ -217,19 +300,32 @@ class CommandInputs:
         newest = self.newest_time()
         return newest is None or now - newest > timeout
 
-    def applied(self, now, timeout, timeout_throttle=0.0, timeout_brake=None):
+    def applied(self, now, timeout, timeout_throttle=0.0, timeout_brake=None, measured=None):
         """(steering_wheel_angle, throttle, brake, timed_out) to apply at `now`.
         On timeout: steering held, throttle `timeout_throttle` (0), brake `timeout_brake`
-        (default safe_brake)."""
+        (default safe_brake).
+        Motion conventions: `measured` (the model's outputs before the step: velocity[0] the
+        forward speed m/s, angular_velocity[2] the yaw rate rad/s, base_link axes) runs the
+        controller for one step of `step` s and applies its result; without it the last
+        result is returned and nothing advances (e.g. for diagnostics). On timeout the
+        controller's integrators and speed reference are cleared."""
         if self.timed_out(now, timeout):
+            if self.motion is not None:
+                self.motion.reset_speed()
             brake = self.safe_brake if timeout_brake is None else timeout_brake
             return self.steering, timeout_throttle, brake, True
+        if self.motion is not None and measured is not None and self.target is not None:
+            self.steering, self.throttle, self.brake = self.motion.step(
+                self.target, measured.velocity[0], measured.angular_velocity[2], self.step)
         return self.steering, self.throttle, self.brake, False
 
     def reset(self):
         """Forget held commands (back to zero) and receive times; counts are kept."""
         self.steering = self.throttle = self.brake = 0.0
         self.last_time = {c: None for c in CHANNELS}
+        self.target = None
+        if self.motion is not None:
+            self.motion.reset()
 
     def count(self, channel, reason):
         """Count a rejection found outside the handlers (e.g. 'deserialize' in the node)."""
@@ -263,6 +359,36 @@ class CommandInputs:
         bucket[0] -= 1.0
         return True
 
+    def _fields(self, channel, msg, now, read):
+        """Rate check, then `read()` (a tuple of the message's numeric fields) as floats;
+        None (counted) if the rate is exceeded or a field is missing, non-numeric, NaN or inf."""
+        self.received[channel] += 1
+        if not self._rate_ok(channel, now):
+            return None
+        try:
+            values = [_number(v) for v in read()]
+        except (AttributeError, TypeError):
+            values = [None]
+        if None in values:
+            self._count(channel, 'wrong_type')
+            return None
+        for v in values:
+            if not math.isfinite(v):
+                self._count(channel, 'nan' if math.isnan(v) else 'inf')
+                return None
+        return values
+
+    def _limit(self, channel, v, lo, hi):
+        """v within [lo, hi]; else clamped (counted 'clamped') or None (counted
+        'out_of_range') by the out_of_range policy."""
+        if lo <= v <= hi:
+            return v
+        if self.out_of_range == 'reject':
+            self._count(channel, 'out_of_range')
+            return None
+        self._count(channel, 'clamped')
+        return lo if v < lo else hi
+
     def _scalar(self, channel, msg, now, lo, hi):
         self.received[channel] += 1
         if not self._rate_ok(channel, now):
@@ -277,13 +403,9 @@ class CommandInputs:
         if math.isinf(v):
             self._count(channel, 'inf')
             return None
-        if v < lo or v > hi:
-            if self.out_of_range == 'reject':
-                self._count(channel, 'out_of_range')
-                return None
-            self._count(channel, 'clamped')
-            v = lo if v < lo else hi
-        self._accept(channel, now)
+        v = self._limit(channel, v, lo, hi)
+        if v is not None:
+            self._accept(channel, now)
         return v
 
 

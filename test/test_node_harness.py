@@ -63,7 +63,7 @@ class Harness:
 
     def connected(self, timeout=5.0):
         """Wait until every command publisher matched the node and odom arrives."""
-        floats = self.node.inputs.convention != 'joy'
+        floats = 'steering' in self.node.inputs.command_channels()
         return wait_for(lambda: (not floats or all(p.get_subscription_count() > 0
                                                    for p in self.pub.values()))
                         and 'odom' in self.last, timeout)
@@ -105,16 +105,19 @@ class Harness:
         self._spin.join(2.0)
 
 
-def assert_replays_byte_for_byte(bag, out):
+def assert_replays_byte_for_byte(bag, out, inputs='auto'):
     """`vehicle-sim replay` of a node bag recorded with the fake model: PASS, and every output
-    payload identical to the recorded one (more than 50 compared per topic)."""
+    payload identical to the recorded one (more than 50 compared per topic). inputs: the
+    replay's --inputs (auto/applied: the recorded applied inputs; commands: the recorded
+    command messages through the adapters)."""
     import json
     from pathlib import Path
     from vehicle_sim.cli import main as cli_main
     fake = Path(__file__).resolve().parent / 'fake_model.py'
     rc = cli_main(['replay', str(bag), '--out', str(out), '--model-factory', f'{fake}:node_factory',
-                   '--plots', 'none'])
+                   '--plots', 'none', '--inputs', inputs])
     entry = json.loads((Path(out) / 'report.json').read_text())['bags'][0]
     assert rc == 0 and entry['status'] == 'pass', entry.get('failed_signals') or entry.get('error')
+    assert entry['input_source'] == ('commands' if inputs == 'commands' else 'applied_inputs')
     for topic, (same, compared) in entry['identical_payloads'].items():
         assert compared > 50 and same == compared, topic

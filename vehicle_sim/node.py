@@ -43,6 +43,7 @@ from msg_adapters import outputs as mo
 from msg_adapters.inputs import CONVENTIONS, CommandInputs, JoyMapping
 from vehicle_sim.recording import topics as tp
 from vehicle_sim.stepper import Stepper, WallClock
+from vehicle_sim.vehicle_geometry import motion_options
 
 NODE_NAME = 'vehicle_sim'
 DEFAULT_NAMESPACE = '/vehicle'
@@ -122,7 +123,8 @@ class VehicleSimNode(Node):
                            steering_range=tuple(p['joy_steering_range']),
                            throttle_range=tuple(p['joy_throttle_range']),
                            brake_range=tuple(p['joy_brake_range']),
-                           deadband=float(p['joy_deadband']), deadman_button=p['joy_deadman_button']))
+                           deadband=float(p['joy_deadband']), deadman_button=p['joy_deadman_button']),
+            **motion_options(p['input_convention'], p['vehicle'], self.step_size))
         self.frames = {'odom_frame': p['odom_frame'], 'base_frame': p['base_frame'],
                        'imu_frame': p['imu_frame']}
         self.messages = mo.OutputMessages(
@@ -587,8 +589,8 @@ class VehicleSimNode(Node):
         model = self.model
         now = self._now()
         p = self._params
-        sw, thr, brk, timed_out = self.inputs.applied(now, p['command_timeout'], 0.0,
-                                                      p['timeout_brake'])
+        sw, thr, brk, timed_out = self.inputs.applied(now, p['command_timeout'], 0.0, p['timeout_brake'],
+                                                      measured=model.outputs)
         if timed_out != self._timed_out:
             self._timed_out = timed_out
             if timed_out:

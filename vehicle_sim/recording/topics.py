@@ -102,13 +102,29 @@ _FLOAT_COMMANDS = (('cmd_steering', 'cmd/steering', 'steering-wheel angle, rad, 
                    ('cmd_throttle', 'cmd/throttle', 'accelerator pedal 0..1'),
                    ('cmd_brake', 'cmd/brake', 'brake pedal 0..1'))
 
-INPUT_CONVENTIONS = ('float64', 'float32', 'float64_normalized', 'float32_normalized', 'joy')
+# Motion conventions (msg_adapters.motion: targets -> pedals by the built-in controller): one topic each
+MOTION_COMMANDS = {
+    'twist': ('cmd_twist', 'cmd_vel', 'geometry_msgs/msg/Twist',
+              'nav2: linear.x target speed m/s, angular.z target yaw rate rad/s (+ = left)'),
+    'twist_stamped': ('cmd_twist', 'cmd_vel', 'geometry_msgs/msg/TwistStamped',
+                      'nav2 (stamped): twist.linear.x speed m/s, twist.angular.z yaw rate rad/s'),
+    'ackermann': ('cmd_ackermann', 'cmd/ackermann', 'ackermann_msgs/msg/AckermannDriveStamped',
+                  'F1TENTH: drive.speed m/s, drive.steering_angle road-wheel rad, its velocity, '
+                  'acceleration limit'),
+    'autoware': ('cmd_control', 'control_cmd', 'autoware_control_msgs/msg/Control',
+                 'Autoware: longitudinal velocity + acceleration, lateral steering_tire_angle + rate'),
+}
+
+INPUT_CONVENTIONS = ('float64', 'float32', 'float64_normalized', 'float32_normalized', 'joy') + tuple(MOTION_COMMANDS)
 
 
 def command_topics(convention='float64'):
     """Command topics (direction 'in') for an input convention (see INPUT_CONVENTIONS)."""
     if convention not in INPUT_CONVENTIONS:
         raise ValueError(f'unknown input_convention {convention!r}; expected one of {INPUT_CONVENTIONS}')
+    if convention in MOTION_COMMANDS:
+        key, name, type_name, text = MOTION_COMMANDS[convention]
+        return (TopicSpec(key, name, type_name, 'in', QOS_COMMAND, text),)
     if convention == 'joy':
         return (TopicSpec('cmd_joy', 'cmd/joy', 'sensor_msgs/msg/Joy', 'in', QOS_COMMAND,
                           'gamepad: steering/throttle/brake axes (mapping by parameters)'),)

@@ -57,8 +57,8 @@ def repair_hint(path):
 def _typestore():
     global _TYPESTORE
     if _TYPESTORE is None:
-        from rosbags.typesys import Stores, get_typestore
-        _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+        from msg_adapters.cdr import jazzy_typestore     # + ackermann_msgs, autoware_control_msgs
+        _TYPESTORE = jazzy_typestore()
     return _TYPESTORE
 
 
@@ -66,7 +66,7 @@ def message_definition(type_name):
     """(ros2msg definition text, RIHS01 hash) for a ROS 2 type name like 'nav_msgs/msg/Odometry'."""
     store = _typestore()
     if type_name not in store.types:
-        raise ValueError(f'unknown message type {type_name!r} (not in the ROS2_JAZZY typestore)')
+        raise ValueError(f'unknown message type {type_name!r} (not in the ROS2_JAZZY typestore nor interfaces/)')
     msgdef, _ = store.generate_msgdef(type_name, ros_version=2)
     return msgdef, store.hash_rihs01(type_name)
 

@@ -10,6 +10,9 @@ step k are the newest sample logged at or before t_k.
   before t_k is fed, in log-time order, through msg_adapters.inputs.CommandInputs (the same
   validation/clamping/normalisation the live node applies), then its held values are used.
   No command timeout is applied (the recording is taken as the command history).
+  Motion conventions (twist, ackermann, autoware: a speed controller with feedback) cannot be
+  precomputed: step k's inputs are made when step k is about to run, from the model's outputs
+  then (after any reset or placement before step k), as the node does.
 After step k the outputs due at step count k+1 are stamped and logged at t0 + (k+1)*h; the
 initial state is published at t0 before the first step (as the node and `vehicle-sim run` do).
 Resets (the node's ~/reset, recorded as an 'reset' event at t_k): before step k the model
@@ -21,6 +24,7 @@ Memory follows the work, not the time span: the per-step inputs are made block b
 two messages costs the same memory as a short one (and `--duration` stops early).
 """
 from dataclasses import dataclass
+from itertools import chain
 
 import numpy as np
 
@@ -91,27 +95,45 @@ def reset_steps(reset_ns, t0_ns, h_ns, n_steps):
     return frozenset(k for k in first if k < n_steps)
 
 
-def command_input_blocks(command_inputs, events, blocks, t0_ns, resets=frozenset()):
+def command_input_blocks(command_inputs, events, blocks, t0_ns, resets=frozenset(), measured=None):
     """Feed command messages through a CommandInputs and sample it at every step start.
 
     events: list of (log_ns, handler_key, message) in any order (sorted here, stable:
     same-time messages keep their given order); blocks: step_blocks(); resets: step indices
     (reset_steps()) before which the held commands return to zero. Yields StepInputs per
     block; the messages are fed as the blocks are taken (command_inputs.counts grow).
+    measured: for a motion convention, a function returning the model's outputs now; the
+    blocks are then iterators of (steering, throttle, brake), each made when it is taken
+    (run_lockstep takes step k's just before stepping), with
+    command_inputs.applied(measured=measured()) -- the node's per-step call.
     """
     events = sorted(events, key=lambda e: e[0])
-    i, n_events = 0, len(events)
+    state = {'i': 0}
     handlers = {}
+
+    def feed(k, t_k):
+        i = state['i']
+        while i < len(events) and events[i][0] <= t_k:
+            log_ns, key, msg = events[i]
+            handler = handlers.get(key) or handlers.setdefault(key, command_inputs.handler(key))
+            handler(msg, (log_ns - t0_ns) / NS)
+            i += 1
+        state['i'] = i
+        if k in resets:
+            command_inputs.reset()
+
+    def closed_loop(k0, starts):
+        for j, t_k in enumerate(starts.tolist()):
+            feed(k0 + j, t_k)
+            yield command_inputs.applied((t_k - t0_ns) / NS, 0.0, measured=measured())[:3]
+
     for k0, starts in blocks:
+        if measured is not None:
+            yield closed_loop(k0, starts)
+            continue
         out = np.empty((len(starts), 3))
         for j, t_k in enumerate(starts.tolist()):
-            while i < n_events and events[i][0] <= t_k:
-                log_ns, key, msg = events[i]
-                handler = handlers.get(key) or handlers.setdefault(key, command_inputs.handler(key))
-                handler(msg, (log_ns - t0_ns) / NS)
-                i += 1
-            if k0 + j in resets:
-                command_inputs.reset()
+            feed(k0 + j, t_k)
             out[j, 0] = command_inputs.steering
             out[j, 1] = command_inputs.throttle
             out[j, 2] = command_inputs.brake
@@ -143,8 +165,9 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
                  progress=None, resets=frozenset(), placements=None):
     """Step ``model`` through ``inputs``; hand serialized outputs to ``sink``.
 
-    inputs: StepInputs, or an iterable of StepInputs blocks (applied_input_blocks,
-    command_input_blocks) taken one at a time; schedule: [(ScheduledTopic, handle)]; messages: msg_adapters.outputs.OutputMessages;
+    inputs: StepInputs, or an iterable of blocks (applied_input_blocks, command_input_blocks)
+    taken one at a time: StepInputs, or iterators of (steering, throttle, brake) whose next
+    item is taken just before its step (after that step's reset/placement: closed loop); schedule: [(ScheduledTopic, handle)]; messages: msg_adapters.outputs.OutputMessages;
     sink(handle, t_ns, cdr_bytes); applied_handle: handle for applied_inputs (the inputs each
     step used, from the model outputs' applied_* fields, logged at the step's start time, as
     the node records them) or None; resets: step indices before which model and messages
@@ -167,32 +190,38 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
         if spec.initial:
             sink(handle, t0_ns, serialize(fill(spec.key, out, t0_ns)))
     k = 0
-    for block in blocks:
-        for sw, th, br in zip(block.steering.tolist(), block.throttle.tolist(), block.brake.tolist()):
-            if k in resets:
-                model.reset()
-                messages.reset()
-            if k in placements:
-                reset_model(model, *placements[k])
-                messages.reset()
-            set_inputs(sw, th, br)
-            try:
-                step()
-            except Exception as err:  # ModelDiverged, or anything numerical from the model
-                raise ModelDivergedDuringReplay(f'model failed at simulation time '
-                                                f'{(k + 1) * h_ns / NS:.4f} s: {one_line(err)}') from None
-            if applied_handle is not None:   # what the step used (after the model's clamping)
-                used = (float(out.applied_steering_wheel_angle), float(out.applied_throttle),
-                        float(out.applied_brake))
-                if used != last_used:        # unstamped message: same values, same bytes
-                    last_used, applied_bytes = used, serialize(fill_applied(out))
-                sink(applied_handle, t0_ns + k * h_ns, applied_bytes)
-            k += 1
-            t_ns = t0_ns + k * h_ns
-            for period, phase, key, handle in plan:
-                if (k - phase) % period == 0:
-                    sink(handle, t_ns, serialize(fill(key, out, t_ns)))
-            if progress is not None and ((k - 1) & 1023) == 0:
-                progress.update(k - 1)
+    steps = chain.from_iterable(
+        zip(b.steering.tolist(), b.throttle.tolist(), b.brake.tolist()) if isinstance(b, StepInputs)
+        else b for b in blocks)
+    while True:
+        if k in resets:
+            model.reset()
+            messages.reset()
+        if k in placements:
+            reset_model(model, *placements[k])
+            messages.reset()
+        try:
+            sw, th, br = next(steps)     # a closed-loop block makes it now, from the state after resets
+        except StopIteration:
+            break
+        set_inputs(sw, th, br)
+        try:
+            step()
+        except Exception as err:  # ModelDiverged, or anything numerical from the model
+            raise ModelDivergedDuringReplay(f'model failed at simulation time '
+                                            f'{(k + 1) * h_ns / NS:.4f} s: {one_line(err)}') from None
+        if applied_handle is not None:   # what the step used (after the model's clamping)
+            used = (float(out.applied_steering_wheel_angle), float(out.applied_throttle),
+                    float(out.applied_brake))
+            if used != last_used:        # unstamped message: same values, same bytes
+                last_used, applied_bytes = used, serialize(fill_applied(out))
+            sink(applied_handle, t0_ns + k * h_ns, applied_bytes)
+        k += 1
+        t_ns = t0_ns + k * h_ns
+        for period, phase, key, handle in plan:
+            if (k - phase) % period == 0:
+                sink(handle, t_ns, serialize(fill(key, out, t_ns)))
+        if progress is not None and ((k - 1) & 1023) == 0:
+            progress.update(k - 1)
     if progress is not None:
         progress.update(k)

@@ -153,9 +153,18 @@ def _parse_convention(channel, value):
 def _resolve_commands(job, bag, node_convention=None):
     """[(handler key, topic)], CommandInputs convention name, description per channel."""
     from vehicle_sim.recording.topics import resolve
+    from vehicle_sim.recording.topics import MOTION_COMMANDS, command_topics
     ns = job.namespace
     conventions = {ch: _parse_convention(ch, v) for ch, v in job.conventions.items()}
     node_convention = str(node_convention or '')   # the node's input_convention, if known
+    if node_convention in MOTION_COMMANDS:          # one topic, its own message type
+        spec, = command_topics(node_convention)
+        topic = job.maps.get(spec.key[len('cmd_'):]) or resolve(spec.name, ns)
+        if topic not in bag.topics:
+            raise BagError(bag.path, f'{node_convention} command topic {topic} is not in the bag; '
+                                     f'topics: {", ".join(sorted(bag.topics)) or "(none)"}')
+        _check_command_type(bag, topic, (spec.type_name,))
+        return [(spec.key, topic, spec.key[len('cmd_'):])], node_convention
     if node_convention == 'joy' and not (set(job.maps) & set(CHANNELS)):
         conventions.setdefault('joy', 'joy')
     elif node_convention.endswith('normalized'):
@@ -324,7 +333,7 @@ def _replay(job, entry):
     if job.duration is not None:
         plan.n_steps = min(plan.n_steps, max(1, int(round(float(job.duration) * NS / plan.h_ns))))
     model, lock = _build_model(job, plan, entry)
-    step_inputs, describe_inputs = _step_inputs(job, plan, lock, entry)
+    step_inputs, describe_inputs = _step_inputs(job, plan, lock, entry, model)
     entry['t0_ns'] = plan.t0
     entry['steps'] = int(plan.n_steps)
     entry['sim_duration_s'] = plan.n_steps * plan.h_ns / NS
@@ -420,10 +429,12 @@ def _build_model(job, plan, entry):
                                   f'{describe_exception(err)}') from None
 
 
-def _step_inputs(job, plan, steering_lock, entry):
+def _step_inputs(job, plan, steering_lock, entry, model):
     """(per-step input blocks, a function that fills entry['commands'] once they are used)
-    from the applied inputs or through the command adapters."""
-    from msg_adapters.inputs import CommandInputs
+    from the applied inputs or through the command adapters (a motion convention's controller
+    reads the model's outputs before every step, as in the node)."""
+    from msg_adapters.inputs import MOTION_CONVENTIONS, CommandInputs
+    from vehicle_sim.vehicle_geometry import motion_options
     blocks = step_blocks(plan.t0, plan.h_ns, plan.n_steps)
     if plan.use_applied:
         applied = plan.data[plan.applied_topic]
@@ -438,26 +449,30 @@ def _step_inputs(job, plan, steering_lock, entry):
         from msg_adapters.inputs import JoyMapping
         options['joy'] = JoyMapping(**options['joy'])
     try:
+        options.update(motion_options(plan.convention, plan.vehicle, plan.step))
         cmd = CommandInputs(plan.convention, steering_lock=steering_lock, **options)
-    except (TypeError, ValueError) as err:
+    except (TypeError, ValueError, KeyError) as err:
         raise BagError(job.input, f'command adapter settings: {one_line(err)}') from None
     events, described = [], {}
     for key, topic, ch in plan.command_plan:
         d = plan.data.get(topic)
         if d is not None:
             events.extend((int(t), key, m) for t, m in zip(d.log_ns.tolist(), d.messages))
-    step_inputs = command_input_blocks(cmd, events, blocks, plan.t0, resets=plan.resets())
+    step_inputs = command_input_blocks(
+        cmd, events, blocks, plan.t0, resets=plan.resets(),
+        measured=(lambda: model.outputs) if plan.convention in MOTION_CONVENTIONS else None)
 
     def describe():          # rejections counted over the messages the replay fed
         for key, topic, ch in plan.command_plan:
             d = plan.data.get(topic)
-            label = ('joy' if ch == 'joy' else 'pedal' if ch != 'steering' else
+            label = (plan.convention if plan.convention in MOTION_CONVENTIONS else
+                     'joy' if ch == 'joy' else 'pedal' if ch != 'steering' else
                      'normalized' if plan.convention.endswith('normalized') else 'angle')
             rejected = sum(n for r, n in cmd.counts[ch].items() if r not in ('clamped', 'deadman'))
             described[ch] = {'topic': topic, 'type': plan.data[topic].msgtype if d else None,
                              'convention': label, 'samples': 0 if d is None else len(d),
                              'rejected': int(rejected)}
-        if plan.convention != 'joy':
+        if plan.convention != 'joy' and plan.convention not in MOTION_CONVENTIONS:
             for ch in CHANNELS:
                 described.setdefault(ch, None)   # not in the bag: held at 0
         entry['commands'] = described

@@ -106,7 +106,8 @@ class Bag:
         self._files = info.get('relative_file_paths') or []
         self._is_ros2 = kind == 'rosbag2'
         self._resolved = resolved
-        self._jazzy = get_typestore(Stores.ROS2_JAZZY)
+        from msg_adapters.cdr import register_extra_types     # + ackermann, autoware control
+        self._jazzy = register_extra_types(get_typestore(Stores.ROS2_JAZZY))
         _refuse_incomplete(self.path, resolved, self.storage)
         try:
             self._reader = AnyReader([resolved], default_typestore=self._jazzy)

@@ -254,3 +254,41 @@ def test_ackermann_and_autoware_commands_reach_their_speed_and_turn_left(car, co
     t, v, r = log.T
     assert np.all(np.abs(v[t >= 3.5] - 6.0) < 0.2)
     assert np.all(r[t >= 3.5] > 0.0)                      # + steer angle = left
+
+
+def test_replay_lockstep_feeds_the_controller_the_state_after_a_placement_as_the_node_does():
+    """run_lockstep + command_input_blocks(measured=...) against the node's order per step:
+    commands fed, /initialpose placement (model only; a reset also clears the commands),
+    then applied(measured=outputs before the step). A placement at rest at step 300 with the
+    car moving: the controller must see the placed car (the twist steering uses the speed),
+    so the inputs of every step are the node's."""
+    from fake_model import FakeModel
+    from msg_adapters.outputs import OutputMessages
+    from vehicle_sim.recording.topics import reset_model
+    from vehicle_sim.replay.lockstep import command_input_blocks, run_lockstep, step_blocks
+
+    class Logged(FakeModel):
+        def set_inputs(self, *inputs):
+            self.used.append(inputs)
+            super().set_inputs(*inputs)
+
+    h_ns, n, place = 2_000_000, 600, {300: ((5.0, 1.0, 0.5), 0.0)}
+    events = [(0, 'cmd_twist', twist(5.0, 0.1)), (700_000_000, 'cmd_twist', twist(3.0, -0.2))]
+    node = Logged(step=STEP)
+    node.used, cmd = [], adapter('twist')
+    for k in range(n):                    # the node: take commands, place, step with feedback
+        for t, _, msg in events:
+            if t == k * h_ns:
+                cmd.on_twist(msg, t / 1e9)
+        if k in place:
+            reset_model(node, *place[k])
+        node.set_inputs(*cmd.applied(k * STEP, 0.0, measured=node.outputs)[:3])
+        node.step()
+    replay = Logged(step=STEP)
+    replay.used = []
+    blocks = command_input_blocks(adapter('twist'), events, step_blocks(0, h_ns, n, block=128), 0,
+                                  measured=lambda: replay.outputs)
+    run_lockstep(replay, blocks, [], OutputMessages(), lambda *a: None, 0, h_ns, placements=place)
+    assert abs(node.used[300][0]) > 1.5 * abs(node.used[299][0])   # at rest: steers more
+    assert replay.used == node.used
+    assert (replay.x, replay.y, replay.v) == (node.x, node.y, node.v)

@@ -75,3 +75,18 @@ def test_a_twist_run_replays_byte_for_byte_from_its_applied_inputs_and_from_its_
         h.close()
     assert_replays_byte_for_byte(bag, tmp_path / 'applied')
     assert_replays_byte_for_byte(bag, tmp_path / 'commands', inputs='commands')
+
+
+@pytest.mark.parametrize('convention', ['ackermann', 'autoware'])
+def test_ackermann_and_autoware_commands_are_recorded_and_replay_through_the_controller(tmp_path, convention):
+    """Their types are not in rosbags' Jazzy store: the bag carries the definitions from
+    interfaces/, and the replay decodes the recorded commands and reproduces every output."""
+    bag = tmp_path / 'rec'
+    h = Harness({'input_convention': convention, 'record': str(bag), 'command_timeout': 0.0},
+                model_factory=fake_factory)
+    try:
+        assert h.connected()
+        _drive(h, convention, 0.8, 4.0, 0.05)
+    finally:
+        h.close()
+    assert_replays_byte_for_byte(bag, tmp_path / 'commands', inputs='commands')

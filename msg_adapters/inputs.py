@@ -21,8 +21,9 @@ angle and pedals every step from the measured motion, see `applied(measured=...)
   jerk is not used.
 - 'autoware': autoware_control_msgs/Control on control_cmd: longitudinal.velocity m/s,
   longitudinal.acceleration m/s^2 (feed-forward, when is_defined_acceleration),
-  lateral.steering_tire_angle rad, steering_tire_rotation_rate rad/s (a limit where > 0 and
-  is_defined_steering_tire_rotation_rate).
+  lateral.steering_tire_angle rad. steering_tire_rotation_rate is checked (NaN/inf reject the
+  message) but not used: it is the signed rate the controller expects, not a limit (a
+  near-zero rate in a steady turn would freeze the steering).
   No reverse gear: a negative target speed means stop. A road-wheel angle beyond the lock
   (steering_wheel_lock / steering_ratio) and a speed above MAX_SPEED are out of range.
 
@@ -255,13 +256,12 @@ class CommandInputs:
         """autoware_control_msgs/Control."""
         def read():
             lat, lon = msg.lateral, msg.longitudinal
-            rate = lat.steering_tire_rotation_rate if lat.is_defined_steering_tire_rotation_rate else 0.0
             accel = lon.acceleration if lon.is_defined_acceleration else 0.0
-            return lon.velocity, lat.steering_tire_angle, rate, accel
+            return lon.velocity, lat.steering_tire_angle, lat.steering_tire_rotation_rate, accel
         values = self._fields('control', msg, now, read)
         if values is None:
             return False
-        return self._steer_target('control', now, *values[:3], accel_ff=values[3])
+        return self._steer_target('control', now, values[0], values[1], 0.0, accel_ff=values[3])
 
     def _steer_target(self, ch, now, speed, steer, steer_rate, accel_limit=0.0, accel_ff=0.0):
         """Range checks of a road-wheel-angle command, then it becomes the target."""

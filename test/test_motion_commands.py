@@ -171,6 +171,23 @@ def test_the_ackermann_steering_angle_velocity_limits_the_steer_rate():
     assert sw == pytest.approx(0.05 * 16.0, rel=1e-9)
 
 
+def test_the_autoware_rotation_rate_is_not_a_limit_the_angle_applies_at_once():
+    cmd = adapter('autoware')
+    send(cmd, message('autoware', speed=5.0, steer=0.2, steer_rate=0.001))
+    assert cmd.applied(0.0, 0.0, measured=measured(5.0))[0] == pytest.approx(0.2 * 16.0, rel=1e-12)
+
+
+def test_the_autoware_acceleration_is_a_feed_forward_only_when_defined():
+    cmd = adapter('autoware')
+    send(cmd, message('autoware', speed=5.0, accel=1.5))       # at the target: demand = a_ff
+    _, th, br, _ = cmd.applied(0.0, 0.0, measured=measured(5.0))
+    assert (th, br) == (pytest.approx(1.5 / cmd.motion.gains.drive_accel), 0.0)
+    msg = message('autoware', speed=5.0, accel=1.5)
+    msg.longitudinal.is_defined_acceleration = False
+    send(cmd, msg)
+    assert cmd.applied(0.0, 0.0, measured=measured(5.0))[1] == 0.0
+
+
 def test_the_ackermann_acceleration_ramps_the_speed_reference():
     cmd = adapter('ackermann')
     send(cmd, message('ackermann', speed=10.0, accel=2.0))

@@ -2,6 +2,7 @@
 msg_adapters.inputs / msg_adapters.motion. Messages are duck-typed (SimpleNamespace); the
 closed-loop checks run the real VehicleModel offline."""
 import math
+from pathlib import Path
 from types import SimpleNamespace as NS
 
 import numpy as np
@@ -309,3 +310,43 @@ def test_replay_lockstep_feeds_the_controller_the_state_after_a_placement_as_the
     assert abs(node.used[300][0]) > 1.5 * abs(node.used[299][0])   # at rest: steers more
     assert replay.used == node.used
     assert (replay.x, replay.y, replay.v) == (node.x, node.y, node.v)
+
+
+def test_an_f1tenth_bag_replays_with_map_ackermann_through_the_speed_controller(tmp_path):
+    """A foreign bag (no vehicle_sim metadata): AckermannDriveStamped on /drive, 20 Hz for 2 s.
+    `--map ackermann=/drive` selects the convention; the bag is written with the definitions
+    from interfaces/ (rosbags' Jazzy store lacks them) and read back; the replayed car
+    speeds up towards 3 m/s and steers left."""
+    import json
+    from msg_adapters.cdr import typestore
+    from vehicle_sim.cli import main as cli_main
+    from vehicle_sim.recording import BagWriter
+    from vehicle_sim.recording.topics import QOS_RECORDED
+    from vehicle_sim.vehicle_geometry import vehicle_geometry
+    store = typestore()
+    T = store.types
+    name = 'ackermann_msgs/msg/AckermannDriveStamped'
+    writer = BagWriter(tmp_path / 'f1tenth')
+    handle = writer.add_topic('/drive', name, QOS_RECORDED)
+    for i in range(40):
+        t = i * 50_000_000
+        msg = T[name](header=T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](sec=0, nanosec=t),
+                                                       frame_id='base_link'),
+                      drive=T['ackermann_msgs/msg/AckermannDrive'](
+                          steering_angle=0.1, steering_angle_velocity=0.0, speed=3.0,
+                          acceleration=0.0, jerk=0.0))
+        writer.write(handle, t, bytes(store.serialize_cdr(msg, name)))
+    writer.close()
+    fake = f'{Path(__file__).resolve().parent / "replay_fake_model.py"}:make_model'
+    rc = cli_main(['replay', str(tmp_path / 'f1tenth'), '--map', 'ackermann=/drive', '--out',
+                   str(tmp_path / 'out'), '--model-factory', fake, '--plots', 'none'])
+    entry = json.loads((tmp_path / 'out' / 'report.json').read_text())['bags'][0]
+    assert rc == 0 and entry['status'] == 'no_reference', entry['error']
+    assert entry['commands']['ackermann'] == {'topic': '/drive', 'type': name, 'convention': 'ackermann',
+                                              'samples': 40, 'rejected': 0}
+    from vehicle_sim.replay.reader import open_bag
+    with open_bag(entry['output']) as bag:
+        applied = bag.read(['/vehicle/applied_inputs'])['/vehicle/applied_inputs'].messages
+    last = list(applied[-1].data)
+    assert last[0] == pytest.approx(0.1 * vehicle_geometry('sedan_macpherson').steering_ratio)
+    assert 0.0 < last[1] <= 1.0 and last[2] == 0.0                      # driving, no brake

@@ -8,7 +8,7 @@ import math
 import sys
 from pathlib import Path
 
-CHANNEL_NAMES = ('steering', 'throttle', 'brake', 'joy')
+CHANNEL_NAMES = ('steering', 'throttle', 'brake', 'joy', 'twist', 'ackermann', 'control')
 
 
 def add_arguments(parser):
@@ -39,8 +39,9 @@ def add_arguments(parser):
                         help='road spec as for the node\'s road parameter, e.g. flat or a '
                              'JSON/YAML mapping (default: bag metadata, else flat)')
     parser.add_argument('--map', action='append', default=[], metavar='NAME=TOPIC',
-                        help='read command NAME (steering, throttle, brake, joy) from TOPIC; '
-                             'repeatable, e.g. --map steering=/ecu/steer_cmd')
+                        help='read command NAME (steering, throttle, brake, joy; or a motion '
+                             'command: twist, ackermann, control (Autoware)) from TOPIC; '
+                             'repeatable, e.g. --map steering=/ecu/steer_cmd, --map ackermann=/drive')
     parser.add_argument('--convention', action='append', default=[], metavar='NAME=CONV',
                         help='input convention of a command: steering=angle|normalized '
                              '(normalized -1..1 maps to +-steering_wheel_lock), or joy')

@@ -157,6 +157,12 @@ def _resolve_commands(job, bag, node_convention=None):
     ns = job.namespace
     conventions = {ch: _parse_convention(ch, v) for ch, v in job.conventions.items()}
     node_convention = str(node_convention or '')   # the node's input_convention, if known
+    mapped = [ch for ch in ('twist', 'ackermann', 'control') if ch in job.maps]
+    if mapped and node_convention not in MOTION_COMMANDS:   # e.g. --map ackermann=/drive
+        topic = job.maps[mapped[0]]
+        stamped = bag.topics.get(topic) == 'geometry_msgs/msg/TwistStamped'
+        node_convention = {'twist': 'twist_stamped' if stamped else 'twist', 'ackermann': 'ackermann',
+                           'control': 'autoware'}[mapped[0]]
     if node_convention in MOTION_COMMANDS:          # one topic, its own message type
         spec, = command_topics(node_convention)
         topic = job.maps.get(spec.key[len('cmd_'):]) or resolve(spec.name, ns)

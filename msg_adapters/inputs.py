@@ -46,7 +46,7 @@ from .motion import MotionController, MotionTarget
 FLOAT_CHANNELS = ('steering', 'throttle', 'brake')     # one scalar topic each
 MOTION_CHANNELS = {'twist': 'twist', 'twist_stamped': 'twist', 'ackermann': 'ackermann',
                    'autoware': 'control'}              # convention -> its one channel
-CHANNELS = FLOAT_CHANNELS + ('joy', 'twist', 'ackermann', 'control')
+CHANNELS = FLOAT_CHANNELS + ('joy',) + tuple(dict.fromkeys(MOTION_CHANNELS.values()))
 REJECT_REASONS = ('wrong_type', 'nan', 'inf', 'out_of_range', 'rate', 'deserialize')
 INFO_REASONS = ('clamped', 'deadman')
 MOTION_CONVENTIONS = tuple(MOTION_CHANNELS)

@@ -152,17 +152,17 @@ def _parse_convention(channel, value):
 # -- input resolution ------------------------------------------------------------------------
 def _resolve_commands(job, bag, node_convention=None):
     """[(handler key, topic)], CommandInputs convention name, description per channel."""
-    from vehicle_sim.recording.topics import resolve
-    from vehicle_sim.recording.topics import MOTION_COMMANDS, command_topics
+    from msg_adapters.inputs import MOTION_CHANNELS
+    from vehicle_sim.recording.topics import MOTION_COMMANDS, command_topics, resolve
     ns = job.namespace
     conventions = {ch: _parse_convention(ch, v) for ch, v in job.conventions.items()}
     node_convention = str(node_convention or '')   # the node's input_convention, if known
-    mapped = [ch for ch in ('twist', 'ackermann', 'control') if ch in job.maps]
+    mapped = [ch for ch in dict.fromkeys(MOTION_CHANNELS.values()) if ch in job.maps]
     if mapped and node_convention not in MOTION_COMMANDS:   # e.g. --map ackermann=/drive
-        topic = job.maps[mapped[0]]
-        stamped = bag.topics.get(topic) == 'geometry_msgs/msg/TwistStamped'
-        node_convention = {'twist': 'twist_stamped' if stamped else 'twist', 'ackermann': 'ackermann',
-                           'control': 'autoware'}[mapped[0]]
+        msgtype = bag.topics.get(job.maps[mapped[0]])      # twist: Twist or TwistStamped
+        candidates = [c for c, ch in MOTION_CHANNELS.items() if ch == mapped[0]]
+        node_convention = next((c for c in candidates if command_topics(c)[0].type_name == msgtype),
+                               candidates[0])
     if node_convention in MOTION_COMMANDS:          # one topic, its own message type
         spec, = command_topics(node_convention)
         topic = job.maps.get(spec.key[len('cmd_'):]) or resolve(spec.name, ns)

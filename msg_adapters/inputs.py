@@ -307,10 +307,10 @@ class CommandInputs:
         Motion conventions: `measured` (the model's outputs before the step: velocity[0] the
         forward speed m/s, angular_velocity[2] the yaw rate rad/s, base_link axes) runs the
         controller for one step of `step` s and applies its result; without it the last
-        result is returned and nothing advances (e.g. for diagnostics). On timeout the
-        controller's integrators and speed reference are cleared."""
+        result is returned and nothing changes (e.g. for diagnostics). On timeout a step clears
+        the controller's integrators and speed reference."""
         if self.timed_out(now, timeout):
-            if self.motion is not None:
+            if self.motion is not None and measured is not None:   # a step, not a look
                 self.motion.reset_speed()
             brake = self.safe_brake if timeout_brake is None else timeout_brake
             return self.steering, timeout_throttle, brake, True

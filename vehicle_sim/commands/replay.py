@@ -8,7 +8,7 @@ import math
 import sys
 from pathlib import Path
 
-CHANNEL_NAMES = ('steering', 'throttle', 'brake', 'joy', 'twist', 'ackermann', 'control')
+from msg_adapters.inputs import CHANNELS as CHANNEL_NAMES   # steering .. joy, twist, ackermann, control
 
 
 def add_arguments(parser):

@@ -46,6 +46,7 @@ from vehicle_sim.graph_check import CommandTypeCheck
 from vehicle_sim.recording import topics as tp
 from vehicle_sim.services import CoalescedReset, service_qos
 from vehicle_sim.stepper import LockstepClock, ScaledClock, Stepper, VirtualClock, WallClock
+from vehicle_sim.vehicle_geometry import motion_options
 
 NODE_NAME = 'vehicle_sim'
 DEFAULT_NAMESPACE = '/vehicle'
@@ -125,7 +126,8 @@ class VehicleSimNode(Node):
                            steering_range=tuple(p['joy_steering_range']),
                            throttle_range=tuple(p['joy_throttle_range']),
                            brake_range=tuple(p['joy_brake_range']),
-                           deadband=float(p['joy_deadband']), deadman_button=p['joy_deadman_button']))
+                           deadband=float(p['joy_deadband']), deadman_button=p['joy_deadman_button']),
+            **motion_options(p['input_convention'], p['vehicle'], self.step_size))
         self.frames = {'odom_frame': p['odom_frame'], 'base_frame': p['base_frame'],
                        'imu_frame': p['imu_frame']}
         self.messages = mo.OutputMessages(
@@ -675,8 +677,8 @@ class VehicleSimNode(Node):
         model = self.model
         now = self._now()
         p = self._params
-        sw, thr, brk, timed_out = self.inputs.applied(now, p['command_timeout'], 0.0,
-                                                      p['timeout_brake'])
+        sw, thr, brk, timed_out = self.inputs.applied(now, p['command_timeout'], 0.0, p['timeout_brake'],
+                                                      measured=model.outputs)
         if timed_out != self._timed_out:
             self._timed_out = timed_out
             if timed_out:

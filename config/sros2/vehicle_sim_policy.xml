@@ -17,6 +17,9 @@
             <topic>cmd/throttle</topic>
             <topic>cmd/brake</topic>
             <topic>cmd/joy</topic>
+            <topic>cmd_vel</topic>
+            <topic>cmd/ackermann</topic>
+            <topic>control_cmd</topic>
             <topic>/initialpose</topic>
           </topics>
           <topics publish="ALLOW">
@@ -56,6 +59,9 @@
             <topic>cmd/throttle</topic>
             <topic>cmd/brake</topic>
             <topic>cmd/joy</topic>
+            <topic>cmd_vel</topic>
+            <topic>cmd/ackermann</topic>
+            <topic>control_cmd</topic>
             <topic>/initialpose</topic>
             <topic>/rosout</topic>
             <topic>/parameter_events</topic>

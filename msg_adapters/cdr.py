@@ -11,6 +11,7 @@ padding and the exact size. The node still publishes the rclpy message itself.
 
 from __future__ import annotations
 
+import struct
 from functools import lru_cache
 
 
@@ -47,3 +48,12 @@ def string_message(text: str) -> bytes:
     """std_msgs/String as canonical CDR (bag-only event records)."""
     store = typestore()
     return bytes(store.serialize_cdr(store.types['std_msgs/msg/String'](data=text), 'std_msgs/msg/String'))
+
+
+_FLOAT64 = struct.Struct('<4sd')
+_CDR_LE = b'\x00\x01\x00\x00'       # encapsulation header: CDR, little endian
+
+
+def float64_message(value) -> bytes:
+    """std_msgs/Float64 as canonical CDR (the header and one aligned double)."""
+    return _FLOAT64.pack(_CDR_LE, float(value))

@@ -36,6 +36,7 @@ Topics and layouts:
   diagnostics_message()).
 """
 import math
+from operator import attrgetter
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -76,13 +77,81 @@ def _diag(n, variance):
     return cov.ravel()
 
 
+# Numeric layout of each output message: what OutputMessages.values() returns for a key, in
+# order, and where fill() puts it: (attribute path of a sub-message, its float fields) or
+# (attribute path of a float64 sequence, its fixed length). One source for the rclpy message
+# and for the in-place CDR templates of msg_adapters.encode.
+LAYOUTS = {
+    'odom': (('pose.pose.position', 'xyz'), ('pose.pose.orientation', 'xyzw'),
+             ('twist.twist.linear', 'xyz'), ('twist.twist.angular', 'xyz')),
+    'imu': (('orientation', 'xyzw'), ('linear_acceleration', 'xyz'), ('angular_velocity', 'xyz')),
+    'wheel_states': (('position', 12), ('velocity', 12), ('effort', 12)),
+    'tire_states': (('position', len(TIRE_STATE_NAMES)),),
+    'applied_inputs': (('data', 3),),
+    'clock': (),
+}
+# attribute path of each message's builtin_interfaces/Time (None: unstamped)
+STAMPS = {'odom': 'header.stamp', 'imu': 'header.stamp', 'wheel_states': 'header.stamp',
+          'tire_states': 'header.stamp', 'applied_inputs': None, 'clock': 'clock'}
+
+
+def _getter(path):
+    """Getter of a dotted attribute path; a numeric part indexes a sequence ('transforms.0')."""
+    if not path:
+        return lambda m: m
+    if not any(part.isdigit() for part in path.split('.')):
+        return attrgetter(path)
+    parts = [int(p) if p.isdigit() else p for p in path.split('.')]
+
+    def get(m):
+        for part in parts:
+            m = m[part] if isinstance(part, int) else getattr(m, part)
+        return m
+    return get
+
+
+def stamp_getter(key, stamps=None):
+    """Getter of the Time field of output key ``key`` (None: unstamped)."""
+    path = (stamps or STAMPS)[key]
+    return _getter(path) if path else None
+
+
+def compile_layout(layout):
+    """assign(msg, values): put a flat float sequence into a message laid out as ``layout``."""
+    steps, i = [], 0
+    for path, fields in layout:
+        if isinstance(fields, int):
+            parent, _, attr = path.rpartition('.')
+            steps.append((_getter(parent), attr, i, i + fields, True))
+            i += fields
+        else:
+            steps.append((_getter(path), fields, i, i + len(fields), False))
+            i += len(fields)
+
+    def assign(msg, values):
+        values = values.tolist() if hasattr(values, 'tolist') else list(values)
+        for get, attrs, a, b, is_seq in steps:
+            obj = get(msg)
+            if is_seq:
+                setattr(obj, attrs, values[a:b])
+            else:
+                for name, v in zip(attrs, values[a:b]):
+                    setattr(obj, name, v)
+        return msg
+    assign.size = i
+    return assign
+
+
 class OutputMessages:
     """Preallocated output messages filled from a ModelOutputs.
 
     fill_<key>(out, t_ns) refills and returns the message for topic key <key> (see
     vehicle_sim.recording.topics): odom, imu, wheel_states, tire_states, applied_inputs,
-    clock. `fill(key, out, t_ns)` dispatches by key.
+    clock. `fill(key, out, t_ns)` dispatches by key. `values(key, out, t_ns)` is the numeric
+    content alone (float64 vector in LAYOUTS order; what fill() writes into the message).
     """
+
+    layouts, stamps = LAYOUTS, STAMPS
 
     def __init__(self, odom_frame=ODOM_FRAME, base_frame=BASE_FRAME, imu_frame=IMU_FRAME,
                  pose_variance=1e-9, twist_variance=1e-9, imu_variance=1e-9):
@@ -101,9 +170,9 @@ class OutputMessages:
         self.wheel_states = JointState()
         self.wheel_states.header.frame_id = base_frame
         self.wheel_states.name = list(WHEEL_STATE_NAMES)
-        self._ws_pos = np.zeros(12)
-        self._ws_vel = np.zeros(12)
-        self._ws_eff = np.full(12, math.nan)
+        self._ws = np.zeros(36)       # position, velocity, effort (LAYOUTS order)
+        self._ws_pos, self._ws_vel, self._ws_eff = self._ws[0:12], self._ws[12:24], self._ws[24:36]
+        self._ws_eff[:] = math.nan
         self._ws_prev = None          # (t_ns, steer+suspension positions) for backward differences
 
         self.tire_states = JointState()
@@ -116,45 +185,47 @@ class OutputMessages:
         self.applied_inputs.data = [0.0, 0.0, 0.0]
 
         self.clock = Clock()
-        self._fill = {'odom': self.fill_odom, 'imu': self.fill_imu,
-                      'wheel_states': self.fill_wheel_states, 'tire_states': self.fill_tire_states,
-                      'applied_inputs': self.fill_applied_inputs, 'clock': self.fill_clock}
+        self._odom = np.zeros(13)
+        self._imu = np.zeros(10)
+        self._none = np.zeros(0)
+        self._values = {'odom': self.values_odom, 'imu': self.values_imu,
+                        'wheel_states': self.values_wheel_states,
+                        'tire_states': self.values_tire_states,
+                        'applied_inputs': self.values_applied_inputs,
+                        'clock': lambda out, t_ns=None: self._none}
+        self._assign = {key: compile_layout(layout) for key, layout in LAYOUTS.items()}
+        self._stamp = {key: stamp_getter(key) for key in STAMPS}
+
+    def message(self, key):
+        """The preallocated message of output key ``key``."""
+        return getattr(self, key)
+
+    def values(self, key, out, t_ns):
+        return self._values[key](out, t_ns)
 
     def fill(self, key, out, t_ns):
-        return self._fill[key](out, t_ns)
+        msg = getattr(self, key)
+        stamp = self._stamp[key]
+        if stamp is not None:
+            set_stamp(stamp(msg), t_ns)
+        return self._assign[key](msg, self._values[key](out, t_ns))
 
     def reset(self):
         """Forget the previous sample used for backward differences (after a model reset)."""
         self._ws_prev = None
 
-    def fill_odom(self, out, t_ns):
-        m = self.odom
-        set_stamp(m.header.stamp, t_ns)
-        p, q = m.pose.pose.position, m.pose.pose.orientation
-        pos, quat = out.position, out.orientation
-        p.x, p.y, p.z = float(pos[0]), float(pos[1]), float(pos[2])
-        q.x, q.y, q.z, q.w = float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])
-        lin, ang = m.twist.twist.linear, m.twist.twist.angular
-        v, w = out.velocity, out.angular_velocity
-        lin.x, lin.y, lin.z = float(v[0]), float(v[1]), float(v[2])
-        ang.x, ang.y, ang.z = float(w[0]), float(w[1]), float(w[2])
-        return m
+    def values_odom(self, out, t_ns=None):
+        v = self._odom
+        v[0:3], v[3:7] = out.position, out.orientation
+        v[7:10], v[10:13] = out.velocity, out.angular_velocity
+        return v
 
-    def fill_imu(self, out, t_ns):
-        m = self.imu
-        set_stamp(m.header.stamp, t_ns)
-        quat, f, w = out.orientation, out.imu_specific_force, out.imu_angular_velocity
-        o = m.orientation
-        o.x, o.y, o.z, o.w = float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])
-        a = m.linear_acceleration
-        a.x, a.y, a.z = float(f[0]), float(f[1]), float(f[2])
-        g = m.angular_velocity
-        g.x, g.y, g.z = float(w[0]), float(w[1]), float(w[2])
-        return m
+    def values_imu(self, out, t_ns=None):
+        v = self._imu
+        v[0:4], v[4:7], v[7:10] = out.orientation, out.imu_specific_force, out.imu_angular_velocity
+        return v
 
-    def fill_wheel_states(self, out, t_ns):
-        m = self.wheel_states
-        set_stamp(m.header.stamp, t_ns)
+    def values_wheel_states(self, out, t_ns):
         pos, vel = self._ws_pos, self._ws_vel
         pos[0:4] = out.wheel_spin_angle
         pos[4:8] = out.steer_angle
@@ -171,32 +242,39 @@ class OutputMessages:
         prev[1][:] = pos[4:12]
         self._ws_eff[0:4] = out.wheel_drive_torque
         self._ws_eff[0:4] += out.wheel_brake_torque
-        m.position = pos.tolist()
-        m.velocity = vel.tolist()
-        m.effort = self._ws_eff.tolist()
-        return m
+        return self._ws
 
-    def fill_tire_states(self, out, t_ns):
-        m = self.tire_states
-        set_stamp(m.header.stamp, t_ns)
+    def values_tire_states(self, out, t_ns=None):
         tire = self._tire
         for j, field in enumerate(TIRE_FIELDS):
             tire[:, j] = getattr(out, field)
-        m.position = tire.ravel().tolist()    # corner-major: matches TIRE_STATE_NAMES
-        return m
+        return tire.ravel()           # corner-major: matches TIRE_STATE_NAMES
+
+    def values_applied_inputs(self, out, t_ns=None):
+        return np.array([out.applied_steering_wheel_angle, out.applied_throttle,
+                         out.applied_brake], dtype=np.float64)
+
+    def fill_odom(self, out, t_ns):
+        return self.fill('odom', out, t_ns)
+
+    def fill_imu(self, out, t_ns):
+        return self.fill('imu', out, t_ns)
+
+    def fill_wheel_states(self, out, t_ns):
+        return self.fill('wheel_states', out, t_ns)
+
+    def fill_tire_states(self, out, t_ns):
+        return self.fill('tire_states', out, t_ns)
 
     def fill_applied_inputs(self, out, t_ns=None):
-        self.applied_inputs.data = [float(out.applied_steering_wheel_angle),
-                                    float(out.applied_throttle), float(out.applied_brake)]
-        return self.applied_inputs
+        return self.fill('applied_inputs', out, t_ns)
 
     def set_applied_inputs(self, steering_wheel_angle, throttle, brake):
         self.applied_inputs.data = [float(steering_wheel_angle), float(throttle), float(brake)]
         return self.applied_inputs
 
     def fill_clock(self, out, t_ns):
-        set_stamp(self.clock.clock, t_ns)
-        return self.clock
+        return self.fill('clock', out, t_ns)
 
 
 def applied_inputs_from_msg(msg):

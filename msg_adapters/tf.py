@@ -15,26 +15,45 @@ from geometry_msgs.msg import TransformStamped
 from tf2_msgs.msg import TFMessage
 
 from .names import BASE_FRAME, ODOM_FRAME
-from .outputs import set_stamp
+import numpy as np
+
+from .outputs import compile_layout, set_stamp
+
+# numeric layout and stamp of the /tf message (as outputs.LAYOUTS / STAMPS)
+LAYOUTS = {'tf': (('transforms.0.transform.translation', 'xyz'),
+                  ('transforms.0.transform.rotation', 'xyzw'))}
+STAMPS = {'tf': 'transforms.0.header.stamp'}
+
 
 class TransformMessages:
     """The preallocated /tf message of the plant's pose: odom -> base_link."""
+
+    layouts, stamps = LAYOUTS, STAMPS
 
     def __init__(self, odom_frame=ODOM_FRAME, base_frame=BASE_FRAME):
         self._odom_to_base = TransformStamped()
         self._odom_to_base.header.frame_id = odom_frame
         self._odom_to_base.child_frame_id = base_frame
         self.tf = TFMessage(transforms=[self._odom_to_base])
+        self._v = np.zeros(7)
+        self._assign = compile_layout(LAYOUTS['tf'])
+
+    def message(self, key='tf'):
+        return self.tf
+
+    def values(self, key, out, t_ns=None):
+        """translation xyz, rotation xyzw (LAYOUTS['tf'] order) of ModelOutputs ``out``."""
+        v = self._v
+        v[0:3], v[3:7] = out.position, out.orientation
+        return v
+
+    def reset(self):
+        pass
 
     def fill_tf(self, out, t_ns):
         """Refill and return the TFMessage for ModelOutputs `out` stamped t_ns (integer ns)."""
-        m = self._odom_to_base
-        set_stamp(m.header.stamp, t_ns)
-        t, q = m.transform.translation, m.transform.rotation
-        pos, quat = out.position, out.orientation
-        t.x, t.y, t.z = float(pos[0]), float(pos[1]), float(pos[2])
-        q.x, q.y, q.z, q.w = float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])
-        return self.tf
+        set_stamp(self._odom_to_base.header.stamp, t_ns)
+        return self._assign(self.tf, self.values('tf', out, t_ns))
 
 
 def static_tf_message(fixed_frames, t_ns):

@@ -44,20 +44,20 @@ class BagSink:
     """Writes one offline run with the node's topic table and message adapters."""
 
     def __init__(self, path: Path, step: float, decimate: int = 1, namespace: str = "/vehicle"):
-        from msg_adapters.outputs import OutputMessages, serialize
-        from std_msgs.msg import Float64
+        from msg_adapters.cdr import float64_message
+        from msg_adapters.encode import OutputEncoder
 
         from ..recording.topics import OUTPUT_TOPICS, command_topics, resolve
         from ..recording.writer import BagWriter
-        self._serialize = serialize
+        self._float64 = float64_message
         self.writer = BagWriter(path)
-        self.msgs = OutputMessages()
+        self.encoder = OutputEncoder()
         self.step_ns = int(round(step * NS_PER_S))
         self.decimate = max(1, int(decimate))
         self.cmd = {}
         for spec in command_topics("float64"):
-            self.cmd[spec.key] = (self.writer.add_topic(resolve(spec.name, namespace), spec.type_name,
-                                                        [spec.qos]), Float64())
+            self.cmd[spec.key] = self.writer.add_topic(resolve(spec.name, namespace), spec.type_name,
+                                                       [spec.qos])
         self.out = {}
         for spec in OUTPUT_TOPICS:
             if spec.key in ("clock", "diagnostics"):
@@ -80,24 +80,19 @@ class BagSink:
     def on_step(self, model, cmd):
         k = model.step_count
         t_start = (k - 1) * self.step_ns
-        w, ser = self.writer, self._serialize
+        w = self.writer
         if cmd != self._prev_cmd:     # commands as a driver node would send them: on change
             for key, value in zip(("cmd_steering", "cmd_throttle", "cmd_brake"), cmd):
-                handle, msg = self.cmd[key]
-                msg.data = float(value)
-                w.write(handle, t_start, ser(msg))
+                w.write(self.cmd[key], t_start, self._float64(value))
             self._prev_cmd = tuple(cmd)
-        o = model.outputs
-        w.write(self.out["applied_inputs"], t_start,
-                ser(self.msgs.set_applied_inputs(o.applied_steering_wheel_angle, o.applied_throttle,
-                                                 o.applied_brake)))
+        w.write(self.out["applied_inputs"], t_start, self.encoder.encode("applied_inputs", model.outputs, t_start))
         if k % self.decimate == 0:
             self._write_outputs(model, k)
 
     def _write_outputs(self, model, k):
         t_ns = k * self.step_ns
         for key in STATE_KEYS:
-            self.writer.write(self.out[key], t_ns, self._serialize(self.msgs.fill(key, model.outputs, t_ns)))
+            self.writer.write(self.out[key], t_ns, self.encoder.encode(key, model.outputs, t_ns))
 
     def close(self, status=None):
         self.writer.close(status)

@@ -134,36 +134,34 @@ class ModelDivergedDuringReplay(RuntimeError):
     pass
 
 
-def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_handle=None,
+def run_lockstep(model, inputs, schedule, encoder, sink, t0_ns, h_ns, applied_handle=None,
                  progress=None, resets=frozenset()):
     """Step ``model`` through ``inputs``; hand serialized outputs to ``sink``.
 
     inputs: StepInputs, or an iterable of StepInputs blocks (applied_input_blocks,
-    command_input_blocks) taken one at a time; schedule: [(ScheduledTopic, handle)]; messages: msg_adapters.outputs.OutputMessages;
-    sink(handle, t_ns, cdr_bytes); applied_handle: handle for applied_inputs (the inputs each
+    command_input_blocks) taken one at a time; schedule: [(ScheduledTopic, handle)];
+    encoder: msg_adapters.encode.OutputEncoder (canonical CDR written in place, no message
+    object per sample); sink(handle, t_ns, cdr_bytes); applied_handle: handle for applied_inputs (the inputs each
     step used, from the model outputs' applied_* fields, logged at the step's start time, as
     the node records them) or None; resets: step indices before which model and messages
     are reset (reset_steps()). Raises ModelDivergedDuringReplay (message names the
     simulation time).
     """
-    from msg_adapters.outputs import serialize
-
     blocks = [inputs] if isinstance(inputs, StepInputs) else inputs
     out = model.outputs
     plan = [(spec.period, spec.phase % spec.period, spec.key, handle) for spec, handle in schedule]
-    fill = messages.fill
-    fill_applied = messages.fill_applied_inputs
+    encode = encoder.encode
     set_inputs, step = model.set_inputs, model.step
     last_used = applied_bytes = None
     for spec, handle in schedule:
         if spec.initial:
-            sink(handle, t0_ns, serialize(fill(spec.key, out, t0_ns)))
+            sink(handle, t0_ns, encode(spec.key, out, t0_ns))
     k = 0
     for block in blocks:
         for sw, th, br in zip(block.steering.tolist(), block.throttle.tolist(), block.brake.tolist()):
             if k in resets:
                 model.reset()
-                messages.reset()
+                encoder.reset()
             set_inputs(sw, th, br)
             try:
                 step()
@@ -174,13 +172,13 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
                 used = (float(out.applied_steering_wheel_angle), float(out.applied_throttle),
                         float(out.applied_brake))
                 if used != last_used:        # unstamped message: same values, same bytes
-                    last_used, applied_bytes = used, serialize(fill_applied(out))
+                    last_used, applied_bytes = used, encoder.encode_applied(*used)
                 sink(applied_handle, t0_ns + k * h_ns, applied_bytes)
             k += 1
             t_ns = t0_ns + k * h_ns
             for period, phase, key, handle in plan:
                 if (k - phase) % period == 0:
-                    sink(handle, t_ns, serialize(fill(key, out, t_ns)))
+                    sink(handle, t_ns, encode(key, out, t_ns))
             if progress is not None and ((k - 1) & 1023) == 0:
                 progress.update(k - 1)
     if progress is not None:

@@ -453,7 +453,7 @@ def _step_inputs(job, plan, steering_lock, entry):
 
 def _run(job, plan, model, step_inputs, entry):
     """Lockstep into a new bag; returns {topic: (type, times, payloads)} for the references."""
-    from msg_adapters.outputs import OutputMessages
+    from msg_adapters.encode import OutputEncoder
     from vehicle_sim.recording import BagWriter
     from vehicle_sim.recording.topics import QOS_RECORDED, output_topic, resolve
     from .progress import Progress
@@ -490,7 +490,7 @@ def _run(job, plan, model, step_inputs, entry):
                     if job.progress else None)
         t_run = time.perf_counter()
         try:
-            run_lockstep(model, step_inputs, schedule, OutputMessages(), sink, plan.t0,
+            run_lockstep(model, step_inputs, schedule, OutputEncoder(), sink, plan.t0,
                          plan.h_ns, applied_handle=applied_handle, progress=progress,
                          resets=plan.resets())
         finally:

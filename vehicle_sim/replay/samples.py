@@ -84,7 +84,7 @@ def record_run(path, model, inputs, step=0.002, t0_ns=0, namespace='/vehicle', r
     step at its start time, and odom/imu/wheel_states/tire_states at ``rates`` (Hz; default
     the node's). Returns the path.
     """
-    from msg_adapters.outputs import OutputMessages
+    from msg_adapters.encode import OutputEncoder
     from vehicle_sim.recording import BagWriter
     from vehicle_sim.recording.topics import QOS_RECORDED, output_topic, resolve
     from .pipeline import REFERENCE_KEYS, _schedule_for, default_rates
@@ -118,7 +118,7 @@ def record_run(path, model, inputs, step=0.002, t0_ns=0, namespace='/vehicle', r
             handle = writer.add_topic(topic, spec.type_name, QOS_RECORDED)
             schedule.append((_schedule_for(path, key, topic, spec.type_name, None, t0_ns, h_ns,
                                            rates), handle))
-        run_lockstep(model, inputs, schedule, OutputMessages(), writer.write, t0_ns, h_ns,
+        run_lockstep(model, inputs, schedule, OutputEncoder(), writer.write, t0_ns, h_ns,
                      applied_handle=applied_handle)
     finally:
         writer.close()

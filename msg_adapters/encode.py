@@ -1,0 +1,104 @@
+"""Canonical CDR of the fixed-layout outputs, written in place (no message object per sample).
+
+Every output message vehicle_sim records (odom, imu, wheel_states, tire_states,
+applied_inputs, clock, tf) has a fixed layout once its frames are chosen: the frame ids,
+joint names, covariances and sequence lengths never change, only the float64 values and the
+stamp do. So each key gets one template: the canonical CDR (msg_adapters.cdr.canonical) of
+its preallocated message, and the byte offsets of its stamp and of every value of
+``values(key, out, t_ns)`` (outputs.LAYOUTS order). Encoding a sample writes the values and
+the stamp into the template and copies it out: the same bytes as
+``serialize(fill(key, out, t_ns))`` (test/test_encode.py checks them over many samples), at
+a few microseconds instead of an rclpy serialisation plus a rosbags decode and re-encode.
+
+The offsets are found, not hand-computed: the template is built from the message filled with
+distinct sentinel values, canonicalised, and each sentinel's 8 bytes located (exactly once).
+A layout the finder cannot resolve raises at construction, never writes a wrong byte.
+"""
+import struct
+
+import numpy as np
+
+from .cdr import canonical
+from .outputs import compile_layout, serialize_raw, stamp_getter, type_name as message_type_name
+
+NS = 1_000_000_000
+
+_STAMP = struct.Struct('<iI')
+_SENTINEL_TIME = (0x3A3B3C3D, 0x1A2B3C4D)     # sec, nanosec: an unlikely 8-byte pattern
+
+
+class CdrTemplate:
+    """Canonical CDR bytes of one message with its float64 values and stamp written in place."""
+
+    def __init__(self, msg, layout, stamp, type_name=None):
+        """msg: a preallocated rclpy message with its constant fields set; layout: its LAYOUTS
+        entry; stamp: getter of its Time field, or None."""
+        assign = compile_layout(layout)
+        n = assign.size
+        sentinels = np.random.default_rng(953763).uniform(1e10, 1e11, n)
+        assign(msg, sentinels)
+        if stamp is not None:
+            t = stamp(msg)
+            t.sec, t.nanosec = _SENTINEL_TIME
+        self.type_name = type_name or message_type_name(msg)
+        raw = canonical(serialize_raw(msg), self.type_name)
+        self.value_offsets = np.array([_find_once(raw, struct.pack('<d', v), self.type_name)
+                                       for v in sentinels.tolist()], dtype=np.intp)
+        self.stamp_offset = (_find_once(raw, _STAMP.pack(*_SENTINEL_TIME), self.type_name)
+                             if stamp is not None else None)
+        self.size = n
+        self._buf = bytearray(raw)
+        self._u8 = np.frombuffer(self._buf, dtype=np.uint8)
+        self._index = (self.value_offsets[:, None] + np.arange(8)).ravel()
+
+    def encode(self, values, t_ns=None):
+        """bytes of the message holding ``values`` (n float64, layout order) stamped t_ns."""
+        if self.size:
+            self._u8[self._index] = np.ascontiguousarray(values, dtype='<f8').view(np.uint8)
+        if self.stamp_offset is not None:
+            t_ns = int(t_ns)
+            _STAMP.pack_into(self._buf, self.stamp_offset, t_ns // NS, t_ns % NS)
+        return bytes(self._buf)
+
+
+def _find_once(raw, pattern, type_name):
+    at = raw.find(pattern)
+    if at < 0 or raw.find(pattern, at + 1) >= 0:
+        raise ValueError(f'{type_name}: cannot locate a field in its CDR template')
+    return at
+
+
+class OutputEncoder:
+    """encode(key, out, t_ns) -> canonical CDR bytes, for the keys of one or more message
+    sources (OutputMessages; msg_adapters.tf.TransformMessages for 'tf'), each of which
+    provides layouts, stamps, message(key) and values(key, out, t_ns). The sources' state
+    (the backward differences of wheel_states) advances with every encode; reset() resets it.
+    The sources' messages are the templates' origin: do not also publish them."""
+
+    def __init__(self, *sources):
+        if not sources:
+            from .outputs import OutputMessages
+            sources = (OutputMessages(),)
+        self._sources = sources
+        self._templates = {}
+        for source in sources:
+            for key, layout in source.layouts.items():
+                self._templates[key] = (CdrTemplate(source.message(key), layout,
+                                                    stamp_getter(key, source.stamps)),
+                                        source.values)
+        self._applied = self._templates['applied_inputs'][0] if 'applied_inputs' in self._templates else None
+
+    def keys(self):
+        return tuple(self._templates)
+
+    def encode(self, key, out, t_ns):
+        template, values = self._templates[key]
+        return template.encode(values(key, out, t_ns), t_ns)
+
+    def encode_applied(self, steering_wheel_angle, throttle, brake):
+        """applied_inputs bytes for these three values (unstamped)."""
+        return self._applied.encode((steering_wheel_angle, throttle, brake))
+
+    def reset(self):
+        for source in self._sources:
+            source.reset()

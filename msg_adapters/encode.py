@@ -15,6 +15,7 @@ distinct sentinel values, canonicalised, and each sentinel's 8 bytes located (ex
 A layout the finder cannot resolve raises at construction, never writes a wrong byte.
 """
 import struct
+from functools import lru_cache
 
 import numpy as np
 
@@ -61,6 +62,35 @@ class CdrTemplate:
         return bytes(self._buf)
 
 
+    def decode(self, payloads):
+        """(values (n, size) float64, stamps (n,) int64 ns or None) of CDR payloads that are
+        this template with other values and stamps written in (all of them bytewise: the
+        same length and the same bytes everywhere else); None if any payload is not."""
+        size = len(self._buf)
+        if not payloads or any(len(p) != size for p in payloads):
+            return None
+        rows = np.frombuffer(b''.join(payloads), dtype=np.uint8).reshape(len(payloads), size)
+        fixed = self._fixed_bytes()
+        if not np.array_equal(rows[:, fixed], np.broadcast_to(self._u8[fixed], (len(rows), len(fixed)))):
+            return None
+        values = np.ascontiguousarray(rows[:, self._index]).view('<f8').reshape(len(rows), self.size)
+        stamps = None
+        if self.stamp_offset is not None:
+            at = self.stamp_offset
+            raw = np.ascontiguousarray(rows[:, at:at + 8])
+            sec = raw[:, 0:4].copy().view('<i4').astype(np.int64).ravel()
+            nsec = raw[:, 4:8].copy().view('<u4').astype(np.int64).ravel()
+            stamps = sec * NS + nsec
+        return values, stamps
+
+    def _fixed_bytes(self):
+        variable = np.zeros(len(self._buf), dtype=bool)
+        variable[self._index] = True
+        if self.stamp_offset is not None:
+            variable[self.stamp_offset:self.stamp_offset + 8] = True
+        return np.flatnonzero(~variable)
+
+
 def _find_once(raw, pattern, type_name):
     at = raw.find(pattern)
     if at < 0 or raw.find(pattern, at + 1) >= 0:
@@ -91,6 +121,9 @@ class OutputEncoder:
     def keys(self):
         return tuple(self._templates)
 
+    def template(self, key):
+        return self._templates[key][0]
+
     def encode(self, key, out, t_ns):
         template, values = self._templates[key]
         return template.encode(values(key, out, t_ns), t_ns)
@@ -102,3 +135,9 @@ class OutputEncoder:
     def reset(self):
         for source in self._sources:
             source.reset()
+
+
+@lru_cache(maxsize=None)
+def default_template(key):
+    """The CdrTemplate of output key ``key`` with the default frames (shared: for decode())."""
+    return OutputEncoder().template(key)

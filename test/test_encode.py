@@ -92,3 +92,28 @@ def test_float64_command_bytes_equal_the_jazzy_serialisation():
     f64 = store.types['std_msgs/msg/Float64']
     for v in (0.0, -0.0, -1.5, 1e300, math.nan, math.inf):
         assert float64_message(v) == bytes(store.serialize_cdr(f64(data=v), 'std_msgs/msg/Float64'))
+
+
+def test_decode_reads_back_the_values_and_stamps_of_encoded_payloads():
+    rng = np.random.default_rng(7)
+    encoder = OutputEncoder()
+    out, payloads, expected, stamps = ModelOutputs(), [], [], []
+    for i in range(50):
+        _random_outputs(rng, out)
+        t_ns = 1_700_000_000_000_000_000 + i * 2_000_000
+        payloads.append(encoder.encode('odom', out, t_ns))
+        expected.append(mo.OutputMessages().values('odom', out, t_ns).copy())
+        stamps.append(t_ns)
+    values, got_stamps = encoder.template('odom').decode(payloads)
+    np.testing.assert_array_equal(values.view(np.uint64), np.array(expected).view(np.uint64))
+    np.testing.assert_array_equal(got_stamps, stamps)
+
+
+def test_decode_refuses_payloads_with_another_layout_so_the_reader_deserializes_them():
+    """Another frame id (same length or not) or a different label is not the template: None."""
+    template = OutputEncoder().template('odom')
+    other = OutputEncoder(mo.OutputMessages(odom_frame='odon')).encode('odom', ModelOutputs(), 0)
+    longer = OutputEncoder(mo.OutputMessages(odom_frame='map_1')).encode('odom', ModelOutputs(), 0)
+    mine = OutputEncoder().encode('odom', ModelOutputs(), 0)
+    assert template.decode([mine]) is not None
+    assert template.decode([mine, other]) is None and template.decode([longer]) is None

@@ -76,6 +76,29 @@ def test_same_messages_give_identical_bytes(tmp_path):
         assert (tmp_path / 'a/bag' / name).read_bytes() == (tmp_path / 'b/bag' / name).read_bytes()
 
 
+@pytest.mark.parametrize('chunk_size', [1 << 20, 700], ids=['default chunks', 'many chunks'])
+def test_fast_message_path_writes_the_bytes_of_mcaps_own_add_message(tmp_path, monkeypatch, chunk_size):
+    """BagWriter appends message records to the open chunk itself (_FastMessages); the file
+    must be the one mcap.Writer.add_message writes, chunk boundaries included, for
+    write(), write_many(), time going backwards on a topic and flushes in between."""
+    import vehicle_sim.recording.writer as writer_module
+
+    def write(path):
+        w = BagWriter(path, chunk_size=chunk_size, flush_every_ns=50_000_000)
+        h1 = w.add_topic('/a', 'std_msgs/msg/Float64', topics.QOS_RECORDED)
+        h2 = w.add_topic('/b', 'std_msgs/msg/Float64', topics.QOS_RECORDED)
+        for k in range(300):
+            w.write(h1, 10_000_000 + k * 2_000_000 - (5_000_000 if k % 7 == 0 else 0), _float64(0.01 * k))
+            w.write_many([(h2, k * 2_000_000, _float64(k)), (h1, k * 2_000_000 + 1, _float64(-k))])
+        w.close()
+        return (path / f'{path.name}_0.mcap').read_bytes()
+
+    fast = write(tmp_path / 'fast' / 'bag')
+    assert writer_module._FastMessages.for_writer is not None
+    monkeypatch.setattr(writer_module._FastMessages, 'for_writer', classmethod(lambda cls, w, c: None))
+    assert write(tmp_path / 'library' / 'bag') == fast
+
+
 def test_process_writer_same_bytes_as_sync(tmp_path):
     # chunking follows message time (flush every 0.1 s of it), not the child's timing
     _write_sample(tmp_path / 's' / 'bag', flush_every_ns=100_000_000)

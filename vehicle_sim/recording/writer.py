@@ -28,10 +28,11 @@ that says a run was cut short although the bag itself is complete.
 """
 import os
 import shutil
+import struct
 from pathlib import Path
 
 import yaml
-from mcap.records import Channel, Footer, Message, Schema
+from mcap.records import Channel, Footer, Message, MessageIndex, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer as McapWriter
 
@@ -104,6 +105,67 @@ def _dump_yaml(data):
                      width=1 << 16)
 
 
+_MESSAGE_HEAD = struct.Struct('<BQHIQQ')   # opcode, record length, channel, sequence, log, publish
+_MESSAGE_OPCODE = 0x05
+_MESSAGE_FIXED = 2 + 4 + 8 + 8
+
+
+class _FastMessages:
+    """mcap.Writer.add_message(channel_id=h, log_time=t, publish_time=t, data=...) for a
+    chunked writer, without the per-message Message record object and its six small writes:
+    the same statistics, chunk message index, record bytes and chunk boundaries (the file is
+    byte-identical, test_recording.py), from the writer's private state. Used only with the
+    mcap versions whose internals it was written against (for_writer returns None otherwise,
+    and BagWriter falls back to add_message)."""
+
+    VERSIONS = ('1.6.0',)    # mcap releases checked byte for byte against add_message
+
+    def __init__(self, writer, chunk_size):
+        self._w = writer
+        self._stats = writer._Writer__statistics
+        self._chunk_size = chunk_size
+        self._finalize = writer._Writer__finalize_chunk
+
+    @classmethod
+    def for_writer(cls, writer, chunk_size):
+        try:
+            from importlib.metadata import version
+            if version('mcap') not in cls.VERSIONS or writer._Writer__chunk_builder is None:
+                return None
+            return cls(writer, chunk_size)
+        except Exception:    # noqa: BLE001 -- other internals: the library's own path
+            return None
+
+    def __call__(self, channel_id, t, data):
+        stats = self._stats
+        if stats.message_count == 0:
+            stats.message_start_time = t
+        elif t < stats.message_start_time:
+            stats.message_start_time = t
+        if t > stats.message_end_time:
+            stats.message_end_time = t
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        cb = self._w._Writer__chunk_builder
+        if cb.num_messages == 0:
+            cb.message_start_time = t
+        elif t < cb.message_start_time:
+            cb.message_start_time = t
+        if t > cb.message_end_time:
+            cb.message_end_time = t
+        buf = cb.record_writer._buffer
+        index = cb.message_indices.get(channel_id)
+        if not index:
+            index = cb.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+        at = buf.tell()
+        index.records.append((t, at))
+        cb.num_messages += 1
+        buf.write(_MESSAGE_HEAD.pack(_MESSAGE_OPCODE, _MESSAGE_FIXED + len(data), channel_id, 0, t, t))
+        buf.write(data)
+        if at + 9 + _MESSAGE_FIXED + len(data) > self._chunk_size:
+            self._finalize()
+
+
 class BagWriter:
     """Write a rosbag2 MCAP bag directory.
 
@@ -133,6 +195,9 @@ class BagWriter:
         self._file = open(self.mcap_path, 'xb')
         self._writer = McapWriter(self._file, chunk_size=chunk_size, compression=comp[compression])
         self._writer.start(profile='ros2', library=_library_id())
+        self._add_message = _FastMessages.for_writer(self._writer, chunk_size) or (
+            lambda handle, t, data: self._writer.add_message(channel_id=handle, log_time=t,
+                                                             data=data, publish_time=t))
         self._schemas = {}          # type_name -> schema id
         self._topics = []           # [(name, type, rihs01, qos_list)] by handle - 1
         self._counts = []
@@ -172,23 +237,33 @@ class BagWriter:
     def write(self, handle, log_time_ns, cdr_bytes):
         """Append one serialized (CDR) message at log_time_ns (ns; use simulation time).
         Raises BagWriteError if the file cannot be written (then and on every later call)."""
+        self.write_many(((handle, log_time_ns, cdr_bytes),))
+
+    def write_many(self, messages):
+        """Append (handle, log_time_ns, cdr_bytes) messages in order: the same file as one
+        write() each, at a fraction of the cost (the MCAP message records are appended to the
+        open chunk directly, see _FastMessages). Raises BagWriteError as write()."""
         self._check_open()
-        t = int(log_time_ns)
+        counts, add = self._counts, self._add_message
         try:
-            self._writer.add_message(channel_id=handle, log_time=t, data=cdr_bytes, publish_time=t)
+            for handle, log_time_ns, cdr_bytes in messages:
+                t = int(log_time_ns)
+                add(handle, t, cdr_bytes)
+                counts[handle - 1] += 1
+                if self._t_min is None or t < self._t_min:
+                    self._t_min = t
+                if self._t_max is None or t > self._t_max:
+                    self._t_max = t
+                if self.flush_every_ns:
+                    if self._next_flush_ns is None:
+                        self._next_flush_ns = t + self.flush_every_ns
+                    elif t >= self._next_flush_ns:
+                        self.flush()
+                        self._next_flush_ns = t + self.flush_every_ns
+        except BagWriteError:
+            raise
         except OSError as exc:
             raise self._fail('write', exc) from None
-        self._counts[handle - 1] += 1
-        if self._t_min is None or t < self._t_min:
-            self._t_min = t
-        if self._t_max is None or t > self._t_max:
-            self._t_max = t
-        if self.flush_every_ns:
-            if self._next_flush_ns is None:
-                self._next_flush_ns = t + self.flush_every_ns
-            elif t >= self._next_flush_ns:
-                self.flush()
-                self._next_flush_ns = t + self.flush_every_ns
 
     def flush(self):
         """Close the current chunk and write it out (crash point). metadata.yaml is rewritten

@@ -58,6 +58,36 @@ class ReplayJob:
 
 
 # -- helpers ---------------------------------------------------------------------------------
+_MODELS = {}          # per process: setup -> (model, lock), the models a worker has built
+_MODELS_KEPT = 4
+
+
+def cached_model(vehicle, integrator, step, road, initial_speed, initial_pose, config=None):
+    """build_model with the default factory, once per process and setup: a later bag with the
+    same vehicle config, integrator, step, road and initial state gets the same model, reset()
+    (back to the state its constructor left: the replay then runs bit for bit as on a fresh
+    model, test_replay.py). Saves the static equilibrium (~1 s) per bag of a batch.
+    ``config``: a vehicle config dict to use instead of loading ``vehicle`` (sweeps)."""
+    import json
+    from vehicle_sim.model import VehicleModel, load_vehicle_config, road_from_spec
+    if config is None:
+        config = load_vehicle_config(vehicle)
+    key = json.dumps([config, integrator, float(step), road, float(initial_speed),
+                      [float(v) for v in initial_pose]], sort_keys=True, default=str)
+    hit = _MODELS.pop(key, None)
+    if hit is not None:
+        hit[0].reset()
+    else:
+        model = VehicleModel(config, integrator=integrator, step=step,
+                             road=road_from_spec(road) if road else None,
+                             initial_speed=initial_speed, initial_pose=initial_pose)
+        hit = model, steering_lock_of(model)
+        while len(_MODELS) >= _MODELS_KEPT:
+            _MODELS.pop(next(iter(_MODELS)))
+    _MODELS[key] = hit           # most recently used last
+    return hit
+
+
 def build_model(factory_spec, vehicle, integrator, step, road, initial_speed, initial_pose):
     """(model, steering_wheel_lock) from the node's model factory (or ``factory_spec``,
     'module:callable' / 'file.py:callable', as the node's model_factory parameter). A
@@ -243,6 +273,11 @@ def _check_command_type(bag, topic, allowed):
 
 def _applied_inputs(path, data):
     from msg_adapters.outputs import applied_inputs_from_msg
+    if data.values is not None:        # decoded straight from the CDR (reader.read(decode=))
+        values = data.values
+        if not np.all(np.isfinite(values)):
+            raise BagError(path, f'{data.topic}: non-finite applied inputs')
+        return values
     values = np.empty((len(data.messages), 3))
     for i, msg in enumerate(data.messages):
         try:
@@ -361,12 +396,21 @@ def _read_bag(job, entry):
         references = {k: t for k, t in references.items() if t in bag.topics}
         events_topic = resolve(EVENTS_TOPIC.name, ns)
         extra = [events_topic] if events_topic in bag.topics else []
-        data = bag.read(wanted + list(references.values()) + extra, keep_raw=references.values())
+        data = bag.read(wanted + list(references.values()) + extra, keep_raw=references.values(),
+                        decode=_array_decoders(applied_topic) if use_applied else None)
     events = data.pop(events_topic, None)
     reset_ns = ([int(t) for t, m in zip(events.log_ns.tolist(), events.messages)
                  if getattr(m, 'data', None) == EVENT_RESET] if events is not None else [])
     return _Plan(meta, vehicle, integrator, step, h_ns, use_applied, applied_topic, command_plan,
                  convention, references, data, reset_ns=reset_ns)
+
+
+def _array_decoders(applied_topic):
+    """reader.read(decode=...) for the applied inputs: the node's and run's fixed layout."""
+    from msg_adapters.encode import default_template
+    from vehicle_sim.recording.topics import output_topic
+    return {applied_topic: (output_topic('applied_inputs').type_name,
+                            default_template('applied_inputs'))}
 
 
 def _time_base(job, plan):
@@ -399,8 +443,10 @@ def _build_model(job, plan, entry):
                       'step_s': plan.step, 'initial_speed': speed, 'initial_pose': list(pose),
                       'road': road, 'source': source}
     try:
-        return build_model(job.model_factory, plan.vehicle, plan.integrator, plan.step, road,
-                           speed, pose)
+        if job.model_factory:
+            return build_model(job.model_factory, plan.vehicle, plan.integrator, plan.step, road,
+                               speed, pose)
+        return cached_model(plan.vehicle, plan.integrator, plan.step, road, speed, pose)
     except (FileNotFoundError, ValueError, KeyError, TypeError) as err:
         raise BagError(job.input, f'cannot build the model (vehicle {plan.vehicle!r}): '
                                   f'{describe_exception(err)}') from None

@@ -27,7 +27,10 @@ class TopicData:
 
     log_ns: int64 array of log (receive) times, ns since the epoch of the bag clock.
     stamp_ns: int64 array of header stamps (ns) where the type has a header, else None.
-    messages: the deserialized messages (rosbags dataclasses).
+    messages: the deserialized messages (rosbags dataclasses); for a topic decoded straight
+      to arrays (read(decode=...)), a sequence that deserializes a message when indexed.
+    values: (n, k) float64 of a topic decoded straight to arrays
+      (msg_adapters.encode.CdrTemplate.decode), else None.
     """
 
     topic: str
@@ -36,9 +39,31 @@ class TopicData:
     stamp_ns: object
     messages: list = field(repr=False)
     raw: object = field(default=None, repr=False)   # serialized payloads, when asked for
+    values: object = field(default=None, repr=False)
 
     def __len__(self):
         return len(self.messages)
+
+
+class _LazyMessages:
+    """The messages of a topic decoded to arrays, deserialized only where one is looked at."""
+
+    def __init__(self, payloads, deserialize):
+        self._payloads, self._deserialize, self._cache = payloads, deserialize, {}
+
+    def __len__(self):
+        return len(self._payloads)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        i = range(len(self))[i]
+        if i not in self._cache:
+            self._cache[i] = self._deserialize(self._payloads[i])
+        return self._cache[i]
+
+    def __iter__(self):
+        return (self[i] for i in range(len(self)))
 
 
 def stamp_to_ns(stamp):
@@ -158,10 +183,13 @@ class Bag:
         raise BagError(self.path, f'unknown message type {msgtype!r} on topic {topic} '
                                   '(no definition in the bag, not a ROS 2 Jazzy type)')
 
-    def read(self, topics, keep_raw=()):
+    def read(self, topics, keep_raw=(), decode=None):
         """Deserialize every message of ``topics`` (names present in the bag).
 
         Topics in ``keep_raw`` also keep their serialized payloads (TopicData.raw, ROS 2 only).
+        ``decode`` {topic: (msgtype, msg_adapters.encode.CdrTemplate)}: a topic of that type
+        whose every payload is the template with other values is decoded straight to arrays
+        (TopicData.values, no message object per sample); otherwise it is deserialized.
 
         Returns {topic: TopicData}. Raises BagError on undecodable data or on a log time or
         header stamp that goes backwards within a topic.
@@ -171,6 +199,10 @@ class Bag:
             self._ensure_type(topic, self.topics[topic])
         conns = [c for c in self._reader.connections if c.topic in wanted]
         keep_raw = set(keep_raw) if self._is_ros2 else set()
+        keep_raw_asked = set(keep_raw)
+        decode = {t: tpl for t, (msgtype, tpl) in (decode or {}).items()
+                  if self._is_ros2 and self.topics.get(t) == msgtype}
+        keep_raw |= set(decode)
         collected = {t: ([], [], []) for t in wanted}
         raws = {t: [] for t in wanted if t in keep_raw}
         if not conns:
@@ -181,6 +213,10 @@ class Bag:
                 if log_list and log_ns < log_list[-1]:
                     raise BagError(self.path, _backwards('log time', conn.topic, log_list[-1],
                                                          log_ns, self.start_ns))
+                if conn.topic in decode:
+                    log_list.append(int(log_ns))
+                    raws[conn.topic].append(bytes(raw))
+                    continue
                 msg = self.deserialize(raw, conn.msgtype)
                 header = getattr(msg, 'header', None)
                 if header is not None and hasattr(header, 'stamp'):
@@ -201,13 +237,43 @@ class Bag:
         self._check_recording_order(wanted)
         result = {}
         for topic, (log_list, stamp_list, msgs) in collected.items():
-            if not msgs:
+            values = None
+            if topic in decode and log_list:
+                msgs, stamps, values = self._decoded(topic, raws[topic], decode[topic])
+            elif not msgs:
                 continue
-            stamps = np.asarray(stamp_list, dtype=np.int64) if len(stamp_list) == len(msgs) else None
+            else:
+                stamps = np.asarray(stamp_list, dtype=np.int64) if len(stamp_list) == len(msgs) else None
             result[topic] = TopicData(topic, self.topics[topic],
                                       np.asarray(log_list, dtype=np.int64), stamps, msgs,
-                                      raws.get(topic))
+                                      raws.get(topic) if topic in keep_raw_asked else None, values)
         return result
+
+    def _decoded(self, topic, payloads, template):
+        """(messages, stamps, values) of a topic read as raw payloads (read(decode=...))."""
+        msgtype = self.topics[topic]
+
+        def deserialize(raw):
+            return self.deserialize(raw, msgtype)
+        decoded = template.decode(payloads)
+        if decoded is None:         # not the template's layout: message by message
+            try:
+                msgs = [deserialize(raw) for raw in payloads]
+            except Exception as err:
+                raise BagError(self.path, f'cannot read messages (truncated or corrupt?): '
+                                          f'{describe_exception(err)}') from None
+            stamps = None
+            if msgs and hasattr(getattr(msgs[0], 'header', None), 'stamp'):
+                stamps = np.array([stamp_to_ns(m.header.stamp) for m in msgs], dtype=np.int64)
+            values = None
+        else:
+            values, stamps = decoded
+            msgs = _LazyMessages(payloads, deserialize)
+        if stamps is not None and len(stamps) > 1 and np.any(np.diff(stamps) < 0):
+            i = int(np.flatnonzero(np.diff(stamps) < 0)[0])
+            raise BagError(self.path, _backwards('header stamp', topic, int(stamps[i]),
+                                                 int(stamps[i + 1]), 0))
+        return msgs, stamps, values
 
     def _check_recording_order(self, topics):
         """Log times must not go backwards within a topic in the order they were recorded.

@@ -48,6 +48,9 @@ class CdrTemplate:
         self.stamp_offset = (_find_once(raw, _STAMP.pack(*_SENTINEL_TIME), self.type_name)
                              if stamp is not None else None)
         self.size = n
+        self.layout = tuple(layout)
+        labels = getattr(msg, 'name', None)
+        self._labels = list(labels) if isinstance(labels, (list, tuple)) else None
         self._buf = bytearray(raw)
         self._u8 = np.frombuffer(self._buf, dtype=np.uint8)
         self._index = (self.value_offsets[:, None] + np.arange(8)).ravel()
@@ -61,6 +64,26 @@ class CdrTemplate:
             _STAMP.pack_into(self._buf, self.stamp_offset, t_ns // NS, t_ns % NS)
         return bytes(self._buf)
 
+
+    def columns(self):
+        """[(path, value indices, is_quaternion)] naming the values as
+        vehicle_sim.replay.signals.flatten names a message's fields: 'pose.pose.position.x',
+        a quaternion as its 4 values under its own path, 'position[<name>]' for a sequence
+        matched by a JointState ``name`` list (else 'position[i]')."""
+        result, i = [], 0
+        for path, fields in self.layout:
+            if isinstance(fields, int):
+                labels = (self._labels if self._labels is not None and len(self._labels) == fields
+                          and not path.endswith('name') else range(fields))
+                result.extend((f'{path}[{label}]', [i + j], False) for j, label in enumerate(labels))
+                i += fields
+            elif tuple(fields) == ('x', 'y', 'z', 'w'):
+                result.append((path, list(range(i, i + 4)), True))
+                i += 4
+            else:
+                result.extend((f'{path}.{name}', [i + j], False) for j, name in enumerate(fields))
+                i += len(fields)
+        return result
 
     def decode(self, payloads):
         """(values (n, size) float64, stamps (n,) int64 ns or None) of CDR payloads that are

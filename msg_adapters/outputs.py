@@ -80,11 +80,12 @@ def _diag(n, variance):
 # Numeric layout of each output message: what OutputMessages.values() returns for a key, in
 # order, and where fill() puts it: (attribute path of a sub-message, its float fields) or
 # (attribute path of a float64 sequence, its fixed length). One source for the rclpy message
-# and for the in-place CDR templates of msg_adapters.encode.
+# and for the in-place CDR templates of msg_adapters.encode. Entries follow the message's
+# field order (the order vehicle_sim.replay.signals flattens a message in).
 LAYOUTS = {
     'odom': (('pose.pose.position', 'xyz'), ('pose.pose.orientation', 'xyzw'),
              ('twist.twist.linear', 'xyz'), ('twist.twist.angular', 'xyz')),
-    'imu': (('orientation', 'xyzw'), ('linear_acceleration', 'xyz'), ('angular_velocity', 'xyz')),
+    'imu': (('orientation', 'xyzw'), ('angular_velocity', 'xyz'), ('linear_acceleration', 'xyz')),
     'wheel_states': (('position', 12), ('velocity', 12), ('effort', 12)),
     'tire_states': (('position', len(TIRE_STATE_NAMES)),),
     'applied_inputs': (('data', 3),),
@@ -222,7 +223,7 @@ class OutputMessages:
 
     def values_imu(self, out, t_ns=None):
         v = self._imu
-        v[0:4], v[4:7], v[7:10] = out.orientation, out.imu_specific_force, out.imu_angular_velocity
+        v[0:4], v[4:7], v[7:10] = out.orientation, out.imu_angular_velocity, out.imu_specific_force
         return v
 
     def values_wheel_states(self, out, t_ns):

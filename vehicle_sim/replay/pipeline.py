@@ -397,7 +397,7 @@ def _read_bag(job, entry):
         events_topic = resolve(EVENTS_TOPIC.name, ns)
         extra = [events_topic] if events_topic in bag.topics else []
         data = bag.read(wanted + list(references.values()) + extra, keep_raw=references.values(),
-                        decode=_array_decoders(applied_topic) if use_applied else None)
+                        decode=_array_decoders(applied_topic if use_applied else None, references))
     events = data.pop(events_topic, None)
     reset_ns = ([int(t) for t, m in zip(events.log_ns.tolist(), events.messages)
                  if getattr(m, 'data', None) == EVENT_RESET] if events is not None else [])
@@ -405,12 +405,14 @@ def _read_bag(job, entry):
                  convention, references, data, reset_ns=reset_ns)
 
 
-def _array_decoders(applied_topic):
-    """reader.read(decode=...) for the applied inputs: the node's and run's fixed layout."""
+def _array_decoders(applied_topic, references):
+    """reader.read(decode=...): the applied inputs and the reference outputs in the fixed
+    layout the node and `vehicle-sim run` write are decoded straight to arrays."""
     from msg_adapters.encode import default_template
     from vehicle_sim.recording.topics import output_topic
-    return {applied_topic: (output_topic('applied_inputs').type_name,
-                            default_template('applied_inputs'))}
+    wanted = dict(references, **({'applied_inputs': applied_topic} if applied_topic else {}))
+    return {topic: (output_topic(key).type_name, default_template(key))
+            for key, topic in wanted.items()}
 
 
 def _time_base(job, plan):

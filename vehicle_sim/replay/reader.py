@@ -30,7 +30,7 @@ class TopicData:
     messages: the deserialized messages (rosbags dataclasses); for a topic decoded straight
       to arrays (read(decode=...)), a sequence that deserializes a message when indexed.
     values: (n, k) float64 of a topic decoded straight to arrays
-      (msg_adapters.encode.CdrTemplate.decode), else None.
+      (msg_adapters.encode.CdrTemplate.decode), else None; template: that CdrTemplate.
     """
 
     topic: str
@@ -40,6 +40,7 @@ class TopicData:
     messages: list = field(repr=False)
     raw: object = field(default=None, repr=False)   # serialized payloads, when asked for
     values: object = field(default=None, repr=False)
+    template: object = field(default=None, repr=False)
 
     def __len__(self):
         return len(self.messages)
@@ -246,15 +247,19 @@ class Bag:
                 stamps = np.asarray(stamp_list, dtype=np.int64) if len(stamp_list) == len(msgs) else None
             result[topic] = TopicData(topic, self.topics[topic],
                                       np.asarray(log_list, dtype=np.int64), stamps, msgs,
-                                      raws.get(topic) if topic in keep_raw_asked else None, values)
+                                      raws.get(topic) if topic in keep_raw_asked else None, values,
+                                      decode[topic] if values is not None else None)
         return result
 
     def _decoded(self, topic, payloads, template):
         """(messages, stamps, values) of a topic read as raw payloads (read(decode=...))."""
         msgtype = self.topics[topic]
 
+        from msg_adapters.cdr import deserialize_lenient
+        store = self._reader.typestore       # kept: the lazy messages outlive the open bag
+
         def deserialize(raw):
-            return self.deserialize(raw, msgtype)
+            return deserialize_lenient(raw, msgtype, store)
         decoded = template.decode(payloads)
         if decoded is None:         # not the template's layout: message by message
             try:

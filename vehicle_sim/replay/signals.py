@@ -110,17 +110,43 @@ def topic_series(data, origin_ns=0):
     ``origin_ns`` is subtracted from the times. Names missing from some messages get NaN there.
     """
     times = message_times(data) - np.int64(origin_ns)
-    rows = [flatten(m) for m in data.messages]
-    order = {}
-    for row in rows:
-        for key in row:
-            order.setdefault(key, None)
+    columns = _decoded_columns(data)
+    if columns is None:
+        rows = [flatten(m) for m in data.messages]
+        order = {}
+        for row in rows:
+            for key in row:
+                order.setdefault(key, None)
+        columns = {path: np.array([row.get(path, math.nan) for row in rows], dtype=np.float64)
+                   for path in order}
     result = {}
-    for path in order:
-        values = np.array([row.get(path, math.nan) for row in rows], dtype=np.float64)
+    for path, values in columns.items():
         if path.endswith('.yaw') or path == 'yaw':
             finite = np.isfinite(values)
             values[finite] = np.unwrap(values[finite])
         name = f'{data.topic}:{path}'
         result[name] = Series(name, data.topic, path, times, values)
     return result
+
+
+def _decoded_columns(data):
+    """{path: values} of a topic the reader decoded straight to arrays (TopicData.values), the
+    same names and numbers flatten() gives message by message; None when the topic was
+    deserialized, or if the first message does not flatten to exactly the first row."""
+    if getattr(data, 'values', None) is None or data.template is None or not len(data.values):
+        return None
+    values, columns = data.values, {}
+    for path, index, is_quaternion in data.template.columns():
+        if is_quaternion:
+            rpy = np.array([quaternion_to_rpy(*row) for row in values[:, index].tolist()],
+                           dtype=np.float64).reshape(-1, 3)
+            for j, label in enumerate(('roll', 'pitch', 'yaw')):
+                columns[f'{path}.{label}'] = rpy[:, j].copy()
+        else:
+            columns[path] = values[:, index[0]].copy()
+    first = flatten(data.messages[0])
+    row = {path: float(v[0]) for path, v in columns.items()}
+    if list(first) != list(row) or not all(
+            first[k] == row[k] or (math.isnan(first[k]) and math.isnan(row[k])) for k in row):
+        return None
+    return columns

@@ -140,6 +140,7 @@ class OutputEncoder:
                                                     stamp_getter(key, source.stamps)),
                                         source.values)
         self._applied = self._templates['applied_inputs'][0] if 'applied_inputs' in self._templates else None
+        self._applied_last = self._applied_bytes = None
 
     def keys(self):
         return tuple(self._templates)
@@ -154,6 +155,15 @@ class OutputEncoder:
     def encode_applied(self, steering_wheel_angle, throttle, brake):
         """applied_inputs bytes for these three values (unstamped)."""
         return self._applied.encode((steering_wheel_angle, throttle, brake))
+
+    def applied_of(self, out):
+        """applied_inputs bytes of the inputs ModelOutputs ``out`` says its step used (the
+        message is unstamped: the same values give the same bytes, kept from the last call)."""
+        used = (float(out.applied_steering_wheel_angle), float(out.applied_throttle),
+                float(out.applied_brake))
+        if used != self._applied_last:
+            self._applied_last, self._applied_bytes = used, self.encode_applied(*used)
+        return self._applied_bytes
 
     def reset(self):
         for source in self._sources:

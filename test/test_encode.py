@@ -117,3 +117,13 @@ def test_decode_refuses_payloads_with_another_layout_so_the_reader_deserializes_
     mine = OutputEncoder().encode('odom', ModelOutputs(), 0)
     assert template.decode([mine]) is not None
     assert template.decode([mine, other]) is None and template.decode([longer]) is None
+
+
+def test_applied_bytes_of_the_outputs_follow_their_values_and_are_reused_while_unchanged():
+    encoder, out = OutputEncoder(), ModelOutputs()
+    out.applied_throttle[()] = 0.25
+    first = encoder.applied_of(out)
+    assert first == mo.serialize(mo.OutputMessages().fill('applied_inputs', out, 0))
+    assert encoder.applied_of(out) is first
+    out.applied_brake[()] = 0.5
+    assert encoder.applied_of(out) == encoder.encode_applied(0.0, 0.25, 0.5) != first

@@ -485,3 +485,26 @@ def test_recorded_resets_map_to_steps_and_clear_held_commands():
     held = inputs_from_commands(CommandInputs('float64'), events, starts, 0,
                                 resets=reset_steps([4_000_000], 0, 2_000_000, 5))
     assert list(held.throttle) == [0.5, 0.5, 0.0, 0.0, 0.25]
+
+
+def test_a_model_reused_for_a_later_bag_replays_it_bit_for_bit_as_a_fresh_one(tmp_path, monkeypatch):
+    """A worker keeps its models (pipeline.cached_model) and reset()s one for the next bag
+    with the same setup: that bag's response bag must equal the one from a fresh model."""
+    from vehicle_sim.replay import pipeline
+    bags = Path(__file__).resolve().parent.parent / 'bags'
+    monkeypatch.setattr(pipeline, '_MODELS', {})
+
+    def replay_one(bag, where):
+        job = pipeline.ReplayJob(input=str(bags / bag), output=str(tmp_path / where / 'out'),
+                                 label='x', report_dir=str(tmp_path / where), plots='none',
+                                 duration=1.0)
+        entry = pipeline.replay_bag(job)
+        assert entry['status'] == 'pass', entry['error']
+        return (tmp_path / where / 'out' / 'out_0.mcap').read_bytes()
+
+    fresh = replay_one('step_steer', 'fresh')
+    model = next(iter(pipeline._MODELS.values()))[0]
+    replay_one('node_closed_loop', 'other')           # another setup: a second model
+    again = replay_one('step_steer', 'reused')
+    assert next(m for m, _ in pipeline._MODELS.values() if m is model) is model   # reused
+    assert again == fresh

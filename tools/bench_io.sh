@@ -12,7 +12,14 @@ trap 'rm -rf "$T"' EXIT
 cd "$SRC"
 export PYTHONPATH="$SRC"
 
-wall() { s=$(date +%s.%N); "$@" > /dev/null; e=$(date +%s.%N); echo "$e $s" | awk '{printf "%.2f", $1 - $2}'; }
+# wall() prints the CPU time (user + sys) of the command: on a shared machine the wall time
+# follows the load of others, the CPU time much less (BENCH_CLOCK=wall for the wall time)
+wall() {
+    $PY -c 'import resource, subprocess, sys, time
+t = time.perf_counter(); subprocess.run(sys.argv[2:], stdout=subprocess.DEVNULL, check=True)
+r = resource.getrusage(resource.RUSAGE_CHILDREN)
+print("%.2f" % (time.perf_counter() - t if sys.argv[1] == "wall" else r.ru_utime + r.ru_stime))' "${BENCH_CLOCK:-cpu}" "$@"
+}
 calc() { awk "BEGIN {printf \"%.1f\", $1}"; }
 median=$($PY -m vehicle_sim.cli bench --integrator ab2 --steps 5000 | awk '$1 == "ab2" {print $3}')
 echo "bench ab2 median step ${median} us: stepping-only $(calc "2000 / $median") sim s/wall s"

@@ -85,7 +85,7 @@ class BagSink:
             for key, value in zip(("cmd_steering", "cmd_throttle", "cmd_brake"), cmd):
                 w.write(self.cmd[key], t_start, self._float64(value))
             self._prev_cmd = tuple(cmd)
-        w.write(self.out["applied_inputs"], t_start, self.encoder.encode("applied_inputs", model.outputs, t_start))
+        w.write(self.out["applied_inputs"], t_start, self.encoder.applied_of(model.outputs))
         if k % self.decimate == 0:
             self._write_outputs(model, k)
 

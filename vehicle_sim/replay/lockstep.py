@@ -150,9 +150,8 @@ def run_lockstep(model, inputs, schedule, encoder, sink, t0_ns, h_ns, applied_ha
     blocks = [inputs] if isinstance(inputs, StepInputs) else inputs
     out = model.outputs
     plan = [(spec.period, spec.phase % spec.period, spec.key, handle) for spec, handle in schedule]
-    encode = encoder.encode
+    encode, applied_of = encoder.encode, encoder.applied_of
     set_inputs, step = model.set_inputs, model.step
-    last_used = applied_bytes = None
     for spec, handle in schedule:
         if spec.initial:
             sink(handle, t0_ns, encode(spec.key, out, t0_ns))
@@ -169,11 +168,7 @@ def run_lockstep(model, inputs, schedule, encoder, sink, t0_ns, h_ns, applied_ha
                 raise ModelDivergedDuringReplay(f'model failed at simulation time '
                                                 f'{(k + 1) * h_ns / NS:.4f} s: {one_line(err)}') from None
             if applied_handle is not None:   # what the step used (after the model's clamping)
-                used = (float(out.applied_steering_wheel_angle), float(out.applied_throttle),
-                        float(out.applied_brake))
-                if used != last_used:        # unstamped message: same values, same bytes
-                    last_used, applied_bytes = used, encoder.encode_applied(*used)
-                sink(applied_handle, t0_ns + k * h_ns, applied_bytes)
+                sink(applied_handle, t0_ns + k * h_ns, applied_of(out))
             k += 1
             t_ns = t0_ns + k * h_ns
             for period, phase, key, handle in plan:

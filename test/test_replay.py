@@ -508,3 +508,25 @@ def test_a_model_reused_for_a_later_bag_replays_it_bit_for_bit_as_a_fresh_one(tm
     again = replay_one('step_steer', 'reused')
     assert next(m for m, _ in pipeline._MODELS.values() if m is model) is model   # reused
     assert again == fresh
+
+
+def test_bags_from_a_list_file_and_a_glob_replay_in_the_order_they_expand_to(reference_bag, tmp_path):
+    """@FILE (comments, blank lines, paths relative to the file) and a quoted glob give the
+    same batch, in the same order, as the paths themselves."""
+    for name in ('b_run', 'a_run'):
+        shutil.copytree(reference_bag, tmp_path / 'bags' / name)
+    listing = tmp_path / 'bags' / 'list.txt'
+    listing.write_text('# release 1.2\nb_run\n\n  a_run   # second\n')
+    _, by_list = replay(f'@{listing}', out=tmp_path / 'l')
+    _, by_glob = replay(str(tmp_path / 'bags' / '*_run'), out=tmp_path / 'g')
+    assert [Path(b['input']).name for b in by_list['bags']] == ['b_run', 'a_run']
+    assert [Path(b['input']).name for b in by_glob['bags']] == ['a_run', 'b_run']
+    assert all(b['status'] == 'pass' for b in by_list['bags'] + by_glob['bags'])
+
+
+@pytest.mark.parametrize('arg', ['@{tmp}/missing.txt', '{tmp}/nothing_*', '@{tmp}/empty.txt'])
+def test_a_bag_list_that_yields_no_bag_is_exit_2_in_one_line(tmp_path, capsys, arg):
+    (tmp_path / 'empty.txt').write_text('# nothing here\n')
+    rc = cli_main(['replay', arg.format(tmp=tmp_path), '--out', str(tmp_path / 'o')])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and 'Traceback' not in err[0]

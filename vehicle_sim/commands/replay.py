@@ -13,7 +13,8 @@ CHANNEL_NAMES = ('steering', 'throttle', 'brake', 'joy')
 
 def add_arguments(parser):
     parser.add_argument('bags', nargs='+', metavar='BAG',
-                        help='rosbag2 directory, .mcap, .db3, or ROS 1 .bag')
+                        help='rosbag2 directory, .mcap, .db3, or ROS 1 .bag; @FILE: the bags listed in FILE '
+                             '(one a line); a glob pattern (quoted): the bags it matches')
     parser.add_argument('--out', default='replay_out', metavar='DIR',
                         help='directory for the response bags, one <bag>_replay/ each '
                              '(default: %(default)s)')
@@ -156,6 +157,8 @@ def main(args):
     from vehicle_sim.replay.errors import one_line
     from vehicle_sim.replay.tolerances import ToleranceError, default_tolerances_path, load_tolerances
     try:
+        from vehicle_sim.replay.batch import expand_bag_args
+        args.bags = expand_bag_args(args.bags)
         maps = _pairs(args.map, '--map')
         conventions = _pairs(args.convention, '--convention')
         from vehicle_sim.replay.pipeline import _parse_convention

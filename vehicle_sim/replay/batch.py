@@ -6,6 +6,44 @@ from .errors import describe_exception
 from .pipeline import replay_bag
 
 
+def expand_bag_args(args):
+    """The bag paths of a command line: a plain path as given; ``@FILE`` the paths listed in
+    FILE (one a line; blank lines and ``#`` comments skipped; relative paths from FILE's
+    directory), recursively; a path with ``*``, ``?`` or ``[`` the sorted paths it matches
+    (``**`` spans directories). ValueError (one line) for a list file that cannot be read,
+    a pattern that matches nothing, or no bags at all."""
+    import glob
+    from pathlib import Path
+    bags = []
+
+    def add(arg, base, depth=0):
+        if arg.startswith('@'):
+            if depth > 8:
+                raise ValueError(f'{arg}: bag lists nested more than 8 deep')
+            path = Path(base, arg[1:]).expanduser()
+            try:
+                lines = path.read_text().splitlines()
+            except (OSError, UnicodeDecodeError) as err:
+                raise ValueError(f'cannot read the bag list {path}: {getattr(err, "strerror", None) or err}') from None
+            for line in lines:
+                line = line.split('#', 1)[0].strip()
+                if line:
+                    add(line, path.parent, depth + 1)
+        elif any(c in arg for c in '*?['):
+            matches = sorted(glob.glob(str(Path(base, arg).expanduser()), recursive=True))
+            if not matches:
+                raise ValueError(f'no bag matches {arg}')
+            bags.extend(matches)
+        else:
+            bags.append(str(Path(base, arg).expanduser()) if base != '' else arg)
+
+    for arg in args:
+        add(str(arg), '')
+    if not bags:
+        raise ValueError('no bags given')
+    return bags
+
+
 def _context():
     # spawn: each worker starts clean (no inherited threads or locks: forking a process that
     # has run DDS or BLAS threads can deadlock the child); the start-up (~1 s of imports) is

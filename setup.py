@@ -70,6 +70,9 @@ setup(
                      'ros-jazzy-ament-cmake-gtest', 'ros-jazzy-ament-cmake-pytest',
                      'ros-jazzy-ament-package', 'ros-jazzy-python-cmake-module', 'catkin-pkg'],
         'plot': ['matplotlib'],
+        # `vehicle-sim replay --backend ray`: bag batches on a Ray cluster (docs/REPLAY.md);
+        # not in `make test`'s extras (its tests skip without it)
+        'cluster': ['ray>=2.9'],
         'validation': ['scipy', 'commonroad-vehicle-models'],
         # pytest-xdist: `make test` runs the suite on every core (one DDS domain per worker);
         # urdfdom-py: ROS's own URDF parser (urdf_parser_py), to check the generated URDF

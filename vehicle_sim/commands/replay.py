@@ -59,8 +59,14 @@ def add_arguments(parser):
                         help='tolerance YAML (default: config/replay_tolerances.yaml)')
     parser.add_argument('--plots', choices=('all', 'failed', 'none'), default='all',
                         help='PNG plots per compared signal (default: %(default)s)')
-    parser.add_argument('--jobs', type=int, default=1, metavar='N',
-                        help='replay bags in N processes (results in input order)')
+    parser.add_argument('--jobs', type=int, default=None, metavar='N',
+                        help='replay bags in N processes (default 1; results in input order); with '
+                             '--backend ray: N actors (default: the cluster\'s CPUs)')
+    parser.add_argument('--backend', choices=('local', 'ray'), default='local',
+                        help='local: this machine (--jobs processes); ray: a Ray cluster '
+                             '(extra `cluster`; bag paths must be readable on the workers)')
+    parser.add_argument('--address', default=None, metavar='auto|ray://HOST:PORT',
+                        help='--backend ray: the cluster to join (default: start a local Ray)')
     # Tests swap in a stand-in model: MODULE:CALLABLE or FILE.py:CALLABLE.
     parser.add_argument('--model-factory', default=None, help=argparse.SUPPRESS)
 
@@ -178,7 +184,13 @@ def main(args):
             raise ValueError(f'--duration must be a number > 0, got {args.duration}')
         if args.step is not None:
             check_step(args.step)
-        positive_int(args.jobs, '--jobs')
+        if args.jobs is not None:
+            positive_int(args.jobs, '--jobs')
+        if args.address and args.backend != 'ray':
+            raise ValueError('--address needs --backend ray')
+        if args.backend == 'ray':
+            from vehicle_sim.replay.ray_backend import _ray
+            _ray()
         tolerances = args.tolerances or str(default_tolerances_path())
         load_tolerances(tolerances)      # fail early, once, on a bad file
     except (ValueError, ToleranceError, FileNotFoundError) as err:
@@ -207,7 +219,7 @@ def main(args):
                       tolerances=tolerances, plots=args.plots if plots_ok else 'none',
                       duration=args.duration, rates=rates,
                       model_factory=args.model_factory,
-                      progress=args.jobs == 1 and sys.stderr.isatty())
+                      progress=(args.jobs or 1) == 1 and args.backend == 'local' and sys.stderr.isatty())
             for bag, label in zip(args.bags, _labels(args.bags))]
 
     def on_done(index, entry):
@@ -222,7 +234,11 @@ def main(args):
         _say(f"{entry['status'].upper()} {entry['input']}{detail} -> {entry['output']}"
              f" [{entry['sim_duration_s']:.3f} s simulated{speed}]")
 
-    results = run_batch(jobs, workers=args.jobs, on_done=on_done)
+    if args.backend == 'ray':
+        from vehicle_sim.replay.ray_backend import run_batch_ray
+        results = run_batch_ray(jobs, address=args.address, workers=args.jobs, on_done=on_done)
+    else:
+        results = run_batch(jobs, workers=args.jobs or 1, on_done=on_done)
     report = build_report(results, tolerances, plots_enabled=plots_ok and args.plots != 'none',
                           plots_note=plots_note)
     try:

@@ -6,8 +6,8 @@
 - A job is a ReplayJob: paths and options only. Workers open the bags themselves, so the
   bag paths must be readable on every node (a shared file system); nothing big goes through
   the object store, only the report entries come back.
-- Worker loss (a node gone, a process killed): the actor is restarted and the bag is run
-  again, up to ``retries`` times; a replay is deterministic, so a retry gives the same
+- Worker loss (a node gone, a process killed): the lost actor is replaced by a new one and
+  the bag is run again there, up to ``retries`` times; a replay is deterministic, so a retry gives the same
   bytes. A bag whose retries are used up gets an error entry (exit code 2), the batch goes on.
 - Results come back as bags finish (on_done), and are returned in input order, so the
   report is the one `--backend local` writes.
@@ -62,7 +62,10 @@ def run_batch_ray(jobs, address=None, workers=None, on_done=None, retries=2, war
     try:
         cpus = int(ray.cluster_resources().get('CPU', 1))
         n = max(1, min(int(workers or cpus), len(jobs)))
-        actor = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=0)(_Worker)
+        actor = ray.remote(num_cpus=1, max_restarts=0, max_task_retries=0)(_Worker)
+        lost = tuple(getattr(ray.exceptions, name) for name in
+                     ('RayActorError', 'ActorUnavailableError', 'ActorDiedError')
+                     if hasattr(ray.exceptions, name))
         pool = [actor.remote(warm) for _ in range(n)]
         todo = list(range(len(jobs)))[::-1]          # pop() takes the first job first
         attempts = [0] * len(jobs)
@@ -82,10 +85,15 @@ def run_batch_ray(jobs, address=None, workers=None, on_done=None, retries=2, war
             a, i = running.pop(ref)
             try:
                 _, entry = ray.get(ref)
-            except ray.exceptions.RayActorError as err:     # the worker died: run it again
+            except lost as err:                 # the worker died: a new one runs the bag again
+                try:
+                    ray.kill(a, no_restart=True)
+                except Exception:  # noqa: BLE001 -- already gone
+                    pass
+                pool[pool.index(a)] = a = actor.remote(warm)
                 if attempts[i] <= retries:
                     todo.append(i)
-                    submit(a)                   # the restarted actor (max_restarts=-1)
+                    submit(a)
                     continue
                 entry = _crashed(jobs[i], err)
             except Exception as err:  # noqa: BLE001 -- e.g. a job that does not unpickle

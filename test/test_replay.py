@@ -360,7 +360,8 @@ def test_explicit_map_to_missing_topic_is_an_error(reference_bag, tmp_path, caps
 def test_bad_option_values_are_exit_2(reference_bag, tmp_path, capsys):
     for extra in (['--map', 'wheel=/x'], ['--map', 'steering'], ['--convention', 'steering=degrees'],
                   ['--jobs', '0'], ['--initial-pose', '1,2'], ['--rate', 'odom=-1'],
-                  ['--rate', 'clock=10'], ['--duration', '0'], ['--road', '{a: [']):
+                  ['--rate', 'clock=10'], ['--duration', '0'], ['--road', '{a: ['],
+                  ['--address', 'auto']):
         rc = cli_main(['replay', str(reference_bag), '--out', str(tmp_path / 'o'), *extra])
         assert rc == 2, extra
         assert len(capsys.readouterr().err.strip().splitlines()) == 1

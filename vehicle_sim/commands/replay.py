@@ -236,7 +236,11 @@ def main(args):
 
     if args.backend == 'ray':
         from vehicle_sim.replay.ray_backend import run_batch_ray
-        results = run_batch_ray(jobs, address=args.address, workers=args.jobs, on_done=on_done)
+        try:
+            results = run_batch_ray(jobs, address=args.address, workers=args.jobs, on_done=on_done)
+        except ValueError as err:
+            _error(one_line(err))
+            return 2
     else:
         results = run_batch(jobs, workers=args.jobs or 1, on_done=on_done)
     report = build_report(results, tolerances, plots_enabled=plots_ok and args.plots != 'none',

@@ -73,7 +73,8 @@ def cached_model(vehicle, integrator, step, road, initial_speed, initial_pose, c
     if config is None:
         config = load_vehicle_config(vehicle)
     key = json.dumps([config, integrator, float(step), road, float(initial_speed),
-                      [float(v) for v in initial_pose]], sort_keys=True, default=str)
+                      [float(v) for v in initial_pose]], sort_keys=True,
+                     default=lambda o: o.tolist() if hasattr(o, 'tolist') else repr(o))
     hit = _MODELS.pop(key, None)
     if hit is not None:
         hit[0].reset()

@@ -12,7 +12,10 @@
 - Results come back as bags finish (on_done), and are returned in input order, so the
   report is the one `--backend local` writes.
 """
+import os
+
 from .batch import _crashed
+from .errors import one_line
 from .pipeline import replay_bag
 
 
@@ -44,7 +47,7 @@ class _Worker:
 def run_batch_ray(jobs, address=None, workers=None, on_done=None, retries=2, warm=True):
     """Replay every job on Ray; return the report entries in input order.
 
-    address: None starts a local Ray instance, 'auto' joins the cluster of this node,
+    address: None starts a local Ray instance (on 127.0.0.1), 'auto' joins the cluster of this node,
     'ray://HOST:PORT' a remote one (ray.init). workers: actors (default: the cluster's CPUs,
     at most one per bag)."""
     ray = _ray()
@@ -57,7 +60,14 @@ def run_batch_ray(jobs, address=None, workers=None, on_done=None, retries=2, war
         kwargs = {'include_dashboard': False, 'log_to_driver': False}
         if address:
             kwargs['address'] = address
-        ray.init(**kwargs)
+        else:                   # a local instance: this machine's loopback only
+            kwargs['_node_ip_address'] = '127.0.0.1'
+        os.environ.setdefault('RAY_USAGE_STATS_ENABLED', '0')   # no usage reports unless asked
+        try:
+            ray.init(**kwargs)
+        except Exception as err:  # noqa: BLE001 -- no cluster at the address, ...
+            raise ValueError(f'--backend ray: cannot {"join " + address if address else "start Ray"}: '
+                             f'{one_line(err)}') from None
         started = True
     try:
         cpus = int(ray.cluster_resources().get('CPU', 1))

@@ -26,6 +26,7 @@ COMMANDS = {
     'run': 'run a scenario offline (no ROS) and record the result',
     'bench': 'measure step time per integrator / vehicle',
     'replay': 'drive the model open loop from a recorded bag and compare',
+    'sweep': 'replay bags against vehicle variants: one table of verdicts and metrics',
     'play': 'publish a recorded bag to a live vehicle_sim node',
     'repair': 'complete a bag left by a killed recorder or a full disk',
     'validate': 'reproduce the paper figures and independent reference checks',

@@ -197,7 +197,7 @@ def main(args):
         _error(one_line(err))
         return 2
 
-    from vehicle_sim.replay.batch import run_batch
+    from vehicle_sim.replay.batch import run_on_backend
     from vehicle_sim.replay.pipeline import ReplayJob
     from vehicle_sim.replay.report import build_report, matplotlib_status, write_report
 
@@ -234,15 +234,11 @@ def main(args):
         _say(f"{entry['status'].upper()} {entry['input']}{detail} -> {entry['output']}"
              f" [{entry['sim_duration_s']:.3f} s simulated{speed}]")
 
-    if args.backend == 'ray':
-        from vehicle_sim.replay.ray_backend import run_batch_ray
-        try:
-            results = run_batch_ray(jobs, address=args.address, workers=args.jobs, on_done=on_done)
-        except ValueError as err:
-            _error(one_line(err))
-            return 2
-    else:
-        results = run_batch(jobs, workers=args.jobs or 1, on_done=on_done)
+    try:
+        results = run_on_backend(jobs, args.backend, args.address, args.jobs, on_done)
+    except ValueError as err:
+        _error(one_line(err))
+        return 2
     report = build_report(results, tolerances, plots_enabled=plots_ok and args.plots != 'none',
                           plots_note=plots_note)
     try:

@@ -54,6 +54,7 @@ class ReplayJob:
     command_convention: object = None   # the node's input_convention (from --node-params)
     command_options: dict = field(default_factory=dict)   # CommandInputs keywords (same source)
     model_factory: str = None        # 'module:callable' or 'file.py:callable' (tests)
+    vehicle_config: dict = None      # a vehicle config dict to use as is (sweep variants)
     progress: bool = False
 
 
@@ -449,7 +450,8 @@ def _build_model(job, plan, entry):
         if job.model_factory:
             return build_model(job.model_factory, plan.vehicle, plan.integrator, plan.step, road,
                                speed, pose)
-        return cached_model(plan.vehicle, plan.integrator, plan.step, road, speed, pose)
+        return cached_model(plan.vehicle, plan.integrator, plan.step, road, speed, pose,
+                            config=job.vehicle_config)
     except (FileNotFoundError, ValueError, KeyError, TypeError) as err:
         raise BagError(job.input, f'cannot build the model (vehicle {plan.vehicle!r}): '
                                   f'{describe_exception(err)}') from None

@@ -452,6 +452,25 @@ def test_progress_bar_only_on_a_terminal():
     assert pipe.getvalue() == ''
 
 
+def test_progress_bar_steps_aside_for_a_line_of_text():
+    import io
+    from vehicle_sim.replay.progress import Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+    tty = Tty()
+    bar = Progress(4, label='bags', stream=tty, period=0.0)
+    bar.update(1)
+    bar.clear()
+    tty.write('PASS a\n')
+    bar.update(2)
+    bar.close()
+    first, second = tty.getvalue().split('PASS a\n')
+    assert first.endswith('\r') and set(first.split('\r')[-2]) == {' '}     # wiped, then the line
+    assert ' 50.0%' in second and 'eta' in second
+
+
 def test_node_params_file(tmp_path):
     """The node's parameter file sets the plant setup, rates and the command convention."""
     params = tmp_path / 'node.yaml'

@@ -222,6 +222,10 @@ def main(args):
                       progress=(args.jobs or 1) == 1 and args.backend == 'local' and sys.stderr.isatty())
             for bag, label in zip(args.bags, _labels(args.bags))]
 
+    from vehicle_sim.replay.progress import Progress
+    bar = Progress(len(jobs), label='bags', min_total=2)     # a terminal only: plain lines else
+
+    @bar.counting
     def on_done(index, entry):
         if entry['status'] == 'error':
             _error(f"{entry['input']}: {entry['error']}")
@@ -239,6 +243,8 @@ def main(args):
     except ValueError as err:
         _error(one_line(err))
         return 2
+    finally:
+        bar.close()
     report = build_report(results, tolerances, plots_enabled=plots_ok and args.plots != 'none',
                           plots_note=plots_note)
     try:

@@ -73,6 +73,10 @@ def main(args):
                       tolerances=tolerances, plots='none', duration=args.duration)
             for vname, (_, cfg) in zip(names, variants) for bag, label in zip(bags, labels)]
 
+    from vehicle_sim.replay.progress import Progress
+    bar = Progress(len(jobs), label='replays', min_total=2)   # a terminal only
+
+    @bar.counting
     def on_done(index, entry):
         variant = variants[index // len(bags)][0]
         if entry['status'] == 'error':
@@ -86,6 +90,8 @@ def main(args):
     except ValueError as err:
         _error(one_line(err))
         return 2
+    finally:
+        bar.close()
     table = []
     try:
         for v, (vname, (variant, _)) in enumerate(zip(names, variants)):

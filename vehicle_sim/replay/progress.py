@@ -33,10 +33,33 @@ class Progress:
         filled = int(round(frac * self.width))
         elapsed = now - self._start
         eta = elapsed * (1.0 - frac) / frac if frac > 0 else 0.0
-        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
-                          f"{100 * frac:5.1f}%  eta {eta:5.1f} s")
+        self._text = (f"{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
+                      f"{100 * frac:5.1f}%  eta {eta:5.1f} s")
+        self.stream.write('\r' + self._text)
         self.stream.flush()
         self._drawn = True
+
+    def counting(self, fn):
+        """``fn`` wrapped for a per-item callback: the bar steps aside while fn prints its
+        line, then shows one more item done."""
+        done = [0]
+
+        def wrapped(*args):
+            self.clear()
+            done[0] += 1
+            try:
+                return fn(*args)
+            finally:
+                self.update(done[0])
+        return wrapped
+
+    def clear(self):
+        """Wipe the bar off its line (to print a line of text there); the next update redraws it."""
+        if self.enabled and self._drawn:
+            self.stream.write('\r' + ' ' * len(self._text) + '\r')
+            self.stream.flush()
+            self._drawn = False
+            self._last = 0.0
 
     def close(self):
         if self.enabled and self._drawn:

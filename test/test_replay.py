@@ -360,7 +360,8 @@ def test_explicit_map_to_missing_topic_is_an_error(reference_bag, tmp_path, caps
 def test_bad_option_values_are_exit_2(reference_bag, tmp_path, capsys):
     for extra in (['--map', 'wheel=/x'], ['--map', 'steering'], ['--convention', 'steering=degrees'],
                   ['--jobs', '0'], ['--initial-pose', '1,2'], ['--rate', 'odom=-1'],
-                  ['--rate', 'clock=10'], ['--duration', '0'], ['--road', '{a: [']):
+                  ['--rate', 'clock=10'], ['--duration', '0'], ['--road', '{a: ['],
+                  ['--address', 'auto']):
         rc = cli_main(['replay', str(reference_bag), '--out', str(tmp_path / 'o'), *extra])
         assert rc == 2, extra
         assert len(capsys.readouterr().err.strip().splitlines()) == 1
@@ -451,6 +452,25 @@ def test_progress_bar_only_on_a_terminal():
     assert pipe.getvalue() == ''
 
 
+def test_progress_bar_steps_aside_for_a_line_of_text():
+    import io
+    from vehicle_sim.replay.progress import Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+    tty = Tty()
+    bar = Progress(4, label='bags', stream=tty, period=0.0)
+    bar.update(1)
+    bar.clear()
+    tty.write('PASS a\n')
+    bar.update(2)
+    bar.close()
+    first, second = tty.getvalue().split('PASS a\n')
+    assert first.endswith('\r') and set(first.split('\r')[-2]) == {' '}     # wiped, then the line
+    assert ' 50.0%' in second and 'eta' in second
+
+
 def test_node_params_file(tmp_path):
     """The node's parameter file sets the plant setup, rates and the command convention."""
     params = tmp_path / 'node.yaml'
@@ -485,3 +505,48 @@ def test_recorded_resets_map_to_steps_and_clear_held_commands():
     held = inputs_from_commands(CommandInputs('float64'), events, starts, 0,
                                 resets=reset_steps([4_000_000], 0, 2_000_000, 5))
     assert list(held.throttle) == [0.5, 0.5, 0.0, 0.0, 0.25]
+
+
+def test_a_model_reused_for_a_later_bag_replays_it_bit_for_bit_as_a_fresh_one(tmp_path, monkeypatch):
+    """A worker keeps its models (pipeline.cached_model) and reset()s one for the next bag
+    with the same setup: that bag's response bag must equal the one from a fresh model."""
+    from vehicle_sim.replay import pipeline
+    bags = Path(__file__).resolve().parent.parent / 'bags'
+    monkeypatch.setattr(pipeline, '_MODELS', {})
+
+    def replay_one(bag, where):
+        job = pipeline.ReplayJob(input=str(bags / bag), output=str(tmp_path / where / 'out'),
+                                 label='x', report_dir=str(tmp_path / where), plots='none',
+                                 duration=1.0)
+        entry = pipeline.replay_bag(job)
+        assert entry['status'] == 'pass', entry['error']
+        return (tmp_path / where / 'out' / 'out_0.mcap').read_bytes()
+
+    fresh = replay_one('step_steer', 'fresh')
+    model = next(iter(pipeline._MODELS.values()))[0]
+    replay_one('node_closed_loop', 'other')           # another setup: a second model
+    again = replay_one('step_steer', 'reused')
+    assert next(m for m, _ in pipeline._MODELS.values() if m is model) is model   # reused
+    assert again == fresh
+
+
+def test_bags_from_a_list_file_and_a_glob_replay_in_the_order_they_expand_to(reference_bag, tmp_path):
+    """@FILE (comments, blank lines, paths relative to the file) and a quoted glob give the
+    same batch, in the same order, as the paths themselves."""
+    for name in ('b_run', 'a_run'):
+        shutil.copytree(reference_bag, tmp_path / 'bags' / name)
+    listing = tmp_path / 'bags' / 'list.txt'
+    listing.write_text('# release 1.2\nb_run\n\n  a_run   # second\n')
+    _, by_list = replay(f'@{listing}', out=tmp_path / 'l')
+    _, by_glob = replay(str(tmp_path / 'bags' / '*_run'), out=tmp_path / 'g')
+    assert [Path(b['input']).name for b in by_list['bags']] == ['b_run', 'a_run']
+    assert [Path(b['input']).name for b in by_glob['bags']] == ['a_run', 'b_run']
+    assert all(b['status'] == 'pass' for b in by_list['bags'] + by_glob['bags'])
+
+
+@pytest.mark.parametrize('arg', ['@{tmp}/missing.txt', '{tmp}/nothing_*', '@{tmp}/empty.txt'])
+def test_a_bag_list_that_yields_no_bag_is_exit_2_in_one_line(tmp_path, capsys, arg):
+    (tmp_path / 'empty.txt').write_text('# nothing here\n')
+    rc = cli_main(['replay', arg.format(tmp=tmp_path), '--out', str(tmp_path / 'o')])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and 'Traceback' not in err[0]

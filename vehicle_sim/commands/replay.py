@@ -13,7 +13,8 @@ from msg_adapters.inputs import CHANNELS as CHANNEL_NAMES   # steering .. joy, t
 
 def add_arguments(parser):
     parser.add_argument('bags', nargs='+', metavar='BAG',
-                        help='rosbag2 directory, .mcap, .db3, or ROS 1 .bag')
+                        help='rosbag2 directory, .mcap, .db3, or ROS 1 .bag; @FILE: the bags listed in FILE '
+                             '(one a line); a glob pattern (quoted): the bags it matches')
     parser.add_argument('--out', default='replay_out', metavar='DIR',
                         help='directory for the response bags, one <bag>_replay/ each '
                              '(default: %(default)s)')
@@ -59,8 +60,14 @@ def add_arguments(parser):
                         help='tolerance YAML (default: config/replay_tolerances.yaml)')
     parser.add_argument('--plots', choices=('all', 'failed', 'none'), default='all',
                         help='PNG plots per compared signal (default: %(default)s)')
-    parser.add_argument('--jobs', type=int, default=1, metavar='N',
-                        help='replay bags in N processes (results in input order)')
+    parser.add_argument('--jobs', type=int, default=None, metavar='N',
+                        help='replay bags in N processes (default 1; results in input order); with '
+                             '--backend ray: N actors (default: the cluster\'s CPUs)')
+    parser.add_argument('--backend', choices=('local', 'ray'), default='local',
+                        help='local: this machine (--jobs processes); ray: a Ray cluster '
+                             '(extra `cluster`; bag paths must be readable on the workers)')
+    parser.add_argument('--address', default=None, metavar='auto|ray://HOST:PORT',
+                        help='--backend ray: the cluster to join (default: start a local Ray)')
     # Tests swap in a stand-in model: MODULE:CALLABLE or FILE.py:CALLABLE.
     parser.add_argument('--model-factory', default=None, help=argparse.SUPPRESS)
 
@@ -157,6 +164,8 @@ def main(args):
     from vehicle_sim.replay.errors import one_line
     from vehicle_sim.replay.tolerances import ToleranceError, default_tolerances_path, load_tolerances
     try:
+        from vehicle_sim.replay.batch import expand_bag_args
+        args.bags = expand_bag_args(args.bags)
         maps = _pairs(args.map, '--map')
         conventions = _pairs(args.convention, '--convention')
         from vehicle_sim.replay.pipeline import _parse_convention
@@ -176,14 +185,20 @@ def main(args):
             raise ValueError(f'--duration must be a number > 0, got {args.duration}')
         if args.step is not None:
             check_step(args.step)
-        positive_int(args.jobs, '--jobs')
+        if args.jobs is not None:
+            positive_int(args.jobs, '--jobs')
+        if args.address and args.backend != 'ray':
+            raise ValueError('--address needs --backend ray')
+        if args.backend == 'ray':
+            from vehicle_sim.replay.ray_backend import _ray
+            _ray()
         tolerances = args.tolerances or str(default_tolerances_path())
         load_tolerances(tolerances)      # fail early, once, on a bad file
     except (ValueError, ToleranceError, FileNotFoundError) as err:
         _error(one_line(err))
         return 2
 
-    from vehicle_sim.replay.batch import run_batch
+    from vehicle_sim.replay.batch import run_on_backend
     from vehicle_sim.replay.pipeline import ReplayJob
     from vehicle_sim.replay.report import build_report, matplotlib_status, write_report
 
@@ -205,9 +220,13 @@ def main(args):
                       tolerances=tolerances, plots=args.plots if plots_ok else 'none',
                       duration=args.duration, rates=rates,
                       model_factory=args.model_factory,
-                      progress=args.jobs == 1 and sys.stderr.isatty())
+                      progress=(args.jobs or 1) == 1 and args.backend == 'local' and sys.stderr.isatty())
             for bag, label in zip(args.bags, _labels(args.bags))]
 
+    from vehicle_sim.replay.progress import Progress
+    bar = Progress(len(jobs), label='bags', min_total=2)     # a terminal only: plain lines else
+
+    @bar.counting
     def on_done(index, entry):
         if entry['status'] == 'error':
             _error(f"{entry['input']}: {entry['error']}")
@@ -220,7 +239,13 @@ def main(args):
         _say(f"{entry['status'].upper()} {entry['input']}{detail} -> {entry['output']}"
              f" [{entry['sim_duration_s']:.3f} s simulated{speed}]")
 
-    results = run_batch(jobs, workers=args.jobs, on_done=on_done)
+    try:
+        results = run_on_backend(jobs, args.backend, args.address, args.jobs, on_done)
+    except ValueError as err:
+        _error(one_line(err))
+        return 2
+    finally:
+        bar.close()
     report = build_report(results, tolerances, plots_enabled=plots_ok and args.plots != 'none',
                           plots_note=plots_note)
     try:

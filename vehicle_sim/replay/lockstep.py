@@ -161,14 +161,16 @@ class ModelDivergedDuringReplay(RuntimeError):
     pass
 
 
-def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_handle=None,
+def run_lockstep(model, inputs, schedule, encoder, sink, t0_ns, h_ns, applied_handle=None,
                  progress=None, resets=frozenset(), placements=None):
     """Step ``model`` through ``inputs``; hand serialized outputs to ``sink``.
 
     inputs: StepInputs, or an iterable of blocks (applied_input_blocks, command_input_blocks)
     taken one at a time: StepInputs, or iterators of (steering, throttle, brake) whose next
-    item is taken just before its step (after that step's reset/placement: closed loop); schedule: [(ScheduledTopic, handle)]; messages: msg_adapters.outputs.OutputMessages;
-    sink(handle, t_ns, cdr_bytes); applied_handle: handle for applied_inputs (the inputs each
+    item is taken just before its step (after that step's reset/placement: closed loop);
+    schedule: [(ScheduledTopic, handle)]; encoder: msg_adapters.encode.OutputEncoder
+    (canonical CDR written in place, no message object per sample); sink(handle, t_ns,
+    cdr_bytes); applied_handle: handle for applied_inputs (the inputs each
     step used, from the model outputs' applied_* fields, logged at the step's start time, as
     the node records them) or None; resets: step indices before which model and messages
     are reset (reset_steps()); placements: {step index: ((x, y, yaw), speed)} of recorded
@@ -177,18 +179,14 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
     """
     from vehicle_sim.recording.topics import reset_model
     placements = placements or {}
-    from msg_adapters.outputs import serialize
-
     blocks = [inputs] if isinstance(inputs, StepInputs) else inputs
     out = model.outputs
     plan = [(spec.period, spec.phase % spec.period, spec.key, handle) for spec, handle in schedule]
-    fill = messages.fill
-    fill_applied = messages.fill_applied_inputs
+    encode, applied_of = encoder.encode, encoder.applied_of
     set_inputs, step = model.set_inputs, model.step
-    last_used = applied_bytes = None
     for spec, handle in schedule:
         if spec.initial:
-            sink(handle, t0_ns, serialize(fill(spec.key, out, t0_ns)))
+            sink(handle, t0_ns, encode(spec.key, out, t0_ns))
     k = 0
     steps = chain.from_iterable(
         zip(b.steering.tolist(), b.throttle.tolist(), b.brake.tolist()) if isinstance(b, StepInputs)
@@ -196,10 +194,10 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
     while True:
         if k in resets:
             model.reset()
-            messages.reset()
+            encoder.reset()
         if k in placements:
             reset_model(model, *placements[k])
-            messages.reset()
+            encoder.reset()
         try:
             sw, th, br = next(steps)     # a closed-loop block makes it now, from the state after resets
         except StopIteration:
@@ -211,16 +209,12 @@ def run_lockstep(model, inputs, schedule, messages, sink, t0_ns, h_ns, applied_h
             raise ModelDivergedDuringReplay(f'model failed at simulation time '
                                             f'{(k + 1) * h_ns / NS:.4f} s: {one_line(err)}') from None
         if applied_handle is not None:   # what the step used (after the model's clamping)
-            used = (float(out.applied_steering_wheel_angle), float(out.applied_throttle),
-                    float(out.applied_brake))
-            if used != last_used:        # unstamped message: same values, same bytes
-                last_used, applied_bytes = used, serialize(fill_applied(out))
-            sink(applied_handle, t0_ns + k * h_ns, applied_bytes)
+            sink(applied_handle, t0_ns + k * h_ns, applied_of(out))
         k += 1
         t_ns = t0_ns + k * h_ns
         for period, phase, key, handle in plan:
             if (k - phase) % period == 0:
-                sink(handle, t_ns, serialize(fill(key, out, t_ns)))
+                sink(handle, t_ns, encode(key, out, t_ns))
         if progress is not None and ((k - 1) & 1023) == 0:
             progress.update(k - 1)
     if progress is not None:

@@ -540,6 +540,7 @@ def _step_inputs(job, plan, steering_lock, entry, model):
 def _run(job, plan, model, step_inputs, entry):
     """Lockstep into a new bag; returns {topic: (type, times, payloads)} for the references."""
     from msg_adapters.encode import OutputEncoder
+    from msg_adapters.outputs import OutputMessages
     from vehicle_sim.recording import BagWriter
     from vehicle_sim.recording.topics import QOS_RECORDED, output_topic, resolve
     from .progress import Progress

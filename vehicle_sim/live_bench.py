@@ -248,6 +248,9 @@ def format_report(r):
             f"  overruns {t['overruns']} ticks, dropped steps {t['dropped_steps']} of {t['steps'] + t['dropped_steps']}",
             f"  drift sim - wall {t['drift'] * ms:+.1f} ms over {t['wall_running']:.1f} s",
         ]
+        if 'real_time_factor' in t:
+            lines.append(f"  real-time factor {t['real_time_factor']:.2f} (simulated / wall-clock time); "
+                         f"timing: {t.get('timing_mechanism', 'n/a')}")
         lt = r.get('late_ticks')
         if lt and lt['ticks']:
             lines.append(f"  ticks started > {lt['threshold_s'] * ms:g} ms late: {lt['late']} of {lt['ticks']} "

@@ -228,6 +228,7 @@ class VehicleSimNode(Node):
         self._type_check = CommandTypeCheck(self, p['input_convention'])   # graph_check.py
 
         self._thread = None
+        self._started_at = None               # perf_counter at start()
         self._shut = False
         self._publish_static()
         self.get_logger().info(
@@ -556,6 +557,7 @@ class VehicleSimNode(Node):
     def start(self):
         if self._thread is not None:
             return
+        self._started_at = time.perf_counter()
         self._thread = threading.Thread(target=self._run, name='vehicle_sim-stepper', daemon=True)
         self._thread.start()
 
@@ -786,6 +788,10 @@ class VehicleSimNode(Node):
             'wall_running': wall - (st.paused_time(now) if st.start_time is not None else 0.0),
             'sim_running': st.steps_run * self.step_size,
             'drift': st.drift(),
+            # simulated over wall-clock time since the start (the stepper's clock is simulated
+            # time itself in run_mode fast/lockstep)
+            'real_time_factor': (st.steps_run * self.step_size / (time.perf_counter() - self._started_at)
+                                 if self._started_at else 0.0),
             'timing_mechanism': self.timing_mechanism,
             'cpu_time': time.process_time(),
             'wall_time': wall,

@@ -16,14 +16,14 @@ import pytest
 
 from vehicle_sim.model import INTEGRATORS, VehicleModel, list_vehicles
 
-from golden_io import evaluate, flat_outputs, mismatches
+from golden_io import evaluate, mismatches
 
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
-from make_golden import EVERY, INITIAL_SPEED, N_STEPS, ROADS, driver  # noqa: E402
+from make_golden import INITIAL_SPEED, ROADS, trajectory  # noqa: E402
 
 VEHICLES = list(list_vehicles())
 
@@ -63,17 +63,10 @@ def test_trajectories_match_golden_for_every_integrator(vehicle, road):
     problems = []
     for integrator in INTEGRATORS:
         model = VehicleModel(vehicle, integrator=integrator, road=ROADS[road], initial_speed=INITIAL_SPEED)
-        states, outputs = [model.state], [flat_outputs(model.outputs)]
-        for k in range(N_STEPS):
-            if k % 5 == 0:
-                model.set_inputs(*driver(k, model.step_size))
-            model.step()
-            if (k + 1) % EVERY == 0:
-                states.append(model.state)
-                outputs.append(flat_outputs(model.outputs))
+        states, outputs = trajectory(model)          # the generator's own driver run
         key = f"{road}/{integrator}"
-        problems += mismatches(f"{key} state", g[f"{key}/states"], np.array(states))
-        problems += mismatches(f"{key} outputs", g[f"{key}/outputs"], np.array(outputs))
+        problems += mismatches(f"{key} state", g[f"{key}/states"], states)
+        problems += mismatches(f"{key} outputs", g[f"{key}/outputs"], outputs)
     assert not problems, _report(problems)
 
 

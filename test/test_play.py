@@ -94,9 +94,35 @@ def test_play_rate_and_topic_filter(ros_context, tmp_path):
     finally:
         node.destroy_node()
     assert rc == 0, err
-    assert len(received[topic]) == 10 and received[other] == []
-    arrival = [t for t, _ in received[topic]]
-    assert arrival[-1] - arrival[0] < 0.3     # 0.45 s of bag time at 5x = 0.09 s
+    assert len(received[topic]) == 10 and received[other] == []   # the pacing: test below
+
+
+def test_play_paces_messages_at_their_log_times_divided_by_the_rate():
+    """The player's schedule on a scripted clock: messages 50 ms apart in the bag, --rate 5,
+    are published 10 ms apart (exactly: the fake clock's sleeps end on time); the wall-clock
+    test above only checks what arrives."""
+    import types
+    from vehicle_sim.replay.player import PlayOptions, PlayStats, _play_once
+    t = [100.0]
+    published = []
+
+    class Pub:
+        def __init__(self, name):
+            self.name = name
+
+        def publish(self, msg):
+            published.append((self.name, round(t[0], 9)))
+
+    bag = types.SimpleNamespace(start_ns=0, iter_raw=lambda topics: iter(
+        [('/a', 'std_msgs/msg/Float64', k * 50_000_000, b'', False) for k in range(10)]))
+    from rosgraph_msgs.msg import Clock
+    options = PlayOptions(rate=5.0, clock_hz=0.0)
+    stats = PlayStats()
+    _play_once(bag, {'/a': Pub('/a')}, {}, None, Clock(), options, stats, None,
+               now_fn=lambda: t[0], sleep=lambda s: t.__setitem__(0, t[0] + s))
+    assert [when for name, when in published if name == '/a'] == [
+        pytest.approx(100.0 + k * 0.01, abs=1e-9) for k in range(10)]
+    assert stats.published == 10
 
 
 def test_play_bad_bag_and_unknown_topic_exit_2(tmp_path):

@@ -157,11 +157,14 @@ def _wait_for_subscribers(publishers, timeout):
     return False
 
 
-def _play_once(bag, pubs, classes, clock_pub, clock_msg, options, stats, serialize):
+def _play_once(bag, pubs, classes, clock_pub, clock_msg, options, stats, serialize,
+               now_fn=time.monotonic, sleep=time.sleep):
+    """Publish the bag's messages at their log times / rate on the wall clock (now_fn, sleep:
+    injectable, test/test_play.py paces it on a fake clock)."""
     from msg_adapters.outputs import set_stamp
     rate = options.rate
     start_ns = bag.start_ns + int(options.start_offset * NS)
-    wall0 = time.monotonic()
+    wall0 = now_fn()
     clock_period = 1.0 / options.clock_hz if clock_pub is not None and options.clock_hz > 0 else None
     next_clock = wall0
 
@@ -175,7 +178,7 @@ def _play_once(bag, pubs, classes, clock_pub, clock_msg, options, stats, seriali
             continue
         target = wall0 + (log_ns - start_ns) / NS / rate
         while True:
-            now = time.monotonic()
+            now = now_fn()
             if clock_period is not None and now >= next_clock:
                 # never ahead of the message being waited for: /clock stays monotonic
                 publish_clock(min(log_ns, start_ns + int((now - wall0) * rate * NS)))
@@ -183,7 +186,7 @@ def _play_once(bag, pubs, classes, clock_pub, clock_msg, options, stats, seriali
             if now >= target:
                 break
             wake = target if clock_period is None else min(target, next_clock)
-            time.sleep(max(0.0, min(wake - now, 0.05)))
+            sleep(max(0.0, min(wake - now, 0.05)))
         if clock_period is not None:
             publish_clock(log_ns)
         if is_ros1:

@@ -50,10 +50,10 @@ class FakeModel:
     def time(self):
         return self.step_count * self.step_size
 
-    def reset(self):
+    def reset(self, pose=None, speed=None):
         self.step_count = 0
-        self.x, self.y, self.yaw = self.initial_pose
-        self.v = self.initial_speed
+        self.x, self.y, self.yaw = self.initial_pose if pose is None else pose
+        self.v = self.initial_speed if speed is None else speed
         self.spin = 0.0
         self._inputs = (0.0, 0.0, 0.0)
         self._update_outputs(0.0, 0.0, 0.0)

@@ -35,10 +35,10 @@ class FakeVehicleModel:
     def time(self):
         return self.step_count * self.step_size
 
-    def reset(self):
+    def reset(self, pose=None, speed=None):
         self.step_count = 0
-        self._x, self._y, self._yaw = self.initial_pose
-        self._v = self.initial_speed
+        self._x, self._y, self._yaw = self.initial_pose if pose is None else pose
+        self._v = self.initial_speed if speed is None else speed
         self._inputs = (0.0, 0.0, 0.0)
         self._spin = 0.0
         self._update_outputs(0.0, 0.0)

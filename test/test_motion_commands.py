@@ -282,7 +282,6 @@ def test_replay_lockstep_feeds_the_controller_the_state_after_a_placement_as_the
     so the inputs of every step are the node's."""
     from fake_model import FakeModel
     from msg_adapters.encode import OutputEncoder
-    from vehicle_sim.recording.topics import reset_model
     from vehicle_sim.replay.lockstep import command_input_blocks, run_lockstep, step_blocks
 
     class Logged(FakeModel):
@@ -299,7 +298,7 @@ def test_replay_lockstep_feeds_the_controller_the_state_after_a_placement_as_the
             if t == k * h_ns:
                 cmd.on_twist(msg, t / 1e9)
         if k in place:
-            reset_model(node, *place[k])
+            node.reset(*place[k])
         node.set_inputs(*cmd.applied(k * STEP, 0.0, measured=node.outputs)[:3])
         node.step()
     replay = Logged(step=STEP)

@@ -366,6 +366,7 @@ def test_a_stop_signal_ends_the_node_within_2_s_and_closes_the_bag_with_nothing_
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 0, out
+    print(f'{signame} while {state}, a core busy: exit after {exit_after:.2f} s')   # pytest -s
     assert exit_after < 2.0, f'{exit_after:.2f} s from {signame} to exit ({state})\n{out}'
     assert is_complete(bag / 'bag_0.mcap')
     summary = json.loads(report.read_text())

@@ -498,7 +498,10 @@ class VehicleSimNode(Node):
     def _reset_model_to(self, pose=None, speed=None):
         """Reset the model (to its initial state, or to pose/speed); time keeps going."""
         total = self.total_steps
-        tp.reset_model(self.model, pose, speed)
+        if pose is None:
+            self.model.reset()
+        else:
+            self.model.reset(pose=pose, speed=speed)
         self._step_offset = total - self.model.step_count
         self.messages.reset()
 

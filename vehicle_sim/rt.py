@@ -76,20 +76,10 @@ def set_fifo(priority):
     return f'SCHED_FIFO priority {priority}'
 
 
-def can_leave_idle_scheduling():
-    """True if a SCHED_IDLE process of ours may be put back to SCHED_OTHER, nice 0: Linux lets
-    an unprivileged process leave SCHED_IDLE only if RLIMIT_NICE allows nice 0 (>= 20), else
-    it needs CAP_SYS_NICE (root has it)."""
-    import resource
-    if os.geteuid() == 0:
-        return True
-    soft, _ = resource.getrlimit(resource.RLIMIT_NICE)
-    return soft == resource.RLIM_INFINITY or soft >= 20
-
-
 def set_normal_scheduling(pid):
     """Process `pid` back to SCHED_OTHER at nice 0 (e.g. a SCHED_IDLE bag writer that must
-    finish now). Raises OSError when refused (see can_leave_idle_scheduling)."""
+    finish now). Raises OSError when refused: leaving SCHED_IDLE needs root / CAP_SYS_NICE or an
+    RLIMIT_NICE that allows nice 0 (>= 20)."""
     os.sched_setscheduler(pid, os.SCHED_OTHER, os.sched_param(0))
     os.setpriority(os.PRIO_PROCESS, pid, 0)
     return 'SCHED_OTHER nice 0'

@@ -239,11 +239,8 @@ def main(args):
         _say(f"{entry['status'].upper()} {entry['input']}{detail} -> {entry['output']}"
              f" [{entry['sim_duration_s']:.3f} s simulated{speed}]")
 
-    try:
+    try:                        # Ray unusable: cli.UsageError -> one line, exit 2
         results = run_on_backend(jobs, args.backend, args.address, args.jobs, on_done)
-    except ValueError as err:
-        _error(one_line(err))
-        return 2
     finally:
         bar.close()
     report = build_report(results, tolerances, plots_enabled=plots_ok and args.plots != 'none',

@@ -85,11 +85,8 @@ def main(args):
             print(f"{entry['status'].upper()} {variant}: {entry['input']} "
                   f"({entry['signals_failed']} of {entry['signals_compared']} signals failed)", flush=True)
 
-    try:
+    try:                        # Ray unusable: cli.UsageError -> one line, exit 2
         results = run_on_backend(jobs, args.backend, args.address, args.jobs, on_done)
-    except ValueError as err:
-        _error(one_line(err))
-        return 2
     finally:
         bar.close()
     table = []

@@ -5,21 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 
-def quat_to_matrix(p: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Rotation matrix A (body -> world) of a unit quaternion p = [w, x, y, z]."""
-    w, x, y, z = p
-    out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    out[0, 1] = 2.0 * (x * y - w * z)
-    out[0, 2] = 2.0 * (x * z + w * y)
-    out[1, 0] = 2.0 * (x * y + w * z)
-    out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    out[1, 2] = 2.0 * (y * z - w * x)
-    out[2, 0] = 2.0 * (x * z - w * y)
-    out[2, 1] = 2.0 * (y * z + w * x)
-    out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
-    return out
-
-
 def quat_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """[w, x, y, z] of R = Rz(yaw) Ry(pitch) Rx(roll)."""
     cr, sr = np.cos(roll / 2), np.sin(roll / 2)

@@ -47,7 +47,8 @@ def cross_into(a0, a1, a2, b0, b1, b2, out, k):
 
 @jit
 def quat_matrix(x, i0, A, normalise):
-    """A = rotation of the quaternion x[i0:i0+4] (w, x, y, z) (spatial.quat_to_matrix)."""
+    """A = rotation (body -> world) of the quaternion x[i0:i0+4] (w, x, y, z), normalised first
+    if asked."""
     pn = math.sqrt(x[i0] * x[i0] + x[i0 + 1] * x[i0 + 1] + x[i0 + 2] * x[i0 + 2] + x[i0 + 3] * x[i0 + 3]) \
         if normalise else 1.0
     qw = x[i0] / pn

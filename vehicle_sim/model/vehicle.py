@@ -39,8 +39,9 @@ from .layout import DATA, N_BODIES, N_CHANNELS, PARAMS, allocate
 from .outputs import ModelOutputs
 from .powertrain import Powertrain
 from .road import RAY_ANGLES, road_from_spec, road_params
-from .spatial import cross, quat_from_rpy, quat_to_matrix, rpy_from_matrix
+from .spatial import cross, quat_from_rpy, rpy_from_matrix
 from .stages import GRAVITY  # noqa: F401 (re-exported: tests, validation)
+from .stages import quat_matrix
 from .stepper import (CHASSIS_RATE, CHASSIS_SPEED, FAR_OUT_OF_RANGE, METHOD_AB, METHOD_AM_PECE,
                       METHOD_RK4, MODE_DERIVATIVE, MODE_RESET, MODE_STEP, NON_FINITE, RELATIVE_RATE,
                       model_call)
@@ -336,20 +337,22 @@ class VehicleModel:
         """(steering_wheel_angle, throttle, brake) in force."""
         return tuple(float(v) for v in self._inputs)
 
-    def reset(self) -> None:
-        """Back to the initial state: static equilibrium, initial pose and speed."""
+    def reset(self, pose=None, speed=None) -> None:
+        """Back to the initial state: static equilibrium, initial pose and speed. `pose` (x, y,
+        yaw) and `speed` (m/s) place this reset elsewhere (/initialpose); the constructor's
+        initial_pose and initial_speed stay what a plain reset() returns to."""
         x = self._x
         x[:] = self._x_static
         L = self.L
-        px, py, yaw = self.initial_pose
+        px, py, yaw = self.initial_pose if pose is None else (float(v) for v in pose)
         A0 = np.eye(3)
-        quat_to_matrix(x[L.p], A0)
+        quat_matrix(x, L.p.start, A0, False)
         rpy = rpy_from_matrix(A0, np.zeros(3))
         x[L.p] = quat_from_rpy(rpy[0], rpy[1], yaw)
         self._origin_height = float(x[2])
         self._dv.origin_height = self._origin_height
         x[0], x[1] = px, py
-        V = self.initial_speed
+        V = self.initial_speed if speed is None else float(speed)
         x[L.v] = (V, 0.0, 0.0)
         x[L.w] = 0.0
         x[L.qd] = 0.0

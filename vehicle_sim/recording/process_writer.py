@@ -79,7 +79,6 @@ class ProcessBagWriter:
         self.error = None
         self._closed = False
         self._final = None
-        self.close_scheduling = ''
         self.child_promoted = False     # normal scheduling while it lags (_keep_up)
         self.promotions = 0
         self._last_reply = time.monotonic()
@@ -159,7 +158,7 @@ class ProcessBagWriter:
         While data is waiting for the child and it has confirmed no flush for LAG_S (it flushes
         every flush_period of message time), it gets normal scheduling; SCHED_IDLE again once
         it confirms flushes and the backlog is small. Where the OS allows it (root,
-        CAP_SYS_NICE, RLIMIT_NICE >= 20: rt.can_leave_idle_scheduling); else it stays idle.
+        CAP_SYS_NICE, RLIMIT_NICE >= 20: rt.set_normal_scheduling); else it stays idle.
         Called with the lock held, every KEEP_UP_PERIOD s from pump()."""
         from vehicle_sim import rt
         self._poll_replies()
@@ -234,9 +233,9 @@ class ProcessBagWriter:
         RLIMIT_NICE >= 20; otherwise it finishes when a CPU is idle (docs/NODE.md)."""
         from vehicle_sim import rt
         try:
-            self.close_scheduling = rt.set_normal_scheduling(self._proc.pid)
-        except (OSError, AttributeError) as exc:
-            self.close_scheduling = f'unchanged ({exc})'
+            rt.set_normal_scheduling(self._proc.pid)
+        except (OSError, AttributeError):
+            pass                      # not allowed: it finishes when a CPU is free
 
     def _send(self, kind, payload):
         with self._lock:

@@ -182,20 +182,6 @@ def parse_event(text):
     return kind, None
 
 
-def reset_model(model, pose=None, speed=None):
-    """model.reset(), or a reset to pose (x, y, yaw) and forward speed; the model's own
-    initial pose and speed (what ~/reset returns to) are kept. Shared by node and replay."""
-    if pose is None:
-        model.reset()
-        return
-    saved = model.initial_pose, model.initial_speed
-    model.initial_pose, model.initial_speed = tuple(float(v) for v in pose), float(speed)
-    try:
-        model.reset()
-    finally:
-        model.initial_pose, model.initial_speed = saved
-
-
 def output_topic(key):
     """The output TopicSpec with this key."""
     for spec in OUTPUT_TOPICS:

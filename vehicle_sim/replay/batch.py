@@ -89,7 +89,7 @@ def run_batch(jobs, workers=1, on_done=None):
 def run_on_backend(jobs, backend='local', address=None, workers=None, on_done=None):
     """run_batch (backend 'local', ``workers`` processes, default 1) or the Ray backend
     (ray_backend.run_batch_ray, ``workers`` actors, default: the cluster's CPUs). The same
-    entries in input order either way; ValueError (one line) if Ray cannot be used."""
+    entries in input order either way; cli.UsageError (one line, exit 2) if Ray cannot be used."""
     if backend == 'ray':
         from .ray_backend import run_batch_ray
         return run_batch_ray(jobs, address=address, workers=workers, on_done=on_done)

@@ -177,7 +177,6 @@ def run_lockstep(model, inputs, schedule, encoder, sink, t0_ns, h_ns, applied_ha
     /initialpose placements (after a reset at the same step, as the node does). Raises
     ModelDivergedDuringReplay (message names the simulation time).
     """
-    from vehicle_sim.recording.topics import reset_model
     placements = placements or {}
     blocks = [inputs] if isinstance(inputs, StepInputs) else inputs
     out = model.outputs
@@ -196,7 +195,8 @@ def run_lockstep(model, inputs, schedule, encoder, sink, t0_ns, h_ns, applied_ha
             model.reset()
             encoder.reset()
         if k in placements:
-            reset_model(model, *placements[k])
+            pose, speed = placements[k]
+            model.reset(pose=pose, speed=speed)
             encoder.reset()
         try:
             sw, th, br = next(steps)     # a closed-loop block makes it now, from the state after resets

@@ -18,12 +18,14 @@ from .batch import _crashed
 from .errors import one_line
 from .pipeline import replay_bag
 
+from vehicle_sim.cli import UsageError     # one line, exit 2 (cli.exit_code_of)
+
 
 def _ray():
     try:
         import ray
     except ImportError:
-        raise ValueError("--backend ray needs Ray: pip install 'vehicle_sim[cluster]' "
+        raise UsageError("--backend ray needs Ray: pip install 'vehicle_sim[cluster]' "
                          "(or pip install ray)") from None
     return ray
 
@@ -66,7 +68,7 @@ def run_batch_ray(jobs, address=None, workers=None, on_done=None, retries=2, war
         try:
             ray.init(**kwargs)
         except Exception as err:  # noqa: BLE001 -- no cluster at the address, ...
-            raise ValueError(f'--backend ray: cannot {"join " + address if address else "start Ray"}: '
+            raise UsageError(f'--backend ray: cannot {"join " + address if address else "start Ray"}: '
                              f'{one_line(err)}') from None
         started = True
     try:

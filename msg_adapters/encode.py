@@ -152,6 +152,11 @@ class OutputEncoder:
         template, values = self._templates[key]
         return template.encode(values(key, out, t_ns), t_ns)
 
+    def values(self, key, out, t_ns):
+        """The float64 values encode() writes for ``key`` (its layout order), from ModelOutputs
+        ``out``; advances the source's state as encode() does."""
+        return self._templates[key][1](key, out, t_ns)
+
     def encode_applied(self, steering_wheel_angle, throttle, brake):
         """applied_inputs bytes for these three values (unstamped)."""
         return self._applied.encode((steering_wheel_angle, throttle, brake))

@@ -282,6 +282,7 @@ def test_replay_lockstep_feeds_the_controller_the_state_after_a_placement_as_the
     so the inputs of every step are the node's."""
     from fake_model import FakeModel
     from msg_adapters.encode import OutputEncoder
+    from vehicle_sim.plant import Plant
     from vehicle_sim.replay.lockstep import command_input_blocks, run_lockstep, step_blocks
 
     class Logged(FakeModel):
@@ -305,7 +306,7 @@ def test_replay_lockstep_feeds_the_controller_the_state_after_a_placement_as_the
     replay.used = []
     blocks = command_input_blocks(adapter('twist'), events, step_blocks(0, h_ns, n, block=128), 0,
                                   measured=lambda: replay.outputs)
-    run_lockstep(replay, blocks, [], OutputEncoder(), lambda *a: None, 0, h_ns, placements=place)
+    run_lockstep(Plant(replay, OutputEncoder(), (), h_ns), blocks, lambda *a: None, placements=place)
     assert abs(node.used[300][0]) > 1.5 * abs(node.used[299][0])   # at rest: steers more
     assert replay.used == node.used
     assert (replay.x, replay.y, replay.v) == (node.x, node.y, node.v)

@@ -41,28 +41,30 @@ def add_arguments(p):
 
 
 class BagSink:
-    """Writes one offline run with the node's topic table and message adapters."""
+    """Writes one offline run with the node's topic table; the outputs are what the
+    plant (vehicle_sim.plant) says is due after each step of ``model``."""
 
-    def __init__(self, path: Path, step: float, decimate: int = 1, namespace: str = "/vehicle"):
+    def __init__(self, path: Path, model, decimate: int = 1, namespace: str = "/vehicle"):
         from msg_adapters.cdr import float64_message
         from msg_adapters.encode import OutputEncoder
 
+        from ..plant import Plant, state_streams
         from ..recording.topics import OUTPUT_TOPICS, command_topics, resolve
         from ..recording.writer import BagWriter
         self._float64 = float64_message
         self.writer = BagWriter(path)
-        self.encoder = OutputEncoder()
-        self.step_ns = int(round(step * NS_PER_S))
-        self.decimate = max(1, int(decimate))
+        streams = state_streams(STATE_KEYS, period=max(1, int(decimate)))
+        self.plant = Plant(model, OutputEncoder(), streams, int(round(model.step_size * NS_PER_S)))
         self.cmd = {}
         for spec in command_topics("float64"):
             self.cmd[spec.key] = self.writer.add_topic(resolve(spec.name, namespace), spec.type_name,
                                                        [spec.qos])
         self.out = {}
-        for spec in OUTPUT_TOPICS:
-            if spec.key in ("clock", "diagnostics"):
-                continue
-            self.out[spec.key] = self.writer.add_topic(resolve(spec.name, namespace), spec.type_name, [spec.qos])
+        wanted = {s.name for s in streams}      # stream name = output key
+        for spec in OUTPUT_TOPICS:              # in the table's order (the bag's channel ids)
+            if spec.key in wanted:
+                self.out[spec.key] = self.writer.add_topic(resolve(spec.name, namespace),
+                                                           spec.type_name, [spec.qos])
         self._prev_cmd = None
 
     def describe_run(self, model, vehicle, road):
@@ -74,25 +76,23 @@ class BagSink:
                                     model.initial_speed, model.initial_pose, road).items():
             setter(key, value)
 
-    def write_initial(self, model):
-        self._write_outputs(model, 0)
+    def write_initial(self):
+        self._write(self.plant.initial())
 
     def on_step(self, model, cmd):
-        k = model.step_count
-        t_start = (k - 1) * self.step_ns
-        w = self.writer
-        if cmd != self._prev_cmd:     # commands as a driver node would send them: on change
+        """run_scenario's callback after each step: the driver's commands (as a driver node
+        would send them: on change, at the step's start time), then what is due."""
+        if cmd != self._prev_cmd:
+            t_start = self.plant.time_ns - self.plant.step_ns
             for key, value in zip(("cmd_steering", "cmd_throttle", "cmd_brake"), cmd):
-                w.write(self.cmd[key], t_start, self._float64(value))
+                self.writer.write(self.cmd[key], t_start, self._float64(value))
             self._prev_cmd = tuple(cmd)
-        w.write(self.out["applied_inputs"], t_start, self.encoder.applied_of(model.outputs))
-        if k % self.decimate == 0:
-            self._write_outputs(model, k)
+        self._write(self.plant.due())
 
-    def _write_outputs(self, model, k):
-        t_ns = k * self.step_ns
-        for key in STATE_KEYS:
-            self.writer.write(self.out[key], t_ns, self.encoder.encode(key, model.outputs, t_ns))
+    def _write(self, outputs):
+        write, out = self.writer.write, self.out
+        for name, t_ns, payload in outputs:
+            write(out[name], t_ns, payload)
 
     def close(self, status=None):
         self.writer.close(status)
@@ -125,12 +125,12 @@ def main(args) -> int:
                          initial_speed=scenario.initial_speed)
     if args.out is not None:
         try:
-            sink = BagSink(args.out, args.step, args.decimate)
+            sink = BagSink(args.out, model, args.decimate)
         except (FileExistsError, OSError) as exc:
             print(f"vehicle-sim run: error: cannot write {args.out}: {exc}", file=sys.stderr)
             return 2
         sink.describe_run(model, args.vehicle, scenario.road)
-        sink.write_initial(model)
+        sink.write_initial()
     try:
         res = run_scenario(scenario, model=model, on_step=sink.on_step if sink else None)
     except BaseException as exc:       # Ctrl-C, a full disk: the bag says the run was cut short

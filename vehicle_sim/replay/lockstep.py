@@ -145,76 +145,49 @@ def inputs_from_commands(command_inputs, events, step_starts_ns, t0_ns, resets=f
     return next(command_input_blocks(command_inputs, events, [(0, step_starts_ns)], t0_ns, resets))
 
 
-@dataclass
-class ScheduledTopic:
-    """An output topic published when (step_count - phase) % period == 0."""
-
-    key: str            # recording.topics key ('odom', ...)
-    topic: str          # absolute name
-    type_name: str
-    period: int         # steps
-    phase: int = 0
-    initial: bool = True   # also publish the initial state at t0, before the first step
-
-
 class ModelDivergedDuringReplay(RuntimeError):
     pass
 
 
-def run_lockstep(model, inputs, schedule, encoder, sink, t0_ns, h_ns, applied_handle=None,
-                 progress=None, resets=frozenset(), placements=None):
-    """Step ``model`` through ``inputs``; hand serialized outputs to ``sink``.
+def run_lockstep(plant, inputs, sink, progress=None, resets=frozenset(), placements=None):
+    """Step ``plant`` (vehicle_sim.plant.Plant: the model, the output schedule, the bag
+    bytes) through ``inputs``; hand what is due after each step to ``sink``.
 
     inputs: StepInputs, or an iterable of blocks (applied_input_blocks, command_input_blocks)
     taken one at a time: StepInputs, or iterators of (steering, throttle, brake) whose next
     item is taken just before its step (after that step's reset/placement: closed loop);
-    schedule: [(ScheduledTopic, handle)]; encoder: msg_adapters.encode.OutputEncoder
-    (canonical CDR written in place, no message object per sample); sink(handle, t_ns,
-    cdr_bytes); applied_handle: handle for applied_inputs (the inputs each
-    step used, from the model outputs' applied_* fields, logged at the step's start time, as
-    the node records them) or None; resets: step indices before which model and messages
+    sink(stream name, t_ns, cdr_bytes); resets: step indices before which model and messages
     are reset (reset_steps()); placements: {step index: ((x, y, yaw), speed)} of recorded
     /initialpose placements (after a reset at the same step, as the node does). Raises
     ModelDivergedDuringReplay (message names the simulation time).
     """
     placements = placements or {}
     blocks = [inputs] if isinstance(inputs, StepInputs) else inputs
-    out = model.outputs
-    plan = [(spec.period, spec.phase % spec.period, spec.key, handle) for spec, handle in schedule]
-    encode, applied_of = encoder.encode, encoder.applied_of
-    set_inputs, step = model.set_inputs, model.step
-    for spec, handle in schedule:
-        if spec.initial:
-            sink(handle, t0_ns, encode(spec.key, out, t0_ns))
+    advance, due = plant.advance, plant.due
+    for name, t_ns, payload in plant.initial():
+        sink(name, t_ns, payload)
     k = 0
     steps = chain.from_iterable(
         zip(b.steering.tolist(), b.throttle.tolist(), b.brake.tolist()) if isinstance(b, StepInputs)
         else b for b in blocks)
     while True:
         if k in resets:
-            model.reset()
-            encoder.reset()
+            plant.reset()
         if k in placements:
             pose, speed = placements[k]
-            model.reset(pose=pose, speed=speed)
-            encoder.reset()
+            plant.reset(pose=pose, speed=speed)
         try:
             sw, th, br = next(steps)     # a closed-loop block makes it now, from the state after resets
         except StopIteration:
             break
-        set_inputs(sw, th, br)
         try:
-            step()
+            advance(sw, th, br)
         except Exception as err:  # ModelDiverged, or anything numerical from the model
             raise ModelDivergedDuringReplay(f'model failed at simulation time '
-                                            f'{(k + 1) * h_ns / NS:.4f} s: {one_line(err)}') from None
-        if applied_handle is not None:   # what the step used (after the model's clamping)
-            sink(applied_handle, t0_ns + k * h_ns, applied_of(out))
+                                            f'{(k + 1) * plant.step_ns / NS:.4f} s: {one_line(err)}') from None
+        for name, t_ns, payload in due():
+            sink(name, t_ns, payload)
         k += 1
-        t_ns = t0_ns + k * h_ns
-        for period, phase, key, handle in plan:
-            if (k - phase) % period == 0:
-                sink(handle, t_ns, encode(key, out, t_ns))
         if progress is not None and ((k - 1) & 1023) == 0:
             progress.update(k - 1)
     if progress is not None:

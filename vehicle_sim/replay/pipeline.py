@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import BagError, describe_exception, one_line
-from .lockstep import (NS, ModelDivergedDuringReplay, ScheduledTopic, applied_input_blocks,
+from .lockstep import (NS, ModelDivergedDuringReplay, applied_input_blocks,
                        command_input_blocks, event_step, reset_steps, run_lockstep, step_blocks,
                        step_ns)
 from msg_adapters.inputs import FLOAT_CHANNELS as CHANNELS
@@ -133,15 +133,16 @@ def default_rates():
     return shipped_rates()
 
 
-def _schedule_for(path, key, topic, type_name, reference, t0_ns, h_ns, rates, forced=None):
-    """Publish period/phase: ``forced`` Hz if given, else the reference's own step grid if it
-    has one, else the default rate."""
+def _schedule_for(path, key, reference, t0_ns, h_ns, rates, forced=None):
+    """The plant.Stream of output ``key``: ``forced`` Hz if given, else the reference's own
+    step grid (period, phase) if it has one, else the default rate."""
+    from vehicle_sim.plant import stream
     if forced is not None:
         period = int(round(NS / (forced * h_ns)))
         if period < 1 or abs(period * h_ns * forced - NS) > 1e-6 * NS:
             raise BagError(path, f'--rate {key}={forced:g} does not divide the step rate '
                                  f'{NS / h_ns:g} Hz')
-        return ScheduledTopic(key, topic, type_name, period, 0)
+        return stream(key, period, initial=True)
     if reference is not None and len(reference.messages) >= 2:
         from .signals import message_times
         rel = message_times(reference) - np.int64(t0_ns)
@@ -152,11 +153,10 @@ def _schedule_for(path, key, topic, type_name, reference, t0_ns, h_ns, rates, fo
             if len(diffs):
                 period = int(np.median(diffs))
                 if period >= 1:
-                    return ScheduledTopic(key, topic, type_name, period, int(steps[0] % period),
-                                          initial=bool(steps[0] == 0))
+                    return stream(key, period, phase=int(steps[0] % period),
+                                  initial=bool(steps[0] == 0))
     rate = rates.get(key, 100.0)
-    period = max(1, int(round(NS / (rate * h_ns))))
-    return ScheduledTopic(key, topic, type_name, period, 0)
+    return stream(key, max(1, int(round(NS / (rate * h_ns)))), initial=True)
 
 
 def _prepare_output_dir(path):
@@ -541,6 +541,7 @@ def _run(job, plan, model, step_inputs, entry):
     """Lockstep into a new bag; returns {topic: (type, times, payloads)} for the references."""
     from msg_adapters.encode import OutputEncoder
     from msg_adapters.outputs import OutputMessages
+    from vehicle_sim.plant import APPLIED_LOG, Plant, stream
     from vehicle_sim.recording import BagWriter
     from vehicle_sim.recording.topics import QOS_RECORDED, output_topic, resolve
     from .progress import Progress
@@ -548,39 +549,40 @@ def _run(job, plan, model, step_inputs, entry):
     out_path = Path(job.output)
     _prepare_output_dir(out_path)
     writer = BagWriter(out_path)
-    captured, by_handle, schedule = {}, {}, []
+    captured, route = {}, {}     # route: stream name -> (writer handle, reference capture)
+    streams = [stream(APPLIED_LOG, 1, at_start=True)]    # the inputs each step used, at its start
     try:
         spec = output_topic('applied_inputs')
-        applied_handle = writer.add_topic(resolve(spec.name, job.namespace), spec.type_name,
-                                          QOS_RECORDED)
+        route[APPLIED_LOG] = (writer.add_topic(resolve(spec.name, job.namespace), spec.type_name,
+                                               QOS_RECORDED), None)
         for key in REFERENCE_KEYS:
             spec = output_topic(key)
             topic = resolve(spec.name, job.namespace)
             if job.rates.get(key) == 0:
                 continue                 # off, as a node rate of 0
-            sched = _schedule_for(job.input, key, topic, spec.type_name, plan.data.get(topic),
-                                  plan.t0, plan.h_ns, rates, job.rates.get(key))
-            handle = writer.add_topic(topic, spec.type_name, QOS_RECORDED)
-            schedule.append((sched, handle))
+            streams.append(_schedule_for(job.input, key, plan.data.get(topic), plan.t0,
+                                         plan.h_ns, rates, job.rates.get(key)))
             if topic in plan.data:
-                by_handle[handle] = captured[topic] = _ReferenceCapture(spec.type_name,
-                                                                        plan.data[topic])
+                captured[topic] = _ReferenceCapture(spec.type_name, plan.data[topic])
+            route[key] = (writer.add_topic(topic, spec.type_name, QOS_RECORDED),
+                          captured[topic].add if topic in captured else None)
         write = writer.write
 
-        def sink(handle, t_ns, payload):
+        def sink(name, t_ns, payload):
+            handle, capture = route[name]
             write(handle, t_ns, payload)
-            capture = by_handle.get(handle)
             if capture is not None:
-                capture.add(t_ns, payload)
+                capture(t_ns, payload)
 
         progress = (Progress(plan.n_steps, label=Path(job.input).name, min_total=25_000)
                     if job.progress else None)
         t_run = time.perf_counter()
         try:
             frames = json.loads(plan.meta.get('frames') or '{}')   # custom frame names
-            run_lockstep(model, step_inputs, schedule, OutputEncoder(OutputMessages(**frames)), sink, plan.t0,
-                         plan.h_ns, applied_handle=applied_handle, progress=progress,
-                         resets=plan.resets(), placements=plan.placements())
+            plant = Plant(model, OutputEncoder(OutputMessages(**frames)), streams, plan.h_ns,
+                          plan.t0)
+            run_lockstep(plant, step_inputs, sink, progress=progress, resets=plan.resets(),
+                         placements=plan.placements())
         finally:
             if progress is not None:
                 progress.close()

@@ -14,7 +14,7 @@ import numpy as np
 
 from msg_adapters.inputs import FLOAT_CHANNELS as CHANNELS
 
-from .lockstep import NS, ScheduledTopic, StepInputs, run_lockstep, step_ns, step_start_times
+from .lockstep import NS, StepInputs, run_lockstep, step_ns, step_start_times
 
 
 def jazzy():
@@ -108,18 +108,19 @@ def record_run(path, model, inputs, step=0.002, t0_ns=0, namespace='/vehicle', r
                     writer.write(cmd_handles[ch], int(starts[i]),
                                  bytes(store.serialize_cdr(f64(data=float(values[i])),
                                                            'std_msgs/msg/Float64')))
+        from vehicle_sim.plant import APPLIED_LOG, Plant, stream
         applied = output_topic('applied_inputs')
-        applied_handle = writer.add_topic(resolve(applied.name, namespace), applied.type_name,
-                                          QOS_RECORDED)
-        schedule = []
+        handles = {APPLIED_LOG: writer.add_topic(resolve(applied.name, namespace),
+                                                 applied.type_name, QOS_RECORDED)}
+        streams = [stream(APPLIED_LOG, 1, at_start=True)]
         for key in REFERENCE_KEYS:
             spec = output_topic(key)
-            topic = resolve(spec.name, namespace)
-            handle = writer.add_topic(topic, spec.type_name, QOS_RECORDED)
-            schedule.append((_schedule_for(path, key, topic, spec.type_name, None, t0_ns, h_ns,
-                                           rates), handle))
-        run_lockstep(model, inputs, schedule, OutputEncoder(), writer.write, t0_ns, h_ns,
-                     applied_handle=applied_handle)
+            handles[key] = writer.add_topic(resolve(spec.name, namespace), spec.type_name,
+                                            QOS_RECORDED)
+            streams.append(_schedule_for(path, key, None, t0_ns, h_ns, rates))
+        write = writer.write
+        run_lockstep(Plant(model, OutputEncoder(), streams, h_ns, t0_ns), inputs,
+                     lambda name, t_ns, payload: write(handles[name], t_ns, payload))
     finally:
         writer.close()
     return Path(path)

@@ -1,0 +1,177 @@
+"""The plant: the model, its output schedule and the outputs' bag bytes, without ROS.
+
+One `Plant` serves the live node, `vehicle-sim run` and the replay, so what is due at a step
+(which outputs, at which step counts, with which stamps) is decided in one place
+(`Plant.due`) and the three produce the same bytes for the same inputs.
+
+Time base (integer ns, exact): the plant's step count k counts every step since it was built;
+a reset returns the model to its initial state but k keeps counting (stamps never run
+backwards). Simulation time after k steps is t0_ns + k * step_ns. Inputs applied at step k
+are in force from t_k to t_k+1; outputs describe the state after the step and are stamped
+t_k+1 (docs/ARCHITECTURE.md, timing conventions).
+
+The schedule is a tuple of `Stream`s: stream `name` carries the message of output key
+`key` (msg_adapters.encode: odom, imu, wheel_states, tire_states, applied_inputs, clock, tf)
+whenever (k - phase) % period == 0 (period 0 = off). The consumers route by stream name:
+the node publishes some and records some, run and replay write them. Each output sample is
+formed in `Plant.output_values` (the model's output arrays in the message layout) and then
+encoded; a sensor model (noise, latency) belongs between the two.
+"""
+from dataclasses import dataclass, replace
+
+NS = 1_000_000_000
+
+# output keys that carry the state (run and replay write them); `applied_inputs` is
+# logged every step at the step's start time (APPLIED_LOG), and the node also publishes it
+# at its own rate (PUBLISHED_APPLIED)
+APPLIED_LOG = 'applied_inputs'
+PUBLISHED_APPLIED = 'applied_inputs_published'
+
+
+@dataclass(frozen=True)
+class Stream:
+    """Output key `key` under the stream name `name`, every `period` steps (0 = off) at step
+    counts k with (k - phase) % period == 0, stamped with the time after the step;
+    `at_start`: stamped with the step's start time instead (the applied inputs of a step,
+    logged at t_k); `initial`: also a sample of the state at t0 before the first step."""
+
+    name: str
+    key: str
+    period: int
+    phase: int = 0
+    at_start: bool = False
+    initial: bool = False
+
+
+def stream(key, period, name=None, **options):
+    return Stream(name or key, key, int(period), **options)
+
+
+def live_streams(divisors, publish_tf=True, publish_clock=True, log_applied=True):
+    """The node's schedule. divisors: {key: steps between publications, 0 = off} for odom,
+    imu, wheel_states, tire_states, applied_inputs, clock. /tf goes with odom (the odom pose
+    and stamp); /clock only with publish_clock; the applied inputs are also logged at every
+    step when recording (log_applied). Order = the order of the messages within a step."""
+    initial = {'initial': True}         # lockstep publishes the initial state (Plant.initial)
+    return (
+        stream(APPLIED_LOG, 1 if log_applied else 0, at_start=True),
+        stream('odom', divisors['odom'], **initial),
+        stream('tf', divisors['odom'] if publish_tf else 0, **initial),
+        stream('imu', divisors['imu'], **initial),
+        stream('wheel_states', divisors['wheel_states'], **initial),
+        stream('tire_states', divisors['tire_states'], **initial),
+        stream('applied_inputs', divisors['applied_inputs'], name=PUBLISHED_APPLIED, **initial),
+        stream('clock', divisors['clock'] if publish_clock else 0, **initial),
+    )
+
+
+def state_streams(keys, period=1, phase=0, initial=True, log_applied=True):
+    """An offline run's schedule: the applied inputs every step, the state keys every
+    `period` steps (and the initial state at t0)."""
+    applied = (stream(APPLIED_LOG, 1, at_start=True),) if log_applied else ()
+    return applied + tuple(stream(key, period, phase=phase, initial=initial) for key in keys)
+
+
+class Plant:
+    """The model with its output schedule and the outputs' canonical CDR.
+
+    model: VehicleModel (or the same API); encoder: msg_adapters.encode.OutputEncoder
+    holding every key the streams name; streams: Stream tuple (live_streams, state_streams);
+    step_ns: the model step in integer ns; t0_ns: simulation time 0.
+    `step(steering_wheel_angle, throttle, brake)` runs one step and returns what is due as
+    [(stream name, stamp ns, payload bytes)]."""
+
+    def __init__(self, model, encoder, streams, step_ns, t0_ns=0):
+        self.model = model
+        self.encoder = encoder
+        self.step_ns = int(step_ns)
+        self.t0_ns = int(t0_ns)
+        self._offset = -model.step_count       # steps = offset + model.step_count
+        self._template = encoder.template
+        self._applied_of = encoder.applied_of
+        self.set_streams(streams)
+
+    # -- schedule ------------------------------------------------------------------------
+    def set_streams(self, streams):
+        """Replace the schedule (safe while another thread steps: one reference swap)."""
+        streams = tuple(streams)
+        names = [s.name for s in streams]
+        if len(set(names)) != len(names):
+            raise ValueError(f'stream names must be unique: {names}')
+        self.streams = streams
+        self._plan = tuple((s.period, s.phase % s.period if s.period else 0, s.name, s.key,
+                            s.at_start) for s in streams if s.period > 0)
+
+    def set_period(self, name, period):
+        self.set_streams(replace(s, period=int(period)) if s.name == name else s
+                         for s in self.streams)
+
+    def period(self, name):
+        return next(s.period for s in self.streams if s.name == name)
+
+    # -- time ----------------------------------------------------------------------------
+    @property
+    def steps(self):
+        """Steps run since the plant was built (resets do not rewind it)."""
+        return self._offset + self.model.step_count
+
+    @property
+    def time_ns(self):
+        return self.t0_ns + (self._offset + self.model.step_count) * self.step_ns
+
+    # -- stepping ------------------------------------------------------------------------
+    def advance(self, steering_wheel_angle, throttle, brake):
+        """One model step with these inputs (rad, 0..1, 0..1); raises what the model raises
+        (ModelDiverged: the state stays at the last good step)."""
+        model = self.model
+        model.set_inputs(steering_wheel_angle, throttle, brake)
+        model.step()
+
+    def step(self, steering_wheel_angle, throttle, brake):
+        """advance() and the outputs due after it: [(stream name, stamp ns, payload)]."""
+        self.advance(steering_wheel_angle, throttle, brake)
+        return self.due()
+
+    def due(self):
+        """The outputs due after the step just run (by advance(), or by a driver that
+        stepped the model itself, as model.scenarios.run_scenario does)."""
+        k = self._offset + self.model.step_count
+        t_ns = self.t0_ns + k * self.step_ns
+        due = []
+        for period, phase, name, key, at_start in self._plan:
+            if (k - phase) % period == 0:
+                if at_start:
+                    due.append((name, t_ns - self.step_ns, self._encode(key, t_ns - self.step_ns)))
+                else:
+                    due.append((name, t_ns, self._encode(key, t_ns)))
+        return due
+
+    def initial(self):
+        """The samples of the current state for the streams marked `initial` (before the
+        first step: the initial state at t0), stamped with the current time."""
+        t_ns = self.time_ns
+        return [(s.name, t_ns, self._encode(s.key, t_ns))
+                for s in self.streams if s.initial and s.period > 0]
+
+    def reset(self, pose=None, speed=None):
+        """The model back to its initial state (or placed at pose (x m, y m, yaw rad) with
+        forward speed m/s); the outputs' history (backward differences) restarts; the step
+        count, and so time, keeps going."""
+        steps = self.steps
+        if pose is None:
+            self.model.reset()
+        else:
+            self.model.reset(pose=pose, speed=speed)
+        self._offset = steps - self.model.step_count
+        self.encoder.reset()
+
+    # -- outputs -------------------------------------------------------------------------
+    def output_values(self, key, t_ns):
+        """The numbers of output `key` at t_ns (float64, the message layout): the one place
+        an output sample is formed from the model's outputs before it is encoded."""
+        return self.encoder.values(key, self.model.outputs, t_ns)
+
+    def _encode(self, key, t_ns):
+        if key == APPLIED_LOG:           # unstamped; the same bytes while the inputs hold
+            return self._applied_of(self.model.outputs)
+        return self._template(key).encode(self.output_values(key, t_ns), t_ns)

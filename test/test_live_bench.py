@@ -1,7 +1,7 @@
 """`vehicle-sim bench --live` report helpers (no ROS: the live run itself is a benchmark)."""
 import numpy as np
 
-from vehicle_sim import live_bench
+from vehicle_sim.node import live_bench
 
 
 def test_late_ticks_are_counted_from_the_node_samples(tmp_path):

@@ -33,7 +33,7 @@ def test_a_flood_of_service_requests_is_answered_in_full_and_the_plant_keeps_ste
     0.1 s; before the fix 10 of 300 in 20 s), and the node steps on meanwhile. ~/reset
     answers them with coalesced resets run by the stepping thread."""
     from std_srvs.srv import SetBool, Trigger
-    from vehicle_sim.services import service_qos
+    from vehicle_sim.node.services import service_qos
     srv_type, request = ((Trigger, Trigger.Request()) if service == 'reset'
                          else (SetBool, SetBool.Request(data=False)))
     cli = sim.client.create_client(srv_type, f'/vehicle/vehicle_sim/{service}',
@@ -143,7 +143,7 @@ def _node_process(env, *params):
 
 def _clean_ros_environment():
     import os
-    from vehicle_sim.live_bench import ros_environment
+    from vehicle_sim.node.live_bench import ros_environment
     env = ros_environment()
     for name in list(env):
         if name.startswith(('ROS_AUTOMATIC_DISCOVERY', 'ROS_STATIC', 'ROS_LOCALHOST', 'ROS_SECURITY',

@@ -11,7 +11,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
-from vehicle_sim.live_bench import spin_in_thread
+from vehicle_sim.node.live_bench import spin_in_thread
 from vehicle_sim.node import VehicleSimNode
 from vehicle_sim.recording import topics as tp
 from msg_adapters import outputs as mo

@@ -312,7 +312,7 @@ def test_a_stop_signal_ends_the_node_within_2_s_and_closes_the_bag_with_nothing_
     from rosbags.highlevel import AnyReader
     from std_msgs.msg import Float64
     from std_srvs.srv import SetBool
-    from vehicle_sim.live_bench import ros_environment
+    from vehicle_sim.node.live_bench import ros_environment
     from vehicle_sim.recording.writer import is_complete
     factory = 'diverging_node_factory' if state == 'diverged' else 'node_factory'
     fake = Path(__file__).resolve().parent / 'fake_model.py'
@@ -405,7 +405,7 @@ def test_joy_convention(sim):
 def test_bad_configuration_exits_with_a_clear_error():
     import subprocess
     import sys
-    from vehicle_sim.live_bench import ros_environment
+    from vehicle_sim.node.live_bench import ros_environment
     res = subprocess.run([sys.executable, '-m', 'vehicle_sim.node', '--ros-args', '-p', 'vehicle:=no_such_car'],
                          env=ros_environment(), capture_output=True, text=True, timeout=30)
     assert res.returncode == 1 and 'no_such_car' in res.stderr
@@ -427,7 +427,9 @@ def test_params_file_matches_declared_defaults():
     rclpy.init(context=ctx)
     try:
         node = VehicleSimNode(context=ctx, model_factory=node_factory, autostart=False)
-        declared = {n: node.get_parameter(n).value for n in node._param_names if n != 'model_factory'}
+        from vehicle_sim.node.params import SPECS
+        declared = {spec.name: node.get_parameter(spec.name).value for spec in SPECS
+                    if spec.name != 'model_factory'}
         node.shutdown()
         node.destroy_node()
     finally:

@@ -89,7 +89,7 @@ def _closed_loop_lockstep(bag, until_s=1.5):
     from std_msgs.msg import Float64
     from test_node_harness import wait_for
     from vehicle_sim.demo import Driver
-    from vehicle_sim.live_bench import spin_in_thread, stop_spinning
+    from vehicle_sim.node.live_bench import spin_in_thread, stop_spinning
     ctx = Context()
     rclpy.init(context=ctx)
     node = _node(ctx, run_mode='lockstep', control_period=0.01, record=str(bag), initial_speed=12.0)

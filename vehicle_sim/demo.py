@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from vehicle_sim.live_bench import NodeProcess, spin_in_thread, stop_spinning
+from vehicle_sim.node.live_bench import NodeProcess, spin_in_thread, stop_spinning
 
 TARGET_SPEED = 60.0 / 3.6       # m/s
 WHEELBASE = 2.7                 # m, for pure pursuit (the follower is a driver model, not the plant)

@@ -29,9 +29,9 @@ def add_arguments(p):
     p.add_argument("--steps", type=int, default=3000, help="timed steps per integrator (default 3000)")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.add_argument("--live", action="store_true",
-                   help="benchmark the live node instead (timer jitter, drift, CPU; see vehicle_sim.live_bench)")
+                   help="benchmark the live node instead (timer jitter, drift, CPU; see vehicle_sim.node.live_bench)")
     try:
-        from .. import live_bench
+        from ..node import live_bench
     except ImportError:
         return
     # the live benchmark shares --vehicle/--json; its own options are added as well
@@ -69,7 +69,7 @@ def main(args) -> int:
         if not (0 < args.duration < math.inf and 0 <= args.warmup < math.inf):
             raise UsageError(f"--duration must be a number > 0 and --warmup >= 0, got {args.duration} "
                              f"and {args.warmup}")
-        from .. import live_bench
+        from ..node import live_bench
         return live_bench.run(args)
     check_step(args.step)
     if positive_int(args.steps, "--steps") > MAX_STEPS:

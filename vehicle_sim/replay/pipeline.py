@@ -97,7 +97,7 @@ def build_model(factory_spec, vehicle, integrator, step, road, initial_speed, in
     """(model, steering_wheel_lock) from the node's model factory (or ``factory_spec``,
     'module:callable' / 'file.py:callable', as the node's model_factory parameter). A
     factory may return the model alone; the lock then comes from its config."""
-    from vehicle_sim.node import default_model_factory, load_factory
+    from vehicle_sim.node.factory import default_model_factory, load_factory
     factory = load_factory(factory_spec) if factory_spec else default_model_factory
     built = factory(vehicle, integrator, step, road, initial_speed, initial_pose)
     if isinstance(built, tuple):

@@ -23,7 +23,7 @@ import threading
 import time
 from pathlib import Path
 
-_PACKAGE_PARENT = str(Path(__file__).resolve().parent.parent)
+_PACKAGE_PARENT = str(Path(__file__).resolve().parents[2])   # holds vehicle_sim/
 
 
 def ros_environment():
@@ -273,7 +273,7 @@ def format_report(r):
 
 def main(argv=None):
     import argparse
-    parser = argparse.ArgumentParser(prog='python -m vehicle_sim.live_bench', description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(prog='python -m vehicle_sim.node.live_bench', description=__doc__.split('\n')[0])
     add_arguments(parser)
     return run(parser.parse_args(argv))
 

@@ -1,12 +1,17 @@
-"""vehicle_sim_node: the rclpy shell around VehicleModel (SPEC section 4; docs/NODE.md).
+"""vehicle_sim_node: the rclpy shell around the Plant (SPEC section 4; docs/NODE.md).
+
+Subscriptions -> msg_adapters -> vehicle_sim.plant.Plant (the model, the output schedule,
+the outputs' canonical CDR); vehicle_sim.stepper.Stepper drives it; the node publishes and
+records what the plant says is due, serves the services and writes /diagnostics.
+Parameters: vehicle_sim.node.params (one table: declarations, Settings, docs).
 
 Threads and processes:
 - the stepping thread: the only thread with per-tick Python work. One model step per
-  `step_size` of wall clock on absolute deadlines (sleep to deadline - spin_margin, then
-  spin), bounded catch-up; at each tick it takes the waiting command messages (raw, so the
-  bytes are recorded as received) straight from the subscriptions, steps, publishes what is
-  due and hands the recording to the writer process; once a second, in the slack before the
-  next deadline, it publishes /diagnostics and runs the garbage collector;
+  `step_size` of wall clock on absolute deadlines (scheduling.py), bounded catch-up; at each
+  tick it takes the waiting command messages (raw, so the bytes are recorded as received)
+  straight from the subscriptions, steps, publishes what is due and hands the recording to
+  the writer process; once a second, in the slack before the next deadline, it publishes
+  /diagnostics and runs the garbage collector;
 - the rclpy executor (main thread): services and parameter callbacks only (the command
   subscriptions sit in a callback group the executor never waits on, so it stays asleep);
 - the bag writer process (recording.process_writer), so the stepping never waits on disk
@@ -30,60 +35,30 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from std_srvs.srv import SetBool, Trigger
 
 from msg_adapters import outputs as mo
-from msg_adapters.inputs import CONVENTIONS, CommandInputs, JoyMapping
+from msg_adapters.encode import OutputEncoder
+from msg_adapters.inputs import CommandInputs, JoyMapping
 from vehicle_sim import discovery
-from vehicle_sim.graph_check import CommandTypeCheck
+from vehicle_sim.plant import APPLIED_LOG, PUBLISHED_APPLIED, Plant, live_streams
 from vehicle_sim.recording import topics as tp
-from vehicle_sim.services import CoalescedReset, service_qos
 from vehicle_sim.stepper import LockstepClock, ScaledClock, Stepper, VirtualClock, WallClock
 from vehicle_sim.vehicle_geometry import motion_options
+
+from . import params, scheduling
+from .factory import default_model_factory, load_factory
+from .graph_check import CommandTypeCheck
+from .services import CoalescedReset, service_qos
 
 NODE_NAME = 'vehicle_sim'
 DEFAULT_NAMESPACE = '/vehicle'
 _NS = 1_000_000_000
-PERIODIC_KEYS = ('odom', 'imu', 'wheel_states', 'tire_states', 'applied_inputs', 'clock')
-
-
-def default_model_factory(vehicle, integrator, step, road, initial_speed, initial_pose):
-    """Build the physics model; returns (model, steering_wheel_lock rad)."""
-    from vehicle_sim.model import VehicleModel, load_vehicle_config, road_from_spec
-    cfg = load_vehicle_config(vehicle)
-    model = VehicleModel(cfg, integrator=integrator, step=step,
-                         road=road_from_spec(road) if road else None,
-                         initial_speed=initial_speed, initial_pose=initial_pose)
-    try:
-        lock = float(cfg['steering']['steering_wheel_lock'])
-    except (KeyError, TypeError, ValueError):
-        lock = 8.0
-    return model, lock
-
-
-def load_factory(spec):
-    """'package.module:function' or 'path/to/file.py:function' -> the callable."""
-    import importlib
-    import importlib.util
-    target, sep, func = spec.rpartition(':')
-    if not sep or not target or not func:
-        raise ValueError(f"model_factory {spec!r}: expected 'module:function' or 'file.py:function'")
-    if target.endswith('.py'):
-        mod_spec = importlib.util.spec_from_file_location(Path(target).stem, target)
-        if mod_spec is None:
-            raise ValueError(f'model_factory: cannot load {target!r}')
-        module = importlib.util.module_from_spec(mod_spec)
-        mod_spec.loader.exec_module(module)
-    else:
-        module = importlib.import_module(target)
-    return getattr(module, func)
 
 
 class PolledCallbackGroup(CallbackGroup):
@@ -105,45 +80,29 @@ class VehicleSimNode(Node):
     def __init__(self, model_factory=None, autostart=True, clock=None, **node_kwargs):
         node_kwargs.setdefault('namespace', DEFAULT_NAMESPACE)
         super().__init__(NODE_NAME, **node_kwargs)
-        self._declare_parameters()
-        p = self._params = {name: self.get_parameter(name).value for name in self._param_names}
-        if p['time_origin'] not in ('zero', 'wall'):
-            raise ValueError(f"time_origin {p['time_origin']!r}: expected 'zero' or 'wall'")
-        self.step_size = float(p['step_size'])
+        s = self.settings = params.declare(self)
+        self.step_size = s.step_size
         self.step_ns = int(round(self.step_size * _NS))
         self.step_rate = _NS / self.step_ns
-        factory = model_factory or (load_factory(p['model_factory']) if p['model_factory']
+        factory = model_factory or (load_factory(s.model_factory) if s.model_factory
                                     else default_model_factory)
-        self.model, steering_lock = factory(
-            p['vehicle'], p['integrator'], self.step_size, p['road'], float(p['initial_speed']),
-            (float(p['initial_x']), float(p['initial_y']), float(p['initial_yaw'])))
+        self.model, steering_lock = factory(s.vehicle, s.integrator, self.step_size, s.road,
+                                            s.initial_speed, (s.initial_x, s.initial_y, s.initial_yaw))
         self.inputs = CommandInputs(
-            convention=p['input_convention'], steering_lock=steering_lock,
-            out_of_range=p['out_of_range'], max_rate=float(p['max_command_rate']),
-            safe_brake=float(p['timeout_brake']),
-            joy=JoyMapping(steering_axis=p['joy_steering_axis'], throttle_axis=p['joy_throttle_axis'],
-                           brake_axis=p['joy_brake_axis'],
-                           steering_range=tuple(p['joy_steering_range']),
-                           throttle_range=tuple(p['joy_throttle_range']),
-                           brake_range=tuple(p['joy_brake_range']),
-                           deadband=float(p['joy_deadband']), deadman_button=p['joy_deadman_button']),
-            **motion_options(p['input_convention'], p['vehicle'], self.step_size))
-        self.frames = {'odom_frame': p['odom_frame'], 'base_frame': p['base_frame'],
-                       'imu_frame': p['imu_frame']}
-        self.messages = mo.OutputMessages(
-            pose_variance=p['pose_variance'], twist_variance=p['twist_variance'],
-            imu_variance=p['imu_variance'], **self.frames)
+            convention=s.input_convention, steering_lock=steering_lock,
+            out_of_range=s.out_of_range, max_rate=s.max_command_rate, safe_brake=s.timeout_brake,
+            joy=JoyMapping(steering_axis=s.joy_steering_axis, throttle_axis=s.joy_throttle_axis,
+                           brake_axis=s.joy_brake_axis, steering_range=s.joy_steering_range,
+                           throttle_range=s.joy_throttle_range, brake_range=s.joy_brake_range,
+                           deadband=s.joy_deadband, deadman_button=s.joy_deadman_button),
+            **motion_options(s.input_convention, s.vehicle, self.step_size))
+        self.frames = {'odom_frame': s.odom_frame, 'base_frame': s.base_frame,
+                       'imu_frame': s.imu_frame}
         # time_origin 'wall': simulation time starts at the wall-clock time of start-up, so tools
         # that do not use /clock see plausible stamps; every stamp (outputs, /tf, /clock, bag log
         # times) is origin + steps x step_size, exactly (integer ns)
-        self.time_origin_ns = time.time_ns() if p['time_origin'] == 'wall' else 0
-        self._publish_tf = bool(p['publish_tf'])
-        self._divisors = {}
-        for key in PERIODIC_KEYS:
-            self._divisors[key] = self._rate_divisor(float(p[f'{key}_rate']), key, strict=False)
-        self._publish_clock = bool(p['publish_clock'])
+        self.time_origin_ns = time.time_ns() if s.time_origin == 'wall' else 0
         self._lock = threading.Lock()         # model access: stepping thread vs reset
-        self._step_offset = 0                 # steps before the last reset (time keeps going)
         self._paused = False
         self._diverged = None                 # error text once the model diverged
         self._timed_out = None
@@ -154,12 +113,10 @@ class VehicleSimNode(Node):
         self._diag_prev = None
         # the real-time loop (vehicle_sim.stepper): deadlines, catch-up, drift, tick stats;
         # `clock` is injectable (tests drive the node's ticks with a fake clock)
-        self.run_mode = p['run_mode']
+        self.run_mode = s.run_mode
         self._lockstep = None                 # LockstepClock in run_mode 'lockstep'
-        self.stepper = Stepper(self.step_size, self._tick,
-                               clock=clock or self._make_clock(p),
-                               max_catchup_steps=int(p['max_catchup_steps']),
-                               slack_job=self._slack_job)
+        self.stepper = Stepper(self.step_size, self._tick, clock=clock or self._make_clock(s),
+                               max_catchup_steps=s.max_catchup_steps, slack_job=self._slack_job)
         self.tick_stats = self.stepper.stats
         self._now = self.stepper.clock.now      # command ages and timeouts use the same clock
         self._slack_count = 0
@@ -170,33 +127,29 @@ class VehicleSimNode(Node):
         for spec in tp.OUTPUT_TOPICS + tp.GRAPH_TOPICS:
             cls = mo.message_class(spec.type_name)
             self._pubs[spec.key] = self.create_publisher(cls, spec.name, tp.qos_profile(spec.qos))
-        from msg_adapters.tf import TransformMessages
-        self._tf = TransformMessages(odom_frame=p['odom_frame'], base_frame=p['base_frame'])
 
-        # -- recording --
+        # -- recording: commands as received, outputs as published --
         self.recorder = None
         self._rec = {}
-        if p['record']:
-            from vehicle_sim.recording.process_writer import ProcessBagWriter
-            self.recorder = ProcessBagWriter(os.path.expanduser(p['record']))
-            # the run setup, so `vehicle-sim replay` rebuilds the same plant
-            for key, value in tp.run_setup(
-                    p['vehicle'], p['integrator'], self.step_size, p['initial_speed'],
-                    (p['initial_x'], p['initial_y'], p['initial_yaw']), p['road'],
-                    p['input_convention'], frames=self.frames).items():
-                self.recorder.set_custom_data(key, value)
-            for spec in tp.command_topics(p['input_convention']):       # as received
-                self._rec[spec.key] = self.recorder.add_topic(
-                    self.resolve_topic_name(spec.name), spec.type_name, [tp.QOS_RECORDED])
-            for spec in tp.OUTPUT_TOPICS + tp.GRAPH_TOPICS:   # canonical CDR, in the writer
-                self._rec[spec.key] = self.recorder.add_topic(
-                    self.resolve_topic_name(spec.name), spec.type_name, [tp.QOS_RECORDED],
-                    canonicalize=True)
-            spec = tp.EVENTS_TOPIC
-            self._rec[spec.key] = self.recorder.add_topic(
-                tp.resolve(spec.name, self.get_namespace()), spec.type_name, [tp.QOS_RECORDED])
-            spec = tp.INITIAL_POSE_TOPIC
-            self._rec[spec.key] = self.recorder.add_topic(spec.name, spec.type_name, [tp.QOS_RECORDED])
+        if s.record:
+            self._open_recording(s)
+
+        # -- the plant: the model, what is due when, the outputs' bytes (canonical CDR: the
+        #    same bytes published, recorded and written by run/replay) --
+        from msg_adapters.tf import TransformMessages
+        encoder = OutputEncoder(
+            mo.OutputMessages(pose_variance=s.pose_variance, twist_variance=s.twist_variance,
+                              imu_variance=s.imu_variance, **self.frames),
+            TransformMessages(odom_frame=s.odom_frame, base_frame=s.base_frame))
+        self._divisors = {key: self._rate_divisor(getattr(s, f'{key}_rate'), key, strict=False)
+                          for key in params.RATE_KEYS}
+        self.plant = Plant(self.model, encoder, self._streams(s), self.step_ns, self.time_origin_ns)
+        # stream name -> publisher / recorder handle (the applied inputs: published at their
+        # rate, recorded at every step)
+        self._route_pub = {st.name: self._pubs[st.key] for st in self.plant.streams
+                           if st.name != APPLIED_LOG}
+        self._route_rec = {st.name: self._rec[st.key] for st in self.plant.streams
+                           if st.key in self._rec and st.name != PUBLISHED_APPLIED}
 
         # -- command subscriptions: raw bytes (recorded as received), best effort depth 10,
         #    polled by the stepping thread (PolledCallbackGroup) --
@@ -204,14 +157,14 @@ class VehicleSimNode(Node):
         self._subs = []
         polled = None if self._lockstep is not None else PolledCallbackGroup()
         self._channels_seen = set()
-        for spec in tp.command_topics(p['input_convention']):
+        for spec in tp.command_topics(s.input_convention):
             cls = mo.message_class(spec.type_name)
             channel = spec.key[len('cmd_'):]
             callback = self._make_command_callback(spec.key, channel, cls, self.inputs.handler(spec.key))
             sub = self.create_subscription(cls, spec.name, callback, tp.qos_profile(spec.qos),
                                            raw=True, callback_group=polled)
             self._subs.append((sub, callback))
-        self._channels_needed = {spec.key for spec in tp.command_topics(p['input_convention'])}
+        self._channels_needed = {spec.key for spec in tp.command_topics(s.input_convention)}
 
         # RViz's "2D Pose Estimate" (and Autoware/F1TENTH tools): place the car at that pose
         from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -225,145 +178,63 @@ class VehicleSimNode(Node):
         self.create_service(SetBool, '~/pause', self._on_pause, qos_profile=service_qos())
         self.create_service(Trigger, '~/step', self._on_step, qos_profile=service_qos())
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._type_check = CommandTypeCheck(self, p['input_convention'])   # graph_check.py
+        self._type_check = CommandTypeCheck(self, s.input_convention)   # graph_check.py
 
         self._thread = None
         self._started_at = None               # perf_counter at start()
         self._shut = False
         self._publish_static()
         self.get_logger().info(
-            f"vehicle '{p['vehicle']}', integrator {p['integrator']}, step {self.step_size * 1e3:g} ms, "
-            f"inputs {p['input_convention']}, recording {'to ' + str(self.recorder.path) if self.recorder else 'off'}")
+            f"vehicle '{s.vehicle}', integrator {s.integrator}, step {self.step_size * 1e3:g} ms, "
+            f"inputs {s.input_convention}, recording {'to ' + str(self.recorder.path) if self.recorder else 'off'}")
         if autostart:
             self.start()
 
-    def _make_clock(self, p):
+    def _open_recording(self, s):
+        from vehicle_sim.recording.process_writer import ProcessBagWriter
+        self.recorder = ProcessBagWriter(os.path.expanduser(s.record))
+        # the run setup, so `vehicle-sim replay` rebuilds the same plant
+        for key, value in tp.run_setup(
+                s.vehicle, s.integrator, self.step_size, s.initial_speed,
+                (s.initial_x, s.initial_y, s.initial_yaw), s.road,
+                s.input_convention, frames=self.frames).items():
+            self.recorder.set_custom_data(key, value)
+        for spec in tp.command_topics(s.input_convention):       # as received
+            self._rec[spec.key] = self.recorder.add_topic(
+                self.resolve_topic_name(spec.name), spec.type_name, [tp.QOS_RECORDED])
+        for spec in tp.OUTPUT_TOPICS + tp.GRAPH_TOPICS:
+            # the plant's outputs are canonical CDR already; the writer process canonicalises
+            # the others (diagnostics, latched topics: rclpy's serialisation)
+            self._rec[spec.key] = self.recorder.add_topic(
+                self.resolve_topic_name(spec.name), spec.type_name, [tp.QOS_RECORDED],
+                canonicalize=spec.key in ('diagnostics', 'tf_static', 'robot_description'))
+        spec = tp.EVENTS_TOPIC
+        self._rec[spec.key] = self.recorder.add_topic(
+            tp.resolve(spec.name, self.get_namespace()), spec.type_name, [tp.QOS_RECORDED])
+        spec = tp.INITIAL_POSE_TOPIC
+        self._rec[spec.key] = self.recorder.add_topic(spec.name, spec.type_name, [tp.QOS_RECORDED])
+
+    def _make_clock(self, s):
         """The stepper's clock for run_mode: 'realtime' the wall clock; 'fast' simulated time
         as fast as the CPU allows (real_time_factor 0) or wall time x real_time_factor;
         'lockstep' simulated time that advances one control_period per command received."""
-        mode = p['run_mode']
-        if mode == 'realtime':
-            return WallClock(float(p['spin_margin']))
-        if mode == 'fast':
-            rtf = float(p['real_time_factor'])
-            return ScaledClock(rtf) if rtf > 0.0 else VirtualClock()
-        if mode == 'lockstep':
-            period = float(p['control_period'])
-            steps = period / self.step_size
-            if period <= 0.0 or abs(steps - round(steps)) > 1e-6 * steps:
-                raise ValueError(f'control_period {period:g} s must be a whole number of steps '
-                                 f'(step_size {self.step_size:g} s)')
-            self._lockstep = LockstepClock(round(steps) * self.step_size)
-            return self._lockstep
-        raise ValueError(f"run_mode {mode!r}: expected 'realtime', 'fast' or 'lockstep'")
+        if s.run_mode == 'realtime':
+            return WallClock(s.spin_margin)
+        if s.run_mode == 'fast':
+            return ScaledClock(s.real_time_factor) if s.real_time_factor > 0.0 else VirtualClock()
+        period = s.control_period                 # 'lockstep' (params checks the choices)
+        steps = period / self.step_size
+        if period <= 0.0 or abs(steps - round(steps)) > 1e-6 * steps:
+            raise ValueError(f'control_period {period:g} s must be a whole number of steps '
+                             f'(step_size {self.step_size:g} s)')
+        self._lockstep = LockstepClock(round(steps) * self.step_size)
+        return self._lockstep
 
     # ------------------------------------------------------------------------- parameters
-    def _declare_parameters(self):
-        self._param_names = []
-        step_default = 0.002
-        d = self._declare
-        d('vehicle', 'sedan_macpherson', 'vehicle config: name in config/vehicles or a YAML path', True)
-        d('integrator', 'ab2', 'fixed-step integrator: euler, ab2, ab3, rk4, am-pece', True)
-        d('step_size', step_default, 'model step, s (one step per step_size of wall clock)', True,
-          frange=(0.0005, 0.02))
-        d('road', '', "road spec for road_from_spec ('' = flat ground)", True)
-        d('initial_speed', 0.0, 'initial forward speed, m/s', True, frange=(0.0, 100.0))
-        d('initial_x', 0.0, 'initial x of base_link in odom, m', True, frange=(-1e6, 1e6))
-        d('initial_y', 0.0, 'initial y of base_link in odom, m', True, frange=(-1e6, 1e6))
-        d('initial_yaw', 0.0, 'initial yaw, rad', True, frange=(-math.pi, math.pi))
-        for key, default in (('odom', 100.0), ('imu', 100.0), ('wheel_states', 100.0),
-                             ('tire_states', 100.0), ('applied_inputs', 100.0), ('clock', 500.0)):
-            extra = (' (bags hold applied_inputs at every step regardless)' if key == 'applied_inputs'
-                     else ' (only when publish_clock)' if key == 'clock' else '')
-            d(f'{key}_rate', default, f'{key} publish rate, Hz; 0 = off; must divide the step rate '
-              f'(1/step_size){extra}', frange=(0.0, 2000.0))
-        d('run_mode', 'realtime', "'realtime' (one step per step_size of wall clock), 'fast' (as fast as "
-          "the CPU allows, or at real_time_factor) or 'lockstep' (one control_period per command "
-          "received, or per ~/step request)", True, additional='one of realtime, fast, lockstep')
-        d('real_time_factor', 0.0, "run_mode 'fast': simulated s per wall s (0 = as fast as possible)",
-          True, frange=(0.0, 1e4))
-        d('control_period', 0.01, "run_mode 'lockstep': simulated time per command, s (a whole number "
-          'of steps)', True, frange=(0.0005, 10.0))
-        d('publish_clock', True, 'publish simulation time on /clock (nodes with use_sim_time:=true '
-          'follow the plant)')
-        d('time_origin', 'zero', "simulation time at start-up: 'zero' (0 s) or 'wall' (the wall-clock "
-          "time, so nodes on wall time see plausible stamps)", True, additional="one of zero, wall")
-        d('publish_tf', True, '/tf odom -> base_link at the odom rate, with the odom stamp')
-        d('odom_frame', 'odom', 'odometry frame (REP-105)', True)
-        d('base_frame', 'base_link', 'vehicle frame: the sprung-mass CG, design axes (docs/ROS_GRAPH.md)',
-          True)
-        d('imu_frame', 'imu_link', 'IMU frame (fixed to base_frame, on /tf_static)', True)
-        d('initial_pose_keeps_speed', False, '/initialpose keeps the current forward speed '
-          '(false: the car is placed at rest)')
-        d('command_timeout', 0.5, 'seconds without any valid command before the safe state '
-          '(throttle 0, brake timeout_brake) is applied; 0 = never', frange=(0.0, 3600.0))
-        d('timeout_brake', 0.5, 'brake pedal applied on command timeout (and Joy deadman release), 0..1',
-          frange=(0.0, 1.0))
-        d('record', '', 'bag directory to record to (rosbag2 MCAP); empty = no recording', True)
-        d('input_convention', 'float64', 'command message convention: ' + ', '.join(CONVENTIONS), True,
-          additional='one of ' + ', '.join(CONVENTIONS))
-        d('out_of_range', 'clamp', "out-of-range commands: 'clamp' (apply the limit) or 'reject'", True)
-        d('max_command_rate', 1000.0, 'per command topic, messages/s beyond which messages are '
-          'rejected (counted)', True, frange=(1.0, 1e6))
-        d('joy_steering_axis', 0, 'Joy axis index for steering (-1 = unused)', True, irange=(-1, 64))
-        d('joy_throttle_axis', 5, 'Joy axis index for throttle (-1 = unused)', True, irange=(-1, 64))
-        d('joy_brake_axis', 2, 'Joy axis index for brake (-1 = unused)', True, irange=(-1, 64))
-        d('joy_steering_range', [0.0, 1.0], 'Joy steering axis [value at centre, value at full left]',
-          True)
-        d('joy_throttle_range', [1.0, -1.0], 'Joy throttle axis [value released, value fully pressed]',
-          True)
-        d('joy_brake_range', [1.0, -1.0], 'Joy brake axis [value released, value fully pressed]', True)
-        d('joy_deadband', 0.0, 'Joy normalized steering deadband', True, frange=(0.0, 0.99))
-        d('joy_deadman_button', -1, 'Joy button that must be held (-1 = none)', True, irange=(-1, 64))
-        d('max_catchup_steps', 250, 'max model steps run in one tick when behind (0.5 s at 2 ms; more '
-          'are dropped and counted)', irange=(1, 5000))
-        d('spin_margin', 0.0003, 'the stepping thread sleeps until this long before a deadline, '
-          'then spins, s (jitter vs CPU)', frange=(0.0, 0.002))
-        d('realtime_priority', -1, 'SCHED_FIFO priority for the stepping thread (1..98), with sleeps '
-          'to absolute deadlines and no spin; -1 = auto (priority 10 where root/CAP_SYS_NICE or an '
-          'rtprio limit allows it, else normal scheduling); 0 = normal scheduling (EEVDF slice + '
-          'spin_margin)', True, irange=(-1, 98))
-        d('fifo_spin_margin', 0.0, 'under SCHED_FIFO: spin this long before each deadline, s (the '
-          'FIFO wake-up is prompt; 0 = no spin)', True, frange=(0.0, 0.002))
-        d('cpu_affinity', -1, 'pin the stepping thread to this CPU (an isolated core); -1 = any', True,
-          irange=(-1, 1023))
-        d('sched_slice', 0.0001, 'EEVDF slice requested for the stepping thread under normal '
-          'scheduling, s (Linux >= 6.12, no privileges; short = preempts busy threads on wake-up; '
-          '0 = kernel default)', True, frange=(0.0, 0.1))
-        d('pose_variance', 1e-9, 'odom pose covariance diagonal (exact state; not zero so EKFs can '
-          'invert it)', True, frange=(0.0, 1e6))
-        d('twist_variance', 1e-9, 'odom twist covariance diagonal', True, frange=(0.0, 1e6))
-        d('imu_variance', 1e-9, 'imu covariance diagonals', True, frange=(0.0, 1e6))
-        d('model_factory', '', "advanced/tests: 'module:function' or 'file.py:function' building "
-          "(model, steering_wheel_lock) from (vehicle, integrator, step, road, initial_speed, "
-          "initial_pose); '' = vehicle_sim.model.VehicleModel", True)
-        d('timing_report', '', "write timing statistics as JSON to this file at shutdown ('' = no)",
-          True)
-
-    def _declare(self, name, default, description, read_only=False, frange=None, irange=None,
-                 additional=''):
-        ptype = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
-                 float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING,
-                 list: ParameterType.PARAMETER_DOUBLE_ARRAY}[type(default)]
-        desc = ParameterDescriptor(name=name, type=ptype, description=description,
-                                   read_only=read_only, additional_constraints=additional)
-        if frange is not None:
-            desc.floating_point_range = [FloatingPointRange(from_value=float(frange[0]),
-                                                            to_value=float(frange[1]), step=0.0)]
-        if irange is not None:
-            desc.integer_range = [IntegerRange(from_value=irange[0], to_value=irange[1], step=1)]
-        # `-p initial_speed:=10` arrives as an integer: accept it for a double parameter
-        override = self._parameter_overrides.get(name)
-        if override is not None:
-            if ptype == ParameterType.PARAMETER_DOUBLE and override.type_ == Parameter.Type.INTEGER:
-                self._parameter_overrides[name] = Parameter(name, Parameter.Type.DOUBLE,
-                                                            float(override.value))
-            elif (ptype == ParameterType.PARAMETER_DOUBLE_ARRAY
-                  and override.type_ == Parameter.Type.INTEGER_ARRAY):
-                self._parameter_overrides[name] = Parameter(
-                    name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in override.value])
-        self.declare_parameter(name, default, desc)
-        self._param_names.append(name)
+    def _streams(self, s):
+        """The plant's schedule for these settings (vehicle_sim.plant.live_streams)."""
+        return live_streams(self._divisors, publish_tf=s.publish_tf, publish_clock=s.publish_clock,
+                            log_applied=self.recorder is not None)
 
     def _rate_divisor(self, rate, key='', strict=True):
         """Steps between publications for `rate` Hz (0 = off). A rate that does not divide the
@@ -381,35 +252,22 @@ class VehicleSimNode(Node):
                                    f'{self.step_rate:g} Hz: publishing at {self.step_rate / div:g} Hz')
         return div
 
-    def _on_set_parameters(self, params):
-        updates = {}
+    def _on_set_parameters(self, changes):
+        """Run-time changes (the table's dynamic parameters; rclpy refuses the read-only
+        ones): checked, then a new Settings and its consequences in force at once."""
+        values = {prm.name: prm.value for prm in changes if prm.name in params.DYNAMIC}
         try:
-            for prm in params:
-                name = prm.name
-                if name.endswith('_rate') and name[:-5] in PERIODIC_KEYS:
-                    updates[('div', name[:-5])] = self._rate_divisor(float(prm.value))
-                elif name in ('publish_clock', 'command_timeout', 'timeout_brake',
-                              'max_catchup_steps', 'spin_margin', 'publish_tf',
-                              'initial_pose_keeps_speed'):
-                    updates[('param', name)] = prm.value
-        except ValueError as exc:
+            settings = params.updated(self.settings, values)
+            divisors = {key: self._rate_divisor(getattr(settings, f'{key}_rate'))
+                        if f'{key}_rate' in values else div for key, div in self._divisors.items()}
+        except (ValueError, TypeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
-        for (kind, key), value in updates.items():
-            if kind == 'div':
-                self._divisors[key] = value
-            else:
-                self._params[key] = value
-                if key == 'max_catchup_steps':
-                    self.stepper.max_catchup_steps = int(value)
-                elif (key == 'spin_margin' and isinstance(self.stepper.clock, WallClock)
-                      and self.stepper.clock.sleep_abs is None):       # not under SCHED_FIFO
-                    self.stepper.clock.spin_margin = float(value)
-                elif key == 'publish_clock':
-                    self._publish_clock = bool(value)
-                elif key == 'publish_tf':
-                    self._publish_tf = bool(value)
-                elif key == 'timeout_brake':
-                    self.inputs.safe_brake = float(value)
+        self.settings, self._divisors = settings, divisors
+        self.plant.set_streams(self._streams(settings))
+        self.stepper.max_catchup_steps = settings.max_catchup_steps
+        if scheduling.spin_margin_adjustable(self.stepper.clock):
+            self.stepper.clock.spin_margin = settings.spin_margin
+        self.inputs.safe_brake = settings.timeout_brake
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------------- commands
@@ -488,7 +346,7 @@ class VehicleSimNode(Node):
     def _place_at_requested_pose(self):
         """Stepping thread: apply a pending /initialpose (model reset to that pose)."""
         pose, self._pose_request = self._pose_request, None
-        speed = float(self.model.outputs.velocity[0]) if self._params['initial_pose_keeps_speed'] else 0.0
+        speed = float(self.model.outputs.velocity[0]) if self.settings.initial_pose_keeps_speed else 0.0
         self._record_event(tp.initial_pose_event(pose, speed))
         with self._lock:
             self._reset_model_to(pose, speed)
@@ -497,13 +355,7 @@ class VehicleSimNode(Node):
 
     def _reset_model_to(self, pose=None, speed=None):
         """Reset the model (to its initial state, or to pose/speed); time keeps going."""
-        total = self.total_steps
-        if pose is None:
-            self.model.reset()
-        else:
-            self.model.reset(pose=pose, speed=speed)
-        self._step_offset = total - self.model.step_count
-        self.messages.reset()
+        self.plant.reset(pose, speed)
 
     def _record_event(self, text):
         """A run-changing service call into the bag (recording.topics.EVENTS_TOPIC)."""
@@ -534,11 +386,11 @@ class VehicleSimNode(Node):
     # ------------------------------------------------------------------------- state
     @property
     def total_steps(self):
-        return self._step_offset + self.model.step_count
+        return self.plant.steps
 
     @property
     def sim_time_ns(self):
-        return self.time_origin_ns + (self._step_offset + self.model.step_count) * self.step_ns
+        return self.plant.time_ns
 
     @property
     def overruns(self):
@@ -565,49 +417,9 @@ class VehicleSimNode(Node):
         self._thread.start()
 
     def _set_scheduling(self):
-        """Scheduling of the stepping thread, the best the OS grants (docs/NODE.md, Timing):
-        1 us timer slack (its sleeps end on time); SCHED_FIFO with sleeps to absolute deadlines
-        (clock_nanosleep TIMER_ABSTIME) and fifo_spin_margin where realtime_priority > 0 or
-        -1 (auto) and it is allowed; otherwise a short EEVDF slice (sched_slice; unprivileged,
-        Linux >= 6.12) so that it preempts a busy thread when it wakes instead of waiting up to
-        a default slice (1.5 ms on 2 cores), with the sleep + spin_margin spin. The result is
-        `timing_mechanism` (start-up log, /diagnostics, timing report)."""
-        from vehicle_sim import rt
-        p = self._params
-        prio = int(p['realtime_priority'])
-        if prio < 0:
-            prio = rt.AUTO_FIFO_PRIORITY if rt.fifo_allowed(rt.AUTO_FIFO_PRIORITY) else 0
-        done = []
-        for what, call in (('timer slack', lambda: rt.set_timer_slack(1000)),
-                           ('cpu_affinity', (lambda: rt.set_affinity(p['cpu_affinity']))
-                            if p['cpu_affinity'] >= 0 else None)):
-            if call is not None:
-                try:
-                    done.append(call())
-                except (OSError, AttributeError, ValueError) as exc:
-                    self.get_logger().warn(f'stepping thread: {what} refused ({exc})')
-        fifo = False
-        if prio > 0:
-            try:
-                done.append(rt.set_fifo(prio))
-                fifo = True
-            except (OSError, AttributeError) as exc:
-                self.get_logger().warn(f'stepping thread: SCHED_FIFO {prio} refused ({exc}); '
-                                       'normal scheduling')
-        clock = self.stepper.clock
-        if fifo and isinstance(clock, WallClock):
-            clock.sleep_abs = rt.absolute_sleeper()
-            clock.spin_margin = float(p['fifo_spin_margin'])
-            done.append(('absolute clock_nanosleep' if clock.sleep_abs else 'sleep')
-                        + f', spin {clock.spin_margin * 1e3:g} ms')
-        else:
-            if float(p['sched_slice']) > 0.0:
-                try:
-                    done.append(rt.set_fair_slice(float(p['sched_slice'])))
-                except (OSError, AttributeError) as exc:
-                    self.get_logger().warn(f'stepping thread: sched_slice refused ({exc})')
-            done.append(f"sleep + spin {float(p['spin_margin']) * 1e3:g} ms")
-        self.timing_mechanism = '; '.join(done)
+        """The stepping thread's scheduling, the best the OS grants (scheduling.py)."""
+        self.timing_mechanism = scheduling.set_scheduling(self.settings, self.stepper.clock,
+                                                          self.get_logger().warn)
         self.get_logger().info('stepping thread: ' + self.timing_mechanism)
 
     def _run(self):
@@ -615,7 +427,7 @@ class VehicleSimNode(Node):
             self._set_scheduling()
         elif self._lockstep is not None:
             # the initial state, so a controller on sim time has something to answer
-            self._publish_due(self.total_steps, self.sim_time_ns)
+            self._publish(self.plant.initial())
         self.stepper.run()
 
     def _tick(self, n):
@@ -678,29 +490,27 @@ class VehicleSimNode(Node):
                     callback(taken[0])
 
     def _step_once(self):
-        """One model step, record applied inputs, publish what is due. False on divergence."""
-        model = self.model
-        now = self._now()
-        p = self._params
-        sw, thr, brk, timed_out = self.inputs.applied(now, p['command_timeout'], 0.0, p['timeout_brake'],
-                                                      measured=model.outputs)
+        """One plant step with the applied commands; publish and record what is due. False on
+        divergence."""
+        plant = self.plant
+        s = self.settings
+        sw, thr, brk, timed_out = self.inputs.applied(self._now(), s.command_timeout, 0.0,
+                                                      s.timeout_brake, measured=self.model.outputs)
         if timed_out != self._timed_out:
             self._timed_out = timed_out
             if timed_out:
                 self.get_logger().warn(
-                    f"no valid command for {p['command_timeout']:g} s: safe state (throttle 0, "
-                    f"brake {p['timeout_brake']:g})", throttle_duration_sec=5.0)
+                    f'no valid command for {s.command_timeout:g} s: safe state (throttle 0, '
+                    f'brake {s.timeout_brake:g})', throttle_duration_sec=5.0)
             else:
                 self.get_logger().info('commands received: leaving the safe state')
         with self._lock:
-            t_start_ns = self.sim_time_ns
             t0 = time.perf_counter()
             try:
-                model.set_inputs(sw, thr, brk)
-                model.step()
+                plant.advance(sw, thr, brk)
             except Exception as exc:  # noqa: BLE001 -- ModelDiverged or a bug: stop, never crash
                 self._diverged = f'{type(exc).__name__}: {exc}'
-                self.get_logger().error(f'model step failed at sim time {t_start_ns / _NS:.3f} s: '
+                self.get_logger().error(f'model step failed at sim time {plant.time_ns / _NS:.3f} s: '
                                         f'{self._diverged}; stepping stopped (call ~/reset)')
                 return False
             dt = time.perf_counter() - t0
@@ -708,43 +518,19 @@ class VehicleSimNode(Node):
         self.step_time_n += 1
         if dt > self.step_time_max:
             self.step_time_max = dt
-        total = self.total_steps
-        t_ns = self.time_origin_ns + total * self.step_ns
-        out = model.outputs
-        msgs = self.messages
-        rec = self.recorder
-        applied = None
-        if rec is not None:
-            applied = mo.serialize_raw(msgs.fill_applied_inputs(out))
-            self.recorder.write(self._rec['applied_inputs'], t_start_ns, applied)
-        self._publish_due(total, t_ns, applied)
+        self._publish(plant.due())
         return True
 
-    def _publish_due(self, total, t_ns, applied=None):
-        """Publish (and record) the periodic outputs due after `total` steps, stamped t_ns."""
-        out = self.model.outputs
-        msgs = self.messages
-        rec = self.recorder
-        divs = self._divisors
-        for key in PERIODIC_KEYS:
-            div = divs[key]
-            if not div or total % div:
-                continue
-            if key == 'clock' and not self._publish_clock:
-                continue
-            if key == 'applied_inputs':
-                data = applied if applied is not None else mo.serialize_raw(msgs.fill_applied_inputs(out))
-                self._pubs[key].publish(data)
-                continue
-            data = mo.serialize_raw(msgs.fill(key, out, t_ns))
-            self._pubs[key].publish(data)
-            if rec is not None and key in self._rec:
-                rec.write(self._rec[key], t_ns, data)
-            if key == 'odom' and self._publish_tf:      # /tf with the odom pose and stamp
-                data = mo.serialize_raw(self._tf.fill_tf(out, t_ns))
-                self._pubs['tf'].publish(data)
-                if rec is not None:
-                    rec.write(self._rec['tf'], t_ns, data)
+    def _publish(self, outputs):
+        """Publish and record the plant's outputs [(stream name, stamp ns, bytes)]."""
+        pubs, recs, rec = self._route_pub, self._route_rec, self.recorder
+        for name, t_ns, payload in outputs:
+            pub = pubs.get(name)
+            if pub is not None:
+                pub.publish(payload)
+            handle = recs.get(name)
+            if handle is not None:
+                rec.write(handle, t_ns, payload)
 
     def _publish_static(self):
         """/tf_static (base_link -> imu_link, rear_axle) and robot_description (the URDF of
@@ -752,11 +538,11 @@ class VehicleSimNode(Node):
         from msg_adapters.tf import static_tf_message
         from std_msgs.msg import String
         from vehicle_sim.robot_description import fixed_frames, urdf
-        p = self._params
-        names = {'base_frame': p['base_frame'], 'imu_frame': p['imu_frame']}
+        s = self.settings
+        names = {'base_frame': s.base_frame, 'imu_frame': s.imu_frame}
         t_ns = self.sim_time_ns
-        for key, msg in (('tf_static', static_tf_message(fixed_frames(p['vehicle'], **names), t_ns)),
-                         ('robot_description', String(data=urdf(p['vehicle'], **names)))):
+        for key, msg in (('tf_static', static_tf_message(fixed_frames(s.vehicle, **names), t_ns)),
+                         ('robot_description', String(data=urdf(s.vehicle, **names)))):
             data = mo.serialize_raw(msg)
             self._pubs[key].publish(data)
             if self.recorder is not None:
@@ -835,8 +621,8 @@ class VehicleSimNode(Node):
         }
         ages = self.inputs.ages(now)
         cmd = {f'age_{c}_s': ('never' if a is None else a) for c, a in ages.items()}
-        st, th, br, to = self.inputs.applied(now, self._params['command_timeout'], 0.0,
-                                             self._params['timeout_brake'])
+        st, th, br, to = self.inputs.applied(now, self.settings.command_timeout, 0.0,
+                                             self.settings.timeout_brake)
         cmd.update({'applied_steering_wheel_angle': st, 'applied_throttle': th, 'applied_brake': br,
                     'timed_out': to, 'rejected_total': self.inputs.rejected_total(),
                     'rejected_last_s': new_rejects})
@@ -858,7 +644,7 @@ class VehicleSimNode(Node):
              if timing_level else 'on time', timing),
             ('vehicle_sim: commands', cmd_level, cmd_text, cmd),
             ('vehicle_sim: model', model_status[0], model_status[1],
-             {'vehicle': self._params['vehicle'], 'integrator': self._params['integrator'],
+             {'vehicle': self.settings.vehicle, 'integrator': self.settings.integrator,
               'paused': self._paused, 'diverged': bool(self._diverged)}),
         ]
         if self.recorder is not None:
@@ -895,7 +681,7 @@ class VehicleSimNode(Node):
                   f"({rs['written']} messages, {rs['dropped']} dropped"
                   f"{', error ' + rs['error'] if rs['error'] else ''})", file=sys.stderr, flush=True)
         summary['rejected'] = self.inputs.rejected_by_reason()
-        report = self._params.get('timing_report')
+        report = self.settings.timing_report
         if report:
             Path(report).write_text(json.dumps(summary, indent=1, sort_keys=True), encoding='utf-8')
             self.tick_stats.save(str(Path(report).with_suffix('')) + '_ticks.npz')
@@ -903,19 +689,6 @@ class VehicleSimNode(Node):
     def destroy_node(self):
         self.shutdown()
         return super().destroy_node()
-
-
-def tune_runtime():
-    """GIL switch interval and GC settings for the 2 ms loop (see docs/NODE.md).
-
-    Measured (8 s, real model, recording): default thresholds (700) ran 12 young collections,
-    up to 2.6 ms each, at random points of the loop. Now the stepping thread collects in its
-    slack time (Stepper: gen 0-1 every second, all every minute) and the automatic
-    thresholds are a rarely reached safety net."""
-    sys.setswitchinterval(0.0005)       # another thread holds the GIL at most ~0.5 ms
-    gc.collect()
-    gc.freeze()                         # startup objects out of the collector's way
-    gc.set_threshold(50000, 50, 1000)
 
 
 def _quiet_second_signals():
@@ -967,7 +740,7 @@ def main(args=None):
     executor = None
     try:
         node.get_logger().info(exposure)
-        tune_runtime()            # before the stepping starts: gc.collect() holds the GIL
+        scheduling.tune_runtime()   # before the stepping starts: gc.collect() holds the GIL
         node.start()
         executor = SingleThreadedExecutor()      # services and parameters only (see top)
         executor.add_node(node)

@@ -159,6 +159,15 @@ def test_console_scripts(installed):
         assert os.access(path, os.X_OK)
 
 
+def test_the_node_package_is_installed(installed):
+    """setup.py's package list takes vehicle_sim/node/ (the node's modules) into pip and colcon
+    installs, so the console script and `python -m vehicle_sim.node` find them."""
+    style, prefix = installed
+    found = {p.name for p in prefix.rglob('vehicle_sim/node/*.py')}
+    assert {'__init__.py', '__main__.py', 'shell.py', 'params.py', 'scheduling.py', 'factory.py',
+            'services.py', 'graph_check.py', 'live_bench.py'} <= found, (style, sorted(found))
+
+
 def test_installed_version_matches_package_xml(installed):
     _, prefix = installed
     version = _package_xml().findtext('version')

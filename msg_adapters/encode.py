@@ -152,10 +152,10 @@ class OutputEncoder:
         template, values = self._templates[key]
         return template.encode(values(key, out, t_ns), t_ns)
 
-    def values(self, key, out, t_ns):
-        """The float64 values encode() writes for ``key`` (its layout order), from ModelOutputs
-        ``out``; advances the source's state as encode() does."""
-        return self._templates[key][1](key, out, t_ns)
+    def values_function(self, key):
+        """values(key, out, t_ns) -> the float64 values encode() writes for ``key`` (its layout
+        order) from ModelOutputs ``out``; a call advances the source's state as encode() does."""
+        return self._templates[key][1]
 
     def encode_applied(self, steering_wheel_angle, throttle, brake):
         """applied_inputs bytes for these three values (unstamped)."""

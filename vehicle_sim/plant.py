@@ -87,8 +87,7 @@ class Plant:
         self.step_ns = int(step_ns)
         self.t0_ns = int(t0_ns)
         self._offset = -model.step_count       # steps = offset + model.step_count
-        self._template = encoder.template
-        self._applied_of = encoder.applied_of
+        self._set_inputs, self._step = model.set_inputs, model.step
         self.set_streams(streams)
 
     # -- schedule ------------------------------------------------------------------------
@@ -99,8 +98,8 @@ class Plant:
         if len(set(names)) != len(names):
             raise ValueError(f'stream names must be unique: {names}')
         self.streams = streams
-        self._plan = tuple((s.period, s.phase % s.period if s.period else 0, s.name, s.key,
-                            s.at_start) for s in streams if s.period > 0)
+        self._plan = tuple((s.period, s.phase % s.period, s.name, self._emitter(s.key),
+                            -self.step_ns if s.at_start else 0) for s in streams if s.period > 0)
 
     def set_period(self, name, period):
         self.set_streams(replace(s, period=int(period)) if s.name == name else s
@@ -123,9 +122,8 @@ class Plant:
     def advance(self, steering_wheel_angle, throttle, brake):
         """One model step with these inputs (rad, 0..1, 0..1); raises what the model raises
         (ModelDiverged: the state stays at the last good step)."""
-        model = self.model
-        model.set_inputs(steering_wheel_angle, throttle, brake)
-        model.step()
+        self._set_inputs(steering_wheel_angle, throttle, brake)
+        self._step()
 
     def step(self, steering_wheel_angle, throttle, brake):
         """advance() and the outputs due after it: [(stream name, stamp ns, payload)]."""
@@ -138,19 +136,17 @@ class Plant:
         k = self._offset + self.model.step_count
         t_ns = self.t0_ns + k * self.step_ns
         due = []
-        for period, phase, name, key, at_start in self._plan:
+        for period, phase, name, emit, shift in self._plan:
             if (k - phase) % period == 0:
-                if at_start:
-                    due.append((name, t_ns - self.step_ns, self._encode(key, t_ns - self.step_ns)))
-                else:
-                    due.append((name, t_ns, self._encode(key, t_ns)))
+                t = t_ns + shift
+                due.append((name, t, emit(t)))
         return due
 
     def initial(self):
         """The samples of the current state for the streams marked `initial` (before the
         first step: the initial state at t0), stamped with the current time."""
         t_ns = self.time_ns
-        return [(s.name, t_ns, self._encode(s.key, t_ns))
+        return [(s.name, t_ns, self._emitter(s.key)(t_ns))
                 for s in self.streams if s.initial and s.period > 0]
 
     def reset(self, pose=None, speed=None):
@@ -166,12 +162,17 @@ class Plant:
         self.encoder.reset()
 
     # -- outputs -------------------------------------------------------------------------
-    def output_values(self, key, t_ns):
-        """The numbers of output `key` at t_ns (float64, the message layout): the one place
-        an output sample is formed from the model's outputs before it is encoded."""
-        return self.encoder.values(key, self.model.outputs, t_ns)
+    def output_values(self, key):
+        """values(key, out, t_ns) -> the numbers of output `key` (float64, the message layout)
+        from ModelOutputs `out`: the one place an output sample is formed from the model's
+        outputs before it is encoded (a sensor model wraps the function returned here)."""
+        return self.encoder.values_function(key)
 
-    def _encode(self, key, t_ns):
+    def _emitter(self, key):
+        """emit(t_ns) -> the payload of output `key` for the model's outputs now."""
+        out = self.model.outputs
         if key == APPLIED_LOG:           # unstamped; the same bytes while the inputs hold
-            return self._applied_of(self.model.outputs)
-        return self._template(key).encode(self.output_values(key, t_ns), t_ns)
+            applied_of = self.encoder.applied_of
+            return lambda t_ns: applied_of(out)
+        encode, values = self.encoder.template(key).encode, self.output_values(key)
+        return lambda t_ns: encode(values(key, out, t_ns), t_ns)

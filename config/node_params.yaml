@@ -5,6 +5,7 @@
   ros__parameters:
     vehicle: sedan_macpherson      # config/vehicles/<name>.yaml or a path (read-only)
     integrator: ab2                # euler | ab2 | ab3 | rk4 | am-pece (read-only)
+    tire_model: ""                 # transient | steady (the paper's steady-slip Gim); "" = the vehicle file's (read-only)
     step_size: 0.002               # s, one step per step_size of wall clock (read-only)
     road: ""                       # road_from_spec() spec; "" = flat ground (read-only)
     initial_speed: 0.0             # m/s (read-only)

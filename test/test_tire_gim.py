@@ -27,8 +27,8 @@ def test_from_config_reads_both_axles(tire):
     rear['unloaded_radius'] = front['unloaded_radius'] + 0.02
     cfg['axles']['rear']['tire'] = rear
     mixed = GimTire.from_config(cfg)
-    assert np.allclose(mixed.Ks[:2], front['longitudinal_stiffness'])
-    assert np.allclose(mixed.Ks[2:], rear['longitudinal_stiffness'])
+    assert np.allclose(mixed.Ks0[:2], front['longitudinal_stiffness'])
+    assert np.allclose(mixed.Ks0[2:], rear['longitudinal_stiffness'])
     assert np.allclose(mixed.unloaded_radius[:2], front['unloaded_radius'])
     assert np.allclose(mixed.unloaded_radius[2:], rear['unloaded_radius'])
 
@@ -37,10 +37,11 @@ def test_pure_slip_stiffness_at_zero_slip(tire):
     e = 1e-5
     fx_p, _, _ = tire.steady_state(FZ, e, 0.0)
     fx_m, _, _ = tire.steady_state(FZ, -e, 0.0)
-    assert (fx_p - fx_m)[0] / (2 * e) == pytest.approx(tire.Ks[0], rel=1e-3)
+    ks, ka = tire.slip_stiffnesses(np.full(4, FZ))
+    assert (fx_p - fx_m)[0] / (2 * e) == pytest.approx(ks[0], rel=1e-3)
     _, fy_p, _ = tire.steady_state(FZ, 0.0, e)
     _, fy_m, _ = tire.steady_state(FZ, 0.0, -e)
-    assert (fy_p - fy_m)[0] / (2 * e) == pytest.approx(tire.Ka[0], rel=1e-3)
+    assert (fy_p - fy_m)[0] / (2 * e) == pytest.approx(ka[0], rel=1e-3)
 
 
 def test_saturation_and_sliding_friction(tire):
@@ -56,12 +57,12 @@ def test_saturation_and_sliding_friction(tire):
 
 
 def test_continuity_through_critical_slip(tire):
-    kcrit = 3 * tire.mu0[0] * FZ / tire.Ks[0]
+    kcrit = 3 * tire.mu0[0] * FZ / tire.slip_stiffnesses(np.full(4, FZ))[0][0]
     kap = np.linspace(-kcrit - 0.05, -kcrit + 0.05, 401)
     fx = np.array([tire.steady_state(FZ, k, 0.0)[0][0] for k in kap])
     step = np.max(np.abs(np.diff(fx)))
     assert step < 0.002 * FZ                              # no jump at l_n = 0
-    acrit = np.arctan(3 * tire.mu0[0] * FZ / tire.Ka[0])
+    acrit = np.arctan(3 * tire.mu0[0] * FZ / tire.slip_stiffnesses(np.full(4, FZ))[1][0])
     al = np.linspace(acrit - 0.03, acrit + 0.03, 301)
     fy = np.array([tire.steady_state(FZ, 0.0, a)[1][0] for a in al])
     assert np.max(np.abs(np.diff(fy))) < 0.002 * FZ
@@ -110,15 +111,61 @@ def test_camber_thrust_sign_and_magnitude(tire):
     g = 0.01
     _, fy, _ = tire.steady_state(FZ, 0.0, 0.0, camber=g)
     assert fy[0] > 0                                       # toward the lean (top to the left)
-    assert fy[0] == pytest.approx(tire.Kg[0] * g, rel=1e-9)
+    # small camber: the thrust is K_g gamma less the brush model's first-order friction
+    # loss (K_g gamma)^2 / (3 mu F_z) (0.7 % here); 1e-4 relative for the higher orders
+    kg = tire.Kg[0] * g
+    assert fy[0] == pytest.approx(kg - kg ** 2 / (3 * tire.mu0[0] * FZ), rel=1e-4)
     _, fy_m, _ = tire.steady_state(FZ, 0.0, 0.0, camber=-g)
     assert fy_m[0] == pytest.approx(-fy[0])
+
+
+def test_camber_thrust_takes_its_share_of_the_friction_budget(tire):
+    """Camber acts as an equivalent slip angle atan(K_g gamma / K_a) inside l_n: at a slip
+    angle near the limit, camber cannot push |F| past mu F_z and the lateral force equals
+    the force at the combined equivalent slip (defect 7)."""
+    ka = tire.slip_stiffnesses(np.full(4, FZ))[1][0]
+    gamma, alpha = 0.05, 0.08
+    _, fy_c, _ = tire.gim_force(FZ, 0.0, alpha, camber=gamma)
+    alpha_eq = np.arctan(np.tan(alpha) + tire.Kg[0] * gamma / ka)
+    _, fy_eq, _ = tire.gim_force(FZ, 0.0, alpha_eq)
+    assert fy_c[0] == pytest.approx(fy_eq[0], rel=1e-12)
+    assert fy_c[0] <= tire.mu0[0] * FZ
+    # the transient tire's steady state carries the law's force (at the friction of its
+    # sliding speed: mu0 - (mu0 - mu1) tan(alpha) at zero longitudinal slip)
+    _, fy_t, _ = tire.steady_state(FZ, 0.0, alpha, camber=gamma)
+    mu = tire.mu0[0] - (tire.mu0[0] - tire.mu1[0]) * np.tan(alpha)
+    _, fy_mu, _ = tire.gim_force(FZ, 0.0, alpha, camber=gamma, mu=mu)
+    assert fy_t[0] == pytest.approx(fy_mu[0], rel=1e-6)
+
+
+def test_slip_stiffnesses_follow_the_published_load_dependence(tire):
+    """K_s(F_z), K_a(F_z) of the shipped tire are the Magic Formula 5.2 sample tire's
+    (Pacejka 2006, App. 3: FNOMIN 4000, PKX1 21.687, PKX2 13.728, PKX3 -0.4098,
+    PKY1 -21.92, PKY2 2.0012), written out here independently of the plant's law."""
+    fz = np.array([2000.0, 3560.0, 4000.0, 6000.0])
+    ks, ka = tire.slip_stiffnesses(fz)
+    dfz = (fz - 4000.0) / 4000.0
+    ks_ref = fz * (21.687 + 13.728 * dfz) * np.exp(-0.4098 * dfz)
+    ka_ref = 21.92 * 4000.0 * np.sin(2.0 * np.arctan(fz / (2.0012 * 4000.0)))
+    assert np.allclose(ks, ks_ref, rtol=1e-4)              # 1e-4: the YAML's rounded PKX2/PKX1
+    assert np.allclose(ka, ka_ref, rtol=1e-4)
+    assert np.all((ks / fz >= 15.0) & (ks / fz <= 25.0))  # typical passenger-car range
+
+
+def test_braking_force_peaks_at_a_car_tires_slip(tire):
+    """Pure braking at the static load: the force peak lies at 10-20 % slip (a passenger
+    car tire on dry asphalt; it was ~34 % with the old K_s = 7.5 F_z)."""
+    fz = 3560.0
+    kap = -np.linspace(0.005, 0.6, 400)
+    fx = np.array([tire.gim_force(fz, k, 0.0)[0][0] for k in kap])
+    peak = -kap[np.argmin(fx)]
+    assert 0.10 <= peak <= 0.20
 
 
 def test_airborne_gives_zero_and_relaxes_states(tire):
     st = np.array([[0.01, -0.02]] * 4)
     r = tire.evaluate(np.array([-0.01, 0.0, -1.0, -1e-9]), np.full(4, -3.0), np.full(4, 20.0),
-                      np.full(4, 1.0), np.full(4, 80.0), np.full(4, 0.05), st, 0.002, out=TireResult())
+                      np.full(4, 1.0), np.full(4, 80.0), np.full(4, 0.05), st, out=TireResult())
     for name in ('fz', 'fx', 'fy', 'mz', 'my'):
         assert np.all(getattr(r, name) == 0.0), name
     # deflections decay toward zero in the air
@@ -128,16 +175,16 @@ def test_airborne_gives_zero_and_relaxes_states(tire):
 
 def test_vertical_force_never_pulls(tire):
     r = tire.evaluate(np.full(4, 0.002), np.full(4, -5.0), np.zeros(4), np.zeros(4), np.zeros(4),
-                      np.zeros(4), tire.initial_states(), 0.002, out=TireResult())
+                      np.zeros(4), tire.initial_states(), out=TireResult())
     assert np.all(r.fz == 0.0)                             # k d + c d' < 0: unloaded, not pulling
     r = tire.evaluate(np.full(4, 0.02), np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4),
-                      np.zeros(4), tire.initial_states(), 0.002, out=TireResult())
+                      np.zeros(4), tire.initial_states(), out=TireResult())
     assert np.allclose(r.fz, tire.kz * 0.02)
 
 
 def test_at_rest_everything_zero_and_finite(tire):
     r = tire.evaluate(np.full(4, 0.02), np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4),
-                      np.zeros(4), tire.initial_states(), 0.002, out=TireResult())
+                      np.zeros(4), tire.initial_states(), out=TireResult())
     for name in ('fx', 'fy', 'mz', 'my', 'slip_ratio', 'slip_angle'):
         assert np.all(getattr(r, name) == 0.0), name
     assert np.all(r.state_derivative == 0.0)
@@ -149,7 +196,7 @@ def test_extreme_inputs_stay_finite(tire):
         st = rng.normal(0, 0.5, (4, 2))
         r = tire.evaluate(rng.uniform(-0.05, 0.2, 4), rng.normal(0, 10, 4), rng.normal(0, 60, 4),
                           rng.normal(0, 20, 4), rng.normal(0, 300, 4), rng.normal(0, 0.3, 4), st,
-                          0.002, out=TireResult())
+                          out=TireResult())
         for name in TireResult.__slots__:
             assert np.all(np.isfinite(getattr(r, name))), name
         assert np.all(np.hypot(r.fx, r.fy) <= tire.mu0 * r.fz * (1 + 1e-9) + 1e-9)   # any state
@@ -167,9 +214,9 @@ def test_transient_state_converges_to_steady_slip(tire):
     r = TireResult()
     h = 0.001
     for _ in range(500):                                  # 0.5 s >> sigma / v
-        tire.evaluate(d, np.zeros(4), np.full(4, vx), np.full(4, vy), omega, np.zeros(4), st, h, out=r)
+        tire.evaluate(d, np.zeros(4), np.full(4, vx), np.full(4, vy), omega, np.zeros(4), st, out=r)
         st += h * r.state_derivative
-    tire.evaluate(d, np.zeros(4), np.full(4, vx), np.full(4, vy), omega, np.zeros(4), st, h, out=r)
+    tire.evaluate(d, np.zeros(4), np.full(4, vx), np.full(4, vy), omega, np.zeros(4), st, out=r)
     assert np.allclose(r.slip_ratio, kappa, rtol=1e-6)
     assert np.allclose(np.tan(r.slip_angle), -vy / vx, rtol=1e-6)
     fx, fy, mz = tire.steady_state(FZ, kappa, np.arctan(-vy / vx), speed=vx)
@@ -179,17 +226,17 @@ def test_transient_state_converges_to_steady_slip(tire):
 def test_rolling_resistance_opposes_spin(tire):
     d = np.full(4, 0.02)
     r = tire.evaluate(d, np.zeros(4), np.full(4, 10.0), np.zeros(4), np.array([33.0, -33.0, 33.0, 0.0]),
-                      np.zeros(4), tire.initial_states(), 0.002, out=TireResult())
+                      np.zeros(4), tire.initial_states(), out=TireResult())
     assert r.my[0] < 0 and r.my[1] > 0 and r.my[3] == 0.0
     assert r.my[0] == pytest.approx(-tire.crr[0] * r.fz[0] * r.loaded_radius[0])
 
 
 def test_evaluate_reuses_buffers(tire):
     r1 = tire.evaluate(np.full(4, 0.02), np.zeros(4), np.full(4, 5.0), np.zeros(4), np.full(4, 17.0),
-                       np.zeros(4), tire.initial_states(), 0.002)
+                       np.zeros(4), tire.initial_states())
     fx_id = id(r1.fx)
     r2 = tire.evaluate(np.full(4, 0.02), np.zeros(4), np.full(4, 5.0), np.zeros(4), np.full(4, 17.0),
-                       np.zeros(4), tire.initial_states(), 0.002)
+                       np.zeros(4), tire.initial_states())
     assert r1 is r2 and id(r2.fx) == fx_id
 
 
@@ -202,7 +249,7 @@ def test_locked_wheel_sliding_force_opposes_sliding_velocity(tire, vx, vy):
     r = TireResult()
     h = 0.002
     for _ in range(1500):
-        tire.evaluate(d, np.zeros(4), np.full(4, vx), np.full(4, vy), np.zeros(4), np.zeros(4), st, h, out=r)
+        tire.evaluate(d, np.zeros(4), np.full(4, vx), np.full(4, vy), np.zeros(4), np.zeros(4), st, out=r)
         st += h * r.state_derivative
     assert np.hypot(r.fx[0], r.fy[0]) == pytest.approx(r.friction[0] * r.fz[0], rel=1e-3)
     angle_force = np.degrees(np.arctan2(-r.fy[0], -r.fx[0]))

@@ -104,7 +104,7 @@ class WheelRig:
         st = np.zeros((4, 2))
         st[:] = x[4:6]
         r = self.tire.evaluate(self.d, self.z4, np.full(4, x[1]), self.z4, np.full(4, x[3]), self.z4,
-                               st, H, out=self.r)
+                               st, out=self.r)
         fx = r.fx[0]
         tire_torque = -r.loaded_radius[0] * fx + r.my[0]
         need = -self.I * x[3] / (4 * H) - self.drive - tire_torque

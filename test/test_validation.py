@@ -107,7 +107,9 @@ def test_free_decay_analysis():
 
 
 def test_convergence_orders(cfg):
-    c = paper.convergence(cfg, duration=0.4, steps=(0.004, 0.002, 0.001), reference=('rk4', 0.00025),
+    # inside every method's stability region: at 4 ms AB3 is outside it for the car tire's
+    # wheel-spin/contact mode (h lambda ~ -0.7 +- 0.6j; its error jumps 500x from 2 to 4 ms)
+    c = paper.convergence(cfg, duration=0.4, steps=(0.002, 0.001, 0.0005), reference=('rk4', 0.000125),
                           log=lambda *a: None)
     expect = {'euler': (1.0, 0.4), 'ab2': (2.0, 0.3), 'ab3': (3.0, 0.4), 'rk4': (4.0, 1.0)}
     for m, (p, tol) in expect.items():

@@ -54,13 +54,14 @@ _NS = 1_000_000_000
 PERIODIC_KEYS = ('odom', 'imu', 'wheel_states', 'tire_states', 'applied_inputs', 'clock')
 
 
-def default_model_factory(vehicle, integrator, step, road, initial_speed, initial_pose):
-    """Build the physics model; returns (model, steering_wheel_lock rad)."""
+def default_model_factory(vehicle, integrator, step, road, initial_speed, initial_pose, tire_model=None):
+    """Build the physics model; returns (model, steering_wheel_lock rad). ``tire_model``
+    (transient | steady) overrides the vehicle file's."""
     from vehicle_sim.model import VehicleModel, load_vehicle_config, road_from_spec
     cfg = load_vehicle_config(vehicle)
     model = VehicleModel(cfg, integrator=integrator, step=step,
                          road=road_from_spec(road) if road else None,
-                         initial_speed=initial_speed, initial_pose=initial_pose)
+                         initial_speed=initial_speed, initial_pose=initial_pose, tire_model=tire_model)
     try:
         lock = float(cfg['steering']['steering_wheel_lock'])
     except (KeyError, TypeError, ValueError):
@@ -116,7 +117,8 @@ class VehicleSimNode(Node):
                                     else default_model_factory)
         self.model, steering_lock = factory(
             p['vehicle'], p['integrator'], self.step_size, p['road'], float(p['initial_speed']),
-            (float(p['initial_x']), float(p['initial_y']), float(p['initial_yaw'])))
+            (float(p['initial_x']), float(p['initial_y']), float(p['initial_yaw'])),
+            **({'tire_model': p['tire_model']} if p['tire_model'] else {}))
         self.inputs = CommandInputs(
             convention=p['input_convention'], steering_lock=steering_lock,
             out_of_range=p['out_of_range'], max_rate=float(p['max_command_rate']),
@@ -183,7 +185,8 @@ class VehicleSimNode(Node):
             for key, value in tp.run_setup(
                     p['vehicle'], p['integrator'], self.step_size, p['initial_speed'],
                     (p['initial_x'], p['initial_y'], p['initial_yaw']), p['road'],
-                    p['input_convention'], frames=self.frames).items():
+                    p['input_convention'], frames=self.frames,
+                    tire_model=p['tire_model'] or None).items():
                 self.recorder.set_custom_data(key, value)
             for spec in tp.command_topics(p['input_convention']):       # as received
                 self._rec[spec.key] = self.recorder.add_topic(
@@ -264,6 +267,8 @@ class VehicleSimNode(Node):
         d = self._declare
         d('vehicle', 'sedan_macpherson', 'vehicle config: name in config/vehicles or a YAML path', True)
         d('integrator', 'ab2', 'fixed-step integrator: euler, ab2, ab3, rk4, am-pece', True)
+        d('tire_model', '', "tire: transient | steady (the paper's steady-slip Gim); '' = the vehicle file's",
+          True)
         d('step_size', step_default, 'model step, s (one step per step_size of wall clock)', True,
           frange=(0.0005, 0.02))
         d('road', '', "road spec for road_from_spec ('' = flat ground)", True)

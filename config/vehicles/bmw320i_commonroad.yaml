@@ -75,6 +75,8 @@ axles:
       friction_sliding: 0.85          # -
       relaxation_length_longitudinal: 0.10   # m
       relaxation_length_lateral: 0.30        # m
+      carcass_damping_time: 0.010      # tau_c = c/k of the carcass, s: a numerical choice above the physical ~0.5 ms (docs/CONFIG.md)
+      sliding_limit_time: 0.006        # t_q, s (docs/CONFIG.md)
   rear:
     steered: false
     suspension:
@@ -97,7 +99,7 @@ axles:
         spring_upper:     [-2.61390, 0.49200, 0.66960]
         damper_lower:     [-2.59890, 0.53200, 0.18460]
         damper_upper:     [-2.61390, 0.49200, 0.68960]
-      travel_range: [-0.12, 0.12]   # m; wider ranges cost surrogate accuracy for this linkage (fit test)
+      travel_range: [-0.135, 0.135] # m: the bump stop carries > 3 x the static load at the end (test_suspension_range); wider ranges cost surrogate accuracy for this linkage (fit test)
       static_toe: 0.002             # rad toe-in per wheel
       static_camber: -0.015         # rad (-0.86 deg)
       # K_sr = 1345 lbf/ft = 19629 N/m at the wheel; coil-over motion ratio 0.680 -> 19629 / 0.680^2
@@ -129,6 +131,7 @@ steering:
 
 powertrain:
   drive: rwd                    # T_se = 0: all engine torque to the rear
+  differential: inboard              # on the chassis: the drive-shaft reaction acts on the chassis (anti-squat/lift)
   awd_front_share: 0.5          # unused
   engine:                       # 2.0 L straight six (plausible; not in CommonRoad)
     speed:  [800, 1500, 2500, 3500, 4500, 5500, 6200, 6600]   # rpm
@@ -146,3 +149,4 @@ brakes:
   # -> 0.66 / 2 = 1427 N m front, 0.34 / 2 = 735 N m rear per wheel; capacity a bit above
   max_torque_front: 1500.0      # per wheel at full pedal, N m
   max_torque_rear: 780.0        # per wheel at full pedal, N m
+  stick_time: 0.008             # a held brake stops its wheel (relative to the carrier) in this time, s

@@ -39,7 +39,7 @@ axles:
         spring_upper:     [-0.035, 0.560, 0.620]   # coil-over top (body), through the upper arm
         damper_lower:     [-0.020, 0.600, 0.135]   # same coil-over
         damper_upper:     [-0.035, 0.560, 0.640]
-      travel_range: [-0.12, 0.12]   # m; wider ranges cost surrogate accuracy for this linkage (fit test)
+      travel_range: [-0.135, 0.135] # m: the bump stop carries > 3 x the static load at the end (test_suspension_range); wider ranges cost surrogate accuracy for this linkage (fit test)
       steer_range: [-0.70, 0.70]
       static_toe: 0.001             # rad toe-in per wheel (+0.06 deg)
       static_camber: -0.008         # rad (-0.46 deg), top of wheel inward
@@ -66,14 +66,24 @@ axles:
       width: 0.205              # m
       vertical_stiffness: 176400.0    # N/m
       vertical_damping: 500.0         # N s/m
-      longitudinal_stiffness: 30000.0 # CSLIP, N
-      cornering_stiffness: 73600.0    # CALPHA, N/rad
+      # slip stiffnesses and their load dependence: the Magic Formula 5.2 sample car tire
+      # 205/60R15 (Pacejka, Tire and Vehicle Dynamics, 2nd ed. 2006, App. 3; MSC Adams
+      # MF_205_60R15.tir): FNOMIN 4000 N, PKX1 21.687, PKX2 13.728, PKX3 -0.4098, PKY1 -21.92,
+      # PKY2 2.0012 (docs/CONFIG.md). K_s = 21.7 F_z at F_z0 (typical 15-25 F_z)
+      nominal_load: 4000.0            # F_z0 = FNOMIN, N
+      longitudinal_stiffness: 86748.0 # CSLIP at F_z0 = PKX1 * FNOMIN, N
+      longitudinal_stiffness_load_variation: 0.6330   # PKX2 / PKX1, -
+      longitudinal_stiffness_load_exponent: -0.4098   # PKX3, -
+      cornering_stiffness: 70119.0    # CALPHA at F_z0 = |PKY1| FNOMIN sin(2 atan(1/PKY2)), N/rad
+      cornering_stiffness_peak_load: 2.0012            # PKY2: K_a peaks at 2.0 F_z0, -
       camber_stiffness: 8094.0        # CGAMMA, N/rad
       rolling_resistance: 0.01        # C_rr, -
       friction_static: 1.0            # U0
       friction_sliding: 0.8           # U1
       relaxation_length_longitudinal: 0.10   # m
       relaxation_length_lateral: 0.30        # m
+      carcass_damping_time: 0.010      # tau_c = c/k of the carcass, s: a numerical choice above the physical ~0.5 ms (docs/CONFIG.md)
+      sliding_limit_time: 0.006        # t_q, s (docs/CONFIG.md)
   rear:
     steered: false
     suspension:
@@ -121,6 +131,7 @@ steering:
 
 powertrain:
   drive: rwd                    # rear-wheel drive through the live axle's open diff
+  differential: outboard             # on the live axle: the drive-shaft reaction acts on the axle
   awd_front_share: 0.5          # unused (rwd)
   engine:                       # 2.5 L straight six, full-load curve
     speed:  [800, 1500, 2500, 3500, 4500, 5500, 6200, 6600]   # rpm
@@ -137,3 +148,4 @@ brakes:
   # 1 g stop: 1480*9.81*0.30 = 4355 N m total, 62/38 split -> 1350 / 830 N m; capacity a bit above
   max_torque_front: 1700.0      # per wheel at full pedal, N m
   max_torque_rear: 900.0        # per wheel at full pedal, N m
+  stick_time: 0.008             # a held brake stops its wheel (relative to the carrier) in this time, s

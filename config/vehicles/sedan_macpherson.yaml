@@ -71,14 +71,24 @@ axles:
       width: 0.205              # m
       vertical_stiffness: 176400.0    # N/m
       vertical_damping: 500.0         # N s/m (light carcass damping)
-      longitudinal_stiffness: 30000.0 # CSLIP, N
-      cornering_stiffness: 73600.0    # CALPHA, N/rad
+      # slip stiffnesses and their load dependence: the Magic Formula 5.2 sample car tire
+      # 205/60R15 (Pacejka, Tire and Vehicle Dynamics, 2nd ed. 2006, App. 3; MSC Adams
+      # MF_205_60R15.tir): FNOMIN 4000 N, PKX1 21.687, PKX2 13.728, PKX3 -0.4098, PKY1 -21.92,
+      # PKY2 2.0012 (docs/CONFIG.md). K_s = 21.7 F_z at F_z0 (typical 15-25 F_z)
+      nominal_load: 4000.0            # F_z0 = FNOMIN, N
+      longitudinal_stiffness: 86748.0 # CSLIP at F_z0 = PKX1 * FNOMIN, N
+      longitudinal_stiffness_load_variation: 0.6330   # PKX2 / PKX1, -
+      longitudinal_stiffness_load_exponent: -0.4098   # PKX3, -
+      cornering_stiffness: 70119.0    # CALPHA at F_z0 = |PKY1| FNOMIN sin(2 atan(1/PKY2)), N/rad
+      cornering_stiffness_peak_load: 2.0012            # PKY2: K_a peaks at 2.0 F_z0, -
       camber_stiffness: 8094.0        # CGAMMA, N/rad
       rolling_resistance: 0.01        # C_rr, -
       friction_static: 1.0            # U0
       friction_sliding: 0.8           # U1
       relaxation_length_longitudinal: 0.10   # m
       relaxation_length_lateral: 0.30        # m (about one tire radius)
+      carcass_damping_time: 0.010      # tau_c = c/k of the carcass, s: a numerical choice above the physical ~0.5 ms (docs/CONFIG.md)
+      sliding_limit_time: 0.006        # t_q, s (docs/CONFIG.md)
   rear:
     steered: false
     suspension:
@@ -133,6 +143,7 @@ steering:
 
 powertrain:
   drive: fwd                    # front-wheel drive
+  differential: inboard              # on the chassis: the drive-shaft reaction acts on the chassis (anti-squat/lift)
   awd_front_share: 0.5          # unused (fwd)
   engine:                       # 2.0 L NA petrol, full-load curve
     speed:  [800, 1500, 2500, 3500, 4500, 5500, 6200, 6600]   # rpm
@@ -149,3 +160,4 @@ brakes:
   # 1 g stop: 1450*9.81*0.30 m = 4270 N m total, ~70/30 split -> 1500 / 640 N m; capacity a bit above
   max_torque_front: 1800.0      # per wheel at full pedal, N m
   max_torque_rear: 750.0        # per wheel at full pedal, N m
+  stick_time: 0.008             # a held brake stops its wheel (relative to the carrier) in this time, s

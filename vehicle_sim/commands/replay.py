@@ -27,6 +27,9 @@ def add_arguments(parser):
                         help='override the integrator (default: as recorded, else ab2)')
     parser.add_argument('--step', type=float, default=None,
                         help='override the step, s (default: as recorded, else 0.002)')
+    parser.add_argument('--tire-model', default=None, choices=('transient', 'steady'),
+                        help='override the tire model (default: as recorded, else the vehicle '
+                             "file's tire_model)")
     parser.add_argument('--node-params', metavar='FILE', default=None,
                         help='the parameter file the live node ran with (config/node_params.yaml '
                              'format): vehicle, integrator, step, road, initial state, publish '
@@ -213,6 +216,7 @@ def main(args):
                       initial_pose=_first(pose, node.get('initial_pose')),
                       road=_first(road, node.get('road')),
                       integrator=args.integrator or node.get('integrator'),
+                      tire_model=args.tire_model or node.get('tire_model'),
                       step=_first(args.step, node.get('step')), inputs=args.inputs,
                       command_convention=node.get('command_convention'),
                       command_options=node.get('command_options', {}),

@@ -32,6 +32,9 @@ def add_arguments(p):
     p.add_argument("--vehicle", default="sedan_macpherson", help="vehicle config name or YAML path")
     p.add_argument("--integrator", default="ab2", choices=sorted(INTEGRATORS), help="default ab2")
     p.add_argument("--step", type=float, default=0.002, help="fixed step, s (default 0.002)")
+    p.add_argument("--tire-model", default=None, choices=("transient", "steady"),
+                   help="tire: transient (carcass states) or steady (the paper's steady-slip Gim); "
+                        "default: the vehicle file's tire_model (transient)")
     p.add_argument("--out", type=Path, default=None, help="bag directory to write (default: no bag)")
     p.add_argument("--decimate", type=int, default=1,
                    help="write the outputs every N steps (default 1: every step)")
@@ -71,7 +74,8 @@ class BagSink:
         if setter is None:
             return
         for key, value in run_setup(vehicle, model.integrator_name, model.step_size,
-                                    model.initial_speed, model.initial_pose, road).items():
+                                    model.initial_speed, model.initial_pose, road,
+                                    tire_model=model.tire_model).items():
             setter(key, value)
 
     def write_initial(self, model):
@@ -122,7 +126,7 @@ def main(args) -> int:
     sink = None
     from ..model import VehicleModel
     model = VehicleModel(args.vehicle, integrator=args.integrator, step=args.step, road=scenario.road,
-                         initial_speed=scenario.initial_speed)
+                         initial_speed=scenario.initial_speed, tire_model=args.tire_model)
     if args.out is not None:
         try:
             sink = BagSink(args.out, args.step, args.decimate)

@@ -191,8 +191,20 @@ _TIRE = Section({
     'width': Field('float', positive, doc='m'),
     'vertical_stiffness': Field('float', positive, doc='N/m'),
     'vertical_damping': Field('float', nonneg, doc='N s/m'),
-    'longitudinal_stiffness': Field('float', positive, doc='CSLIP, dFx/dslip at zero slip, N'),
-    'cornering_stiffness': Field('float', positive, doc='CALPHA, dFy/dalpha, N/rad'),
+    'longitudinal_stiffness': Field('float', positive,
+                                    doc='CSLIP, dFx/dslip at zero slip at the nominal load, N'),
+    'cornering_stiffness': Field('float', positive,
+                                 doc='CALPHA, dFy/dalpha at the nominal load, N/rad'),
+    'nominal_load': Field('float', nonneg, default=0.0,
+                          doc='F_z0 of the load dependence (MF FNOMIN), N; 0 = constant stiffnesses'),
+    'longitudinal_stiffness_load_variation': Field(
+        'float', in_range(-5.0, 5.0), default=0.0,
+        doc='a in K_s = K_s0 (F_z/F_z0) (1 + a dfz) exp(b dfz) (MF PKX2/PKX1), -'),
+    'longitudinal_stiffness_load_exponent': Field(
+        'float', in_range(-5.0, 5.0), default=0.0, doc='b in that law (MF PKX3), -'),
+    'cornering_stiffness_peak_load': Field(
+        'float', in_range(0.2, 10.0), default=1.0,
+        doc='c in K_a = K_a0 sin(2 atan(r/c)) / sin(2 atan(1/c)), r = F_z/F_z0 (MF PKY2), -'),
     'camber_stiffness': Field('float', nonneg, doc='CGAMMA, N/rad'),
     'rolling_resistance': Field('float', in_range(0.0, 0.1), doc='C_rr, -'),
     'friction_static': Field('float', in_range(0.05, 3.0), doc='U0, mu at zero slip'),
@@ -202,7 +214,9 @@ _TIRE = Section({
     'carcass_damping_time': Field('float', positive, default=0.01,
                                   doc='tau_c of the carcass damper in series with the contact, s'),
     'sliding_relaxation_time': Field('float', positive, default=0.01,
-                                     doc='time constant pulling a sliding deflection to the friction limit, s'),
+                                     doc='time constant relaxing the deflections of an airborne tire, s'),
+    'sliding_limit_time': Field('float', positive, default=0.006,
+                                doc='t_q: a sliding deflection meets the friction limit at the rate (1 - q)/t_q, s'),
 })
 
 _AXLE = Section({
@@ -220,6 +234,8 @@ SCHEMA = Section({
     'name': Field('str', doc='vehicle name'),
     'description': Field('str', default='', doc='free text'),
     'source_path': Field('str', default=None, doc='set by load_vehicle_config: the file it came from'),
+    'tire_model': Field('enum', choices=('transient', 'steady'), default='transient',
+                        doc="transient: carcass states (default); steady: the paper's steady-slip Gim tire"),
     'chassis': Section({
         'mass': Field('float', positive, doc='sprung mass, kg'),
         'cg': Field('vec3', doc='sprung CG in the design frame, m'),
@@ -243,6 +259,9 @@ SCHEMA = Section({
     }),
     'powertrain': Section({
         'drive': Field('enum', choices=('fwd', 'rwd', 'awd'), doc='driven axle(s)'),
+        'differential': Field('enum', choices=('inboard', 'outboard'), default='inboard',
+                              doc='inboard: on the chassis (drive-shaft reaction on the chassis); '
+                                  'outboard: on the axle / carrier (live axle, hub motors)'),
         'awd_front_share': Field('float', in_range(0.0, 1.0), default=0.5, doc='front torque share (awd only)'),
         'engine': Section({
             'speed': Field('floats', all_of(min_len(2), each(positive), increasing), doc='rpm, increasing'),
@@ -263,6 +282,8 @@ SCHEMA = Section({
     'brakes': Section({
         'max_torque_front': Field('float', nonneg, doc='per wheel at full pedal, N m'),
         'max_torque_rear': Field('float', nonneg, doc='per wheel at full pedal, N m'),
+        'stick_time': Field('float', positive, default=0.008,
+                            doc='time in which a held brake brings its wheel to rest relative to the carrier, s'),
     }),
 })
 
@@ -330,6 +351,8 @@ PHYSICAL_RANGES = {
     'axles.*.tire.relaxation_length_lateral': (0.005, 3.0, 'm'),
     'axles.*.tire.carcass_damping_time': (1e-4, 1.0, 's'),
     'axles.*.tire.sliding_relaxation_time': (1e-4, 1.0, 's'),
+    'axles.*.tire.sliding_limit_time': (1e-3, 1.0, 's'),
+    'brakes.stick_time': (1e-3, 1.0, 's'),
     'steering.pinion_radius': (1e-3, 0.05, 'm/rad'),
     'steering.pinion_inertia': (1e-3, 10.0, 'kg m^2'),
     'steering.rack_mass': (0.0, 100.0, 'kg'),

@@ -33,6 +33,7 @@ from .road import road_contact
 from .tire.gim import gim_tire
 from .force_elements import antiroll_forces, damper_force, spring_force
 from .powertrain import drive_torques
+from .defects import DRIVE_REACTION_ON_CARRIER, FROZEN_SURROGATE, RELATIVE_SPIN, STEP_DEPENDENT
 
 GRAVITY = 9.80665            # m/s^2
 
@@ -84,6 +85,7 @@ def surrogate_evaluate(p, d):
                 d.out_of_range[c] = xc != xv
             elif xc != xv:
                 d.out_of_range[c] = True
+            d.sur_beyond[c, v] = xv - xc if p.sur_scale[c, v] != 0.0 else 0.0
             t = (xc - p.sur_mid[c, v]) * p.sur_scale[c, v]
             pp = 1.0
             for m in range(npow):
@@ -150,6 +152,30 @@ def surrogate_evaluate(p, d):
             d.sur_d2[c, k, 0, 1] = r[4, k] * (s1x * s0x)
             d.sur_d2[c, k, 1, 0] = r[4, k] * (s1x * s0x)
             d.sur_d2[c, k, 1, 1] = r[5, k] * (s1x * s1x)
+        if d.out_of_range[c] and (p.defects & FROZEN_SURROGATE) == 0:
+            surrogate_extrapolate(d, c)
+
+
+@jit
+def surrogate_extrapolate(d, c):
+    """Beyond the fit range: the first-order Taylor extension from the boundary point in
+    each variable that left the range (the bilinear term where both did), so that value,
+    first and second derivatives stay those of one function -- never a frozen value with
+    a live derivative. Exact in value and first derivative; d2 across the in-range
+    variable keeps its boundary value (the third derivatives are not fitted)."""
+    e0 = d.sur_beyond[c, 0]
+    e1 = d.sur_beyond[c, 1]
+    for k in range(21):
+        f0 = d.sur_d1[c, k, 0]
+        f1 = d.sur_d1[c, k, 1]
+        f01 = d.sur_d2[c, k, 0, 1]
+        d.sur_val[c, k] += f0 * e0 + f1 * e1 + f01 * e0 * e1
+        d.sur_d1[c, k, 0] = f0 + f01 * e1
+        d.sur_d1[c, k, 1] = f1 + f01 * e0
+        if e0 != 0.0:
+            d.sur_d2[c, k, 0, 0] = 0.0
+        if e1 != 0.0:
+            d.sur_d2[c, k, 1, 1] = 0.0
 
 
 @jit
@@ -352,8 +378,17 @@ def tire_forces(p, d, x):
         d.v_x[k] = sx
         d.v_y[k] = sy
         d.deflection_rate[k] = -sn
+    # the slip needs the wheel's absolute spin: the carrier's own rotation about the spin
+    # axis (a trailing arm turns ~2 rad per metre of travel, chassis pitch) adds to q'_spin
+    relative = (p.defects & RELATIVE_SPIN) != 0
+    for k in range(4):
+        s = 0.0
+        for i in range(3):
+            s += d.omega_b[4 + k, i] * d.spin_axis[k, i]
+        d.spin_abs[k] = x[p.x_qd + p.spin0 + k] if relative else s
     itire = p.x_tire
-    gim_tire(p, d, x[p.x_qd + p.spin0:p.x_qd + p.spin0 + 4], x[itire:itire + 8].reshape((4, 2)), p.h)
+    inv_tq = 1.0 / (3.0 * p.h) if (p.defects & STEP_DEPENDENT) != 0 else 0.0
+    gim_tire(p, d, d.spin_abs, x[itire:itire + 8].reshape((4, 2)), inv_tq)
     fw = d.tmp[0]
     for k in range(4):
         for i in range(3):
@@ -730,21 +765,36 @@ def driveline_and_brakes(p, d, x):
     drive_torques(p, d, d.inputs[1], spin, d.gear)
     pb = d.inputs[2]
     pb = 0.0 if not math.isfinite(pb) else min(1.0, max(0.0, pb))
+    stick = 4.0 * p.h if (p.defects & STEP_DEPENDENT) != 0 else p.brake_stick_time
+    on_carrier = (p.defects & DRIVE_REACTION_ON_CARRIER) != 0
     for k in range(4):
         d.brake_cap[k] = p.brake_max[k] * pb
         # Coulomb brake, semi-implicit: the torque that brings the wheel to rest relative to
         # the carrier within brake_stick_time, limited by the capacity (stiff stick mode)
-        need = -p.spin_inertia[k] * spin[k] / p.brake_stick_time - d.drive[k] - d.tire_spin_torque[k]
+        need = -p.spin_inertia[k] * spin[k] / stick - d.drive[k] - d.tire_spin_torque[k]
         d.brake_torque[k] = min(max(need, -d.brake_cap[k]), d.brake_cap[k])
         d.Q[p.spin0 + k] += d.drive[k] + d.brake_torque[k]
-    # steering column: steering wheel (position input) -> torsion spring -> pinion
+        # drive torque T u on the wheel; its reaction -T u on the carrier (outboard: the
+        # spin coordinate alone, above) or on the chassis (inboard differential): then the
+        # carrier is spared it, Q_j += T u . H_j on its own variables (sets anti-squat/lift)
+        if p.drive_reaction_on_chassis[k] != 0.0 and not on_carrier:
+            for j in range(2):
+                h = 0.0
+                for i in range(3):
+                    h += d.spin_axis[k, i] * d.H[k, j, i]
+                d.Q[p.var[k, j]] += d.drive[k] * h
+    # steering column: steering wheel (position input, its rate an input too) -> torsion
+    # spring and damper on the relative angle and rate -> pinion. The steering wheel's
+    # inertia is on the driver's side of the input (it moves as commanded), not in J_pinion.
     sw = d.inputs[0]
+    sw_rate = d.steering_wheel_rate
     lock = p.steering_lock
     if sw > lock or sw < -lock:
         sw = lock if sw > 0 else -lock
+        sw_rate = 0.0
     theta = x[p.x_q + p.pinion]
     omega = x[iqd + p.pinion]
-    d.Q[p.pinion] += -(p.column_k * (theta - sw) + p.column_c * (omega - 0.0))
+    d.Q[p.pinion] += -(p.column_k * (theta - sw) + p.column_c * (omega - sw_rate))
     # rack end stops at the lock (pinion angle = lock): spring + damping while pressed, never
     # pulling; inactive inside the lock, so ordinary driving is unchanged
     over = abs(theta) - lock

@@ -21,6 +21,7 @@ METHOD_AB, METHOD_RK4, METHOD_AM_PECE = 0, 1, 2
 MODE_STEP, MODE_RESET, MODE_DERIVATIVE = 0, 1, 2     # what model_call does
 #: state check result codes (VehicleModel turns them into ModelDiverged messages)
 OK, NON_FINITE, CHASSIS_SPEED, CHASSIS_RATE, RELATIVE_RATE, FAR_OUT_OF_RANGE = range(6)
+FAR_FRACTION = 0.25          # of the fit span beyond which the extrapolated kinematics stop the run
 
 
 @jit
@@ -151,12 +152,16 @@ def check_state(p, d, x):
         if abs(x[p.x_qd + i]) > 2000.0:
             return RELATIVE_RATE
     for k in range(4):
-        if d.out_of_range[k]:                 # clamped: how far outside the fit range?
+        if d.out_of_range[k]:                 # extrapolated: how far outside the fit range?
             for kk in range(4):
                 for j in range(2):
                     v = x[p.x_q + p.var[kk, j]] if (p.var_used[kk, j] and p.var[kk, j] < nq) else 0.0
                     span = p.sur_hi[kk, j] - p.sur_lo[kk, j]
-                    if v < p.sur_lo[kk, j] - 0.5 * span or v > p.sur_hi[kk, j] + 0.5 * span:
+                    # beyond a quarter span the linear extension of the kinematics (rotation
+                    # included) is no longer a linkage: stop with ModelDiverged
+                    if v < p.sur_lo[kk, j] - FAR_FRACTION * span or v > p.sur_hi[kk, j] + FAR_FRACTION * span:
+                        d.diverged_value = v
+                        d.diverged_corner = kk * 2 + j
                         return FAR_OUT_OF_RANGE
             return OK
     return OK

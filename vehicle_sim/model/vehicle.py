@@ -32,6 +32,7 @@ import os
 import numpy as np
 
 from .brakes import Brakes
+from .defects import defect_mask
 from .config import load_vehicle_config
 from .force_elements import AntiRollBar, SuspensionForces
 from .integrators import AB_COEFFICIENTS, AM3_COEFFICIENTS, check_method
@@ -126,6 +127,9 @@ class VehicleModel:
         Forward speed at t = 0, m/s.
     initial_pose : (x, y, yaw)
         Initial position (m) and heading (rad) in odom.
+    tire_model : "transient" (carcass states, default) or "steady" (the paper's steady-slip
+        Gim tire); None: the config's ``tire_model``.
+    reinstate_defects : names of model/defects.py, test-only (the validation's mutation test).
 
     The physics is compiled (numba): ``stages.py`` (the derivative), ``stepper.py`` (the
     whole step) on the VehicleParams / VehicleData records of ``layout.py``; this class
@@ -133,7 +137,8 @@ class VehicleModel:
     """
 
     def __init__(self, config, integrator: str = "ab2", step: float = 0.002, road=None,
-                 initial_speed: float = 0.0, initial_pose=(0.0, 0.0, 0.0)):
+                 initial_speed: float = 0.0, initial_pose=(0.0, 0.0, 0.0), tire_model: str | None = None,
+                 reinstate_defects=()):
         if isinstance(config, (str, os.PathLike)):
             config = load_vehicle_config(config)
         self.config = config
@@ -152,7 +157,9 @@ class VehicleModel:
         self.front = make_suspension(axles["front"])
         self.rear = make_suspension(axles["rear"])
         self.surrogates = _surrogates(axles, self.front, self.rear)
-        self.tire = GimTire.from_config(config)
+        self.tire = GimTire.from_config(config, tire_model)
+        self.tire_model = self.tire.model
+        self.defects = defect_mask(reinstate_defects)
         self.suspension_forces = SuspensionForces.from_config(config)
         self.antiroll = AntiRollBar.from_config(config)
         self.powertrain = Powertrain.from_config(config)
@@ -165,6 +172,7 @@ class VehicleModel:
         self._build_constants()
         self._allocate()
         self._inputs_t = (0.0, 0.0, 0.0)      # the inputs in force as Python floats
+        self._sw_rate = 0.0
         self._lock = float(self.steering.steering_wheel_lock)
         self._x_static = self._static_equilibrium()
         self.reset()
@@ -221,8 +229,11 @@ class VehicleModel:
         self.rack_gain = float(st.pinion_radius) * self._steer_sign()
         # Baumgarte stabilisation of the tie-rod constraints, 1/s (h*lambda << 1 at 2 ms)
         self.baumgarte_alpha, self.baumgarte_beta = 20.0, 20.0
-        # brake stick time constant: well inside every method's stability region
-        self.brake_stick_time = 4.0 * self.step_size
+        # brake stick time constant (a parameter of the brake, not of the integrator)
+        self.brake_stick_time = float(cfg["brakes"]["stick_time"])
+        # inboard differential: the drive-shaft reaction acts on the chassis
+        inboard = cfg["powertrain"]["differential"] == "inboard"
+        self.drive_reaction_on_chassis = np.full(4, 1.0 if inboard else 0.0)
 
     def _steer_sign(self) -> float:
         """+1 if moving the rack to +y steers the front wheels left, else -1."""
@@ -262,7 +273,8 @@ class VehicleModel:
         m_body[B_RACK] = self.rack_mass
         for name in ("cg", "m_chassis", "J_chassis", "J_carrier_local", "spin_inertia", "pinion_axis",
                      "rack_center", "rack_gain", "imu_offset", "spring_upper", "damper_upper",
-                     "tie_rod_inner", "damper_design_length", "tie_rod_length", "brake_stick_time"):
+                     "tie_rod_inner", "damper_design_length", "tie_rod_length", "brake_stick_time",
+                     "drive_reaction_on_chassis", "defects"):
             setattr(p, name, getattr(self, name))
         p.m_body = m_body
         p.J_pinion = self.pinion_inertia * np.outer(self.pinion_axis, self.pinion_axis)
@@ -319,17 +331,24 @@ class VehicleModel:
     def state(self) -> np.ndarray:
         return self._x.copy()
 
-    def set_inputs(self, steering_wheel_angle: float, throttle: float, brake: float) -> None:
-        """Driver inputs in force from the next step on (clamped to the physical range)."""
+    def set_inputs(self, steering_wheel_angle: float, throttle: float, brake: float,
+                   steering_wheel_rate: float = 0.0) -> None:
+        """Driver inputs in force from the next step on (clamped to the physical range).
+        ``steering_wheel_rate`` (rad/s): the rate of the steering-wheel angle, for the column
+        damper (relative rate); 0 = a held wheel (a command that only gives the angle)."""
         lock = self._lock
         old = self._inputs_t
         sw, th, br = float(steering_wheel_angle), float(throttle), float(brake)
         new = (min(lock, max(-lock, sw)) if math.isfinite(sw) else old[0],
                min(1.0, max(0.0, th)) if math.isfinite(th) else old[1],
                min(1.0, max(0.0, br)) if math.isfinite(br) else old[2])
-        if new != old:
+        rate = float(steering_wheel_rate)
+        rate = rate if math.isfinite(rate) else 0.0
+        if new != old or rate != self._sw_rate:
             self._inputs_t = new
+            self._sw_rate = rate
             self._inputs[:] = new
+            self._dv.steering_wheel_rate = rate
             self._dv.inputs_dirty = True      # the step re-evaluates f(x_n) with them
 
     @property
@@ -353,16 +372,22 @@ class VehicleModel:
         self._dv.origin_height = self._origin_height
         x[0], x[1] = px, py
         V = self.initial_speed if speed is None else float(speed)
-        x[L.v] = (V, 0.0, 0.0)
+        # steady straight running: the velocity horizontal in the world (the chassis is
+        # pitched at rest: body-frame (V, 0, 0) would climb), each wheel rolling on its own
+        # effective radius at its static load
+        A = np.eye(3)
+        quat_matrix(x, L.p.start, A, False)
+        x[L.v] = A.T @ np.array([V * math.cos(yaw), V * math.sin(yaw), 0.0])
         x[L.w] = 0.0
         x[L.qd] = 0.0
-        radius = self._rolling_radius_static
-        x[L.qd.start + L.spin0:L.qd.start + L.spin0 + 4] = V / radius
+        x[L.qd.start + L.spin0:L.qd.start + L.spin0 + 4] = V / self._rolling_radius_static
         x[L.tire] = 0.0
         self.step_count = 0
         self.powertrain.reset()
         self._inputs_t = (0.0, 0.0, 0.0)
         self._inputs[:] = self._inputs_t
+        self._sw_rate = 0.0
+        self._dv.steering_wheel_rate = 0.0
         # the first gear update picks the gear for the initial speed: done here, so that
         # the outputs at t = 0 already show the torque of that gear
         model_call(self._P, self._D, self._road_table, x, x, 0.0, MODE_RESET)
@@ -384,7 +409,15 @@ class VehicleModel:
                 CHASSIS_SPEED: f"chassis speed {value:.1f} m/s out of range",
                 CHASSIS_RATE: f"chassis angular velocity {value:.1f} rad/s out of range",
                 RELATIVE_RATE: "relative velocity out of range",
-                FAR_OUT_OF_RANGE: "suspension travel far outside its kinematic range"}[code]
+                FAR_OUT_OF_RANGE: self._far_out_of_range_reason(value)}[code]
+
+    def _far_out_of_range_reason(self, value) -> str:
+        k, j = divmod(int(self._dv.diverged_corner), 2)
+        lo, hi = self.surrogates.lo[k, j], self.surrogates.hi[k, j]
+        corner = ("FL", "FR", "RL", "RR")[k]
+        what = ("travel" if j == 0 else "steer/roll", "m" if j == 0 else "rad")
+        return (f"suspension {corner} {what[0]} {value:.3f} {what[1]} far outside its kinematic fit range "
+                f"[{lo:.3f}, {hi:.3f}] (the vehicle file's travel_range / steer_range)")
 
     def _project(self, x) -> None:
         """Keep the chassis quaternion unit length (for integrators outside the model)."""
@@ -486,6 +519,6 @@ class VehicleModel:
             r = r_new
         put(x, z)
         self._derivative(x, f)
-        self._rolling_radius_static = float(np.mean(self._dv.rolling_radius))
+        self._rolling_radius_static = self._dv.rolling_radius.copy()     # (4,), m
         self._inputs[:] = 0.0
         return x.copy()

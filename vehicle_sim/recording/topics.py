@@ -138,7 +138,7 @@ def command_topics(convention='float64'):
 
 
 def run_setup(vehicle, integrator, step, initial_speed, initial_pose, road, input_convention=None,
-              frames=None):
+              frames=None, tire_model=None):
     """metadata.yaml custom_data entries (`vehicle_sim.*`) that let `vehicle-sim replay`
     rebuild the plant that made a bag (step s, initial_speed m/s, initial_pose (x, y, yaw));
     frames: the message frame names ({odom_frame, base_frame, imu_frame}), written only where
@@ -150,6 +150,8 @@ def run_setup(vehicle, integrator, step, initial_speed, initial_pose, road, inpu
              'road': (road or 'flat') if isinstance(road, str) or not road else json.dumps(road)}
     if input_convention is not None:
         setup['input_convention'] = str(input_convention)
+    if tire_model not in (None, 'transient'):           # the default stays unwritten
+        setup['tire_model'] = str(tire_model)
     custom = {k: v for k, v in (frames or {}).items() if DEFAULT_FRAMES.get(k) != v}
     if custom:
         setup['frames'] = json.dumps(custom, sort_keys=True)

@@ -64,8 +64,8 @@ def job_settings(params):
     (CommandInputs keywords: out_of_range, max_rate, joy).
     """
     out = {}
-    for name, key in (('vehicle', 'vehicle'), ('integrator', 'integrator'), ('step_size', 'step'),
-                      ('initial_speed', 'initial_speed')):
+    for name, key in (('vehicle', 'vehicle'), ('integrator', 'integrator'), ('tire_model', 'tire_model'),
+                      ('step_size', 'step'), ('initial_speed', 'initial_speed')):
         if params.get(name) not in (None, ''):
             out[key] = params[name]
     if 'road' in params:

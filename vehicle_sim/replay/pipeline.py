@@ -41,6 +41,7 @@ class ReplayJob:
     report_dir: str
     vehicle: object = None           # name/path; None: bag metadata or DEFAULT_VEHICLE
     integrator: object = None
+    tire_model: object = None        # transient | steady; None: as recorded, else the vehicle file's
     step: object = None
     initial_speed: object = None     # m/s; None: bag metadata, reference odom at t0, or 0
     initial_pose: object = None      # (x, y, yaw); None: likewise
@@ -479,8 +480,14 @@ def _build_model(job, plan, entry):
         if job.model_factory:
             return build_model(job.model_factory, plan.vehicle, plan.integrator, plan.step, road,
                                speed, pose)
+        config = job.vehicle_config
+        tire_model = job.tire_model or plan.meta.get('tire_model')
+        if tire_model:
+            from vehicle_sim.model import load_vehicle_config
+            config = dict(config or load_vehicle_config(plan.vehicle), tire_model=str(tire_model))
+            entry['setup']['tire_model'] = str(tire_model)
         return cached_model(plan.vehicle, plan.integrator, plan.step, road, speed, pose,
-                            config=job.vehicle_config)
+                            config=config)
     except (FileNotFoundError, ValueError, KeyError, TypeError) as err:
         raise BagError(job.input, f'cannot build the model (vehicle {plan.vehicle!r}): '
                                   f'{describe_exception(err)}') from None

@@ -108,17 +108,20 @@ from ..layout import DATA, PARAMS, allocate, fields
 
 from ..force_elements import per_corner
 
-# Optional tire keys (not in the YAML schema yet) and their defaults.
+# Optional tire keys and their defaults (docs/CONFIG.md gives the sources).
 DEFAULT_CARCASS_DAMPING_TIME = 0.010     # tau_c, s
 DEFAULT_SLIDING_RELAXATION_TIME = 0.010  # tau_b, s
+DEFAULT_SLIDING_LIMIT_TIME = 0.006       # t_q, s: rate (1 - q)/t_q at which a sliding deflection meets the limit
 ROLLING_RESISTANCE_SPEED = 0.1           # m/s over which sgn(W) in M_y is smoothed
 MAX_WHEEL_MODE_DAMPING_RATIO = 0.8
 MAX_WHEEL_MODE_FREQUENCY = 250.0         # rad/s (40 Hz): h omega <= 0.5 at h = 2 ms
-DEFAULT_STEP = 0.002                     # s, if evaluate() is not given the step
+STEADY_SLIP_SPEED = 1.0                  # m/s: least speed dividing the slips of the steady tire
+TIRE_MODELS = ("transient", "steady")
 #: the tire's fields of VehicleParams / VehicleData (layout.py): what gim_tire reads and writes
 TIRE_PARAMS = ("tire_R0", "tire_half_R0", "tire_two_R0", "tire_kz", "tire_cz", "tire_dmu", "tire_mu0",
-               "tire_kx", "tire_ky", "tire_cx", "tire_cy", "tire_inv_Ks", "tire_inv_Ka", "tire_tc_sx",
-               "tire_tc_sy", "tire_inv_tb", "tire_neg_crr", "tire_Kg")
+               "tire_kx", "tire_ky", "tire_cx", "tire_cy", "tire_Ks0", "tire_Ka0", "tire_fz0", "tire_ks_var",
+               "tire_ks_exp", "tire_ka_peak", "tire_ka_norm", "tire_inv_tb",
+               "tire_inv_tq", "tire_neg_crr", "tire_Kg", "tire_steady")
 TIRE_INPUTS = ("deflection", "deflection_rate", "v_x", "v_y", "inclination")
 #: TireResult field <- VehicleData field
 TIRE_RESULTS = {"fz": "fz", "fx": "fx", "fy": "fy", "mz": "mz", "my": "my",
@@ -142,7 +145,11 @@ class TireResult:
 
 
 class GimTire:
-    """Four Gim tires (FL, FR, RL, RR) with 2 transient-slip states each (n_states = 8)."""
+    """Four Gim tires (FL, FR, RL, RR) with 2 transient-slip states each (n_states = 8).
+
+    ``longitudinal_stiffness`` / ``cornering_stiffness`` are K_s, K_a at ``nominal_load``;
+    without a nominal load they are constant (the Gim / UA set). ``model``: "transient"
+    (carcass states) or "steady" (the paper's steady-slip Gim, states unused)."""
 
     n_states = 8
 
@@ -152,19 +159,31 @@ class GimTire:
                  relaxation_length_longitudinal, relaxation_length_lateral,
                  carcass_damping_time=DEFAULT_CARCASS_DAMPING_TIME,
                  sliding_relaxation_time=DEFAULT_SLIDING_RELAXATION_TIME, width=None,
-                 spin_inertia=None):
+                 spin_inertia=None, sliding_limit_time=DEFAULT_SLIDING_LIMIT_TIME,
+                 nominal_load=0.0, longitudinal_stiffness_load_variation=0.0,
+                 longitudinal_stiffness_load_exponent=0.0, cornering_stiffness_peak_load=1.0,
+                 model="transient"):
         def arr(v, name, positive=True):
             a = np.broadcast_to(np.asarray(v, dtype=float), (4,)).copy()
             bad = ~np.isfinite(a) | ((a <= 0.0) if positive else (a < 0.0))
             if np.any(bad):
                 raise ValueError(f'tire {name}: must be finite and {">" if positive else ">="} 0, got {a}')
             return a
+        if model not in TIRE_MODELS:
+            raise ValueError(f'tire model must be one of {", ".join(TIRE_MODELS)}, got {model!r}')
+        self.model = model
+        self.steady = 1 if model == "steady" else 0
         self.R0 = arr(unloaded_radius, 'unloaded_radius')
         self.unloaded_radius = self.R0                # public alias (4,), m
         self.kz = arr(vertical_stiffness, 'vertical_stiffness')
         self.cz = arr(vertical_damping, 'vertical_damping', positive=False)
-        self.Ks = arr(longitudinal_stiffness, 'longitudinal_stiffness')
-        self.Ka = arr(cornering_stiffness, 'cornering_stiffness')
+        self.Ks0 = arr(longitudinal_stiffness, 'longitudinal_stiffness')
+        self.Ka0 = arr(cornering_stiffness, 'cornering_stiffness')
+        self.fz0 = arr(nominal_load, 'nominal_load', positive=False)
+        self.ks_var = np.broadcast_to(np.asarray(longitudinal_stiffness_load_variation, float), (4,)).copy()
+        self.ks_exp = np.broadcast_to(np.asarray(longitudinal_stiffness_load_exponent, float), (4,)).copy()
+        self.ka_peak = arr(cornering_stiffness_peak_load, 'cornering_stiffness_peak_load')
+        self.ka_norm = 1.0 / np.sin(2.0 * np.arctan(1.0 / self.ka_peak))
         self.Kg = arr(camber_stiffness, 'camber_stiffness', positive=False)
         self.crr = arr(rolling_resistance, 'rolling_resistance', positive=False)
         self.mu0 = arr(friction_static, 'friction_static')
@@ -177,10 +196,11 @@ class GimTire:
             # frequency (longitudinal relaxation length at least C_s/(m_w w_max^2)) and keep
             # it at most moderately overdamped (tau_c <= 2 zeta_max / omega_n)
             m_w = arr(spin_inertia, 'spin_inertia') / self.R0 ** 2
-            self.sigma_x = np.maximum(self.sigma_x, self.Ks / (m_w * MAX_WHEEL_MODE_FREQUENCY ** 2))
-            omega_n = np.sqrt(self.Ks / self.sigma_x / m_w)
+            self.sigma_x = np.maximum(self.sigma_x, self.Ks0 / (m_w * MAX_WHEEL_MODE_FREQUENCY ** 2))
+            omega_n = np.sqrt(self.Ks0 / self.sigma_x / m_w)
             self.tau_c = np.minimum(self.tau_c, 2.0 * MAX_WHEEL_MODE_DAMPING_RATIO / omega_n)
         self.tau_b = arr(sliding_relaxation_time, 'sliding_relaxation_time')
+        self.t_q = arr(sliding_limit_time, 'sliding_limit_time')
         self.width = None if width is None else arr(width, 'width')
         self.result = TireResult()
         self._records = None             # the tire's own params/data records (evaluate)
@@ -188,20 +208,18 @@ class GimTire:
         self._half_R0 = 0.5 * self.R0
         self._two_R0 = 2.0 * self.R0
         self._dmu = self.mu0 - self.mu1
-        self._tc_sx = self.tau_c / self.sigma_x
-        self._tc_sy = self.tau_c / self.sigma_y
         self._inv_tb = 1.0 / self.tau_b
+        self._inv_tq = 1.0 / self.t_q
         self._neg_crr = -self.crr
-        self.kx = self.Ks / self.sigma_x              # carcass stiffnesses, N/m
-        self.ky = self.Ka / self.sigma_y
+        self.kx = self.Ks0 / self.sigma_x             # carcass stiffnesses (load-independent), N/m
+        self.ky = self.Ka0 / self.sigma_y
         self.cx = self.tau_c * self.kx                # carcass damping, N s/m
         self.cy = self.tau_c * self.ky
-        self._inv_Ks = 1.0 / self.Ks
-        self._inv_Ka = 1.0 / self.Ka
 
     @classmethod
-    def from_config(cls, cfg: dict) -> 'GimTire':
-        """From the validated vehicle dict (axles.front.tire, axles.rear.tire)."""
+    def from_config(cls, cfg: dict, model: str | None = None) -> 'GimTire':
+        """From the validated vehicle dict (axles.front.tire, axles.rear.tire); ``model``
+        overrides the config's ``tire_model``."""
         def p(key, default=None):
             return per_corner(cfg, 'tire', key, default=default)
         return cls(
@@ -214,37 +232,52 @@ class GimTire:
             relaxation_length_lateral=p('relaxation_length_lateral'),
             carcass_damping_time=p('carcass_damping_time', DEFAULT_CARCASS_DAMPING_TIME),
             sliding_relaxation_time=p('sliding_relaxation_time', DEFAULT_SLIDING_RELAXATION_TIME),
+            sliding_limit_time=p('sliding_limit_time', DEFAULT_SLIDING_LIMIT_TIME),
+            nominal_load=p('nominal_load', 0.0),
+            longitudinal_stiffness_load_variation=p('longitudinal_stiffness_load_variation', 0.0),
+            longitudinal_stiffness_load_exponent=p('longitudinal_stiffness_load_exponent', 0.0),
+            cornering_stiffness_peak_load=p('cornering_stiffness_peak_load', 1.0),
             width=p('width', 0.2),
             spin_inertia=per_corner(cfg, 'wheel', 'spin_inertia', default=0.0) if _has_spin(cfg) else None,
+            model=model or cfg.get('tire_model', 'transient'),
         )
 
     def initial_states(self) -> np.ndarray:
         """Transient states (4, 2): [u, w] deflections, zero (unstrained)."""
         return np.zeros((4, 2))
 
+    def slip_stiffnesses(self, fz) -> tuple:
+        """(K_s, K_a) (4,) at the normal loads fz (4,): the compiled law of the plant."""
+        fz = np.broadcast_to(np.asarray(fz, dtype=float), (4,))
+        P, p = self._own_records()[0]
+        self.write_params(p)
+        out = np.array([slip_stiffnesses_record(P, k, float(fz[k])) for k in range(4)])
+        return out[:, 0].copy(), out[:, 1].copy()
+
+    def _own_records(self):
+        if self._records is None:
+            self._records = (allocate(fields(PARAMS, TIRE_PARAMS), {}),
+                             allocate(fields(DATA, TIRE_INPUTS + tuple(TIRE_RESULTS.values())), {}))
+        return self._records
+
     # ------------------------------------------------------------------ main
-    def evaluate(self, deflection, deflection_rate, v_x, v_y, omega, camber, states, h=None,
-                 out=None):
+    def evaluate(self, deflection, deflection_rate, v_x, v_y, omega, camber, states, out=None):
         """Tire forces and state derivatives for the four corners.
 
         deflection (4): radial compression, m (<= 0: airborne); deflection_rate (4), m/s;
         v_x (4): wheel-centre velocity along the wheel heading in the road plane, m/s;
         v_y (4): lateral velocity of the contact centre in the road plane, + left, m/s;
-        omega (4): spin rate, rad/s, + forward; camber (4): inclination, rad (module doc);
-        states (4, 2): [u, w]; h: integrator step, s (only sets the rate at which a
-        sliding deflection approaches the friction limit; default 2 ms). Returns ``out`` (default: the tire's own TireResult),
-        state_derivative (4, 2) included."""
+        omega (4): the wheel's ABSOLUTE angular velocity about its spin axis, rad/s, + forward;
+        camber (4): inclination, rad (module doc); states (4, 2): [u, w]. Returns ``out``
+        (default: the tire's own TireResult), state_derivative (4, 2) included."""
         r = self.result if out is None else out
-        if self._records is None:
-            self._records = (allocate(fields(PARAMS, TIRE_PARAMS), {}),
-                             allocate(fields(DATA, TIRE_INPUTS + tuple(TIRE_RESULTS.values())), {}))
-        (P, p), (D, dv) = self._records
+        (P, p), (D, dv) = self._own_records()
         self.write_params(p)              # attributes may have been changed since
         for name, value in zip(TIRE_INPUTS, (deflection, deflection_rate, v_x, v_y, camber)):
             setattr(dv, name, value)
         omega = np.ascontiguousarray(np.broadcast_to(np.asarray(omega, dtype=float), (4,)))
         states = np.ascontiguousarray(np.broadcast_to(np.asarray(states, dtype=float), (4, 2)))
-        gim_tire_records(P, D, omega, states, float(h) if h else 0.0)
+        gim_tire_records(P, D, omega, states)
         for name, field in TIRE_RESULTS.items():
             getattr(r, name)[...] = getattr(dv, field)
         return r
@@ -255,30 +288,25 @@ class GimTire:
             attr = name[len("tire_"):]
             setattr(p, name, getattr(self, attr) if hasattr(self, attr) else getattr(self, "_" + attr))
 
-    def _gim_slips(self, kappa, tan_alpha, direction):
-        """(K_s S_s, K_a S_a) with Gim's bounded slips from kappa, tan(alpha) (signed)."""
-        g = 1.0 / np.maximum(1.0, 1.0 + kappa * direction)   # driving: 1/(1 + kappa)
-        ss = np.minimum(np.maximum(kappa * g, -1.0), 1.0)
-        return self.Ks * ss, self.Ka * tan_alpha * g
-
     def gim_force(self, fz, kappa, alpha, camber=0.0, mu=None):
-        """Gim's steady-state law (4,) -> (fx, fy, mz): the closed form of the module doc,
-        slips kappa (SAE) and alpha (rad), friction mu (default mu0)."""
+        """Gim's steady-state law (4,) -> (fx, fy, mz) at slips kappa (SAE) and alpha (rad),
+        friction mu (default mu0): the steady tire's force at these slips (for tests/plots)."""
         fz = np.broadcast_to(np.asarray(fz, dtype=float), (4,))
         mu = self.mu0 if mu is None else np.broadcast_to(np.asarray(mu, dtype=float), (4,))
-        ksss, kasa = self._gim_slips(np.broadcast_to(kappa, (4,)).astype(float),
-                                     np.tan(np.broadcast_to(alpha, (4,)).astype(float)), 1.0)
-        mag = np.hypot(ksss, kasa)
-        f3 = 3.0 * mu * fz
-        ln = np.maximum(1.0 - mag / np.maximum(f3, 1e-300), 0.0)
-        ln2 = ln * ln
-        slide = mu * fz * (1.0 - 3.0 * ln2 + 2.0 * ln2 * ln) / np.maximum(mag, 1e-300)
-        fx = ksss * (ln2 + slide)
-        fy = kasa * (ln2 + slide) + self.Kg * np.broadcast_to(camber, (4,)) * ln2 * (3.0 - 2.0 * ln)
-        lim = np.minimum(mu * fz / np.maximum(np.hypot(fx, fy), 1e-300), 1.0)
-        d = fz / self.kz
-        length = 2.0 * np.sqrt(d * (2.0 * self.R0 - d))
-        return fx * lim, fy * lim, -(length / 6.0) * kasa * ln2 * ln
+        kappa = np.broadcast_to(np.asarray(kappa, dtype=float), (4,))
+        tan_a = np.tan(np.broadcast_to(np.asarray(alpha, dtype=float), (4,)))
+        ks, ka = self.slip_stiffnesses(fz)
+        g = 1.0 / np.maximum(1.0, 1.0 + kappa)
+        kg_gamma = self.Kg * np.broadcast_to(camber, (4,))
+        out = np.zeros((4, 3))
+        for k in range(4):
+            ksss = ks[k] * min(max(kappa[k] * g[k], -1.0), 1.0)
+            kasa = ka[k] * tan_a[k] * g[k] + kg_gamma[k]
+            fx, fy, ln = gim_force_law(ksss, kasa, float(mu[k] * fz[k]))
+            d = fz[k] / self.kz[k]
+            length = 2.0 * np.sqrt(d * (2.0 * self.R0[k] - d))
+            out[k] = fx, fy, -(length / 6.0) * (kasa - kg_gamma[k]) * ln ** 3
+        return out[:, 0].copy(), out[:, 1].copy(), out[:, 2].copy()
 
     def steady_state(self, fz, kappa, alpha, camber=0.0, speed=10.0):
         """Steady-state forces (fx, fy, mz) (4,) of evaluate() at constant slips: the
@@ -287,6 +315,7 @@ class GimTire:
         fz = np.broadcast_to(np.asarray(fz, dtype=float), (4,))
         kappa = np.broadcast_to(np.asarray(kappa, dtype=float), (4,))
         alpha = np.broadcast_to(np.asarray(alpha, dtype=float), (4,))
+        camber = np.broadcast_to(np.asarray(camber, dtype=float), (4,))
         d = fz / self.kz
         vx = np.full(4, float(speed))
         re = self.R0 - d / 3.0
@@ -295,10 +324,10 @@ class GimTire:
         vsx = re * omega - vx
         den = np.maximum(np.maximum(np.abs(vx), np.abs(re * omega)), FRICTION_SLIP_SPEED)
         mu = self.mu0 - self._dmu * np.minimum(np.hypot(vsx, vy) / den, 1.0)
-        fx, fy, _ = self.gim_force(fz, kappa, alpha, 0.0, mu)
+        fx, fy, _ = self.gim_force(fz, kappa, alpha, camber, mu)
         states = np.stack([fx / self.kx, fy / self.ky], axis=1)
         out = TireResult()
-        self.evaluate(d, np.zeros(4), vx, vy, omega, np.broadcast_to(camber, (4,)), states, out=out)
+        self.evaluate(d, np.zeros(4), vx, vy, omega, camber, states, out=out)
         return out.fx.copy(), out.fy.copy(), out.mz.copy()
 
 
@@ -341,12 +370,40 @@ def rolling_eigenvalues(tire: GimTire, corner: int, speed: float, spin_inertia: 
 
 # ------------------------------------------------------------------------- compiled
 @jit
-def gim_tire(p, d, omega, states, h):
+def slip_stiffnesses(p, k, fz):
+    """(K_s, K_a) of corner k at the normal load fz: the nominal values, or with a nominal
+    load set the Magic Formula 5.2 load dependence (Pacejka 2006, eq. 4.E15 and 4.E25):
+    K_s = K_s0 r (1 + a dfz) exp(b dfz), K_a = K_a0 sin(2 atan(r/c)) / sin(2 atan(1/c)),
+    r = F_z/F_z0, dfz = r - 1 (floored at r = 0.1: a stiffness is still defined airborne)."""
+    fz0 = p.tire_fz0[k]
+    if fz0 <= 0.0:
+        return p.tire_Ks0[k], p.tire_Ka0[k]
+    r = max(fz / fz0, 0.1)
+    dfz = r - 1.0
+    ks = p.tire_Ks0[k] * r * (1.0 + p.tire_ks_var[k] * dfz) * math.exp(p.tire_ks_exp[k] * dfz)
+    ka = p.tire_Ka0[k] * math.sin(2.0 * math.atan(r / p.tire_ka_peak[k])) * p.tire_ka_norm[k]
+    return ks, ka
+
+
+@jit
+def gim_force_law(ksss, kasa, mufz):
+    """Gim's steady-state law (module doc) from the stiffness-weighted slips
+    (K_s S_s, K_a S_a + K_g gamma) -> (F_x, F_y, l_n); |F| = mu F_z (1 - l_n^3) <= mu F_z."""
+    mag = math.hypot(ksss, kasa)
+    ln = max(1.0 - mag / max(3.0 * mufz, 1e-300), 0.0)
+    ln2 = ln * ln
+    share = ln2 + mufz * (1.0 - 3.0 * ln2 + 2.0 * ln2 * ln) / max(mag, 1e-300)
+    return ksss * share, kasa * share, ln
+
+
+@jit
+def gim_tire(p, d, omega, states, inv_tq_override):
     """Gim's tire (module doc) for the four corners on records: reads p.tire_* and d.deflection,
-    deflection_rate, v_x, v_y, inclination, spin rates ``omega`` (4) and transient
-    states ``states`` (4, 2); writes d.fz, fx, fy, mz, my, rolling_radius, loaded_radius,
-    contact_length, slip_ratio, slip_angle, friction, tire_state_rate."""
-    inv3h = 1.0 / (3.0 * (h if h else DEFAULT_STEP))
+    deflection_rate, v_x, v_y, inclination, the wheels' ABSOLUTE spin rates ``omega`` (4)
+    and transient states ``states`` (4, 2); writes d.fz, fx, fy, mz, my, rolling_radius,
+    loaded_radius, contact_length, slip_ratio, slip_angle, friction, tire_state_rate.
+    ``inv_tq_override`` > 0 replaces 1/sliding_limit_time (test-only: model/defects.py)."""
+    steady = p.tire_steady != 0
     for k in range(4):
         dk = d.deflection[k]
         vx = d.v_x[k]
@@ -366,6 +423,10 @@ def gim_tire(p, d, omega, states, h):
         d.rolling_radius[k] = re
         cl = math.sqrt(dpos * (p.tire_two_R0[k] - dpos)) * 2.0
         d.contact_length[k] = cl
+        ks, ka = slip_stiffnesses(p, k, fz)
+        # camber as an equivalent slip angle: the camber thrust K_g gamma takes its share of
+        # the friction budget (l_n) like a slip does
+        kg_gamma = p.tire_Kg[k] * d.inclination[k]
         # kinematic slips -> friction coefficient (sliding-speed dependent)
         vr = re * om
         vsx = vr - vx
@@ -375,59 +436,85 @@ def gim_tire(p, d, omega, states, h):
         mu = p.tire_mu0[k] - mu * p.tire_dmu[k]
         d.friction[k] = mu
         mufz = mu * fz
-        # slips implied by the carcass deflection force (closed-form inverse of Gim's law)
-        fdx = p.tire_kx[k] * u
-        fdy = p.tire_ky[k] * w
-        q = math.hypot(fdx, fdy) / max(mufz, 1e-300)
-        ln = np.cbrt(max(1.0 - q, 0.0))
-        ln2 = ln * ln
-        scl = 3.0 / ((1.0 + ln + ln2) * max(q, 1.0))
-        kasa = scl * fdy
-        ss = scl * fdx * p.tire_inv_Ks[k]
         direction = math.copysign(1.0, vx)
-        sd = min(ss * direction, 0.999)
-        g = 1.0 / (1.0 - max(sd, 0.0))
-        kap = max(sd, -1.0) * g * direction
-        tan_a = kasa * p.tire_inv_Ka[k] * g
-        # transient deflection rates (carcass spring-damper in series with the contact)
-        lf = vabs / max(ln2, 1e-3)
-        bx = 1.0 / (1.0 + p.tire_tc_sx[k] * lf)
-        by = 1.0 / (1.0 + p.tire_tc_sy[k] * lf)
-        du = (vsx - vabs * kap) * bx
-        dw = (-vy - vabs * tan_a) * by
-        # full sliding: the rate of q = |F_d|/(mu F_z) is limited to (1 - q)/(3h); the
-        # excess is removed along m = (b_x F_dx, b_y F_dy) (module doc)
-        n0 = p.tire_kx[k] * fdx
-        n1 = p.tire_ky[k] * fdy
-        m0 = bx * fdx
-        m1 = by * fdy
-        mn = m0 * n0 + m1 * n1
-        g_den = math.hypot(fdx, fdy) * max(mufz, 1e-300)
-        rate_q = (n0 * du + n1 * dw) / max(g_den, 1e-300)
-        excess = rate_q - (1.0 - q) * inv3h
-        excess = excess * (1.0 if (excess > 0.0 and mn > 0.0) else 0.0)
-        corr = excess * g_den / max(mn, 1e-300)
-        du -= corr * m0
-        dw -= corr * m1
-        if fz <= 0.0:                       # airborne: relax to the unstrained state
-            du = -u * p.tire_inv_tb[k]
-            dw = -w * p.tire_inv_tb[k]
-        d.tire_state_rate[k, 0] = du
-        d.tire_state_rate[k, 1] = dw
-        # forces: carcass spring + damper, camber thrust, friction circle
-        fx = fdx + p.tire_cx[k] * du
-        fy = fdy + p.tire_cy[k] * dw
-        fy += p.tire_Kg[k] * d.inclination[k] * ln2 * (3.0 - 2.0 * ln)
-        lim = min(mufz / max(math.hypot(fx, fy), 1e-300), 1.0)
-        d.fx[k] = fx * lim
-        d.fy[k] = fy * lim
-        d.mz[k] = cl * (-1.0 / 6.0) * ln2 * ln * kasa
+        if steady:
+            # the paper's tire: Gim's law at the kinematic slips, no carcass states (the
+            # slips are divided by at least STEADY_SLIP_SPEED: defined, not exact, near rest)
+            vden = max(vabs, STEADY_SLIP_SPEED)
+            kap = vsx / vden
+            tan_a = -vy / vden
+            g = 1.0 / max(1.0, 1.0 + kap * direction)
+            ss = min(max(kap * g, -1.0), 1.0)
+            kasa = ka * tan_a * g + kg_gamma
+            fx, fy, ln = gim_force_law(ks * ss, kasa, mufz)
+            d.tire_state_rate[k, 0] = 0.0
+            d.tire_state_rate[k, 1] = 0.0
+            d.fx[k] = fx
+            d.fy[k] = fy
+            d.mz[k] = cl * (-1.0 / 6.0) * ln * ln * ln * (kasa - kg_gamma)
+            d.slip_ratio[k] = kap
+            d.slip_angle[k] = math.atan(tan_a)
+        else:
+            # slips implied by the carcass deflection force (closed-form inverse of Gim's law)
+            fdx = p.tire_kx[k] * u
+            fdy = p.tire_ky[k] * w
+            q = math.hypot(fdx, fdy) / max(mufz, 1e-300)
+            ln = np.cbrt(max(1.0 - q, 0.0))
+            ln2 = ln * ln
+            scl = 3.0 / ((1.0 + ln + ln2) * max(q, 1.0))
+            kasa = scl * fdy
+            ss = scl * fdx / ks
+            sd = min(ss * direction, 0.999)
+            g = 1.0 / (1.0 - max(sd, 0.0))
+            kap = max(sd, -1.0) * g * direction
+            tan_a = (kasa - kg_gamma) / ka * g
+            # transient deflection rates (carcass spring-damper in series with the contact)
+            # (c |v_x| / C_loc with the local slip stiffness C_loc = K(F_z) l_n^2)
+            lf = vabs / max(ln2, 1e-3)
+            bx = 1.0 / (1.0 + p.tire_cx[k] / ks * lf)
+            by = 1.0 / (1.0 + p.tire_cy[k] / ka * lf)
+            du = (vsx - vabs * kap) * bx
+            dw = (-vy - vabs * tan_a) * by
+            # full sliding: the rate of q = |F_d|/(mu F_z) is limited to (1 - q)/t_q (t_q =
+            # sliding_limit_time); the excess is removed along m = (b_x F_dx, b_y F_dy)
+            inv_tq = inv_tq_override if inv_tq_override > 0.0 else p.tire_inv_tq[k]
+            n0 = p.tire_kx[k] * fdx
+            n1 = p.tire_ky[k] * fdy
+            m0 = bx * fdx
+            m1 = by * fdy
+            mn = m0 * n0 + m1 * n1
+            g_den = math.hypot(fdx, fdy) * max(mufz, 1e-300)
+            rate_q = (n0 * du + n1 * dw) / max(g_den, 1e-300)
+            excess = rate_q - (1.0 - q) * inv_tq
+            excess = excess * (1.0 if (excess > 0.0 and mn > 0.0) else 0.0)
+            corr = excess * g_den / max(mn, 1e-300)
+            du -= corr * m0
+            dw -= corr * m1
+            if fz <= 0.0:                       # airborne: relax to the unstrained state
+                du = -u * p.tire_inv_tb[k]
+                dw = -w * p.tire_inv_tb[k]
+            d.tire_state_rate[k, 0] = du
+            d.tire_state_rate[k, 1] = dw
+            # forces: carcass spring + damper (camber thrust included), friction circle; the
+            # aligning moment is scaled with the force when the circle clips it
+            fx = fdx + p.tire_cx[k] * du
+            fy = fdy + p.tire_cy[k] * dw
+            lim = min(mufz / max(math.hypot(fx, fy), 1e-300), 1.0)
+            d.fx[k] = fx * lim
+            d.fy[k] = fy * lim
+            d.mz[k] = cl * (-1.0 / 6.0) * ln2 * ln * (kasa - kg_gamma) * lim
+            d.slip_ratio[k] = kap
+            d.slip_angle[k] = math.atan(tan_a)
         d.my[k] = p.tire_neg_crr[k] * fz * rl * min(max(om * rl * (1.0 / ROLLING_RESISTANCE_SPEED), -1.0), 1.0)
-        d.slip_ratio[k] = kap
-        d.slip_angle[k] = math.atan(tan_a)
 
 
 @jit
-def gim_tire_records(P, D, omega, states, h):
+def slip_stiffnesses_record(P, k, fz):
+    """slip_stiffnesses on the first record of P (GimTire.slip_stiffnesses)."""
+    return slip_stiffnesses(P[0], k, fz)
+
+
+@jit
+def gim_tire_records(P, D, omega, states):
     """gim_tire on the first records of P and D (GimTire.evaluate)."""
-    gim_tire(P[0], D[0], omega, states, h)
+    gim_tire(P[0], D[0], omega, states, 0.0)

@@ -183,18 +183,23 @@ class AbsoluteVehicle:
     right-hand side for ``solve_ivp``; ``simulate`` runs a manoeuvre.
     """
 
-    def __init__(self, config, road=None, baumgarte=(20.0, 20.0)):
+    def __init__(self, config, road=None, baumgarte=(20.0, 20.0), tire_model=None):
         if isinstance(config, str):
             config = load_vehicle_config(config)
         self.cfg = cfg = config
         self.road = road_from_spec(road) if not hasattr(road, 'contact') else road
         self.alpha, self.beta = baumgarte
-        self.tire = GimTire.from_config(cfg)
+        # the shared force law; tire_model 'steady' (the paper's tire) leaves its states unused
+        self.tire = GimTire.from_config(cfg, tire_model) if tire_model else GimTire.from_config(cfg)
         self.forces = SuspensionForces.from_config(cfg)
         self.arb = AntiRollBar.from_config(cfg)
         self.powertrain = Powertrain.from_config(cfg)
         self.steering_sys = SteeringSystem.from_config(cfg)
         self.gear_schedule = None        # [(t, gear_index)], replayed when set
+        # drive-shaft reaction: chassis (inboard differential) or carrier (outboard)
+        self.differential = str(cfg.get('powertrain', {}).get('differential', 'outboard'))
+        # brake stick time (s) of the semi-implicit Coulomb brake: a vehicle parameter
+        self.brake_stick_time = float(cfg.get('brakes', {}).get('stick_time', 0.008))
         self._bodies = []                # dicts: name, mass, inertia (3,3 body frame), cg (design)
         self._points = []                # (body, design point)
         self._spinners = []              # (host, axis in host frame, inertia)
@@ -671,14 +676,19 @@ class AbsoluteVehicle:
         yc = _cross(nrm, xc)
         vwc = vP[wp]
         arm = con.contact_point - wc
-        vcp = vwc + _cross(w[hw], arm)
-        v_x = np.einsum('ki,ki->k', vwc, xc)
+        # the wheel's ABSOLUTE angular velocity: host (carrier / axle) rotation + spin about
+        # u (THEORY.md, slip kinematics); the carrier's own rotation about u (travel, pitch)
+        # changes the contact-point velocity like a spin does
+        spin = thd[self.wheel_spinner]                      # relative to the host
+        w_wheel = w[hw] + spin[:, None] * u
+        spin_abs = np.einsum('ki,ki->k', w_wheel, u)
+        vcp = vwc + _cross(w_wheel, arm)                    # contact-point material velocity
+        v_x = np.einsum('ki,ki->k', vwc, xc)                # rolling: R_e spin_abs = v_x
         v_y = np.einsum('ki,ki->k', vcp, yc)
         defl_rate = -np.einsum('ki,ki->k', vwc, nrm)
         camber = np.arcsin(np.clip(-np.einsum('ki,ki->k', u, nrm), -1.0, 1.0))
-        spin = thd[self.wheel_spinner]
         tstate = x[self.i_tire].reshape(4, 2)
-        tr = self.tire.evaluate(con.deflection, defl_rate, v_x, v_y, spin, camber, tstate)
+        tr = self.tire.evaluate(con.deflection, defl_rate, v_x, v_y, spin_abs, camber, tstate)
         f_t = tr.fx[:, None] * xc + tr.fy[:, None] * yc + tr.fz[:, None] * nrm
         m_t = _cross(arm, f_t) + tr.mz[:, None] * nrm + tr.my[:, None] * u
         apply(wp, f_t)
@@ -711,20 +721,28 @@ class AbsoluteVehicle:
         np.add.at(F, np.full(4, c), -fb)
         np.add.at(N, np.full(4, c), _cross(wc - r[c], -fb))
 
-        # --- driveline and brakes: internal carrier-wheel torques
+        # --- driveline: the drive shaft turns the wheel about its axis; its reaction goes to
+        # the chassis (inboard differential: anti-squat/lift from the linkage alone) or to the
+        # host carrier (outboard: the spinner's internal carrier-wheel torque)
         pt = self.powertrain
         saved_gear = pt.gear_index
         pt.gear_index = self.gear_at(t)
         drive = pt.drive_torques(throttle, spin, np.zeros(4))
         pt.gear_index = saved_gear
+        T_sp[self.wheel_spinner] += drive
+        if self.differential == 'inboard':
+            tq = drive[:, None] * u
+            np.add.at(N, hw, tq)               # the spinner's torque acts on the host too ...
+            N[c] -= tq.sum(axis=0)             # ... and the shaft's reaction on the chassis
+        # --- brakes: Coulomb friction between carrier and wheel, the plant's semi-implicit
+        # law with the configured stick time (brakes.stick_time)
         cap = np.full(4, 0.0) if brake <= 0.0 else self._brake_capacity(brake)
         if np.any(cap > 0.0):
-            # same semi-implicit Coulomb law as the plant, with a fixed stick time (no step here)
-            need = -self.sp_inertia[self.wheel_spinner] * spin / 0.008 - drive - tire_spin
+            need = -self.sp_inertia[self.wheel_spinner] * spin / self.brake_stick_time - drive - tire_spin
             brake_t = np.clip(need, -cap, cap)
         else:
             brake_t = np.zeros(4)
-        T_sp[self.wheel_spinner] += drive + brake_t
+        T_sp[self.wheel_spinner] += brake_t
         # --- steering column on the pinion (internal chassis-pinion torque)
         if self.pinion is not None:
             T_sp[self.pinion] += self.steering_sys.column_torque(sw, 0.0, th[self.pinion], thd[self.pinion])
@@ -762,7 +780,8 @@ class AbsoluteVehicle:
         acc = sol[:nv]
         res = {'acc': acc, 'lambda': sol[nv:], 'tire': tr, 'phi': phi, 'A': A, 'r': r, 'v': v, 'w': w,
                'inputs': (sw, throttle, brake), 'speed_body': speed_body, 'drive': drive,
-               'gen_force': rhs, 'G': G, 'travel': dz, 'wc': wc, 'u': u}
+               'gen_force': rhs, 'G': G, 'travel': dz, 'wc': wc, 'u': u, 'contact_forward': xc,
+               'spin_abs': spin_abs}
         return res
 
     def _brake_capacity(self, pedal):
@@ -830,12 +849,15 @@ class AbsoluteVehicle:
         ev = self.evaluate(0.0, x, None)
         self.static_loads = ev['tire'].fz.copy()
         self.static_rolling_radius = ev['tire'].effective_rolling_radius.copy()
+        self.static_contact_forward = ev['contact_forward'].copy()
         self.x_static = x
         return x
 
     def initial_state(self, speed=0.0):
-        """Static equilibrium, chassis CG at world (0, 0), every body moving at ``speed`` along
-        the chassis x axis, wheels spinning at speed / mean rolling radius (as the plant)."""
+        """Steady straight running from this model's own static solve: chassis CG at world
+        (0, 0), every body translating at ``speed`` along the world x axis (horizontal, not
+        along the statically pitched chassis x), each wheel free rolling on its own effective
+        rolling radius: spin = (v . x_contact) / R_e (no longitudinal slip)."""
         if not hasattr(self, 'x_static'):
             self.static_equilibrium()
         x = self.x_static.copy()
@@ -843,12 +865,11 @@ class AbsoluteVehicle:
         r = x[self.i_r].reshape(nb, 3)
         r[:, :2] -= r[self.chassis, :2]
         x[self.i_r] = r.ravel()
-        A = quat_matrices(x[self.i_p].reshape(nb, 4))
-        v = np.tile(speed * A[self.chassis][:, 0], nb)
-        x[self.i_v] = v
+        x[self.i_v] = np.tile(speed * EX, nb)
         x[self.i_w] = 0.0
         thd = np.zeros(self.ns)
-        thd[self.wheel_spinner] = speed / float(np.mean(self.static_rolling_radius))
+        heading = self.static_contact_forward @ EX          # v_x per unit speed, per wheel
+        thd[self.wheel_spinner] = speed * heading / self.static_rolling_radius
         x[self.i_thd] = thd
         x[self.i_tire] = 0.0
         x[self.i_int] = 0.0
@@ -871,7 +892,8 @@ class AbsoluteVehicle:
             'roll_rate': w_b[0], 'pitch_rate': w_b[1], 'yaw_rate': w_b[2],
             'ax': float(A[:, 0] @ acc[:3]), 'ay': float(A[:, 1] @ acc[:3]), 'az': float(A[:, 2] @ acc[:3]),
             'steering_wheel_angle': ev['inputs'][0], 'throttle': ev['inputs'][1],
-            'fz': ev['tire'].fz.copy(), 'fy': ev['tire'].fy.copy(),
+            'fz': ev['tire'].fz.copy(), 'fx': ev['tire'].fx.copy(), 'fy': ev['tire'].fy.copy(),
+            'spin_abs': ev['spin_abs'].copy(),
             'steer': np.arctan2(hb[:, 1], hb[:, 0]), 'travel': ev['travel'].copy(),
             'phi_max': float(np.max(np.abs(ev['phi']))),
         }

@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from ..model import VehicleModel
 from ..model.scenarios import KMH, Scenario, make_scenario, run_scenario
 
 METHODS = ('euler', 'ab2', 'ab3', 'rk4', 'am-pece')
@@ -35,11 +36,23 @@ def scenario(name: str, steer_angle: float | None = None, duration: float | None
     return sc
 
 
-def run(sc: Scenario, vehicle, integrator: str, step: float, record_gear=False):
-    """run_scenario + the gear schedule (for replay in the absolute reference)."""
+def run(sc: Scenario, vehicle, integrator: str, step: float, record_gear=False, on_step=None,
+        **plant_options):
+    """run_scenario + the gear schedule (for replay in the absolute reference).
+    ``plant_options``: further VehicleModel arguments (tire_model, reinstate_defects)."""
     gears = []
-    hook = (lambda m, c: gears.append((m.time, m.powertrain.gear_index))) if record_gear else None
-    res = run_scenario(sc, vehicle, integrator, step, on_step=hook)
+
+    def hook(m, c):
+        if record_gear:
+            gears.append((m.time, m.powertrain.gear_index))
+        if on_step is not None:
+            on_step(m, c)
+    model = None
+    if plant_options:
+        model = VehicleModel(vehicle, integrator=integrator, step=step, road=sc.road,
+                             initial_speed=sc.initial_speed, **plant_options)
+    res = run_scenario(sc, vehicle, integrator, step, model=model,
+                       on_step=hook if (record_gear or on_step) else None)
     if record_gear:
         sched = [(0.0, gears[0][1] if gears else 0)]
         for t, g in gears:
@@ -66,19 +79,19 @@ def error_against(res, ref, signals) -> dict:
 
 
 def integrator_table(sc: Scenario, vehicle='sedan_macpherson', methods=METHODS, steps=PAPER_STEPS,
-                     reference=('rk4', 0.00025), keep_runs=(0.002, 0.003), log=print) -> dict:
+                     reference=('rk4', 0.00025), keep_runs=(0.002, 0.003), log=print, **plant_options) -> dict:
     """Table 1/2 of the paper for one scenario: wall time, real-time factor, X for a
     diverged run, error vs the fine reference. Keeps the runs at ``keep_runs`` step sizes
-    (and the reference) for the figures."""
+    (and the reference) for the figures. ``plant_options``: e.g. tire_model='steady'."""
     signals = SIGNALS.get(sc.name, ('yaw_rate', 'ay'))
     t0 = time.perf_counter()
-    ref = run(sc, vehicle, *reference)
+    ref = run(sc, vehicle, *reference, **plant_options)
     log(f'  reference {reference[0]} @ {reference[1] * 1e3:g} ms: {time.perf_counter() - t0:.1f} s'
         + (f' DIVERGED: {ref.diverged}' if ref.diverged else ''))
     rows, runs = [], {}
     for m in methods:
         for h in steps:
-            res = run(sc, vehicle, m, h)
+            res = run(sc, vehicle, m, h, **plant_options)
             row = {'method': m, 'step': h, 'wall_time': res.wall_time,
                    'simulated_time': float(res.time[-1]) if len(res.time) else 0.0,
                    'real_time_factor': (float(res.time[-1]) / res.wall_time) if res.wall_time > 0 else None,
@@ -90,18 +103,18 @@ def integrator_table(sc: Scenario, vehicle='sedan_macpherson', methods=METHODS, 
             log(f'  {m:8s} {h * 1e3:g} ms: wall {res.wall_time:6.2f} s'
                 + (f' X ({res.diverged})' if res.diverged else
                    (f'  err {signals[0]} {err["max_pct"]:.3g} %' if err else '')))
-    return {'scenario': sc.name, 'duration': sc.duration, 'signals': signals,
+    return {'scenario': sc.name, 'duration': sc.duration, 'signals': signals, 'plant_options': plant_options,
             'reference': {'method': reference[0], 'step': reference[1], 'diverged': ref.diverged,
                           'wall_time': ref.wall_time, 'metrics': ref.metrics},
             'rows': rows, '_runs': runs, '_ref': ref}
 
 
 def find_steer_angle(vehicle='sedan_macpherson', target=4.0, guess_gain=None, tol=0.02, max_runs=5,
-                     integrator='ab2', step=0.002, duration=3.5, log=print) -> dict:
+                     integrator='ab2', step=0.002, duration=3.5, log=print, **plant_options) -> dict:
     """Steering-wheel angle for ``target`` m/s^2 steady lateral acceleration at 80 km/h
     (secant on short ramp-and-hold runs; first guess from a linear gain, m/s^2 per rad)."""
     def lateral(angle):
-        res = run(scenario('step-steer', angle, duration), vehicle, integrator, step)
+        res = run(scenario('step-steer', angle, duration), vehicle, integrator, step, **plant_options)
         if res.diverged:
             raise RuntimeError(f'step steer at {angle:.3f} rad diverged: {res.diverged}')
         return res.metrics['steady_lateral_acceleration']

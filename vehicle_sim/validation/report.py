@@ -64,23 +64,60 @@ def check_static(cfg, ref: AbsoluteVehicle) -> dict:
 
 
 # ---------------------------------------------------------------------- 2. absolute vs plant
+_REFERENCE_RUNS: dict = {}
+#: per-corner signals: '<quantity>_<corner>' (fx_rl = rear-left tire Fx), plant output name
+CORNERS = ('fl', 'fr', 'rl', 'rr')
+CORNER_SIGNALS = {'fx': 'tire_fx', 'fz': 'tire_normal_load', 'travel': 'suspension_travel'}
+
+
+def _corner_recorder():
+    """on_step hook storing the per-corner outputs (after each step, as run_scenario samples;
+    the t = 0 row repeats the first step's: comparisons start at the first step)."""
+    rows = {q: [] for q in CORNER_SIGNALS}
+
+    def hook(model, _cmd):
+        for q, name in CORNER_SIGNALS.items():
+            value = getattr(model.outputs, name).copy()
+            if not rows[q]:
+                rows[q].append(value)
+            rows[q].append(value)
+    return rows, hook
+
+
 def compare_absolute(cfg, sc: Scenario, steer_angle=0.0, plant_method=('rk4', 0.001),
-                     signals=('z', 'pitch', 'az'), sample=0.01, log=print) -> dict:
+                     signals=('z', 'pitch', 'az'), sample=0.01, log=print, driver: Driver | None = None,
+                     rtol=1e-8, atol=1e-10, **plant_options) -> dict:
     """Run the plant and the absolute-coordinate DAE on the same manoeuvre (same driver law,
-    the plant's gear schedule replayed) and compare on a common grid."""
+    the plant's gear schedule replayed) and compare on a common grid. ``driver``: the
+    reference's driver (default: PI cruise at the initial speed + the step-steer ramp);
+    ``plant_options``: VehicleModel arguments, the reference gets the same tire_model."""
     t0 = time.perf_counter()
-    res = paper.run(sc, cfg, *plant_method, record_gear=True)
+    rows, hook = _corner_recorder()
+    res = paper.run(sc, cfg, *plant_method, record_gear=True, on_step=hook, **plant_options)
     if res.diverged:
-        return {'scenario': sc.name, 'diverged': res.diverged}
+        return {'scenario': sc.name, 'diverged': res.diverged, 'pass': False}
+    for q in rows:
+        res.signals.update({f'{q}_{c}': np.array(rows[q])[:, k] for k, c in enumerate(CORNERS)})
     t_plant = time.perf_counter() - t0
     ref = AbsoluteVehicle(cfg, road=copy.deepcopy(sc.road) if not isinstance(sc.road, (str, dict))
-                          else sc.road)
+                          else sc.road, tire_model=plant_options.get('tire_model'))
     ref.gear_schedule = res.gear_schedule
-    drv = Driver(target_speed=sc.initial_speed, steer_angle=steer_angle or 0.0)
+    drv = driver or Driver(target_speed=sc.initial_speed, steer_angle=steer_angle or 0.0)
     stride = max(1, int(round(sample / plant_method[1])))
     te = res.time[::stride]
     t0 = time.perf_counter()
-    out = ref.simulate(sc.duration, drv, sc.initial_speed, te)
+    # the reference does not depend on the plant: runs of the same manoeuvre (a mutated plant
+    # and its control, both tires' tables) share it
+    key = (json.dumps(_jsonable(cfg), sort_keys=True), repr(sc.road), sc.duration, sc.initial_speed, repr(drv),
+           repr(ref.gear_schedule), plant_options.get('tire_model'), rtol, atol, te.tobytes())
+    if key not in _REFERENCE_RUNS:
+        _REFERENCE_RUNS[key] = (ref.simulate(sc.duration, drv, sc.initial_speed, te, rtol=rtol, atol=atol),
+                                ref.n_evaluations)
+    out, ref.n_evaluations = _REFERENCE_RUNS[key]
+    out = dict(out)
+    for q in CORNER_SIGNALS:
+        if q in out:
+            out.update({f'{q}_{c}': np.asarray(out[q])[:, k] for k, c in enumerate(CORNERS)})
     t_ref = time.perf_counter() - t0
     cmp_ = {}
     for s in signals:

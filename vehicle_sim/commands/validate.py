@@ -27,12 +27,9 @@ def main(args) -> int:
     except (OSError, ValueError) as exc:
         print(f'vehicle-sim validate: {exc}', file=sys.stderr)
         return 2
-    checks = {k: v.get('pass') for k, v in res.items() if isinstance(v, dict) and 'pass' in v}
-    for name, v in (res.get('other_vehicles') or {}).items():
-        checks[f'absolute_{name}'] = v.get('pass')
-    for axle in ('front', 'rear'):
-        if isinstance(res.get('ride'), dict) and axle in res['ride']:
-            checks[f'ride_{axle}'] = res['ride'][axle].get('pass')
-    failed = [k for k, v in checks.items() if not v]
-    print('checks: ' + ', '.join(f'{k} {"PASS" if v else "FAIL"}' for k, v in checks.items()))
-    return 1 if failed else 0
+    checks = res.get('checks') or []
+    failed = [c for c in checks if not c['pass']]
+    print(f'checks: {len(checks) - len(failed)} of {len(checks)} pass')
+    for c in failed:
+        print(f'FAIL {c["name"]}: {c["message"]}')
+    return 1 if failed or not checks else 0

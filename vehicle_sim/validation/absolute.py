@@ -34,6 +34,14 @@ Arms and links are massless, i.e. distance constraints:
 * rack: translational joint (3 orientation + 2 position), rack travel = gain * pinion (1).
 Massless bodies (the double-wishbone lower arm) are fine in the KKT system: the kinetic
 energy is positive on the constraint null space.
+
+Kinematics shared with the plant: none (issue 12). The tire's slip comes from this model's
+own Cartesian velocities: the wheel's absolute angular velocity (host body + spin about the
+axis) and the contact-point velocity; the drive-shaft reaction is applied here per
+``powertrain.differential`` (inboard: the torque on the wheel about its axis, the reaction on
+the chassis; outboard: the spinner's internal carrier-wheel torque); the brake's stick time
+is ``brakes.stick_time``; the initial state is this model's own static equilibrium with a
+horizontal velocity and each wheel free rolling on its own effective radius.
 """
 
 from __future__ import annotations

@@ -186,3 +186,71 @@ def convergence(vehicle='sedan_macpherson', methods=('euler', 'ab2', 'ab3', 'rk4
         log(f'  {m:8s} max rel. errors {["%.2e" % e if e else "X" for e in errs]} RMS '
             f'{["%.2e" % e if e else "X" for e in rms]} order (RMS fit) {order if order is None else round(order, 2)}')
     return out
+
+
+# ---------------------------------------------------------------------- linear stability
+def in_stability_region(z, method: str) -> bool:
+    """Whether every z = h lambda lies in the linear stability region of ``method`` (roots of
+    the multistep characteristic polynomial within the unit circle; RK4 / Euler amplification
+    factor at most 1). Euler: |1 + z| <= 1; AB2: zeta^2 - (1 + 3z/2) zeta + z/2; AB3:
+    zeta^3 - (1 + 23z/12) zeta^2 + (4z/3) zeta - 5z/12; RK4: |1 + z + z^2/2 + z^3/6 + z^4/24| <= 1."""
+    tol = 1e-9
+    for zi in np.atleast_1d(np.asarray(z, complex)):
+        if method == 'euler':
+            ok = abs(1 + zi) <= 1 + tol
+        elif method == 'rk4':
+            ok = abs(1 + zi + zi ** 2 / 2 + zi ** 3 / 6 + zi ** 4 / 24) <= 1 + tol
+        elif method == 'ab2':
+            ok = np.all(np.abs(np.roots([1.0, -(1 + 1.5 * zi), 0.5 * zi])) <= 1 + tol)
+        elif method == 'ab3':
+            ok = np.all(np.abs(np.roots([1.0, -(1 + 23 * zi / 12), 4 * zi / 3, -5 * zi / 12])) <= 1 + tol)
+        else:
+            raise ValueError(f'no stability region for {method!r}')
+        if not ok:
+            return False
+    return True
+
+
+def jacobian_eigenvalues(model, eps=1e-6) -> np.ndarray:
+    """Eigenvalues (1/s) of the plant's right-hand side, linearised by central differences at
+    the model's current state and inputs."""
+    x0 = model.state
+    n = len(x0)
+    J = np.zeros((n, n))
+    fp, fm = np.zeros(n), np.zeros(n)
+    for j in range(n):
+        dx = eps * max(1.0, abs(x0[j]))
+        xp, xm = x0.copy(), x0.copy()
+        xp[j] += dx
+        xm[j] -= dx
+        model._derivative(xp, fp)
+        model._derivative(xm, fm)
+        J[:, j] = (fp - fm) / (2 * dx)
+    return np.linalg.eigvals(J)
+
+
+def linear_stability(vehicle, angle, methods=('euler', 'ab2', 'ab3', 'rk4'), steps=PAPER_STEPS,
+                     **plant_options) -> dict:
+    """Linearised stability of each fixed-step method on the step steer (Table 2): eigenvalues
+    of the plant at 80 km/h straight running (just before the steer) and in the steady turn
+    (end of the run); a method and step are predicted stable when h lambda of every mode lies
+    in its region at both states. Explains the X cells (a transient can still diverge
+    a run the linearisation calls stable, near a region's edge)."""
+    sc = scenario('step-steer', angle)
+    model = VehicleModel(vehicle, integrator='rk4', step=0.001, road=sc.road, initial_speed=sc.initial_speed,
+                         **plant_options)
+    drive = sc.make_driver(model)
+    eig = {}
+    for t_eval, label in ((0.9, 'straight'), (sc.duration, 'turn')):
+        while model.time < t_eval - 1e-9:
+            model.set_inputs(*drive(model.time, model.outputs, model.step_size))
+            model.step()
+        eig[label] = jacobian_eigenvalues(model)
+    lam = np.concatenate(list(eig.values()))
+    # the damped modes only: neutral ones (position, heading, spin angles, speed without the
+    # driver) are not an integrator's instability
+    lam = lam[lam.real < -0.01]
+    pred = {f'{m}@{h * 1e3:g}ms': in_stability_region(h * lam, m) for m in methods for h in steps}
+    fastest = sorted(lam, key=lambda v: -abs(v))[:4]
+    return {'fastest_eigenvalues': [[float(v.real), float(v.imag)] for v in fastest], 'prediction': pred,
+            'plant_options': plant_options}

@@ -156,6 +156,23 @@ def bicycle_response(p: dict, speed: float, compliant: bool = True) -> dict:
             'steering_wheel_gradient_deg_per_g': math.degrees(G * (L / u ** 2 + K * L) * GRAVITY)}
 
 
+def bicycle_state_space(p: dict, speed: float, sigma_f: float, sigma_r: float, compliant: bool = True):
+    """Linear bicycle with first-order tire lag (relaxation lengths sigma_f, sigma_r, m):
+    states [v, r, alpha_f', alpha_r'], (sigma/u) alpha' ' + alpha' = alpha (Pacejka, Tire and
+    Vehicle Dynamics, ch. 7), F_y = C alpha'; input road-wheel angle, output yaw rate. Same
+    steady gain as ``bicycle_response``; (A, B, C, D) for scipy.signal.lsim."""
+    m, Iz, a, b, u = p['mass'], p['yaw_inertia'], p['a'], p['b'], float(speed)
+    Cf = p['C_f_eff'] if compliant else p['C_f']
+    Cr = p['C_r']
+    kf, kr = u / sigma_f, u / sigma_r                       # 1 / lag time constants
+    A = np.array([[0.0, -u, Cf / m, Cr / m],
+                  [0.0, 0.0, a * Cf / Iz, -b * Cr / Iz],
+                  [-kf / u, -kf * a / u, -kf, 0.0],
+                  [-kr / u, kr * b / u, 0.0, -kr]])
+    B = np.array([[0.0], [0.0], [kf], [0.0]])
+    return A, B, np.array([[0.0, 1.0, 0.0, 0.0]]), np.zeros((1, 1))
+
+
 # ---------------------------------------------------------------------- quarter car
 def motion_ratios(ref: AbsoluteVehicle, lo=None, up=None) -> np.ndarray:
     """d(spring length)/d(wheel-centre vertical travel) per corner (4), by moving each

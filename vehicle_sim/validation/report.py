@@ -25,7 +25,7 @@ from ..model import VehicleModel, load_vehicle_config
 from ..model.vehicle import GRAVITY
 from ..model.road import CircularBumpRoad
 from ..model.scenarios import KMH, Scenario, cruise_driver, iso7401_metrics, run_scenario
-from . import paper
+from . import checks, paper
 from . import references as refs
 from .absolute import AbsoluteVehicle, Driver
 
@@ -33,7 +33,22 @@ from .absolute import AbsoluteVehicle, Driver
 OTHER_VEHICLES = ('sedan_trailing_arm', 'sedan_double_wishbone', 'bmw320i_commonroad')
 #: pass/fail tolerances (also used by test/test_validation*.py)
 TOL = {'static_loads_rel': 0.005, 'absolute_vs_plant_peak': 0.02, 'bicycle_gain_rel': 0.10,
-       'ride_frequency_rel': 0.05, 'ride_damping_rel': 0.15}
+       'ride_frequency_rel': 0.05, 'ride_damping_rel': 0.15,
+       # ISO 7401 overshoot (peak - steady)/steady, absolute: the bicycle lacks the tire lag and
+       # the column; ISO 4138 gradient: the bicycle's roll-steer/camber terms are first order
+       'iso7401_overshoot_abs': 0.05, 'understeer_gradient_rel': 0.10,
+       # ISO 7401 times vs the absolute DAE (all dynamics, samples 2 ms apart): 2 samples + its
+       # 0.02 % yaw-rate agreement; vs the bicycle: it lacks the column (damper against a held
+       # steering wheel, c/k = 13 ms for the sedan) and the roll mode the roll steer follows
+       'iso7401_vs_absolute_s': 0.004, 'iso7401_overshoot_vs_absolute_abs': 0.005,
+       'iso7401_vs_bicycle_s': 0.050,
+       # a 3 % overshoot peak is flat: 0.1 % of the yaw rate moves its time by ~0.1 s
+       'iso7401_peak_time_s': 0.300}
+
+
+#: the two tires of the Tables: the default transient tire and the paper's steady-slip Gim
+TIRE_MODELS = ('transient', 'steady')
+TABLE_SUFFIX = {'transient': '', 'steady': '_steady'}
 
 
 def _jsonable(o):
@@ -141,8 +156,8 @@ def compare_absolute(cfg, sc: Scenario, steer_angle=0.0, plant_method=('rk4', 0.
             'signals': cmp_, 'worst_pct_of_peak': worst, 'max_constraint_violation': float(np.max(out['phi_max'])),
             'absolute_evaluations': ref.n_evaluations, 'wall_plant': t_plant, 'wall_absolute': t_ref,
             'pass': bool(worst < 100 * TOL['absolute_vs_plant_peak']),
-            '_t': te, '_plant': {s: res.signals[s][::stride] for s in signals},
-            '_absolute': {s: np.asarray(out[s]) for s in signals}}
+            '_t': te, '_plant': {s: res.signals[s][::stride] for s in signals + ('steering_wheel_angle',)},
+            '_absolute': {s: np.asarray(out[s]) for s in signals + ('steering_wheel_angle',)}}
 
 
 # ---------------------------------------------------------------------- 4. references
@@ -163,13 +178,20 @@ def check_bicycle(cfg, ref, angle=0.05, duration=4.0, integrator='ab2', step=0.0
     roll = refs.bicycle_with_roll(p, coeffs, roll_gradient, kg, V)
     sim_gain = res.metrics['yaw_rate_gain']
     sim_ay_gain = res.metrics['lateral_acceleration_gain']
-    # transient: the bicycle transfer function (compliant steering, roll-corrected steady
-    # gain) driven by the applied steering-wheel angle, ISO 7401 metrics of both
+    # transient: the bicycle (compliant steering, roll-corrected steady gain) driven by the
+    # applied steering-wheel angle, with the tires' lateral relaxation lag sigma_y / u unless
+    # the tire is the steady one; ISO 7401 metrics of both
     from scipy.signal import lsim
-    num, den = compl['num'], compl['den']
     scale = roll['yaw_rate_gain'] / compl['yaw_rate_gain']
     u_in = s['steering_wheel_angle'] / p['steering_ratio']
-    r_bic = lsim(([scale * num[0], scale * num[1]], den), u_in, res.time)[1]
+    steady = cfg.get('tire_model', 'transient') == 'steady'
+    if steady:
+        num, den = compl['num'], compl['den']
+        r_bic = lsim(([scale * num[0], scale * num[1]], den), u_in, res.time)[1]
+    else:
+        sig = [float(cfg['axles'][a]['tire']['relaxation_length_lateral']) for a in ('front', 'rear')]
+        A_, B_, C_, D_ = refs.bicycle_state_space(p, V, *sig)
+        r_bic = lsim((A_, scale * B_, C_, D_), u_in, res.time)[1]
     ay_bic = r_bic * V                                          # steady-state approximation
     iso_sim = iso7401_metrics(res.time, s['steering_wheel_angle'], s['yaw_rate'], s['ay'])
     iso_bic = iso7401_metrics(res.time, s['steering_wheel_angle'], r_bic, ay_bic)
@@ -425,16 +447,21 @@ def _figures(out_dir: Path, results: dict, log=print) -> list:
 
 
 # ---------------------------------------------------------------------- report text
-def _fmt_table(tab: dict) -> list:
-    sig = tab['signals'][0]
-    steps = sorted({r['step'] for r in tab['rows']})
+def _fmt_table(tabs) -> list:
+    """Markdown table of one timing table, or of several side by side ({label: table}: one
+    row per method and label)."""
+    if 'rows' in tabs:
+        tabs = {'': tabs}
+    first = next(iter(tabs.values()))
+    sig = first['signals'][0]
+    steps = sorted({r['step'] for r in first['rows']})
     methods = []
-    for r in tab['rows']:
+    for r in first['rows']:
         if r['method'] not in methods:
             methods.append(r['method'])
     head = '| method | ' + ' | '.join(f'{h * 1e3:g} ms' for h in steps) + ' |'
     lines = [head, '|' + '---|' * (len(steps) + 1)]
-    for m in methods:
+    for m, (label, tab) in ((m, lt) for m in methods for lt in tabs.items()):
         cells = []
         for h in steps:
             r = _row(tab, m, h)
@@ -446,7 +473,7 @@ def _fmt_table(tab: dict) -> list:
                 e = r['error'][sig]['max_pct'] if r['error'] else None
                 cells.append(f'{r["wall_time"]:.2f} s, RTF {r["real_time_factor"]:.1f}'
                              + (f', err {e:.2g} %' if e is not None else ''))
-        lines.append(f'| {m} | ' + ' | '.join(cells) + ' |')
+        lines.append(f'| {m}{", " + label if label else ""} | ' + ' | '.join(cells) + ' |')
     return lines
 
 
@@ -481,6 +508,14 @@ def write_report(out_dir: Path, results: dict, figures: list, quick: bool):
          f'Vehicle `{R["vehicle"]}`, mode {"quick (CI)" if quick else "full"}, generated {R["generated"]} '
          f'in {R["wall_time"]:.0f} s. Command: `vehicle-sim validate{" --quick" if quick else ""} --out DIR`.',
          'Tolerances: ' + ', '.join(f'{k} {v}' for k, v in TOL.items()) + '.', '']
+    cs = R.get('checks') or []
+    if cs:
+        n_fail = sum(not c['pass'] for c in cs)
+        L += ['## Checks (asserted: `vehicle-sim validate` exits 1 naming each failure)', '',
+              f'{len(cs) - n_fail} of {len(cs)} pass. Tolerances and sources: docs/VALIDATION.md.', '',
+              '| check | result | measured vs reference |', '|---|---|---|']
+        L += [f'| {c["name"]} | {"PASS" if c["pass"] else "**FAIL**"} | {c["message"]} |' for c in cs]
+        L.append('')
     s = R.get('static')
     if s:
         L += ['## 1. Static wheel loads', '',
@@ -530,10 +565,22 @@ def write_report(out_dir: Path, results: dict, figures: list, quick: bool):
               f'Wall time of the {tab["duration"]:g} s run (this machine, 2 cores shared with other jobs: indicative), '
               'real-time factor (simulated / wall time), '
               f'X = diverged (ModelDiverged), err = max error of `{tab["signals"][0]}` against '
-              f'{tab["reference"]["method"]} @ {tab["reference"]["step"] * 1e3:g} ms in % of its peak.', '']
-        if tab['reference']['diverged']:
-            L += [f'**The reference itself diverged**: {tab["reference"]["diverged"]}', '']
-        L += _fmt_table(tab) + ['', 'Divergence pattern vs the paper:'] + _paper_pattern(tab, paper.PAPER_TABLE[pk]) + ['']
+              f'{tab["reference"]["method"]} @ {tab["reference"]["step"] * 1e3:g} ms in % of its peak '
+              '(of the same tire). Rows: each method with the transient (default) tire and the paper\'s '
+              'steady-slip tire.', '']
+        both = [(t, R.get(key + TABLE_SUFFIX[t])) for t in TIRE_MODELS if R.get(key + TABLE_SUFFIX[t])]
+        for t, tb in both:
+            if tb['reference']['diverged']:
+                L += [f'**The {t}-tire reference itself diverged**: {tb["reference"]["diverged"]}', '']
+        L += _fmt_table(dict(both)) + ['']
+        for t, tb in both:
+            L += [f'Divergence pattern vs the paper, {t} tire:'] + _paper_pattern(tb, paper.PAPER_TABLE[pk]) + ['']
+            st = R.get('stability' + TABLE_SUFFIX[t])
+            if st and key == 'table2':
+                unstable = [k for k, v in st['prediction'].items() if not v]
+                L += [f'Linearised ({t} tire; fastest eigenvalues '
+                      + ', '.join(f'{re:.0f}{im:+.0f}j' for re, im in st['fastest_eigenvalues'][:2])
+                      + ' 1/s): h lambda leaves the stability region for ' + (', '.join(unstable) or 'no cell') + '.', '']
         m = tab['reference'].get('metrics') or {}
         if key == 'table2' and 'yaw_rate_response_time' in m:
             L += [f'ISO 7401 metrics of the reference run (steering wheel {m.get("steering_wheel_angle", 0):.3f} rad): '
@@ -679,12 +726,16 @@ def run_validation(out_dir, quick=False, vehicle='sedan_macpherson', figures=Tru
     bump = paper.scenario('bump', duration=1.0 if quick else None)
     if quick:     # the same bump 3 m ahead instead of 10 m (the DAE needs ~17k evaluations over it)
         bump.road = {'type': 'bump', 'start': 3.0, 'width': 0.5, 'height': 0.05}
+    # quick: DAE tolerance 1e-6 (its error stays far below the 2 % limit; a third of the evaluations)
+    dae_tol = {'rtol': 1e-6, 'atol': 1e-8} if quick else {}
     R['absolute_bump'] = compare_absolute(cfg, bump, 0.0, ('ab2', 0.001) if quick else ('rk4', 0.001),
-                                          ('z', 'pitch', 'az'), log=log)
+                                          ('z', 'pitch', 'az'), log=log, **dae_tol)
     ss_angle_cmp = 0.35
-    ss = paper.scenario('step-steer', ss_angle_cmp, duration=2.0 if quick else 5.0)
+    # long enough for ISO 7401's steady state (the last second after the ramp), sampled at 2 ms
+    ss = paper.scenario('step-steer', ss_angle_cmp, duration=3.0 if quick else 5.0)
     R['absolute_step_steer'] = compare_absolute(cfg, ss, ss_angle_cmp, ('ab2', 0.001) if quick else ('rk4', 0.001),
-                                                ('yaw_rate', 'ay', 'roll'), log=log)
+                                                ('yaw_rate', 'ay', 'roll'), sample=0.002,
+                                                log=log, **dae_tol)
 
     if not quick:
         R['other_vehicles'] = {}
@@ -711,30 +762,35 @@ def run_validation(out_dir, quick=False, vehicle='sedan_macpherson', figures=Tru
     R['bicycle'] = check_bicycle(cfg, ref, duration=3.0 if quick else 4.0, log=log)
     log('ride (quarter car vs free decay) ...')
     R['ride'] = check_ride(cfg, ref, rear=not quick, log=log)
-    if not quick:
-        log('ISO 4138 understeer gradient ...')
-        R['understeer'] = check_understeer(cfg, ref, R['bicycle'], log=log)
+    log('ISO 4138 understeer gradient ...')
+    R['understeer'] = check_understeer(cfg, ref, R['bicycle'], log=log)
 
-    log('paper Table 2 (step steer) ...')
+    log('checks aimed at physics errors (issue 12) ...')
+    R['checks'] = [checks.free_rolling_bump(cfg, log=log), checks.drive_reaction(cfg, log=log),
+                   checks.step_independence(cfg, log=log), checks.beyond_fit_range(cfg, log=log)]
+    log('work-energy balances ...')
+    R['checks'] += checks.energy_checks(cfg, quick=quick, log=log)
+
+    # paper Tables 1-2 with both tires: the quick run keeps the methods of the paper's pattern
+    # (euler, ab2, ab3) against RK4 at 1 ms; the full run every method against RK4 at 0.25 ms
+    methods = ('euler', 'ab2', 'ab3') if quick else paper.METHODS
+    reference = ('rk4', 0.001) if quick else ('rk4', 0.00025)
     gain = R['bicycle'].get('plant', {}).get('lateral_acceleration_gain')
-    if quick and gain:          # linear estimate from the small-steer run (no extra runs)
-        R['step_steer_angle'] = {'angle': 4.0 / gain, 'lateral_acceleration': None,
-                                 'note': 'quick mode: 4 m/s^2 / linear lateral-acceleration gain'}
-    else:
-        R['step_steer_angle'] = paper.find_steer_angle(cfg, guess_gain=gain, tol=0.01, log=log)
-    angle = R['step_steer_angle']['angle']
-    if quick:
-        R['table2'] = paper.integrator_table(paper.scenario('step-steer', angle, 2.0), cfg,
-                                             steps=(0.004,), reference=('rk4', 0.002), keep_runs=(0.004,), log=log)
-    else:
-        R['table2'] = paper.integrator_table(paper.scenario('step-steer', angle), cfg, log=log)
-    log('paper Table 1 (bump-large) ...')
-    if quick:
-        R['table1'] = paper.integrator_table(paper.scenario('bump-large', duration=0.8), cfg,
-                                             methods=('ab2',), steps=(0.002,), reference=('rk4', 0.002),
-                                             keep_runs=(0.002,), log=log)
-    else:
-        R['table1'] = paper.integrator_table(paper.scenario('bump-large'), cfg, log=log)
+    for tire in TIRE_MODELS:
+        sfx = TABLE_SUFFIX[tire]
+        log(f'paper Table 2 (step steer), {tire} tire ...')
+        R['step_steer_angle' + sfx] = paper.find_steer_angle(cfg, guess_gain=gain, tol=0.01, log=log,
+                                                             tire_model=tire)
+        angle = R['step_steer_angle' + sfx]['angle']
+        R['table2' + sfx] = paper.integrator_table(paper.scenario('step-steer', angle), cfg, methods=methods,
+                                                   reference=reference, log=log, tire_model=tire)
+        log(f'paper Table 1 (bump-large), {tire} tire ...')
+        R['table1' + sfx] = paper.integrator_table(paper.scenario('bump-large'), cfg, methods=methods,
+                                                   reference=reference, log=log, tire_model=tire)
+        R['stability' + sfx] = paper.linear_stability(cfg, angle, tire_model=tire)
+        log(f'  linearised step steer, {tire} tire: fastest eigenvalues '
+            + ', '.join(f'{re:.0f}{im:+.0f}j' for re, im in R['stability' + sfx]['fastest_eigenvalues'][:2]) + ' 1/s')
+    if not quick:
         log('section-4 bump with every integrator (Table 1 substitute) ...')
         R['table1b'] = paper.integrator_table(paper.scenario('bump'), cfg, log=log)
     if not quick:
@@ -749,6 +805,7 @@ def run_validation(out_dir, quick=False, vehicle='sedan_macpherson', figures=Tru
         log('convergence orders ...')
         R['convergence'] = paper.convergence(cfg, duration=1.0, steps=(0.004, 0.002, 0.001, 0.0005),
                                              reference=('rk4', 0.000125), log=log)
+    R['checks'] += table_checks(R) + reference_checks(R)
     _notes(R)
     R['wall_time'] = time.perf_counter() - t_start
     figs = _figures(out_dir, R, log=log) if figures else []
@@ -758,6 +815,141 @@ def run_validation(out_dir, quick=False, vehicle='sedan_macpherson', figures=Tru
     log(f'wrote {out_dir / "report.md"}, {out_dir / "results.json"} and {len(figs)} figures '
         f'in {R["wall_time"]:.0f} s')
     return R
+
+
+def _check(name, passed, value, limit, unit, source, message):
+    return {'name': name, 'pass': bool(passed), 'value': value, 'limit': limit, 'unit': unit, 'source': source,
+            'message': message}
+
+
+def pattern_check(tab: dict, paper_key: str, name: str, methods=('euler', 'ab2', 'ab3'), stability=None) -> dict:
+    """The paper's divergence pattern (X cells of Tables 1-2) for ``methods``: every cell must
+    diverge exactly where the paper's does. Differing cells are listed with the linearised
+    prediction (h lambda of the fastest modes against each method's stability region)."""
+    differ, cells = [], 0
+    for m in methods:
+        for h, p_cell in zip(paper.PAPER_STEPS, paper.PAPER_TABLE[paper_key][m]):
+            r = _row(tab, m, h)
+            if r is None:
+                continue
+            cells += 1
+            if (p_cell == 'X') != bool(r['diverged']):
+                why = ''
+                if stability:
+                    pr = stability['prediction'].get(f'{m}@{h * 1e3:g}ms')
+                    why = f' (linearised: {"unstable" if pr is False else "stable"})' if pr is not None else ''
+                differ.append(f'{m} {h * 1e3:g} ms paper {"X" if p_cell == "X" else "ok"}, '
+                              f'here {"X" if r["diverged"] else "ok"}{why}')
+    ref_div = tab['reference']['diverged']
+    ok = not differ and not ref_div and cells > 0
+    msg = (f'{tab["scenario"]} ({tab.get("plant_options", {}).get("tire_model", "config")} tire): {cells} cells of '
+           f'{", ".join(methods)} at 1-6 ms vs the paper\'s X pattern: '
+           + ('identical' if not differ else 'differ in ' + '; '.join(differ))
+           + (f'; the reference diverged: {ref_div}' if ref_div else ''))
+    return _check(name, ok, float(len(differ)), 0.0, 'cells', f'SAE 953763 {paper_key} table', msg)
+
+
+def table_checks(R) -> list:
+    """Tables 1-2: the paper's pattern with the steady (paper's) tire; the shipped default
+    (transient tire, AB2 at 2 ms) holds on both manoeuvres."""
+    out = []
+    for key, pk, title in (('table2', 'step-steer', 'Table 2'), ('table1', 'bump-large', 'Table 1')):
+        tab = R.get(key + TABLE_SUFFIX['steady'])
+        if tab:
+            out.append(pattern_check(tab, pk, f'{key}_pattern_steady_tire', stability=R.get('stability_steady')))
+        tab = R.get(key)
+        if tab:
+            r = _row(tab, 'ab2', 0.002)
+            ok = r is not None and not r['diverged']
+            out.append(_check(f'{key}_default_ab2_2ms', ok, 0.0 if ok else 1.0, 0.0, 'X', 'the shipped default',
+                              f'{title} ({tab["scenario"]}), transient tire, AB2 at 2 ms: '
+                              + ('runs' if ok else f'diverged: {r and r["diverged"]}')))
+    return out
+
+
+def iso7401_checks(iso, ref, label, source, time_tol, overshoot_tol) -> list:
+    """ISO 7401 yaw-rate response time, peak response time and overshoot of the plant vs a
+    reference's metrics of the same manoeuvre."""
+    out = []
+    for key, what in (('yaw_rate_response_time', 'response time (90 %)'),
+                      ('yaw_rate_peak_response_time', 'peak response time')):
+        d = abs(iso[key] - ref[key])
+        tol = time_tol if key == 'yaw_rate_response_time' else max(time_tol, TOL['iso7401_peak_time_s'])
+        out.append(_check(f'iso7401_{key}_vs_{label}', d <= tol, d, tol, 's', f'ISO 7401; {source}',
+                          f'ISO 7401 yaw-rate {what} {iso[key]:.3f} s vs {label} {ref[key]:.3f} s: '
+                          f'{1e3 * d:.0f} ms (limit {1e3 * tol:.0f} ms)'))
+    d = abs((iso['yaw_rate_overshoot'] or 0.0) - (ref['yaw_rate_overshoot'] or 0.0))
+    out.append(_check(f'iso7401_yaw_overshoot_vs_{label}', d <= overshoot_tol, d, overshoot_tol, '-',
+                      f'ISO 7401; {source}',
+                      f'ISO 7401 yaw-rate overshoot {100 * (iso["yaw_rate_overshoot"] or 0):.1f} % vs {label} '
+                      f'{100 * (ref["yaw_rate_overshoot"] or 0):.1f} % (limit +-{100 * overshoot_tol:g} points)'))
+    return out
+
+
+def reference_checks(R) -> list:
+    """Every figure with an analytic or published counterpart, asserted (docs/VALIDATION.md)."""
+    out = []
+    s = R.get('static')
+    if s:
+        out.append(_check('static_loads', s['pass'], s['plant_vs_lever_max_rel'], TOL['static_loads_rel'], '-',
+                          'lever rule', f'static wheel loads vs the lever rule: {100 * s["plant_vs_lever_max_rel"]:.3f} % '
+                          f'(limit {100 * TOL["static_loads_rel"]:g} %)'))
+    for key in ('absolute_bump', 'absolute_step_steer'):
+        c = R.get(key)
+        if c:
+            out.append(_check(key, c.get('pass'), c.get('worst_pct_of_peak', float('nan')),
+                              100 * TOL['absolute_vs_plant_peak'], '% of peak', 'absolute-coordinate DAE',
+                              f'{c.get("scenario")}: plant vs absolute-coordinate DAE '
+                              + (f'diverged: {c["diverged"]}' if c.get('diverged') else
+                                 f'worst {c["worst_pct_of_peak"]:.2f} % of peak (limit 2 %): '
+                                 + ', '.join(f'{k} {v["difference_pct_of_peak"]:.2f} %' for k, v in c['signals'].items()))))
+    for name, v in (R.get('other_vehicles') or {}).items():
+        out.append(_check(f'absolute_{name}', v.get('pass'), v.get('step_steer_worst_pct_of_peak') or float('nan'),
+                          100 * TOL['absolute_vs_plant_peak'], '% of peak', 'absolute-coordinate DAE',
+                          f'{name}: ' + (v.get('error') or f'static loads {v["static_plant_vs_absolute_max_rel"]:.1e}, '
+                                         f'step steer worst {v["step_steer_worst_pct_of_peak"]:.2f} % of peak')))
+    b = R.get('bicycle')
+    if b and not b.get('diverged'):
+        out.append(_check('steady_yaw_gain', b['pass'], b['gain_error_rel'], TOL['bicycle_gain_rel'], '-',
+                          'linear bicycle (+ column compliance, roll steer/camber)',
+                          f'steady yaw-rate gain {b["plant"]["yaw_rate_gain"]:.4f} 1/s vs bicycle '
+                          f'{b["bicycle_with_roll"]["yaw_rate_gain"]:.4f}: {100 * b["gain_error_rel"]:.1f} % '
+                          f'(limit {100 * TOL["bicycle_gain_rel"]:g} %)'))
+        out += iso7401_checks(b['plant']['iso7401'], b['bicycle_iso7401'], 'bicycle',
+                              'linear bicycle with tire lag (no column or roll dynamics)',
+                              TOL['iso7401_vs_bicycle_s'], TOL['iso7401_overshoot_abs'])
+    c = R.get('absolute_step_steer')
+    if c and not c.get('diverged'):
+        t, sw = c['_t'], c['_plant']['steering_wheel_angle']
+        iso_p = iso7401_metrics(t, sw, c['_plant']['yaw_rate'], c['_plant']['ay'])
+        iso_a = iso7401_metrics(t, c['_absolute']['steering_wheel_angle'], c['_absolute']['yaw_rate'],
+                                c['_absolute']['ay'])
+        c['iso7401'] = {'plant': iso_p, 'absolute': iso_a}
+        out += iso7401_checks(iso_p, iso_a, 'absolute', 'absolute-coordinate DAE (same manoeuvre)',
+                              TOL['iso7401_vs_absolute_s'], TOL['iso7401_overshoot_vs_absolute_abs'])
+    u = R.get('understeer')
+    if u and 'understeer_gradient_deg_per_g' in u:
+        k, kb = u['understeer_gradient_deg_per_g'], u['bicycle_understeer_gradient_deg_per_g']
+        e = abs(k - kb) / abs(kb)
+        out.append(_check('iso4138_understeer_gradient', e <= TOL['understeer_gradient_rel'] and not u['diverged'], e,
+                          TOL['understeer_gradient_rel'], '-', 'ISO 4138; bicycle + roll steer/camber',
+                          f'ISO 4138 understeer gradient {k:.2f} deg/g vs bicycle {kb:.2f} deg/g: {100 * e:.1f} % '
+                          f'(limit {100 * TOL["understeer_gradient_rel"]:g} %)'))
+    r = R.get('ride')
+    for axle in ('front', 'rear'):
+        if isinstance(r, dict) and axle in r:
+            d = r[axle]
+            out.append(_check(f'ride_frequency_{axle}', d['frequency_error_rel'] < TOL['ride_frequency_rel'],
+                              d['frequency_error_rel'], TOL['ride_frequency_rel'], '-', '2-DOF quarter car',
+                              f'{axle} ride frequency {d["fn_hz"]:.3f} Hz vs quarter car {d["quarter_car_2dof_hz"]:.3f} Hz: '
+                              f'{100 * d["frequency_error_rel"]:.1f} % (limit {100 * TOL["ride_frequency_rel"]:g} %)'))
+            z = d['two_mode_fit']['modes'][0]['zeta']
+            out.append(_check(f'ride_damping_{axle}', d['damping_error_rel'] < TOL['ride_damping_rel'],
+                              d['damping_error_rel'], TOL['ride_damping_rel'], '-', '2-DOF quarter car',
+                              f'{axle} ride damping ratio (two-mode fit) {z:.3f} vs quarter car '
+                              f'{d["quarter_car_2dof_damping"]:.3f}: {100 * d["damping_error_rel"]:.1f} % '
+                              f'(limit {100 * TOL["ride_damping_rel"]:g} %)'))
+    return out
 
 
 def _row(tab, method, step):

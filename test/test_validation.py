@@ -7,7 +7,7 @@ Tolerances (stated here and in vehicle_sim/validation/report.py TOL):
   10 % of the linear bicycle model (column compliance + roll steer/camber);
 * ride frequency of the free bounce decay within 5 % of the (2-DOF) quarter car, its
   damping ratio (two-mode fit) within 15 %;
-* observed convergence orders (slope of log RMS error vs log h, 4-2-1 ms) on a
+* observed convergence orders (slope of log RMS error vs log h, 2-1-0.5 ms) on a
   constant-input step steer: euler 1 +- 0.4, ab2 2 +- 0.3, ab3 3 +- 0.4, rk4 4 +- 1.0
   (RK4 reads ~3.2-3.5: the right-hand side has kinks -- damper-table knees at 0.05/0.1 m/s,
   tire friction limits -- each costing an O(h^2) local error; see docs/VALIDATION.md).
@@ -107,7 +107,9 @@ def test_free_decay_analysis():
 
 
 def test_convergence_orders(cfg):
-    c = paper.convergence(cfg, duration=0.4, steps=(0.004, 0.002, 0.001), reference=('rk4', 0.00025),
+    # 2-1-0.5 ms: every method inside its stability region (AB3's ends near 4 ms with the
+    # load-dependent tire stiffness), so the errors are in their asymptotic range
+    c = paper.convergence(cfg, duration=0.4, steps=(0.002, 0.001, 0.0005), reference=('rk4', 0.000125),
                           log=lambda *a: None)
     expect = {'euler': (1.0, 0.4), 'ab2': (2.0, 0.3), 'ab3': (3.0, 0.4), 'rk4': (4.0, 1.0)}
     for m, (p, tol) in expect.items():

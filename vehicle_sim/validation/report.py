@@ -723,9 +723,9 @@ def run_validation(out_dir, quick=False, vehicle='sedan_macpherson', figures=Tru
     log(f'  loads plant {np.round(R["static"]["plant"], 2)} lever {np.round(R["static"]["lever_rule"], 2)}')
 
     log('absolute-coordinate reference vs plant ...')
-    bump = paper.scenario('bump', duration=1.0 if quick else None)
-    if quick:     # the same bump 3 m ahead instead of 10 m (the DAE needs ~17k evaluations over it)
-        bump.road = {'type': 'bump', 'start': 3.0, 'width': 0.5, 'height': 0.05}
+    bump = paper.scenario('bump', duration=0.6 if quick else None)
+    if quick:     # the same bump 1.5 m ahead instead of 10 m: both axles cross it within 0.6 s
+        bump.road = {'type': 'bump', 'start': 1.5, 'width': 0.5, 'height': 0.05}
     # quick: DAE tolerance 1e-6 (its error stays far below the 2 % limit; a third of the evaluations)
     dae_tol = {'rtol': 1e-6, 'atol': 1e-8} if quick else {}
     R['absolute_bump'] = compare_absolute(cfg, bump, 0.0, ('ab2', 0.001) if quick else ('rk4', 0.001),
@@ -803,8 +803,9 @@ def run_validation(out_dir, quick=False, vehicle='sedan_macpherson', figures=Tru
             log(f'  CommonRoad comparison failed: {exc}')
     if not quick:
         log('convergence orders ...')
-        R['convergence'] = paper.convergence(cfg, duration=1.0, steps=(0.004, 0.002, 0.001, 0.0005),
-                                             reference=('rk4', 0.000125), log=log)
+        # steps inside every method's stability region (AB3's limit is near 4 ms)
+        R['convergence'] = paper.convergence(cfg, duration=1.0, steps=(0.002, 0.001, 0.0005, 0.00025),
+                                             reference=('rk4', 0.0000625), log=log)
     R['checks'] += table_checks(R) + reference_checks(R)
     _notes(R)
     R['wall_time'] = time.perf_counter() - t_start
@@ -986,6 +987,30 @@ def _notes(R):
                      '(tire slip without transient states, wheel spin). This plant\'s tire has relaxation-length '
                      'states with a carcass damper and the plant treats the stiff brake/spin terms semi-implicitly, '
                      'which moves the explicit methods\' stability limits to other step sizes. Not tuned to match.')
+    for key, pk in (('table1_steady', 'bump-large'), ('table2_steady', 'step-steer')):
+        tab, st = R.get(key), R.get('stability_steady')
+        if not tab or not st:
+            continue
+        for m in ('euler', 'ab2', 'ab3'):
+            for h, cell in zip(paper.PAPER_STEPS, paper.PAPER_TABLE[pk][m]):
+                r = _row(tab, m, h)
+                if r is None or (cell == 'X') == bool(r['diverged']):
+                    continue
+                # the linearisation is of the step steer (Table 2)
+                lin = st['prediction'].get(f'{m}@{h * 1e3:g}ms') if pk == 'step-steer' else None
+                if r['diverged'] and lin is None:
+                    why = f'diverged ({r["diverged"]})'
+                elif r['diverged']:
+                    why = (f'diverged ({r["diverged"]}) although the linearised step steer is stable: a large '
+                           'transient of this manoeuvre leaves the region' if lin else
+                           f'diverged ({r["diverged"]}), linearly unstable as predicted')
+                else:
+                    e = r['error'][tab['signals'][0]]['max_pct'] if r['error'] else float('nan')
+                    why = (f'linearly unstable but bounded (error {e:.3g} % of peak): the unstable mode saturates '
+                           'at the friction limit instead of growing to a ModelDiverged' if lin is False else
+                           f'linearly stable here (error {e:.3g} % of peak): the stiffest damped mode of this '
+                           'plant is slower than the paper\'s')
+                n.append(f'- {pk}, steady tire, {m} at {h * 1e3:g} ms: paper {"X" if cell == "X" else "ok"}; {why}.')
     for key in ('table1', 'table1b'):
         tab = R.get(key)
         e = tab and _err(tab, 'euler', 0.002)

@@ -186,6 +186,18 @@ _SUSPENSION = Section({
     }, optional=True),
 })
 
+def _actuator(what, rate_unit, rate_range):
+    """One actuator channel: dead time, then a first-order lag with a rate limit."""
+    return Section({
+        'dead_time': Field('float', in_range(0.0, 0.5), default=0.0,
+                           doc=f'{what}: transport delay, s (rounded to whole model steps)'),
+        'time_constant': Field('float', in_range(0.0, 2.0), default=0.0,
+                               doc=f'{what}: first-order lag time constant, s (0 = none)'),
+        'rate_limit': Field('float', in_range(*rate_range), default=None,
+                            doc=f'{what}: rate limit, {rate_unit} (null = none)'),
+    }, optional=True, doc=what)
+
+
 _TIRE = Section({
     'unloaded_radius': Field('float', positive, doc='m'),
     'width': Field('float', positive, doc='m'),
@@ -264,6 +276,15 @@ SCHEMA = Section({
         'max_torque_front': Field('float', nonneg, doc='per wheel at full pedal, N m'),
         'max_torque_rear': Field('float', nonneg, doc='per wheel at full pedal, N m'),
     }),
+    # opt-in actuator dynamics (model/actuators.py); absent or all defaults: the exact plant
+    'actuators': Section({
+        'steering': _actuator('steering-wheel position servo', 'rad/s of the steering wheel',
+                              (0.1, 100.0)),
+        'throttle': _actuator('engine torque response to the pedal', '1/s of pedal travel',
+                              (0.1, 1000.0)),
+        'brake': _actuator('brake pressure build-up', '1/s of pedal travel (pressure gradient / '
+                           'full-pedal pressure)', (0.1, 1000.0)),
+    }, optional=True, doc='actuator dynamics, opt-in'),
 })
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .actuators import N_DELAY
 from .outputs import OUTPUT_FIELDS
 
 N_BODIES = 10
@@ -118,6 +119,11 @@ PARAMS = (
     ("steering_lock", (), "steering wheel lock, rad"),
     ("rack_stop_k", (), "rack end stop stiffness at the lock, pinion-referred, N m/rad"),
     ("rack_stop_c", (), "rack end stop damping while pressed, N m s/rad"),
+    # actuator dynamics, opt-in (actuators.py): steering wheel, throttle, brake
+    ("act_on", (), "actuator dynamics on (0: the commands are in force at once)", B1),
+    ("act_delay", (3,), "dead time per channel, steps", I8),
+    ("act_tau", (3,), "first-order lag time constant per channel, s (0: none)"),
+    ("act_rate", (3,), "rate limit per channel, rad/s or 1/s (inf: none)"),
     # powertrain
     ("pt_speed_weights", (4,), "wheel-speed weights of the turbine speed"),
     ("pt_split", (4,), "drive torque split per wheel"),
@@ -155,11 +161,14 @@ DATA = (
     # state, inputs, evaluation bookkeeping
     ("x", ("nx",), "state x_n"),
     ("inputs", (3,), "steering wheel angle (rad), throttle, brake in force for f"),
+    ("command", (3,), "driver commands as set (= inputs unless act_on; logged as applied)"),
+    ("act_line", (3, N_DELAY), "dead-time delay lines of the commands (ring buffers)"),
+    ("act_head", (), "delay-line index of the newest command", I8),
     ("gear", (), "engaged gear index for f", I8),
     ("since_shift", (), "time since the last shift, s"),
     ("gear_fresh", (), "the next gear update picks the gear for the current speed", B1),
     ("inputs_dirty", (), "inputs changed since f(x_n) was evaluated", B1),
-    ("inputs_eval", (3,), "inputs f(x_n) was evaluated with (logged as applied)"),
+    ("inputs_eval", (3,), "commands f(x_n) was evaluated with (logged as applied)"),
     ("origin_height", (), "initial base_link height (odom z = 0 there), m"),
     ("diverged_value", (), "the offending value of the last failed state check"),
     ("x_eval", ("nx",), "state of the last full evaluation (stage skip)"),

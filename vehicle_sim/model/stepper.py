@@ -1,5 +1,5 @@
-"""The whole fixed step, compiled: gear selection, f(x_n) refresh after an input or gear
-change, the integrator (Adams-Bashforth 1-3 = euler/ab2/ab3, RK4, AM-PECE), quaternion
+"""The whole fixed step, compiled: gear selection, the actuators (opt-in, actuators.py),
+f(x_n) refresh after an input or gear change, the integrator (Adams-Bashforth 1-3 = euler/ab2/ab3, RK4, AM-PECE), quaternion
 projection, divergence check and outputs -- one call per step (``model_step``).
 
 Integrators (paper section 3): every method is "first same as last": f at the new state
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+from .actuators import actuate, actuators_reset
 from .jit import jit
 from .powertrain import gear_update
 from .stages import GRAVITY, derivative, quat_matrix
@@ -124,8 +125,10 @@ def reset_step(P, D, table):
     d.since_shift = math.inf
     spin0 = p.x_qd + p.spin0
     gear_update(p, d, d.x[spin0:spin0 + 4], p.h)
+    if p.act_on:
+        actuators_reset(d)
     for i in range(3):
-        d.inputs_eval[i] = d.inputs[i]
+        d.inputs_eval[i] = d.command[i]
     d.inputs_dirty = False
     start(P, D, table)
     update_outputs(p, d, 0.0)
@@ -227,10 +230,12 @@ def model_step(P, D, table, time_next):
     gear = d.gear
     spin0 = p.x_qd + p.spin0
     gear_update(p, d, d.x[spin0:spin0 + 4], p.h)
+    if p.act_on:                              # commands -> actuator positions (actuators.py)
+        actuate(p, d)
     if d.inputs_dirty or d.gear != gear:
         # inputs or the gear changed: f(x_n) must see what is in force during this step
         for i in range(3):
-            d.inputs_eval[i] = d.inputs[i]
+            d.inputs_eval[i] = d.command[i]
         d.inputs_dirty = False
         derivative(P, D, table, d.x, d.hist[0])
     for i in range(d.x.size):

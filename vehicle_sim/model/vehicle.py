@@ -31,6 +31,7 @@ import os
 
 import numpy as np
 
+from . import actuators
 from .brakes import Brakes
 from .config import load_vehicle_config
 from .force_elements import AntiRollBar, SuspensionForces
@@ -280,6 +281,7 @@ class VehicleModel:
         p.column_k, p.column_c, p.steering_lock = st.column.k, st.column.c, st.steering_wheel_lock
         p.rack_stop_k, p.rack_stop_c = st.rack_stop_stiffness, st.rack_stop_damping
         pt.write_params(p)
+        self.actuated = actuators.write_params(p, self.config, self.step_size)
         kind, fields, self._road_table = road_params(self.road)
         p.road_kind = kind
         for name, value in fields.items():
@@ -294,6 +296,7 @@ class VehicleModel:
         # the names the rest of the code (outputs, body_motion, tests) reads
         self._x = d.x
         self._inputs = d.inputs
+        self._command = d.command
         self._inputs_eval = d.inputs_eval
         self._A, self._T, self._R, self._rho, self._J, self._m = d.A, d.T, d.R, d.rho, d.J, p.m_body
         self._sur_val, self._sur_d1, self._sur_d2 = d.sur_val, d.sur_d1, d.sur_d2
@@ -329,12 +332,15 @@ class VehicleModel:
                min(1.0, max(0.0, br)) if math.isfinite(br) else old[2])
         if new != old:
             self._inputs_t = new
-            self._inputs[:] = new
+            self._command[:] = new
+            if not self.actuated:             # else the step's actuators move the inputs
+                self._inputs[:] = new
             self._dv.inputs_dirty = True      # the step re-evaluates f(x_n) with them
 
     @property
     def inputs(self):
-        """(steering_wheel_angle, throttle, brake) in force."""
+        """(steering_wheel_angle, throttle, brake) in force: the commands, or with actuator
+        dynamics (config ``actuators``) the actuator positions during the last step."""
         return tuple(float(v) for v in self._inputs)
 
     def reset(self, pose=None, speed=None) -> None:
@@ -363,6 +369,7 @@ class VehicleModel:
         self.powertrain.reset()
         self._inputs_t = (0.0, 0.0, 0.0)
         self._inputs[:] = self._inputs_t
+        self._command[:] = self._inputs_t
         # the first gear update picks the gear for the initial speed: done here, so that
         # the outputs at t = 0 already show the torque of that gear
         model_call(self._P, self._D, self._road_table, x, x, 0.0, MODE_RESET)

@@ -20,10 +20,9 @@ angle and pedals every step from the measured motion, see `applied(measured=...)
   acceleration m/s^2 as limits where > 0 (0 = as fast as possible, as the message defines);
   jerk is not used.
 - 'autoware': autoware_control_msgs/Control on control_cmd: longitudinal.velocity m/s,
-  longitudinal.acceleration m/s^2 (feed-forward, when is_defined_acceleration),
-  lateral.steering_tire_angle rad. steering_tire_rotation_rate is checked (NaN/inf reject the
-  message) but not used: it is the signed rate the controller expects, not a limit (a
-  near-zero rate in a steady turn would freeze the steering).
+  lateral.steering_tire_angle rad; |steering_tire_rotation_rate| rad/s and |acceleration|
+  m/s^2 are limits as Ackermann's (steer rate; speed-reference ramp with its feed-forward)
+  where the controller defined them (is_defined_*) and they are > 0; else as fast as possible.
   No reverse gear: a negative target speed means stop. A road-wheel angle beyond the lock
   (steering_wheel_lock / steering_ratio) and a speed above MAX_SPEED are out of range.
 
@@ -256,14 +255,17 @@ class CommandInputs:
         """autoware_control_msgs/Control."""
         def read():
             lat, lon = msg.lateral, msg.longitudinal
-            accel = lon.acceleration if lon.is_defined_acceleration else 0.0
-            return lon.velocity, lat.steering_tire_angle, lat.steering_tire_rotation_rate, accel
+            # limits where the controller filled them in: magnitudes (the signed values say
+            # which way, the targets already do)
+            rate = abs(lat.steering_tire_rotation_rate) if lat.is_defined_steering_tire_rotation_rate else 0.0
+            accel = abs(lon.acceleration) if lon.is_defined_acceleration else 0.0
+            return lon.velocity, lat.steering_tire_angle, rate, accel
         values = self._fields('control', msg, now, read)
         if values is None:
             return False
-        return self._steer_target('control', now, values[0], values[1], 0.0, accel_ff=values[3])
+        return self._steer_target('control', now, *values[:3], accel_limit=values[3])
 
-    def _steer_target(self, ch, now, speed, steer, steer_rate, accel_limit=0.0, accel_ff=0.0):
+    def _steer_target(self, ch, now, speed, steer, steer_rate, accel_limit=0.0):
         """Range checks of a road-wheel-angle command, then it becomes the target."""
         lock = self.motion.geometry.max_steer
         checked = [self._limit(ch, speed, -math.inf, MAX_SPEED), self._limit(ch, steer, -lock, lock),
@@ -271,7 +273,7 @@ class CommandInputs:
         if None in checked:
             return False
         self.target = MotionTarget(speed=checked[0], steer=checked[1], steer_rate=checked[2],
-                                   accel_limit=checked[3], accel_ff=accel_ff)
+                                   accel_limit=checked[3])
         self._accept(ch, now)
         return True
 

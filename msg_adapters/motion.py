@@ -19,7 +19,8 @@ Speed controller (per step, v = measured forward speed, v_ref = speed reference)
   No reverse gear: a target below zero means stop. With v_ref = 0 and v < stop_speed the
   car is held with hold_brake and the integrator is cleared.
   v_ref: the target speed; where an acceleration limit is given (AckermannDrive.acceleration
-  > 0) it ramps towards the target at that rate and a_ff = the ramp's slope.
+  > 0, Autoware |acceleration| when defined) it ramps towards the target at that rate and
+  a_ff = the ramp's slope.
 Steering: road-wheel angle delta, rate-limited where a steering rate is given, times the
   steering ratio = steering-wheel angle, clamped to +-steering_wheel_lock. + = left for yaw
   rate, steer angle and steering-wheel angle.
@@ -72,14 +73,13 @@ class SpeedGains:
 @dataclass
 class MotionTarget:
     """The newest accepted motion command. Either yaw_rate (twist) or steer (ackermann,
-    autoware) is set. steer_rate, accel_limit > 0: limits (0 = none); accel_ff: feed-forward."""
+    autoware) is set. steer_rate, accel_limit > 0: limits (0 = none)."""
 
     speed: float = 0.0
     yaw_rate: float = None
     steer: float = 0.0
     steer_rate: float = 0.0
     accel_limit: float = 0.0
-    accel_ff: float = 0.0
 
 
 class MotionController:
@@ -126,7 +126,7 @@ class MotionController:
                 self.trim = max(-lock, min(lock, self.trim + g.k_yaw * err * h))
         # -- speed reference (no reverse: a negative target stops the car)
         goal = max(0.0, target.speed)
-        a_ff = target.accel_ff
+        a_ff = 0.0                   # the feed-forward of a speed-reference ramp
         if self.v_ref is None:
             self.v_ref = v if target.accel_limit > 0.0 else goal
         if target.accel_limit > 0.0:

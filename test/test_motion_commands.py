@@ -172,21 +172,31 @@ def test_the_ackermann_steering_angle_velocity_limits_the_steer_rate():
     assert sw == pytest.approx(0.05 * 16.0, rel=1e-9)
 
 
-def test_the_autoware_rotation_rate_is_not_a_limit_the_angle_applies_at_once():
+def test_the_autoware_rotation_rate_limits_the_steer_rate_when_defined():
     cmd = adapter('autoware')
-    send(cmd, message('autoware', speed=5.0, steer=0.2, steer_rate=0.001))
-    assert cmd.applied(0.0, 0.0, measured=measured(5.0))[0] == pytest.approx(0.2 * 16.0, rel=1e-12)
+    send(cmd, message('autoware', speed=5.0, steer=0.3, steer_rate=-0.5))   # magnitude counts
+    for _ in range(50):                                    # 0.1 s at 0.5 rad/s -> 0.05 rad
+        sw, *_ = cmd.applied(0.0, 0.0, measured=measured(5.0))
+    assert sw == pytest.approx(0.05 * 16.0, rel=1e-9)
+    msg = message('autoware', speed=5.0, steer=0.2, steer_rate=0.001)
+    msg.lateral.is_defined_steering_tire_rotation_rate = False        # not filled in: no limit
+    fresh = adapter('autoware')
+    send(fresh, msg)
+    assert fresh.applied(0.0, 0.0, measured=measured(5.0))[0] == pytest.approx(0.2 * 16.0, rel=1e-12)
 
 
-def test_the_autoware_acceleration_is_a_feed_forward_only_when_defined():
+def test_the_autoware_acceleration_ramps_the_speed_reference_only_when_defined():
     cmd = adapter('autoware')
-    send(cmd, message('autoware', speed=5.0, accel=1.5))       # at the target: demand = a_ff
-    _, th, br, _ = cmd.applied(0.0, 0.0, measured=measured(5.0))
-    assert (th, br) == (pytest.approx(1.5 / cmd.motion.gains.drive_accel), 0.0)
-    msg = message('autoware', speed=5.0, accel=1.5)
+    send(cmd, message('autoware', speed=10.0, accel=-2.0))     # magnitude counts
+    for _ in range(250):                                   # 0.5 s at 2 m/s^2 from 0 m/s
+        _, th, _, _ = cmd.applied(0.0, 0.0, measured=measured(0.0))
+    assert cmd.motion.v_ref == pytest.approx(1.0, rel=1e-9)
+    msg = message('autoware', speed=10.0, accel=2.0)
     msg.longitudinal.is_defined_acceleration = False
-    send(cmd, msg)
-    assert cmd.applied(0.0, 0.0, measured=measured(5.0))[1] == 0.0
+    fresh = adapter('autoware')
+    send(fresh, msg)
+    fresh.applied(0.0, 0.0, measured=measured(0.0))
+    assert fresh.motion.v_ref == 10.0                      # no limit: the target at once
 
 
 def test_the_ackermann_acceleration_ramps_the_speed_reference():

@@ -155,18 +155,22 @@ class OutputMessages:
     layouts, stamps = LAYOUTS, STAMPS
 
     def __init__(self, odom_frame=ODOM_FRAME, base_frame=BASE_FRAME, imu_frame=IMU_FRAME,
-                 pose_variance=1e-9, twist_variance=1e-9, imu_variance=1e-9):
+                 pose_variance=1e-9, twist_variance=1e-9, imu_variance=1e-9, covariances=None):
+        """covariances: {'pose' | 'twist' (6) | 'imu_angular_velocity' |
+        'imu_linear_acceleration' (3): diagonal} replacing those variances (sensor noise,
+        vehicle_sim.sensors.SensorModel.covariances())."""
+        cov = covariances or {}
         self.odom = Odometry()
         self.odom.header.frame_id = odom_frame
         self.odom.child_frame_id = base_frame
-        self.odom.pose.covariance = _diag(6, pose_variance)
-        self.odom.twist.covariance = _diag(6, twist_variance)
+        self.odom.pose.covariance = _diag(6, cov.get('pose', pose_variance))
+        self.odom.twist.covariance = _diag(6, cov.get('twist', twist_variance))
 
         self.imu = Imu()
         self.imu.header.frame_id = imu_frame
         self.imu.orientation_covariance = _diag(3, imu_variance)
-        self.imu.angular_velocity_covariance = _diag(3, imu_variance)
-        self.imu.linear_acceleration_covariance = _diag(3, imu_variance)
+        self.imu.angular_velocity_covariance = _diag(3, cov.get('imu_angular_velocity', imu_variance))
+        self.imu.linear_acceleration_covariance = _diag(3, cov.get('imu_linear_acceleration', imu_variance))
 
         self.wheel_states = JointState()
         self.wheel_states.header.frame_id = base_frame

@@ -41,7 +41,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from msg_adapters import outputs as mo
 from msg_adapters.inputs import CONVENTIONS, CommandInputs, JoyMapping
-from vehicle_sim import discovery
+from vehicle_sim import discovery, sensors
 from vehicle_sim.graph_check import CommandTypeCheck
 from vehicle_sim.recording import topics as tp
 from vehicle_sim.services import CoalescedReset, service_qos
@@ -130,17 +130,22 @@ class VehicleSimNode(Node):
             **motion_options(p['input_convention'], p['vehicle'], self.step_size))
         self.frames = {'odom_frame': p['odom_frame'], 'base_frame': p['base_frame'],
                        'imu_frame': p['imu_frame']}
+        self._divisors = {}
+        for key in PERIODIC_KEYS:
+            self._divisors[key] = self._rate_divisor(float(p[f'{key}_rate']), key, strict=False)
+        # SENSOR HOOK (issue 15): noise and delays of the outputs, None when off
+        self.sensors = sensors.from_parameters(p, self.step_size, self._divisors)
         self.messages = mo.OutputMessages(
             pose_variance=p['pose_variance'], twist_variance=p['twist_variance'],
-            imu_variance=p['imu_variance'], **self.frames)
+            imu_variance=p['imu_variance'], **self.frames,
+            covariances=self.sensors and self.sensors.covariances(p['imu_variance']))
+        if self.sensors is not None:
+            self.sensors.capture(self.model.outputs, 0)
         # time_origin 'wall': simulation time starts at the wall-clock time of start-up, so tools
         # that do not use /clock see plausible stamps; every stamp (outputs, /tf, /clock, bag log
         # times) is origin + steps x step_size, exactly (integer ns)
         self.time_origin_ns = time.time_ns() if p['time_origin'] == 'wall' else 0
         self._publish_tf = bool(p['publish_tf'])
-        self._divisors = {}
-        for key in PERIODIC_KEYS:
-            self._divisors[key] = self._rate_divisor(float(p[f'{key}_rate']), key, strict=False)
         self._publish_clock = bool(p['publish_clock'])
         self._lock = threading.Lock()         # model access: stepping thread vs reset
         self._step_offset = 0                 # steps before the last reset (time keeps going)
@@ -183,7 +188,8 @@ class VehicleSimNode(Node):
             for key, value in tp.run_setup(
                     p['vehicle'], p['integrator'], self.step_size, p['initial_speed'],
                     (p['initial_x'], p['initial_y'], p['initial_yaw']), p['road'],
-                    p['input_convention'], frames=self.frames).items():
+                    p['input_convention'], frames=self.frames,
+                    sensors=self.sensors and self.sensors.settings).items():
                 self.recorder.set_custom_data(key, value)
             for spec in tp.command_topics(p['input_convention']):       # as received
                 self._rec[spec.key] = self.recorder.add_topic(
@@ -339,6 +345,8 @@ class VehicleSimNode(Node):
           "initial_pose); '' = vehicle_sim.model.VehicleModel", True)
         d('timing_report', '', "write timing statistics as JSON to this file at shutdown ('' = no)",
           True)
+        for name, (default, text, bounds) in sensors.PARAMETERS.items():   # sensor realism, opt-in
+            d(name, default, text, True, **{'irange' if isinstance(default, int) else 'frange': bounds})
 
     def _declare(self, name, default, description, read_only=False, frange=None, irange=None,
                  additional=''):
@@ -717,6 +725,8 @@ class VehicleSimNode(Node):
         if rec is not None:
             applied = mo.serialize_raw(msgs.fill_applied_inputs(out))
             self.recorder.write(self._rec['applied_inputs'], t_start_ns, applied)
+        if self.sensors is not None:          # SENSOR HOOK: measure after every step
+            self.sensors.capture(out, total)
         self._publish_due(total, t_ns, applied)
         return True
 
@@ -736,12 +746,14 @@ class VehicleSimNode(Node):
                 data = applied if applied is not None else mo.serialize_raw(msgs.fill_applied_inputs(out))
                 self._pubs[key].publish(data)
                 continue
-            data = mo.serialize_raw(msgs.fill(key, out, t_ns))
+            # SENSOR HOOK: the measured outputs and their stamp (delays), else the exact ones
+            src, stamp = (out, t_ns) if self.sensors is None else self.sensors.output(key, out, total, t_ns)
+            data = mo.serialize_raw(msgs.fill(key, src, stamp))
             self._pubs[key].publish(data)
             if rec is not None and key in self._rec:
                 rec.write(self._rec[key], t_ns, data)
             if key == 'odom' and self._publish_tf:      # /tf with the odom pose and stamp
-                data = mo.serialize_raw(self._tf.fill_tf(out, t_ns))
+                data = mo.serialize_raw(self._tf.fill_tf(src, stamp))
                 self._pubs['tf'].publish(data)
                 if rec is not None:
                     rec.write(self._rec['tf'], t_ns, data)

@@ -53,6 +53,10 @@ def add_arguments(parser):
                         help='publish rate of an output (odom, imu, wheel_states, tire_states) in '
                              'the response bag; default: the reference\'s own rate where the input '
                              'bag has the topic, else the node\'s default (100 Hz)')
+    parser.add_argument('--sensor', action='append', default=[], metavar='NAME=VALUE',
+                        help='sensor noise / delay setting (a node parameter name, e.g. '
+                             'imu_gyro_noise_density=1e-4); given, these settings replace the '
+                             "bag's (metadata vehicle_sim.sensors, which a replay uses by default)")
     parser.add_argument('--duration', type=float, default=None, metavar='S',
                         help='replay only the first S s of each bag (compared over that span)')
     parser.add_argument('--namespace', default='/vehicle', help='node namespace of the default topics')
@@ -172,6 +176,8 @@ def main(args):
         for ch, value in conventions.items():
             _parse_convention(ch, value)
         rates = _rates(args.rate)
+        from vehicle_sim.sensors import parse_options
+        sensor_settings = parse_options(args.sensor)
         pose = _pose(args.initial_pose)
         road = _road(args.road)
         node = {}
@@ -218,7 +224,7 @@ def main(args):
                       command_options=node.get('command_options', {}),
                       maps=maps, conventions=conventions, namespace=args.namespace,
                       tolerances=tolerances, plots=args.plots if plots_ok else 'none',
-                      duration=args.duration, rates=rates,
+                      duration=args.duration, rates=rates, sensors=sensor_settings,
                       model_factory=args.model_factory,
                       progress=(args.jobs or 1) == 1 and args.backend == 'local' and sys.stderr.isatty())
             for bag, label in zip(args.bags, _labels(args.bags))]

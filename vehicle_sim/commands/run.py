@@ -21,6 +21,7 @@ from ..cli import UsageError, check_step, positive_int
 from ..model.integrators import INTEGRATORS
 from ..recording.topics import STATE_KEYS, run_setup
 from ..model.scenarios import SCENARIOS, find_step_steer_angle, make_scenario, run_scenario
+from ..sensors import parse_options
 
 NS_PER_S = 1_000_000_000
 # run_scenario keeps ~24 float64 time histories per step (metrics, plots): 5e6 steps ~ 1 GB.
@@ -38,22 +39,32 @@ def add_arguments(p):
     p.add_argument("--steering-wheel-angle", type=float, default=None,
                    help="step-steer: final steering-wheel angle, rad (default: solve for 4 m/s^2)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--sensor", action="append", default=[], metavar="NAME=VALUE",
+                   help="sensor noise / delay setting of the bag's outputs (the node's parameter of "
+                        "that name, e.g. imu_gyro_noise_density=1e-4, sensor_seed=7); repeatable")
 
 
 class BagSink:
     """Writes one offline run with the node's topic table and message adapters."""
 
-    def __init__(self, path: Path, step: float, decimate: int = 1, namespace: str = "/vehicle"):
+    def __init__(self, path: Path, step: float, decimate: int = 1, namespace: str = "/vehicle",
+                 sensors=None):
         from msg_adapters.cdr import float64_message
         from msg_adapters.encode import OutputEncoder
+        from msg_adapters.outputs import OutputMessages
 
         from ..recording.topics import OUTPUT_TOPICS, command_topics, resolve
         from ..recording.writer import BagWriter
+        from ..sensors import SensorModel
         self._float64 = float64_message
         self.writer = BagWriter(path)
-        self.encoder = OutputEncoder()
         self.step_ns = int(round(step * NS_PER_S))
         self.decimate = max(1, int(decimate))
+        # SENSOR HOOK (issue 15): noise and delays of the outputs (None: the exact outputs)
+        self.sensors = (SensorModel(sensors, step, dict.fromkeys(STATE_KEYS, (self.decimate, 0)))
+                        if sensors is not None and sensors.enabled else None)
+        self.encoder = OutputEncoder(OutputMessages(
+            covariances=self.sensors and self.sensors.covariances()))
         self.cmd = {}
         for spec in command_topics("float64"):
             self.cmd[spec.key] = self.writer.add_topic(resolve(spec.name, namespace), spec.type_name,
@@ -71,10 +82,13 @@ class BagSink:
         if setter is None:
             return
         for key, value in run_setup(vehicle, model.integrator_name, model.step_size,
-                                    model.initial_speed, model.initial_pose, road).items():
+                                    model.initial_speed, model.initial_pose, road,
+                                    sensors=self.sensors and self.sensors.settings).items():
             setter(key, value)
 
     def write_initial(self, model):
+        if self.sensors is not None:
+            self.sensors.capture(model.outputs, 0)
         self._write_outputs(model, 0)
 
     def on_step(self, model, cmd):
@@ -86,13 +100,17 @@ class BagSink:
                 w.write(self.cmd[key], t_start, self._float64(value))
             self._prev_cmd = tuple(cmd)
         w.write(self.out["applied_inputs"], t_start, self.encoder.applied_of(model.outputs))
+        if self.sensors is not None:
+            self.sensors.capture(model.outputs, k)
         if k % self.decimate == 0:
             self._write_outputs(model, k)
 
     def _write_outputs(self, model, k):
         t_ns = k * self.step_ns
+        out = model.outputs
         for key in STATE_KEYS:
-            self.writer.write(self.out[key], t_ns, self.encoder.encode(key, model.outputs, t_ns))
+            src, stamp = (out, t_ns) if self.sensors is None else self.sensors.output(key, out, k, t_ns)
+            self.writer.write(self.out[key], t_ns, self.encoder.encode(key, src, stamp))
 
     def close(self, status=None):
         self.writer.close(status)
@@ -102,6 +120,10 @@ def check_arguments(args, scenario):
     """Refuse, up front and in one line (UsageError), what the run cannot do."""
     check_step(args.step)
     positive_int(args.decimate, "--decimate")
+    try:
+        args.sensor_settings = parse_options(args.sensor)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
     if args.steering_wheel_angle is not None and not math.isfinite(args.steering_wheel_angle):
         raise UsageError(f"--steering-wheel-angle must be a finite number, got {args.steering_wheel_angle}")
     steps = int(round(scenario.duration / args.step))
@@ -125,7 +147,7 @@ def main(args) -> int:
                          initial_speed=scenario.initial_speed)
     if args.out is not None:
         try:
-            sink = BagSink(args.out, args.step, args.decimate)
+            sink = BagSink(args.out, args.step, args.decimate, sensors=args.sensor_settings)
         except (FileExistsError, OSError) as exc:
             print(f"vehicle-sim run: error: cannot write {args.out}: {exc}", file=sys.stderr)
             return 2

@@ -138,11 +138,12 @@ def command_topics(convention='float64'):
 
 
 def run_setup(vehicle, integrator, step, initial_speed, initial_pose, road, input_convention=None,
-              frames=None):
+              frames=None, sensors=None):
     """metadata.yaml custom_data entries (`vehicle_sim.*`) that let `vehicle-sim replay`
     rebuild the plant that made a bag (step s, initial_speed m/s, initial_pose (x, y, yaw));
     frames: the message frame names ({odom_frame, base_frame, imu_frame}), written only where
-    they differ from the defaults (REP-105 names)."""
+    they differ from the defaults (REP-105 names); sensors: vehicle_sim.sensors.SensorSettings
+    (noise settings and seed), written when enabled."""
     import json
     setup = {'vehicle': str(vehicle), 'integrator': str(integrator), 'step': repr(float(step)),
              'initial_speed': repr(float(initial_speed)),
@@ -153,6 +154,8 @@ def run_setup(vehicle, integrator, step, initial_speed, initial_pose, road, inpu
     custom = {k: v for k, v in (frames or {}).items() if DEFAULT_FRAMES.get(k) != v}
     if custom:
         setup['frames'] = json.dumps(custom, sort_keys=True)
+    if sensors is not None and sensors.enabled:
+        setup['sensors'] = sensors.to_json()
     return {f'vehicle_sim.{key}': value for key, value in setup.items()}
 
 

@@ -162,7 +162,7 @@ class ModelDivergedDuringReplay(RuntimeError):
 
 
 def run_lockstep(model, inputs, schedule, encoder, sink, t0_ns, h_ns, applied_handle=None,
-                 progress=None, resets=frozenset(), placements=None):
+                 progress=None, resets=frozenset(), placements=None, sensors=None):
     """Step ``model`` through ``inputs``; hand serialized outputs to ``sink``.
 
     inputs: StepInputs, or an iterable of blocks (applied_input_blocks, command_input_blocks)
@@ -174,7 +174,8 @@ def run_lockstep(model, inputs, schedule, encoder, sink, t0_ns, h_ns, applied_ha
     step used, from the model outputs' applied_* fields, logged at the step's start time, as
     the node records them) or None; resets: step indices before which model and messages
     are reset (reset_steps()); placements: {step index: ((x, y, yaw), speed)} of recorded
-    /initialpose placements (after a reset at the same step, as the node does). Raises
+    /initialpose placements (after a reset at the same step, as the node does); sensors:
+    vehicle_sim.sensors.SensorModel (noise, delays) or None. Raises
     ModelDivergedDuringReplay (message names the simulation time).
     """
     placements = placements or {}
@@ -183,9 +184,12 @@ def run_lockstep(model, inputs, schedule, encoder, sink, t0_ns, h_ns, applied_ha
     plan = [(spec.period, spec.phase % spec.period, spec.key, handle) for spec, handle in schedule]
     encode, applied_of = encoder.encode, encoder.applied_of
     set_inputs, step = model.set_inputs, model.step
+    if sensors is not None:              # SENSOR HOOK (issue 15): the initial measurement
+        sensors.capture(out, 0)
     for spec, handle in schedule:
         if spec.initial:
-            sink(handle, t0_ns, encode(spec.key, out, t0_ns))
+            src, stamp = (out, t0_ns) if sensors is None else sensors.output(spec.key, out, 0, t0_ns)
+            sink(handle, t0_ns, encode(spec.key, src, stamp))
     k = 0
     steps = chain.from_iterable(
         zip(b.steering.tolist(), b.throttle.tolist(), b.brake.tolist()) if isinstance(b, StepInputs)
@@ -212,9 +216,12 @@ def run_lockstep(model, inputs, schedule, encoder, sink, t0_ns, h_ns, applied_ha
             sink(applied_handle, t0_ns + k * h_ns, applied_of(out))
         k += 1
         t_ns = t0_ns + k * h_ns
+        if sensors is not None:          # SENSOR HOOK: measure after every step
+            sensors.capture(out, k)
         for period, phase, key, handle in plan:
             if (k - phase) % period == 0:
-                sink(handle, t_ns, encode(key, out, t_ns))
+                src, stamp = (out, t_ns) if sensors is None else sensors.output(key, out, k, t_ns)
+                sink(handle, t_ns, encode(key, src, stamp))
         if progress is not None and ((k - 1) & 1023) == 0:
             progress.update(k - 1)
     if progress is not None:

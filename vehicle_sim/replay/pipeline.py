@@ -58,6 +58,7 @@ class ReplayJob:
     command_options: dict = field(default_factory=dict)   # CommandInputs keywords (same source)
     model_factory: str = None        # 'module:callable' or 'file.py:callable' (tests)
     vehicle_config: dict = None      # a vehicle config dict to use as is (sweep variants)
+    sensors: object = None           # vehicle_sim.sensors.SensorSettings; None: the bag's
     progress: bool = False
 
 
@@ -133,9 +134,11 @@ def default_rates():
     return shipped_rates()
 
 
-def _schedule_for(path, key, topic, type_name, reference, t0_ns, h_ns, rates, forced=None):
+def _schedule_for(path, key, topic, type_name, reference, t0_ns, h_ns, rates, forced=None,
+                  by_log_time=False):
     """Publish period/phase: ``forced`` Hz if given, else the reference's own step grid if it
-    has one, else the default rate."""
+    has one (by_log_time: its log times, not its stamps -- a delayed sensor output is stamped
+    with its measurement time), else the default rate."""
     if forced is not None:
         period = int(round(NS / (forced * h_ns)))
         if period < 1 or abs(period * h_ns * forced - NS) > 1e-6 * NS:
@@ -144,7 +147,7 @@ def _schedule_for(path, key, topic, type_name, reference, t0_ns, h_ns, rates, fo
         return ScheduledTopic(key, topic, type_name, period, 0)
     if reference is not None and len(reference.messages) >= 2:
         from .signals import message_times
-        rel = message_times(reference) - np.int64(t0_ns)
+        rel = (reference.log_ns if by_log_time else message_times(reference)) - np.int64(t0_ns)
         if np.all(rel % h_ns == 0) and np.all(rel >= 0):
             steps = rel // h_ns
             diffs = np.diff(steps)
@@ -549,6 +552,7 @@ def _run(job, plan, model, step_inputs, entry):
     _prepare_output_dir(out_path)
     writer = BagWriter(out_path)
     captured, by_handle, schedule = {}, {}, []
+    sensors = _sensor_settings(job, plan)
     try:
         spec = output_topic('applied_inputs')
         applied_handle = writer.add_topic(resolve(spec.name, job.namespace), spec.type_name,
@@ -559,7 +563,8 @@ def _run(job, plan, model, step_inputs, entry):
             if job.rates.get(key) == 0:
                 continue                 # off, as a node rate of 0
             sched = _schedule_for(job.input, key, topic, spec.type_name, plan.data.get(topic),
-                                  plan.t0, plan.h_ns, rates, job.rates.get(key))
+                                  plan.t0, plan.h_ns, rates, job.rates.get(key),
+                                  by_log_time=bool(sensors and getattr(sensors, f'{key}_delay')))
             handle = writer.add_topic(topic, spec.type_name, QOS_RECORDED)
             schedule.append((sched, handle))
             if topic in plan.data:
@@ -578,9 +583,17 @@ def _run(job, plan, model, step_inputs, entry):
         t_run = time.perf_counter()
         try:
             frames = json.loads(plan.meta.get('frames') or '{}')   # custom frame names
-            run_lockstep(model, step_inputs, schedule, OutputEncoder(OutputMessages(**frames)), sink, plan.t0,
+            sensor_model = None
+            if sensors is not None:       # the recording's noise and delays (SensorModel)
+                from vehicle_sim.sensors import SensorModel
+                sensor_model = SensorModel(sensors, plan.step, {s.key: (s.period, s.phase)
+                                                                for s, _ in schedule})
+                entry['sensors'] = json.loads(sensors.to_json())
+            encoder = OutputEncoder(OutputMessages(
+                **frames, covariances=sensor_model and sensor_model.covariances()))
+            run_lockstep(model, step_inputs, schedule, encoder, sink, plan.t0,
                          plan.h_ns, applied_handle=applied_handle, progress=progress,
-                         resets=plan.resets(), placements=plan.placements())
+                         resets=plan.resets(), placements=plan.placements(), sensors=sensor_model)
         finally:
             if progress is not None:
                 progress.close()
@@ -592,6 +605,18 @@ def _run(job, plan, model, step_inputs, entry):
     sim_s = plan.n_steps * plan.h_ns / NS
     entry['sim_seconds_per_wall_second'] = sim_s / run_wall if run_wall > 0 else None
     return {topic: capture.result() for topic, capture in captured.items()}
+
+
+def _sensor_settings(job, plan):
+    """The sensor settings of the replay: --sensor, else the bag's (metadata), else None."""
+    from vehicle_sim.sensors import SensorSettings
+    settings = job.sensors
+    if settings is None and plan.meta.get('sensors'):
+        try:
+            settings = SensorSettings.from_json(plan.meta['sensors'])
+        except (TypeError, ValueError) as err:
+            raise BagError(job.input, f'bad vehicle_sim.sensors metadata: {one_line(err)}') from None
+    return settings if settings is not None and settings.enabled else None
 
 
 class _ReferenceCapture:

@@ -51,3 +51,17 @@
     twist_variance: 1.0e-9
     imu_variance: 1.0e-9
     timing_report: ""              # JSON timing statistics written at shutdown (read-only)
+    # sensor realism, opt-in (docs/NODE.md "Actuator and sensor realism"; read-only; 0 = off)
+    sensor_seed: 0                 # noise seed (recorded in the bag)
+    imu_gyro_noise_density: 0.0    # rad/s/sqrt(Hz)
+    imu_gyro_random_walk: 0.0      # rad/s^2/sqrt(Hz), bias random walk
+    imu_accel_noise_density: 0.0   # m/s^2/sqrt(Hz)
+    imu_accel_random_walk: 0.0     # m/s^3/sqrt(Hz), bias random walk
+    odom_position_noise: 0.0       # m, standard deviation per axis
+    odom_orientation_noise: 0.0    # rad
+    odom_linear_velocity_noise: 0.0   # m/s
+    odom_angular_velocity_noise: 0.0  # rad/s
+    odom_delay: 0.0                # s (whole steps; stamped with the measurement time)
+    imu_delay: 0.0
+    wheel_states_delay: 0.0
+    tire_states_delay: 0.0

@@ -42,6 +42,14 @@ def t_end(n):
     return H * np.arange(1, n + 1)
 
 
+def rate_limited_lag(t, u, tau, rate):
+    """Analytic step response of y' = sat_r((u - y) / tau) from y = 0 at t = 0 (0 before):
+    a ramp at r while u - y > r tau (until t1 = (u - r tau) / r), then
+    u - y = r tau exp(-(t - t1) / tau)."""
+    t1 = (u - rate * tau) / rate
+    return np.where(t <= 0.0, 0.0, np.where(t < t1, rate * t, u - rate * tau * np.exp(-(t - t1) / tau)))
+
+
 def test_the_shipped_files_have_no_actuator_dynamics_and_an_all_default_section_is_the_exact_plant():
     assert not VehicleModel(BASE).actuated
     cfg = copy.deepcopy(BASE)
@@ -77,15 +85,11 @@ def test_a_steering_dead_time_delays_the_command_by_whole_steps():
 
 
 def test_a_rate_limited_lag_ramps_until_the_error_is_rate_times_tau_then_decays_exponentially():
-    """y' = sat_r((u - y) / tau): ramp at r while u - y > r tau (until t1 = (u - r tau) / r),
-    then u - y = r tau exp(-(t - t1) / tau); after a dead time T_d of 3 steps."""
+    """After a dead time of 3 steps (rate_limited_lag)."""
     tau, rate, dead, u, n = 0.1, 4.0, 0.006, 1.0, 400
     y = positions(with_actuators(steering={'time_constant': tau, 'rate_limit': rate, 'dead_time': dead}),
                   (u, 0.0, 0.0), n)[:, 0]
-    t = t_end(n) - dead
-    t1 = (u - rate * tau) / rate
-    expect = np.where(t <= 0.0, 0.0, np.where(t < t1, rate * t, u - rate * tau * np.exp(-(t - t1) / tau)))
-    np.testing.assert_allclose(y, expect, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(y, rate_limited_lag(t_end(n) - dead, u, tau, rate), rtol=1e-12, atol=1e-15)
 
 
 def test_pedal_lag_and_brake_pressure_build_up_act_on_their_own_channels():
@@ -96,10 +100,7 @@ def test_pedal_lag_and_brake_pressure_build_up_act_on_their_own_channels():
     np.testing.assert_allclose(y[:, 1], 0.5 * (1.0 - np.exp(-t_end(n) / 0.2)), rtol=1e-12)
     assert np.all(y[:, 0] == 0.0) and np.all(y[:, 2] == 0.0)
     b = positions(cfg, (0.0, 0.0, 0.8), n)[:, 2]
-    t = t_end(n) - 0.01
-    t1 = (0.8 - 6.0 * 0.08) / 6.0
-    expect = np.where(t <= 0.0, 0.0, np.where(t < t1, 6.0 * t, 0.8 - 0.48 * np.exp(-(t - t1) / 0.08)))
-    np.testing.assert_allclose(b, expect, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(b, rate_limited_lag(t_end(n) - 0.01, 0.8, 0.08, 6.0), rtol=1e-12, atol=1e-15)
 
 
 def test_the_brake_torque_builds_up_with_the_brake_actuator():

@@ -395,6 +395,9 @@ class VehicleSimNode(Node):
             for prm in params:
                 name = prm.name
                 if name.endswith('_rate') and name[:-5] in PERIODIC_KEYS:
+                    if self.sensors is not None and name[:-5] in self.sensors.keys:
+                        raise ValueError(f'{name} is fixed while sensor noise or delays are on '
+                                         '(the noise per sample and the covariances follow it)')
                     updates[('div', name[:-5])] = self._rate_divisor(float(prm.value))
                 elif name in ('publish_clock', 'command_timeout', 'timeout_brake',
                               'max_catchup_steps', 'spin_margin', 'publish_tf',

@@ -162,7 +162,8 @@ class SensorModel:
         self.step_ns = int(round(self.step * NS))
         self._plan = {}
         for index, key in enumerate(OUTPUT_KEYS):
-            if key not in periods:
+            noisy = any(getattr(s, f.name) for f in fields(s) if f.name.startswith(key + '_'))
+            if key not in periods or not noisy:       # '<key>_*': that output's noise or delay
                 continue
             period, phase = (int(v) for v in periods[key])
             delay = int(round(getattr(s, f'{key}_delay') / self.step))
@@ -171,6 +172,11 @@ class SensorModel:
         self._delayed = tuple(c for c in self._plan.values() if c.delay)
         self.imu_bias = np.zeros(6)          # gyro (3), accel (3), in imu axes
         self._normals = {key: np.zeros(_NORMALS[key]) for key in OUTPUT_KEYS}
+
+    @property
+    def keys(self):
+        """The outputs this model measures (their publish schedule must stay as given)."""
+        return tuple(self._plan)
 
     @property
     def delayed_keys(self):

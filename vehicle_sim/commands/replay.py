@@ -224,7 +224,8 @@ def main(args):
                       command_options=node.get('command_options', {}),
                       maps=maps, conventions=conventions, namespace=args.namespace,
                       tolerances=tolerances, plots=args.plots if plots_ok else 'none',
-                      duration=args.duration, rates=rates, sensors=sensor_settings,
+                      duration=args.duration, rates=rates,
+                      sensors=_first(sensor_settings, node.get('sensors')),
                       model_factory=args.model_factory,
                       progress=(args.jobs or 1) == 1 and args.backend == 'local' and sys.stderr.isatty())
             for bag, label in zip(args.bags, _labels(args.bags))]

@@ -61,7 +61,7 @@ def job_settings(params):
 
     Returns a dict with any of: vehicle, integrator, step, road, initial_speed, initial_pose,
     rates, command_convention ('float64'... as the node's input_convention), command_options
-    (CommandInputs keywords: out_of_range, max_rate, joy).
+    (CommandInputs keywords: out_of_range, max_rate, joy), sensors (SensorSettings).
     """
     out = {}
     for name, key in (('vehicle', 'vehicle'), ('integrator', 'integrator'), ('step_size', 'step'),
@@ -89,4 +89,8 @@ def job_settings(params):
         options['joy'] = joy
     if options:
         out['command_options'] = options
+    from vehicle_sim.sensors import PARAMETERS, SensorSettings
+    sensor = {name: params[name] for name in PARAMETERS if name in params}
+    if sensor:
+        out['sensors'] = SensorSettings.from_mapping(sensor)
     return out

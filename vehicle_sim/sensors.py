@@ -34,7 +34,7 @@ from __future__ import annotations
 import json
 import math
 from collections import deque
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, field, fields, make_dataclass
 
 import numpy as np
 
@@ -54,24 +54,34 @@ KEY_FIELDS = {
 _NORMALS = {'odom': 12, 'imu': 12, 'wheel_states': 0, 'tire_states': 0}   # draws per sample
 
 
-@dataclass(frozen=True)
-class SensorSettings:
-    """The sensor model's settings; every field is also a node parameter of the same name
-    (PARAMETERS), units in its description. All zero: the exact outputs."""
+# name -> (default, description, range): the node declares these (vehicle_sim/node.py)
+PARAMETERS = {
+    'sensor_seed': (0, 'seed of the sensor noise (recorded in the bag: a replay draws the same noise)',
+                    (0, 2 ** 31 - 1)),
+    'imu_gyro_noise_density': (0.0, 'gyro white noise density (angle random walk), rad/s/sqrt(Hz); '
+                               '0 = none', (0.0, 1.0)),
+    'imu_gyro_random_walk': (0.0, 'gyro bias random walk, rad/s^2/sqrt(Hz); 0 = none', (0.0, 1.0)),
+    'imu_accel_noise_density': (0.0, 'accelerometer white noise density (velocity random walk), '
+                                'm/s^2/sqrt(Hz); 0 = none', (0.0, 10.0)),
+    'imu_accel_random_walk': (0.0, 'accelerometer bias random walk, m/s^3/sqrt(Hz); 0 = none',
+                              (0.0, 10.0)),
+    'odom_position_noise': (0.0, 'odom position noise, standard deviation per axis, m', (0.0, 100.0)),
+    'odom_orientation_noise': (0.0, 'odom orientation noise, standard deviation per axis, rad',
+                               (0.0, 1.0)),
+    'odom_linear_velocity_noise': (0.0, 'odom linear velocity noise, standard deviation, m/s',
+                                   (0.0, 10.0)),
+    'odom_angular_velocity_noise': (0.0, 'odom angular velocity noise, standard deviation, rad/s',
+                                    (0.0, 10.0)),
+    'odom_delay': (0.0, 'odom delay, s (whole steps; stamped with the measurement time)', (0.0, 1.0)),
+    'imu_delay': (0.0, 'imu delay, s', (0.0, 1.0)),
+    'wheel_states_delay': (0.0, 'wheel_states delay, s', (0.0, 1.0)),
+    'tire_states_delay': (0.0, 'tire_states delay, s', (0.0, 1.0)),
+}
 
-    sensor_seed: int = 0
-    imu_gyro_noise_density: float = 0.0
-    imu_gyro_random_walk: float = 0.0
-    imu_accel_noise_density: float = 0.0
-    imu_accel_random_walk: float = 0.0
-    odom_position_noise: float = 0.0
-    odom_orientation_noise: float = 0.0
-    odom_linear_velocity_noise: float = 0.0
-    odom_angular_velocity_noise: float = 0.0
-    odom_delay: float = 0.0
-    imu_delay: float = 0.0
-    wheel_states_delay: float = 0.0
-    tire_states_delay: float = 0.0
+
+class _Settings:
+    """The sensor model's settings (SensorSettings: one field per node parameter of the same
+    name, PARAMETERS; units in its description). All zero: the exact outputs."""
 
     def __post_init__(self):
         for f in fields(self):
@@ -101,29 +111,10 @@ class SensorSettings:
         return cls(**{k: (int(v) if k == 'sensor_seed' else float(v)) for k, v in values.items()})
 
 
-# name -> (default, description, range): the node declares these (vehicle_sim/node.py)
-PARAMETERS = {
-    'sensor_seed': (0, 'seed of the sensor noise (recorded in the bag: a replay draws the same noise)',
-                    (0, 2 ** 31 - 1)),
-    'imu_gyro_noise_density': (0.0, 'gyro white noise density (angle random walk), rad/s/sqrt(Hz); '
-                               '0 = none', (0.0, 1.0)),
-    'imu_gyro_random_walk': (0.0, 'gyro bias random walk, rad/s^2/sqrt(Hz); 0 = none', (0.0, 1.0)),
-    'imu_accel_noise_density': (0.0, 'accelerometer white noise density (velocity random walk), '
-                                'm/s^2/sqrt(Hz); 0 = none', (0.0, 10.0)),
-    'imu_accel_random_walk': (0.0, 'accelerometer bias random walk, m/s^3/sqrt(Hz); 0 = none',
-                              (0.0, 10.0)),
-    'odom_position_noise': (0.0, 'odom position noise, standard deviation per axis, m', (0.0, 100.0)),
-    'odom_orientation_noise': (0.0, 'odom orientation noise, standard deviation per axis, rad',
-                               (0.0, 1.0)),
-    'odom_linear_velocity_noise': (0.0, 'odom linear velocity noise, standard deviation, m/s',
-                                   (0.0, 10.0)),
-    'odom_angular_velocity_noise': (0.0, 'odom angular velocity noise, standard deviation, rad/s',
-                                    (0.0, 10.0)),
-    'odom_delay': (0.0, 'odom delay, s (whole steps; stamped with the measurement time)', (0.0, 1.0)),
-    'imu_delay': (0.0, 'imu delay, s', (0.0, 1.0)),
-    'wheel_states_delay': (0.0, 'wheel_states delay, s', (0.0, 1.0)),
-    'tire_states_delay': (0.0, 'tire_states delay, s', (0.0, 1.0)),
-}
+SensorSettings = make_dataclass(
+    'SensorSettings', [(name, type(default), field(default=default))
+                       for name, (default, _, _) in PARAMETERS.items()], bases=(_Settings,), frozen=True)
+SensorSettings.__module__ = __name__          # picklable (replay jobs go to worker processes)
 
 
 def from_parameters(params, step, divisors):

@@ -165,3 +165,10 @@ def test_a_bag_run_with_noise_and_actuators_replays_byte_for_byte_and_another_se
               '--sensor', 'sensor_seed=6', *[a for n in noise[:-1] for a in ('--sensor', n)]])
     other = json.loads((tmp_path / 'other' / 'report.json').read_text())['bags'][0]['identical_payloads']
     assert other['/vehicle/imu'][0] == 0 and other['/vehicle/odom'][0] < other['/vehicle/odom'][1] / 2
+
+
+def test_a_node_parameter_file_with_sensor_settings_gives_the_replay_those_settings():
+    from vehicle_sim.replay.node_params import job_settings
+    got = job_settings({'imu_gyro_noise_density': 2e-4, 'sensor_seed': 4, 'odom_rate': 50.0})
+    assert got['sensors'] == SensorSettings(imu_gyro_noise_density=2e-4, sensor_seed=4)
+    assert 'sensors' not in job_settings({'odom_rate': 50.0})

@@ -85,3 +85,17 @@ def test_far_beyond_the_fit_range_the_run_stops_with_a_clear_message():
     m._dv.x_eval_valid = False
     with pytest.raises(ModelDiverged, match=r"suspension FL travel .* far outside its kinematic fit range"):
         m.step()
+
+
+def test_a_solid_axles_roll_range_covers_one_wheel_on_each_stop(model):
+    """Axle roll (x1 of a solid axle) is fitted at least as far as one wheel at the bump end
+    of the travel range with the other at the rebound end: (hi - lo) / track, the roll a
+    hard cornering or a full-lock flick at speed reaches (the fuzz test found 0.18 rad
+    with the old +-0.12 rad range)."""
+    for corner, susp in ((0, model.front), (2, model.rear)):
+        if not hasattr(susp, "roll_range"):             # solid axles only
+            continue
+        track = abs(model.wheel_center_design[corner, 1] - model.wheel_center_design[corner + 1, 1])
+        lo, hi = model.surrogates.lo[corner], model.surrogates.hi[corner]
+        need = (hi[0] - lo[0]) / track
+        assert hi[1] >= need and -lo[1] >= need, (hi[1], lo[1], need)

@@ -99,7 +99,7 @@ axles:
         damper_lower:       [-2.860, 0.620, 0.210]
         damper_upper:       [-2.920, 0.600, 0.600]
       travel_range: [-0.14, 0.14]
-      roll_range: [-0.12, 0.12]     # rad, + = left wheel up
+      roll_range: [-0.20, 0.20]     # rad, + = left wheel up: one wheel on its bump stop, the other on its rebound stop (test_suspension_range)
       static_toe: 0.0
       static_camber: 0.0
       # 1.45 Hz with 289.72 kg sprung per corner: K_ride 24.0 kN/m -> K_wheel 27.8 kN/m;

@@ -108,7 +108,7 @@ axles:
         damper_lower:       [-2.860, 0.620, 0.210]   # damper eye on the axle
         damper_upper:       [-2.920, 0.600, 0.600]   # damper top (body)
       travel_range: [-0.14, 0.14]   # axle bounce fit range, m
-      roll_range: [-0.12, 0.12]     # axle roll fit range, rad (+ = left wheel up)
+      roll_range: [-0.20, 0.20]     # axle roll fit range, rad (+ = left wheel up): one wheel on its bump stop, the other on its rebound stop (test_suspension_range)
       static_toe: 0.0
       static_camber: 0.0
       # 1.45 Hz with 232.75 kg sprung per corner: K_ride = 19.3 kN/m -> K_wheel = 21.7 kN/m;

@@ -5,6 +5,7 @@
   ros__parameters:
     vehicle: sedan_macpherson      # config/vehicles/<name>.yaml or a path (read-only)
     integrator: ab2                # euler | ab2 | ab3 | rk4 | am-pece (read-only)
+    tire_model: ""                 # transient | steady (the paper's steady-slip Gim); "" = the vehicle file's (read-only)
     step_size: 0.002               # s, one step per step_size of wall clock (read-only)
     road: ""                       # road_from_spec() spec; "" = flat ground (read-only)
     initial_speed: 0.0             # m/s (read-only)
@@ -51,3 +52,17 @@
     twist_variance: 1.0e-9
     imu_variance: 1.0e-9
     timing_report: ""              # JSON timing statistics written at shutdown (read-only)
+    # sensor realism, opt-in (docs/NODE.md "Actuator and sensor realism"; read-only; 0 = off)
+    sensor_seed: 0                 # noise seed (recorded in the bag)
+    imu_gyro_noise_density: 0.0    # rad/s/sqrt(Hz)
+    imu_gyro_random_walk: 0.0      # rad/s^2/sqrt(Hz), bias random walk
+    imu_accel_noise_density: 0.0   # m/s^2/sqrt(Hz)
+    imu_accel_random_walk: 0.0     # m/s^3/sqrt(Hz), bias random walk
+    odom_position_noise: 0.0       # m, standard deviation per axis
+    odom_orientation_noise: 0.0    # rad
+    odom_linear_velocity_noise: 0.0   # m/s
+    odom_angular_velocity_noise: 0.0  # rad/s
+    odom_delay: 0.0                # s (whole steps; stamped with the measurement time)
+    imu_delay: 0.0
+    wheel_states_delay: 0.0
+    tire_states_delay: 0.0

@@ -15,7 +15,8 @@ The schedule is a tuple of `Stream`s: stream `name` carries the message of outpu
 whenever (k - phase) % period == 0 (period 0 = off). The consumers route by stream name:
 the node publishes some and records some, run and replay write them. Each output sample is
 formed in `Plant.output_values` (the model's output arrays in the message layout) and then
-encoded; a sensor model (noise, latency) belongs between the two.
+encoded; with a sensor model (vehicle_sim.sensors.SensorModel: noise, delays) the arrays are
+its measurement and the stamp its measurement time (`Plant._emitter`).
 """
 from dataclasses import dataclass, replace
 
@@ -81,13 +82,19 @@ class Plant:
     `step(steering_wheel_angle, throttle, brake)` runs one step and returns what is due as
     [(stream name, stamp ns, payload bytes)]."""
 
-    def __init__(self, model, encoder, streams, step_ns, t0_ns=0):
+    def __init__(self, model, encoder, streams, step_ns, t0_ns=0, sensors=None):
         self.model = model
         self.encoder = encoder
         self.step_ns = int(step_ns)
         self.t0_ns = int(t0_ns)
         self._offset = -model.step_count       # steps = offset + model.step_count
         self._set_inputs, self._step = model.set_inputs, model.step
+        # SENSOR HOOK (issue 15): vehicle_sim.sensors.SensorModel (noise, delays) or None; it
+        # measures the state now (the initial one) and after every step (due())
+        self.sensors = sensors
+        self._measured = {}                    # key -> (arrays, stamp) of this step's sample
+        if sensors is not None:
+            sensors.capture(model.outputs, self.steps)
         self.set_streams(streams)
 
     # -- schedule ------------------------------------------------------------------------
@@ -135,18 +142,20 @@ class Plant:
         stepped the model itself, as model.scenarios.run_scenario does)."""
         k = self._offset + self.model.step_count
         t_ns = self.t0_ns + k * self.step_ns
+        if self.sensors is not None:
+            self.sensors.capture(self.model.outputs, k)
         due = []
         for period, phase, name, emit, shift in self._plan:
             if (k - phase) % period == 0:
                 t = t_ns + shift
-                due.append((name, t, emit(t)))
+                due.append((name, t, emit(k, t)))
         return due
 
     def initial(self):
         """The samples of the current state for the streams marked `initial` (before the
         first step: the initial state at t0), stamped with the current time."""
-        t_ns = self.time_ns
-        return [(s.name, t_ns, self._emitter(s.key)(t_ns))
+        k, t_ns = self.steps, self.time_ns
+        return [(s.name, t_ns, self._emitter(s.key)(k, t_ns))
                 for s in self.streams if s.initial and s.period > 0]
 
     def reset(self, pose=None, speed=None):
@@ -169,10 +178,22 @@ class Plant:
         return self.encoder.values_function(key)
 
     def _emitter(self, key):
-        """emit(t_ns) -> the payload of output `key` for the model's outputs now."""
-        out = self.model.outputs
+        """emit(k, t_ns) -> the payload of output `key` after k steps, at t_ns."""
+        out, sensors = self.model.outputs, self.sensors
         if key == APPLIED_LOG:           # unstamped; the same bytes while the inputs hold
             applied_of = self.encoder.applied_of
-            return lambda t_ns: applied_of(out)
+            return lambda k, t_ns: applied_of(out)
         encode, values = self.encoder.template(key).encode, self.output_values(key)
-        return lambda t_ns: encode(values(key, out, t_ns), t_ns)
+        if sensors is None:
+            return lambda k, t_ns: encode(values(key, out, t_ns), t_ns)
+        measured = self._measured
+        if key == 'tf':                  # /tf carries the odom sample: its pose, its stamp
+            def emit(k, t_ns):
+                src, stamp = measured.get('odom', (out, t_ns))
+                return encode(values(key, src, stamp), stamp)
+            return emit
+
+        def emit(k, t_ns):               # the measured arrays, stamped with their time (delays)
+            src, stamp = measured[key] = sensors.output(key, out, k, t_ns)
+            return encode(values(key, src, stamp), stamp)
+        return emit

@@ -27,6 +27,9 @@ def add_arguments(parser):
                         help='override the integrator (default: as recorded, else ab2)')
     parser.add_argument('--step', type=float, default=None,
                         help='override the step, s (default: as recorded, else 0.002)')
+    parser.add_argument('--tire-model', default=None, choices=('transient', 'steady'),
+                        help='override the tire model (default: as recorded, else the vehicle '
+                             "file's tire_model)")
     parser.add_argument('--node-params', metavar='FILE', default=None,
                         help='the parameter file the live node ran with (config/node_params.yaml '
                              'format): vehicle, integrator, step, road, initial state, publish '
@@ -53,6 +56,10 @@ def add_arguments(parser):
                         help='publish rate of an output (odom, imu, wheel_states, tire_states) in '
                              'the response bag; default: the reference\'s own rate where the input '
                              'bag has the topic, else the node\'s default (100 Hz)')
+    parser.add_argument('--sensor', action='append', default=[], metavar='NAME=VALUE',
+                        help='sensor noise / delay setting (a node parameter name, e.g. '
+                             'imu_gyro_noise_density=1e-4); given, these settings replace the '
+                             "bag's (metadata vehicle_sim.sensors, which a replay uses by default)")
     parser.add_argument('--duration', type=float, default=None, metavar='S',
                         help='replay only the first S s of each bag (compared over that span)')
     parser.add_argument('--namespace', default='/vehicle', help='node namespace of the default topics')
@@ -172,6 +179,8 @@ def main(args):
         for ch, value in conventions.items():
             _parse_convention(ch, value)
         rates = _rates(args.rate)
+        from vehicle_sim.sensors import parse_options
+        sensor_settings = parse_options(args.sensor)
         pose = _pose(args.initial_pose)
         road = _road(args.road)
         node = {}
@@ -213,12 +222,14 @@ def main(args):
                       initial_pose=_first(pose, node.get('initial_pose')),
                       road=_first(road, node.get('road')),
                       integrator=args.integrator or node.get('integrator'),
+                      tire_model=args.tire_model or node.get('tire_model'),
                       step=_first(args.step, node.get('step')), inputs=args.inputs,
                       command_convention=node.get('command_convention'),
                       command_options=node.get('command_options', {}),
                       maps=maps, conventions=conventions, namespace=args.namespace,
                       tolerances=tolerances, plots=args.plots if plots_ok else 'none',
                       duration=args.duration, rates=rates,
+                      sensors=_first(sensor_settings, node.get('sensors')),
                       model_factory=args.model_factory,
                       progress=(args.jobs or 1) == 1 and args.backend == 'local' and sys.stderr.isatty())
             for bag, label in zip(args.bags, _labels(args.bags))]

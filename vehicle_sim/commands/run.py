@@ -21,6 +21,7 @@ from ..cli import UsageError, check_step, positive_int
 from ..model.integrators import INTEGRATORS
 from ..recording.topics import STATE_KEYS, run_setup
 from ..model.scenarios import SCENARIOS, find_step_steer_angle, make_scenario, run_scenario
+from ..sensors import parse_options
 
 NS_PER_S = 1_000_000_000
 # run_scenario keeps ~24 float64 time histories per step (metrics, plots): 5e6 steps ~ 1 GB.
@@ -32,29 +33,44 @@ def add_arguments(p):
     p.add_argument("--vehicle", default="sedan_macpherson", help="vehicle config name or YAML path")
     p.add_argument("--integrator", default="ab2", choices=sorted(INTEGRATORS), help="default ab2")
     p.add_argument("--step", type=float, default=0.002, help="fixed step, s (default 0.002)")
+    p.add_argument("--tire-model", default=None, choices=("transient", "steady"),
+                   help="tire: transient (carcass states) or steady (the paper's steady-slip Gim); "
+                        "default: the vehicle file's tire_model (transient)")
     p.add_argument("--out", type=Path, default=None, help="bag directory to write (default: no bag)")
     p.add_argument("--decimate", type=int, default=1,
                    help="write the outputs every N steps (default 1: every step)")
     p.add_argument("--steering-wheel-angle", type=float, default=None,
                    help="step-steer: final steering-wheel angle, rad (default: solve for 4 m/s^2)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--sensor", action="append", default=[], metavar="NAME=VALUE",
+                   help="sensor noise / delay setting of the bag's outputs (the node's parameter of "
+                        "that name, e.g. imu_gyro_noise_density=1e-4, sensor_seed=7); repeatable")
 
 
 class BagSink:
     """Writes one offline run with the node's topic table; the outputs are what the
     plant (vehicle_sim.plant) says is due after each step of ``model``."""
 
-    def __init__(self, path: Path, model, decimate: int = 1, namespace: str = "/vehicle"):
+    def __init__(self, path: Path, model, decimate: int = 1, namespace: str = "/vehicle",
+                 sensors=None):
         from msg_adapters.cdr import float64_message
         from msg_adapters.encode import OutputEncoder
+        from msg_adapters.outputs import OutputMessages
 
         from ..plant import Plant, state_streams
         from ..recording.topics import OUTPUT_TOPICS, command_topics, resolve
         from ..recording.writer import BagWriter
+        from ..sensors import SensorModel
         self._float64 = float64_message
         self.writer = BagWriter(path)
-        streams = state_streams(STATE_KEYS, period=max(1, int(decimate)))
-        self.plant = Plant(model, OutputEncoder(), streams, int(round(model.step_size * NS_PER_S)))
+        decimate = max(1, int(decimate))
+        streams = state_streams(STATE_KEYS, period=decimate)
+        # SENSOR HOOK (issue 15): noise and delays of the outputs (None: the exact outputs)
+        self.sensors = (SensorModel(sensors, model.step_size, dict.fromkeys(STATE_KEYS, (decimate, 0)))
+                        if sensors is not None and sensors.enabled else None)
+        encoder = OutputEncoder(OutputMessages(covariances=self.sensors and self.sensors.covariances()))
+        self.plant = Plant(model, encoder, streams, int(round(model.step_size * NS_PER_S)),
+                           sensors=self.sensors)
         self.cmd = {}
         for spec in command_topics("float64"):
             self.cmd[spec.key] = self.writer.add_topic(resolve(spec.name, namespace), spec.type_name,
@@ -73,7 +89,9 @@ class BagSink:
         if setter is None:
             return
         for key, value in run_setup(vehicle, model.integrator_name, model.step_size,
-                                    model.initial_speed, model.initial_pose, road).items():
+                                    model.initial_speed, model.initial_pose, road,
+                                    tire_model=model.tire_model,
+                                    sensors=self.sensors and self.sensors.settings).items():
             setter(key, value)
 
     def write_initial(self):
@@ -102,6 +120,10 @@ def check_arguments(args, scenario):
     """Refuse, up front and in one line (UsageError), what the run cannot do."""
     check_step(args.step)
     positive_int(args.decimate, "--decimate")
+    try:
+        args.sensor_settings = parse_options(args.sensor)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
     if args.steering_wheel_angle is not None and not math.isfinite(args.steering_wheel_angle):
         raise UsageError(f"--steering-wheel-angle must be a finite number, got {args.steering_wheel_angle}")
     steps = int(round(scenario.duration / args.step))
@@ -122,10 +144,10 @@ def main(args) -> int:
     sink = None
     from ..model import VehicleModel
     model = VehicleModel(args.vehicle, integrator=args.integrator, step=args.step, road=scenario.road,
-                         initial_speed=scenario.initial_speed)
+                         initial_speed=scenario.initial_speed, tire_model=args.tire_model)
     if args.out is not None:
         try:
-            sink = BagSink(args.out, model, args.decimate)
+            sink = BagSink(args.out, model, args.decimate, sensors=args.sensor_settings)
         except (FileExistsError, OSError) as exc:
             print(f"vehicle-sim run: error: cannot write {args.out}: {exc}", file=sys.stderr)
             return 2

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .actuators import N_DELAY
 from .outputs import OUTPUT_FIELDS
 
 N_BODIES = 10
@@ -85,11 +86,16 @@ PARAMS = (
     ("tire_ky", (4,), "carcass stiffness y, N/m"),
     ("tire_cx", (4,), "carcass damping x, N s/m"),
     ("tire_cy", (4,), "carcass damping y, N s/m"),
-    ("tire_inv_Ks", (4,), "1 / longitudinal slip stiffness, 1/N"),
-    ("tire_inv_Ka", (4,), "1 / cornering stiffness, 1/N"),
-    ("tire_tc_sx", (4,), "carcass damping time / relaxation length x, s/m"),
-    ("tire_tc_sy", (4,), "carcass damping time / relaxation length y, s/m"),
+    ("tire_Ks0", (4,), "longitudinal slip stiffness at the nominal load, N"),
+    ("tire_Ka0", (4,), "cornering stiffness at the nominal load, N/rad"),
+    ("tire_fz0", (4,), "nominal load of the load dependence (0: constant stiffnesses), N"),
+    ("tire_ks_var", (4,), "slip stiffness load variation (MF PKX2/PKX1), -"),
+    ("tire_ks_exp", (4,), "slip stiffness load exponent (MF PKX3), -"),
+    ("tire_ka_peak", (4,), "load of peak cornering stiffness / nominal load (MF PKY2), -"),
+    ("tire_ka_norm", (4,), "1 / sin(2 atan(1 / tire_ka_peak))"),
     ("tire_inv_tb", (4,), "1 / sliding relaxation time, 1/s"),
+    ("tire_inv_tq", (4,), "1 / sliding limit time, 1/s"),
+    ("tire_steady", (), "1: the paper's steady-slip tire (no carcass states)", I8),
     ("tire_neg_crr", (4,), "- rolling resistance coefficient"),
     ("tire_Kg", (4,), "camber stiffness, N/rad"),
     # springs, dampers, stops, bars
@@ -113,11 +119,18 @@ PARAMS = (
     # brakes, steering column
     ("brake_max", (4,), "brake torque capacity at full pedal, N m"),
     ("brake_stick_time", (), "time in which a braked wheel is brought to rest, s"),
+    ("drive_reaction_on_chassis", (4,), "1: inboard differential, the drive-shaft reaction acts on the chassis"),
+    ("defects", (), "test-only: reinstated defects (model/defects.py bit mask), 0 in use", I8),
     ("column_k", (), "steering column torsion stiffness, N m/rad"),
     ("column_c", (), "steering column damping, N m s/rad"),
     ("steering_lock", (), "steering wheel lock, rad"),
     ("rack_stop_k", (), "rack end stop stiffness at the lock, pinion-referred, N m/rad"),
     ("rack_stop_c", (), "rack end stop damping while pressed, N m s/rad"),
+    # actuator dynamics, opt-in (actuators.py): steering wheel, throttle, brake
+    ("act_on", (), "actuator dynamics on (0: the commands are in force at once)", B1),
+    ("act_delay", (3,), "dead time per channel, steps", I8),
+    ("act_tau", (3,), "first-order lag time constant per channel, s (0: none)"),
+    ("act_rate", (3,), "rate limit per channel, rad/s or 1/s (inf: none)"),
     # powertrain
     ("pt_speed_weights", (4,), "wheel-speed weights of the turbine speed"),
     ("pt_split", (4,), "drive torque split per wheel"),
@@ -155,13 +168,18 @@ DATA = (
     # state, inputs, evaluation bookkeeping
     ("x", ("nx",), "state x_n"),
     ("inputs", (3,), "steering wheel angle (rad), throttle, brake in force for f"),
+    ("steering_wheel_rate", (), "steering wheel angular rate in force for f (column damper), rad/s"),
+    ("command", (3,), "driver commands as set (= inputs unless act_on; logged as applied)"),
+    ("act_line", (3, N_DELAY), "dead-time delay lines of the commands (ring buffers)"),
+    ("act_head", (), "delay-line index of the newest command", I8),
     ("gear", (), "engaged gear index for f", I8),
     ("since_shift", (), "time since the last shift, s"),
     ("gear_fresh", (), "the next gear update picks the gear for the current speed", B1),
     ("inputs_dirty", (), "inputs changed since f(x_n) was evaluated", B1),
-    ("inputs_eval", (3,), "inputs f(x_n) was evaluated with (logged as applied)"),
+    ("inputs_eval", (3,), "commands f(x_n) was evaluated with (logged as applied)"),
     ("origin_height", (), "initial base_link height (odom z = 0 there), m"),
     ("diverged_value", (), "the offending value of the last failed state check"),
+    ("diverged_corner", (), "corner * 2 + variable of a FAR_OUT_OF_RANGE stop", I8),
     ("x_eval", ("nx",), "state of the last full evaluation (stage skip)"),
     ("x_eval_valid", (), "x_eval holds a state", B1),
     # corner kinematics (super-element surrogates)
@@ -177,7 +195,8 @@ DATA = (
     ("sur_pw", (2, 3, "npow"), "powers of the scaled corner variables and their derivatives"),
     ("sur_acc", (3, "nmono"), "partial sums over the x1 powers (orders 0, 1, 2)"),
     ("sur_sum", (6, N_CHANNELS), "sums over the x0 powers"),
-    ("out_of_range", (4,), "corner variables clamped to the fit range", B1),
+    ("out_of_range", (4,), "corner variables outside the fit range (extrapolated)", B1),
+    ("sur_beyond", (4, 2), "distance of each corner variable beyond its fit range (0 inside), m or rad"),
     ("rho_c", (4, 3), "carrier CG (wheel centre) relative to the chassis CG, m"),
     ("spin_axis", (4, 3), "wheel spin axes"),
     ("heading", (4, 3), "wheel headings"),
@@ -228,6 +247,7 @@ DATA = (
     ("slip_angle", (4,), "slip angle, rad"),
     ("friction", (4,), "friction coefficient"),
     ("tire_state_rate", (4, 2), "transient deflection rates, m/s"),
+    ("spin_abs", (4,), "wheel absolute angular velocity about its spin axis, rad/s"),
     ("tire_spin_torque", (4,), "tire torque about the spin axis, N m"),
     # suspension force elements
     ("spring_length", (4,), "coil spring length, m"),

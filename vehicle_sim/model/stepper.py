@@ -1,5 +1,5 @@
-"""The whole fixed step, compiled: gear selection, f(x_n) refresh after an input or gear
-change, the integrator (Adams-Bashforth 1-3 = euler/ab2/ab3, RK4, AM-PECE), quaternion
+"""The whole fixed step, compiled: gear selection, the actuators (opt-in, actuators.py),
+f(x_n) refresh after an input or gear change, the integrator (Adams-Bashforth 1-3 = euler/ab2/ab3, RK4, AM-PECE), quaternion
 projection, divergence check and outputs -- one call per step (``model_step``).
 
 Integrators (paper section 3): every method is "first same as last": f at the new state
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+from .actuators import actuate, actuators_reset
 from .jit import jit
 from .powertrain import gear_update
 from .stages import GRAVITY, derivative, quat_matrix
@@ -21,6 +22,7 @@ METHOD_AB, METHOD_RK4, METHOD_AM_PECE = 0, 1, 2
 MODE_STEP, MODE_RESET, MODE_DERIVATIVE = 0, 1, 2     # what model_call does
 #: state check result codes (VehicleModel turns them into ModelDiverged messages)
 OK, NON_FINITE, CHASSIS_SPEED, CHASSIS_RATE, RELATIVE_RATE, FAR_OUT_OF_RANGE = range(6)
+FAR_FRACTION = 0.25          # of the fit span beyond which the extrapolated kinematics stop the run
 
 
 @jit
@@ -124,8 +126,10 @@ def reset_step(P, D, table):
     d.since_shift = math.inf
     spin0 = p.x_qd + p.spin0
     gear_update(p, d, d.x[spin0:spin0 + 4], p.h)
+    if p.act_on:
+        actuators_reset(d)
     for i in range(3):
-        d.inputs_eval[i] = d.inputs[i]
+        d.inputs_eval[i] = d.command[i]
     d.inputs_dirty = False
     start(P, D, table)
     update_outputs(p, d, 0.0)
@@ -151,12 +155,16 @@ def check_state(p, d, x):
         if abs(x[p.x_qd + i]) > 2000.0:
             return RELATIVE_RATE
     for k in range(4):
-        if d.out_of_range[k]:                 # clamped: how far outside the fit range?
+        if d.out_of_range[k]:                 # extrapolated: how far outside the fit range?
             for kk in range(4):
                 for j in range(2):
                     v = x[p.x_q + p.var[kk, j]] if (p.var_used[kk, j] and p.var[kk, j] < nq) else 0.0
                     span = p.sur_hi[kk, j] - p.sur_lo[kk, j]
-                    if v < p.sur_lo[kk, j] - 0.5 * span or v > p.sur_hi[kk, j] + 0.5 * span:
+                    # beyond a quarter span the linear extension of the kinematics (rotation
+                    # included) is no longer a linkage: stop with ModelDiverged
+                    if v < p.sur_lo[kk, j] - FAR_FRACTION * span or v > p.sur_hi[kk, j] + FAR_FRACTION * span:
+                        d.diverged_value = v
+                        d.diverged_corner = kk * 2 + j
                         return FAR_OUT_OF_RANGE
             return OK
     return OK
@@ -227,10 +235,12 @@ def model_step(P, D, table, time_next):
     gear = d.gear
     spin0 = p.x_qd + p.spin0
     gear_update(p, d, d.x[spin0:spin0 + 4], p.h)
+    if p.act_on:                              # commands -> actuator positions (actuators.py)
+        actuate(p, d)
     if d.inputs_dirty or d.gear != gear:
         # inputs or the gear changed: f(x_n) must see what is in force during this step
         for i in range(3):
-            d.inputs_eval[i] = d.inputs[i]
+            d.inputs_eval[i] = d.command[i]
         d.inputs_dirty = False
         derivative(P, D, table, d.x, d.hist[0])
     for i in range(d.x.size):

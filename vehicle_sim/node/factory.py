@@ -3,13 +3,14 @@
 from pathlib import Path
 
 
-def default_model_factory(vehicle, integrator, step, road, initial_speed, initial_pose):
-    """Build the physics model; returns (model, steering_wheel_lock rad)."""
+def default_model_factory(vehicle, integrator, step, road, initial_speed, initial_pose, tire_model=None):
+    """Build the physics model; returns (model, steering_wheel_lock rad). ``tire_model``
+    (transient | steady) overrides the vehicle file's."""
     from vehicle_sim.model import VehicleModel, load_vehicle_config, road_from_spec
     cfg = load_vehicle_config(vehicle)
     model = VehicleModel(cfg, integrator=integrator, step=step,
                          road=road_from_spec(road) if road else None,
-                         initial_speed=initial_speed, initial_pose=initial_pose)
+                         initial_speed=initial_speed, initial_pose=initial_pose, tire_model=tire_model)
     try:
         lock = float(cfg['steering']['steering_wheel_lock'])
     except (KeyError, TypeError, ValueError):

@@ -14,6 +14,7 @@ import sys
 from dataclasses import dataclass
 
 from msg_adapters.inputs import CONVENTIONS
+from vehicle_sim import sensors
 
 RATE_KEYS = ('odom', 'imu', 'wheel_states', 'tire_states', 'applied_inputs', 'clock')
 
@@ -48,6 +49,8 @@ S = ParamSpec
 SPECS = (
     S('vehicle', 'sedan_macpherson', 'vehicle config: name in config/vehicles or a YAML path'),
     S('integrator', 'ab2', 'fixed-step integrator: euler, ab2, ab3, rk4, am-pece'),
+    S('tire_model', '', "tire: transient | steady (the paper's steady-slip Gim); '' = the vehicle "
+      "file's", choices=('', 'transient', 'steady')),
     S('step_size', 0.002, 'model step, s (one step per step_size of wall clock)', range=(0.0005, 0.02)),
     S('road', '', "road spec for road_from_spec ('' = flat ground)"),
     S('initial_speed', 0.0, 'initial forward speed, m/s', range=(0.0, 100.0)),
@@ -118,7 +121,8 @@ SPECS = (
       "steering_wheel_lock) from (vehicle, integrator, step, road, initial_speed, initial_pose); "
       "'' = vehicle_sim.model.VehicleModel"),
     S('timing_report', '', "write timing statistics as JSON to this file at shutdown ('' = no)"),
-)
+) + tuple(S(name, default, text, range=bounds)      # sensor realism, opt-in (vehicle_sim/sensors.py)
+          for name, (default, text, bounds) in sensors.PARAMETERS.items())
 del S
 BY_NAME = {spec.name: spec for spec in SPECS}
 DYNAMIC = frozenset(spec.name for spec in SPECS if spec.dynamic)
@@ -163,7 +167,7 @@ def descriptor(spec):
              tuple: ParameterType.PARAMETER_DOUBLE_ARRAY}[spec.type]
     desc = ParameterDescriptor(name=spec.name, type=ptype, description=spec.description,
                                read_only=spec.read_only,
-                               additional_constraints=('one of ' + ', '.join(spec.choices)
+                               additional_constraints=('one of ' + ', '.join(c or '""' for c in spec.choices)
                                                        if spec.choices else ''))
     if spec.range is not None and spec.type is float:
         desc.floating_point_range = [FloatingPointRange(from_value=float(spec.range[0]),
@@ -212,7 +216,7 @@ def docs_table():
             '|---|---|---|---|---|---|']
     types = {bool: 'bool', int: 'int', float: 'double', str: 'string', tuple: 'double[]'}
     for spec in SPECS:
-        limits = (' '.join(f'`{c}`' for c in spec.choices) if spec.choices else
+        limits = (' '.join(_fmt(c) for c in spec.choices) if spec.choices else
                   f'{_fmt(spec.range[0])} .. {_fmt(spec.range[1])}' if spec.range else '')
         rows.append(f'| `{spec.name}` | {types[spec.type]} | {_fmt(spec.default)} | {limits} | '
                     f'{"yes" if spec.dynamic else "no"} | {spec.description.replace("|", "/")} |')

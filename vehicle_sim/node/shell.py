@@ -45,7 +45,7 @@ from std_srvs.srv import SetBool, Trigger
 from msg_adapters import outputs as mo
 from msg_adapters.encode import OutputEncoder
 from msg_adapters.inputs import CommandInputs, JoyMapping
-from vehicle_sim import discovery
+from vehicle_sim import discovery, sensors
 from vehicle_sim.plant import APPLIED_LOG, PUBLISHED_APPLIED, Plant, live_streams
 from vehicle_sim.recording import topics as tp
 from vehicle_sim.stepper import LockstepClock, ScaledClock, Stepper, VirtualClock, WallClock
@@ -87,7 +87,8 @@ class VehicleSimNode(Node):
         factory = model_factory or (load_factory(s.model_factory) if s.model_factory
                                     else default_model_factory)
         self.model, steering_lock = factory(s.vehicle, s.integrator, self.step_size, s.road,
-                                            s.initial_speed, (s.initial_x, s.initial_y, s.initial_yaw))
+                                            s.initial_speed, (s.initial_x, s.initial_y, s.initial_yaw),
+                                            **({'tire_model': s.tire_model} if s.tire_model else {}))
         self.inputs = CommandInputs(
             convention=s.input_convention, steering_lock=steering_lock,
             out_of_range=s.out_of_range, max_rate=s.max_command_rate, safe_brake=s.timeout_brake,
@@ -129,6 +130,12 @@ class VehicleSimNode(Node):
             self._pubs[spec.key] = self.create_publisher(cls, spec.name, tp.qos_profile(spec.qos))
 
         # -- recording: commands as received, outputs as published --
+        self._divisors = {key: self._rate_divisor(getattr(s, f'{key}_rate'), key, strict=False)
+                          for key in params.RATE_KEYS}
+        # SENSOR HOOK (issue 15): noise and delays of the outputs, None when off (the plant
+        # applies it)
+        self.sensors = sensors.from_parameters({n: getattr(s, n) for n in sensors.PARAMETERS},
+                                               self.step_size, self._divisors)
         self.recorder = None
         self._rec = {}
         if s.record:
@@ -139,11 +146,11 @@ class VehicleSimNode(Node):
         from msg_adapters.tf import TransformMessages
         encoder = OutputEncoder(
             mo.OutputMessages(pose_variance=s.pose_variance, twist_variance=s.twist_variance,
-                              imu_variance=s.imu_variance, **self.frames),
+                              imu_variance=s.imu_variance, **self.frames,
+                              covariances=self.sensors and self.sensors.covariances(s.imu_variance)),
             TransformMessages(odom_frame=s.odom_frame, base_frame=s.base_frame))
-        self._divisors = {key: self._rate_divisor(getattr(s, f'{key}_rate'), key, strict=False)
-                          for key in params.RATE_KEYS}
-        self.plant = Plant(self.model, encoder, self._streams(s), self.step_ns, self.time_origin_ns)
+        self.plant = Plant(self.model, encoder, self._streams(s), self.step_ns, self.time_origin_ns,
+                           sensors=self.sensors)
         # stream name -> publisher / recorder handle (the applied inputs: published at their
         # rate, recorded at every step)
         self._route_pub = {st.name: self._pubs[st.key] for st in self.plant.streams
@@ -197,7 +204,8 @@ class VehicleSimNode(Node):
         for key, value in tp.run_setup(
                 s.vehicle, s.integrator, self.step_size, s.initial_speed,
                 (s.initial_x, s.initial_y, s.initial_yaw), s.road,
-                s.input_convention, frames=self.frames).items():
+                s.input_convention, frames=self.frames, tire_model=s.tire_model or None,
+                sensors=self.sensors and self.sensors.settings).items():
             self.recorder.set_custom_data(key, value)
         for spec in tp.command_topics(s.input_convention):       # as received
             self._rec[spec.key] = self.recorder.add_topic(
@@ -257,6 +265,11 @@ class VehicleSimNode(Node):
         ones): checked, then a new Settings and its consequences in force at once."""
         values = {prm.name: prm.value for prm in changes if prm.name in params.DYNAMIC}
         try:
+            fixed = [n for n in values if self.sensors is not None and n.endswith('_rate')
+                     and n[:-len('_rate')] in self.sensors.keys]
+            if fixed:
+                raise ValueError(f'{fixed[0]} is fixed while sensor noise or delays are on '
+                                 '(the noise per sample and the covariances follow it)')
             settings = params.updated(self.settings, values)
             divisors = {key: self._rate_divisor(getattr(settings, f'{key}_rate'))
                         if f'{key}_rate' in values else div for key, div in self._divisors.items()}

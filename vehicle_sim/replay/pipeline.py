@@ -41,6 +41,7 @@ class ReplayJob:
     report_dir: str
     vehicle: object = None           # name/path; None: bag metadata or DEFAULT_VEHICLE
     integrator: object = None
+    tire_model: object = None        # transient | steady; None: as recorded, else the vehicle file's
     step: object = None
     initial_speed: object = None     # m/s; None: bag metadata, reference odom at t0, or 0
     initial_pose: object = None      # (x, y, yaw); None: likewise
@@ -58,6 +59,7 @@ class ReplayJob:
     command_options: dict = field(default_factory=dict)   # CommandInputs keywords (same source)
     model_factory: str = None        # 'module:callable' or 'file.py:callable' (tests)
     vehicle_config: dict = None      # a vehicle config dict to use as is (sweep variants)
+    sensors: object = None           # vehicle_sim.sensors.SensorSettings; None: the bag's
     progress: bool = False
 
 
@@ -133,9 +135,10 @@ def default_rates():
     return shipped_rates()
 
 
-def _schedule_for(path, key, reference, t0_ns, h_ns, rates, forced=None):
+def _schedule_for(path, key, reference, t0_ns, h_ns, rates, forced=None, by_log_time=False):
     """The plant.Stream of output ``key``: ``forced`` Hz if given, else the reference's own
-    step grid (period, phase) if it has one, else the default rate."""
+    step grid (period, phase) if it has one (by_log_time: its log times, not its stamps -- a
+    delayed sensor output is stamped with its measurement time), else the default rate."""
     from vehicle_sim.plant import stream
     if forced is not None:
         period = int(round(NS / (forced * h_ns)))
@@ -145,7 +148,7 @@ def _schedule_for(path, key, reference, t0_ns, h_ns, rates, forced=None):
         return stream(key, period, initial=True)
     if reference is not None and len(reference.messages) >= 2:
         from .signals import message_times
-        rel = message_times(reference) - np.int64(t0_ns)
+        rel = (reference.log_ns if by_log_time else message_times(reference)) - np.int64(t0_ns)
         if np.all(rel % h_ns == 0) and np.all(rel >= 0):
             steps = rel // h_ns
             diffs = np.diff(steps)
@@ -479,8 +482,14 @@ def _build_model(job, plan, entry):
         if job.model_factory:
             return build_model(job.model_factory, plan.vehicle, plan.integrator, plan.step, road,
                                speed, pose)
+        config = job.vehicle_config
+        tire_model = job.tire_model or plan.meta.get('tire_model')
+        if tire_model:
+            from vehicle_sim.model import load_vehicle_config
+            config = dict(config or load_vehicle_config(plan.vehicle), tire_model=str(tire_model))
+            entry['setup']['tire_model'] = str(tire_model)
         return cached_model(plan.vehicle, plan.integrator, plan.step, road, speed, pose,
-                            config=job.vehicle_config)
+                            config=config)
     except (FileNotFoundError, ValueError, KeyError, TypeError) as err:
         raise BagError(job.input, f'cannot build the model (vehicle {plan.vehicle!r}): '
                                   f'{describe_exception(err)}') from None
@@ -551,6 +560,7 @@ def _run(job, plan, model, step_inputs, entry):
     writer = BagWriter(out_path)
     captured, route = {}, {}     # route: stream name -> (writer handle, reference capture)
     streams = [stream(APPLIED_LOG, 1, at_start=True)]    # the inputs each step used, at its start
+    sensors = _sensor_settings(job, plan)
     try:
         spec = output_topic('applied_inputs')
         route[APPLIED_LOG] = (writer.add_topic(resolve(spec.name, job.namespace), spec.type_name,
@@ -560,8 +570,9 @@ def _run(job, plan, model, step_inputs, entry):
             topic = resolve(spec.name, job.namespace)
             if job.rates.get(key) == 0:
                 continue                 # off, as a node rate of 0
-            streams.append(_schedule_for(job.input, key, plan.data.get(topic), plan.t0,
-                                         plan.h_ns, rates, job.rates.get(key)))
+            streams.append(_schedule_for(
+                job.input, key, plan.data.get(topic), plan.t0, plan.h_ns, rates, job.rates.get(key),
+                by_log_time=bool(sensors and getattr(sensors, f'{key}_delay'))))
             if topic in plan.data:
                 captured[topic] = _ReferenceCapture(spec.type_name, plan.data[topic])
             route[key] = (writer.add_topic(topic, spec.type_name, QOS_RECORDED),
@@ -579,8 +590,15 @@ def _run(job, plan, model, step_inputs, entry):
         t_run = time.perf_counter()
         try:
             frames = json.loads(plan.meta.get('frames') or '{}')   # custom frame names
-            plant = Plant(model, OutputEncoder(OutputMessages(**frames)), streams, plan.h_ns,
-                          plan.t0)
+            sensor_model = None
+            if sensors is not None:       # the recording's noise and delays (SensorModel)
+                from vehicle_sim.sensors import SensorModel
+                sensor_model = SensorModel(sensors, plan.step, {s.key: (s.period, s.phase)
+                                                                for s in streams[1:]})
+                entry['sensors'] = json.loads(sensors.to_json())
+            encoder = OutputEncoder(OutputMessages(
+                **frames, covariances=sensor_model and sensor_model.covariances()))
+            plant = Plant(model, encoder, streams, plan.h_ns, plan.t0, sensors=sensor_model)
             run_lockstep(plant, step_inputs, sink, progress=progress, resets=plan.resets(),
                          placements=plan.placements())
         finally:
@@ -594,6 +612,18 @@ def _run(job, plan, model, step_inputs, entry):
     sim_s = plan.n_steps * plan.h_ns / NS
     entry['sim_seconds_per_wall_second'] = sim_s / run_wall if run_wall > 0 else None
     return {topic: capture.result() for topic, capture in captured.items()}
+
+
+def _sensor_settings(job, plan):
+    """The sensor settings of the replay: --sensor, else the bag's (metadata), else None."""
+    from vehicle_sim.sensors import SensorSettings
+    settings = job.sensors
+    if settings is None and plan.meta.get('sensors'):
+        try:
+            settings = SensorSettings.from_json(plan.meta['sensors'])
+        except (TypeError, ValueError) as err:
+            raise BagError(job.input, f'bad vehicle_sim.sensors metadata: {one_line(err)}') from None
+    return settings if settings is not None and settings.enabled else None
 
 
 class _ReferenceCapture:

@@ -88,7 +88,6 @@ class Plant:
         self.step_ns = int(step_ns)
         self.t0_ns = int(t0_ns)
         self._offset = -model.step_count       # steps = offset + model.step_count
-        self._set_inputs, self._step = model.set_inputs, model.step
         # SENSOR HOOK (issue 15): vehicle_sim.sensors.SensorModel (noise, delays) or None; it
         # measures the state now (the initial one) and after every step (due())
         self.sensors = sensors
@@ -129,8 +128,9 @@ class Plant:
     def advance(self, steering_wheel_angle, throttle, brake):
         """One model step with these inputs (rad, 0..1, 0..1); raises what the model raises
         (ModelDiverged: the state stays at the last good step)."""
-        self._set_inputs(steering_wheel_angle, throttle, brake)
-        self._step()
+        model = self.model
+        model.set_inputs(steering_wheel_angle, throttle, brake)
+        model.step()
 
     def step(self, steering_wheel_angle, throttle, brake):
         """advance() and the outputs due after it: [(stream name, stamp ns, payload)]."""

@@ -7,7 +7,7 @@ Tolerances (stated here and in vehicle_sim/validation/report.py TOL):
   10 % of the linear bicycle model (column compliance + roll steer/camber);
 * ride frequency of the free bounce decay within 5 % of the (2-DOF) quarter car, its
   damping ratio (two-mode fit) within 15 %;
-* observed convergence orders (slope of log RMS error vs log h, 4-2-1 ms) on a
+* observed convergence orders (slope of log RMS error vs log h, 2-1-0.5 ms) on a
   constant-input step steer: euler 1 +- 0.4, ab2 2 +- 0.3, ab3 3 +- 0.4, rk4 4 +- 1.0
   (RK4 reads ~3.2-3.5: the right-hand side has kinks -- damper-table knees at 0.05/0.1 m/s,
   tire friction limits -- each costing an O(h^2) local error; see docs/VALIDATION.md).
@@ -107,11 +107,49 @@ def test_free_decay_analysis():
 
 
 def test_convergence_orders(cfg):
-    # inside every method's stability region: at 4 ms AB3 is outside it for the car tire's
-    # wheel-spin/contact mode (h lambda ~ -0.7 +- 0.6j; its error jumps 500x from 2 to 4 ms)
+    # 2-1-0.5 ms: every method inside its stability region (AB3's ends near 4 ms with the
+    # load-dependent tire stiffness), so the errors are in their asymptotic range
     c = paper.convergence(cfg, duration=0.4, steps=(0.002, 0.001, 0.0005), reference=('rk4', 0.000125),
                           log=lambda *a: None)
     expect = {'euler': (1.0, 0.4), 'ab2': (2.0, 0.3), 'ab3': (3.0, 0.4), 'rk4': (4.0, 1.0)}
     for m, (p, tol) in expect.items():
         order = c[m]['order']
         assert order is not None and abs(order - p) < tol, (m, c[m])
+
+
+def test_reference_starts_in_steady_straight_running(ref):
+    """The reference's own initial state at 80 km/h: every body moves horizontally (world z
+    velocity 0), each wheel free rolls on its own effective radius (longitudinal slip 0, so
+    |Fx| is only the rolling-resistance share, < 1 % of the load) and the chassis has no
+    heave acceleration beyond the drag of the unpowered car (< 0.05 m/s^2)."""
+    x = ref.initial_state(80 / 3.6)
+    v = x[ref.i_v].reshape(-1, 3)
+    assert np.max(np.abs(v[:, 2])) == 0.0
+    ev = ref.evaluate(0.0, x, None)
+    tr = ev['tire']
+    slip = tr.effective_rolling_radius * ev['spin_abs'] - np.einsum('ki,ki->k', v[ref.wheel_host], ev['contact_forward'])
+    assert np.max(np.abs(slip)) < 1e-9
+    assert np.max(np.abs(tr.fx) / tr.fz) < 0.01
+    az = ev['acc'][6 * ref.chassis + 2]
+    assert abs(az) < 0.05, az
+
+
+def test_stability_regions_have_the_textbook_real_axis_limits():
+    """h lambda on the negative real axis: Euler stable to -2, AB2 to -1, AB3 to -6/11,
+    RK4 to -2.785 (THEORY.md); just inside passes, just outside fails."""
+    for method, limit in (('euler', 2.0), ('ab2', 1.0), ('ab3', 6.0 / 11.0), ('rk4', 2.785)):
+        assert paper.in_stability_region(-0.99 * limit, method), method
+        assert not paper.in_stability_region(-1.01 * limit, method), method
+
+
+def test_pattern_check_names_each_cell_that_differs_from_the_paper():
+    """A table whose Euler survives 3 ms (the paper: X) fails the pattern check, naming that cell."""
+    from vehicle_sim.validation.report import pattern_check
+    rows = [{'method': m, 'step': h, 'diverged': 'x' if c == 'X' else None}
+            for m, cells in paper.PAPER_TABLE['step-steer'].items() if m in ('euler', 'ab2', 'ab3')
+            for h, c in zip(paper.PAPER_STEPS, cells)]
+    tab = {'scenario': 'step-steer', 'rows': rows, 'reference': {'diverged': None}}
+    assert pattern_check(tab, 'step-steer', 't')['pass']
+    rows[2]['diverged'] = None                              # euler at 3 ms
+    c = pattern_check(tab, 'step-steer', 't')
+    assert not c['pass'] and 'euler 3 ms paper X, here ok' in c['message']

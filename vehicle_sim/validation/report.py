@@ -152,7 +152,8 @@ def compare_absolute(cfg, sc: Scenario, steer_angle=0.0, plant_method=('rk4', 0.
         f'absolute DAE {t_ref:.1f} s ({ref.n_evaluations} evaluations); '
         + ', '.join(f'{s} {v["difference_pct_of_peak"]:.2f} %' for s, v in cmp_.items()))
     worst = max(v['difference_pct_of_peak'] for v in cmp_.values())
-    return {'scenario': sc.name, 'steer_angle': steer_angle, 'plant_method': list(plant_method),
+    return {'scenario': sc.name + (f' ({plant_options["tire_model"]} tire)' if plant_options.get('tire_model') else ''),
+            'steer_angle': steer_angle, 'plant_method': list(plant_method),
             'signals': cmp_, 'worst_pct_of_peak': worst, 'max_constraint_violation': float(np.max(out['phi_max'])),
             'absolute_evaluations': ref.n_evaluations, 'wall_plant': t_plant, 'wall_absolute': t_ref,
             'pass': bool(worst < 100 * TOL['absolute_vs_plant_peak']),
@@ -530,7 +531,7 @@ def write_report(out_dir: Path, results: dict, figures: list, quick: bool):
           'coordinates + 5 spinners, 20 algebraic constraints from the hardpoints (15 DOF), Lagrange multipliers, Baumgarte, '
           'DOP853 rtol 1e-8. Shares only the force laws (tire, road, springs/dampers, powertrain, column).', '',
           '| manoeuvre | signal | peak (plant) | max difference | % of peak |', '|---|---|---|---|---|']
-    for key in ('absolute_bump', 'absolute_step_steer'):
+    for key in ('absolute_bump', 'absolute_step_steer', 'absolute_step_steer_steady'):
         c = R.get(key)
         if not c:
             continue
@@ -738,6 +739,10 @@ def run_validation(out_dir, quick=False, vehicle='sedan_macpherson', figures=Tru
                                                 log=log, **dae_tol)
 
     if not quick:
+        # the paper's steady-slip tire in both models (the reference shares the force law)
+        R['absolute_step_steer_steady'] = compare_absolute(cfg, ss, ss_angle_cmp, ('rk4', 0.001),
+                                                           ('yaw_rate', 'ay', 'roll'), sample=0.002, log=log,
+                                                           tire_model='steady')
         R['other_vehicles'] = {}
         for name in OTHER_VEHICLES:
             if name == vehicle:
@@ -895,7 +900,7 @@ def reference_checks(R) -> list:
         out.append(_check('static_loads', s['pass'], s['plant_vs_lever_max_rel'], TOL['static_loads_rel'], '-',
                           'lever rule', f'static wheel loads vs the lever rule: {100 * s["plant_vs_lever_max_rel"]:.3f} % '
                           f'(limit {100 * TOL["static_loads_rel"]:g} %)'))
-    for key in ('absolute_bump', 'absolute_step_steer'):
+    for key in ('absolute_bump', 'absolute_step_steer', 'absolute_step_steer_steady'):
         c = R.get(key)
         if c:
             out.append(_check(key, c.get('pass'), c.get('worst_pct_of_peak', float('nan')),

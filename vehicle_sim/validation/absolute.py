@@ -198,16 +198,16 @@ class AbsoluteVehicle:
         self.road = road_from_spec(road) if not hasattr(road, 'contact') else road
         self.alpha, self.beta = baumgarte
         # the shared force law; tire_model 'steady' (the paper's tire) leaves its states unused
-        self.tire = GimTire.from_config(cfg, tire_model) if tire_model else GimTire.from_config(cfg)
+        self.tire = GimTire.from_config(cfg, tire_model)
         self.forces = SuspensionForces.from_config(cfg)
         self.arb = AntiRollBar.from_config(cfg)
         self.powertrain = Powertrain.from_config(cfg)
         self.steering_sys = SteeringSystem.from_config(cfg)
         self.gear_schedule = None        # [(t, gear_index)], replayed when set
         # drive-shaft reaction: chassis (inboard differential) or carrier (outboard)
-        self.differential = str(cfg.get('powertrain', {}).get('differential', 'outboard'))
+        self.differential = cfg['powertrain']['differential']
         # brake stick time (s) of the semi-implicit Coulomb brake: a vehicle parameter
-        self.brake_stick_time = float(cfg.get('brakes', {}).get('stick_time', 0.008))
+        self.brake_stick_time = float(cfg['brakes']['stick_time'])
         self._bodies = []                # dicts: name, mass, inertia (3,3 body frame), cg (design)
         self._points = []                # (body, design point)
         self._spinners = []              # (host, axis in host frame, inertia)

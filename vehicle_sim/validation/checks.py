@@ -114,7 +114,7 @@ def drive_reaction(cfg, duration=0.6, speed=36.0 * KMH, plant_method=('ab2', 0.0
                        f'full throttle: the plant diverged ({c["diverged"]})')
     err = max(v['difference_pct_of_peak'] for v in c['signals'].values())
     lim = CHECK_TOL['absolute_peak_pct']
-    diff = cfg['powertrain'].get('differential', 'outboard')
+    diff = cfg['powertrain']['differential']
     msg = (f'full throttle from {speed / KMH:.0f} km/h ({diff} differential): pitch and driven-axle travel '
            f'differ from the absolute-coordinate reference by {err:.2f} % of peak (limit {lim:g} %)')
     if err > lim:

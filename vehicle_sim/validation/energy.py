@@ -37,7 +37,7 @@ class WorkEnergyMeter:
     def __init__(self, model):
         self.model = model
         cfg = model.config
-        self.inboard = cfg.get('powertrain', {}).get('differential', 'outboard') == 'inboard'
+        self.inboard = cfg['powertrain']['differential'] == 'inboard'
         self._f = np.zeros(model.L.n)
         self._prev = None
         self.work = dict.fromkeys(TERMS, 0.0)
@@ -69,7 +69,7 @@ class WorkEnergyMeter:
         brake_power = float(d.brake_torque @ spin_rel)       # carrier-wheel friction
         th, thd = x[L.q.start + p.pinion], x[L.qd.start + p.pinion]
         sw = float(d.inputs[0])
-        sw_rate = float(d.steering_wheel_rate) if hasattr(d, 'steering_wheel_rate') else 0.0
+        sw_rate = float(d.steering_wheel_rate)
         column_power = float(-(p.column_k * (th - sw) + p.column_c * (thd - sw_rate)) * thd)
         damper_len = np.linalg.norm(d.sur_val[:, 15:18] - p.damper_upper, axis=1)
         return {'t': m.time, 'energy': kin + grav, 'kinetic': kin, 'gravity': grav,

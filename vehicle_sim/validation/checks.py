@@ -134,10 +134,11 @@ def step_independence(cfg, steps=(0.001, 0.004), log=print, **plant_options) -> 
     m0 = models[0]
     m0.set_inputs(0.0, 0.0, 1.0)
     locked = sliding = False
+    radius = float(cfg['axles']['front']['tire']['unloaded_radius'])
     for _ in range(int(round(0.4 / m0.step_size))):
         m0.step()
         # locked: every wheel below 5 % of the free-rolling spin; sliding: still moving
-        locked = bool(np.all(np.abs(m0.outputs.wheel_spin_rate) < 0.05 * m0.outputs.speed[()] / 0.3))
+        locked = bool(np.all(np.abs(m0.outputs.wheel_spin_rate) < 0.05 * m0.outputs.speed[()] / radius))
         sliding = bool(m0.outputs.speed[()] > 5.0)
         if locked and sliding:
             break

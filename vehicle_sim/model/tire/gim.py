@@ -28,7 +28,8 @@ relative to the direction of travel). With K_s = CSLIP, K_a = CALPHA:
   => |F| = mu F_z (1 - l_n^3) (parabolic pressure), dF/dS = K at S = 0, |F| = mu F_z
      with zero slope at the critical slip (l_n = 0), continuous.
   M_z = -(l/6) K_a S_a l_n^3   (pneumatic trail l/6 at small slip, 0 when sliding)
-  camber thrust F_yc = K_g gamma l_n^2 (3 - 2 l_n); the total |F| is then limited to mu F_z.
+  camber: an equivalent slip, K_a S_a -> K_a S_a + K_g gamma inside l_n and the sliding
+  share, so the camber thrust takes its part of the friction budget (not added on top).
   mu = mu0 - (mu0 - mu1) min(S, 1), S = |(V_sx, v_y)| / max(|v_x|, |R_e W|, 1 m/s)
   from the kinematic (sliding) slips; the 1 m/s floor only keeps mu defined at rest.
   M_y = -C_rr F_z R_l sgn(W), with sgn smoothed over |R_l W| < 0.1 m/s (rolling
@@ -56,6 +57,8 @@ stiffness):
     dw/dt = (-v_y - |v_x| tan alpha') / (1 + c_y |v_x| / C_loc_y)
 * forces F_x = k_x u + c_x du/dt, F_y = k_y w + c_y dw/dt + camber thrust, limited to
   |F| <= mu F_z.
+* the slip velocity uses the wheel's ABSOLUTE angular velocity about its spin axis (the
+  carrier's own rotation included: a trailing arm turns ~2 rad per metre of travel).
 No division by speed anywhere. In steady state du/dt = 0: kappa' = V_sx/|v_x|, the
 kinematic slip, and F = Gim's steady-state force exactly. At small slip this is the
 classical sigma du/dt + |v| u = sigma V_sx (with damping). At v = 0 the tire is a
@@ -73,17 +76,19 @@ m_w = I/R^2, k = k_x): lambda^2 + b(|v|/sigma + c/m_w) lambda + b k/m_w = 0,
 b = 1/(1 + tau_c |v|/sigma). Explicit Euler needs c > h k at v = 0 (tau_c > h); the slow
 root tends to -K_s R^2/(I |v|), the fast one to -1/tau_c. ``rolling_eigenvalues``
 computes them; test_tire_stability checks them against each integrator's region.
-sedan_macpherson front wheel (I = 1.1 kg m^2, corner mass 362 kg, F_z = 3.56 kN), h lambda
-at h = 2 ms: wheel/contact mode -0.244 +- 0.195j at 0 m/s, -0.196 +- 0.163j at 5 m/s,
--0.136 +- 0.077j at 30 m/s, -0.124 (+-0.03j) at 50 m/s; lateral contact mode
--0.007 +- 0.052j at 0 m/s, real -0.09 / -0.015 at 30 m/s. All inside the regions of
+sedan_macpherson rear wheel with the MF 5.2 slip stiffnesses (I = 1.1 kg m^2, corner mass
+362 kg), h lambda at h = 2 ms: wheel/contact mode -0.34 +- 0.31j at 0 m/s (the 40 Hz bound
+on sigma_x is active: K_s0 = 86.7 kN), -0.30 +- 0.28j at 5 m/s, -0.23 +- 0.17j at 30 m/s;
+at 0.3 F_z real -0.26 / -0.21 at 30 m/s; lateral contact mode -0.004 +- 0.051j at 0 m/s.
+All inside the regions of
 Euler, AB2 (real limit -1), AB3 (-0.545) and RK4; other limits: sliding -1/3,
 airborne relaxation -0.2, rolling-resistance ramp about -0.06.
 Full sliding: the deflection force cannot exceed mu F_z (the whole patch slides). The
-rate of q = |F_d|/(mu F_z) is limited to (1 - q)/(3h) (h = the integrator step): the state
-approaches the limit geometrically and is brought back to it when the limit shrinks
-(load or friction drop), with a continuous right-hand side (eigenvalue -1/(3h):
-h lambda = -1/3, inside every offered method's region) instead of a hard projection,
+rate of q = |F_d|/(mu F_z) is limited to (1 - q)/t_q (t_q = sliding_limit_time, a tire
+parameter, 6 ms): the state approaches the limit geometrically and is brought back to it
+when the limit shrinks (load or friction drop), with a continuous right-hand side
+(eigenvalue -1/t_q: h lambda = -1/3 at 2 ms, inside every offered method's region; the
+equations do not depend on the step) instead of a hard projection,
 which makes the multistep methods chatter. The excess rate is removed along the
 direction that makes the steady sliding force oppose the sliding velocity. Airborne (F_z = 0) the deflections relax to
 0 with tau_b = 10 ms. So a wheel that locks and stops springs the car back only by the
@@ -93,8 +98,18 @@ Outputs slip_ratio / slip_angle are the transient slips kappa', alpha' implied b
 deflections: equal to the kinematic slips in steady state, defined at rest (there they
 show a residual carcass deflection, e.g. after braking to a stop).
 
-Not modelled: camber moment, the Fx * lateral-deflection part of M_z, load-dependent
-stiffnesses (the Gim/UA set has constant K_s, K_a), turn slip.
+Load dependence (optional, ``nominal_load`` > 0): K_s(F_z), K_a(F_z) by the Magic Formula
+5.2 laws (slip_stiffnesses; Pacejka 2006 eq. 4.E15, 4.E25), the carcass stiffnesses
+k = K(F_z0)/sigma fixed, so the relaxation lengths follow the load. The carcass damper's
+series factor uses the local slip stiffness K(F_z) l_n^2, which keeps the decay rate of the
+deflections <= 1/tau_c at every load.
+
+``model="steady"`` (tire_model: steady): the paper's tire -- Gim's law at the kinematic
+slips kappa = V_sx/max(|v_x|, 1 m/s), tan(alpha) = -v_y/max(|v_x|, 1 m/s), no carcass
+states (their rates are 0). Its wheel-spin mode is the stiff one the paper's Table 2 is about
+(-K_s R^2/(I |v|)).
+
+Not modelled: camber moment, the Fx * lateral-deflection part of M_z, turn slip.
 """
 
 from __future__ import annotations

@@ -64,15 +64,19 @@ def _messages(convention, rng, lock, max_steer):
                         is_defined_acceleration=True, is_defined_jerk=False))}
 
 
-@pytest.mark.parametrize("initial_speed", [0.0, 15.0], ids=["standing", "moving"])
-@pytest.mark.parametrize("convention", CONVENTIONS)
-def test_random_in_range_commands_for_a_minute_never_make_the_plant_diverge(convention, initial_speed):
-    model = VehicleModel("sedan_macpherson", step=STEP, initial_speed=initial_speed)
+CASES = ([(c, v, "sedan_macpherson") for c in CONVENTIONS for v in (0.0, 15.0)]
+         + [("float64", 15.0, v) for v in ("sedan_trailing_arm", "sedan_double_wishbone", "bmw320i_commonroad")])
+
+
+@pytest.mark.parametrize("convention,initial_speed,vehicle", CASES,
+                         ids=[f"{c}-{'moving' if v else 'standing'}-{veh}" for c, v, veh in CASES])
+def test_random_in_range_commands_for_a_minute_never_make_the_plant_diverge(convention, initial_speed, vehicle):
+    model = VehicleModel(vehicle, step=STEP, initial_speed=initial_speed)
     geo = _geometry(model)
     lock = geo.steering_wheel_lock
     cmd = CommandInputs(convention, steering_lock=lock, geometry=geo, step=STEP)
     keys = {spec.key for spec in tp.command_topics(convention)}
-    rng = np.random.default_rng(abs(hash((convention, initial_speed))) % 2 ** 32)
+    rng = np.random.default_rng([CONVENTIONS.index(convention), int(initial_speed), len(vehicle)])
     out = model.outputs
     next_change = 0.0
     steps = int(round(DURATION / STEP))

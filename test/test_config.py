@@ -53,12 +53,13 @@ def test_shipped_vehicles_load():
 def test_defaults_filled_and_types(base, tmp_path):
     data = _set(base, 'imu', _DELETE)
     data = _set(data, 'axles.front.suspension.bump_stop', {'clearance': 0.07, 'rate': 5e4})
+    data = _set(data, 'axles.rear.suspension.roll_range', _DELETE)          # the default fills in
     cfg = load_vehicle_config(_write(tmp_path, data, 'ok.yaml'))
     assert cfg['imu']['position'] == cfg['chassis']['cg']
     assert cfg['axles']['front']['suspension']['bump_stop']['cubic_rate'] == 0.0
     assert cfg['chassis']['inertia']['ixy'] == 0.0
     assert isinstance(cfg['axles']['front']['suspension']['spring']['rate'], float)
-    assert cfg['axles']['rear']['suspension']['roll_range'] == [-0.12, 0.12]
+    assert cfg['axles']['rear']['suspension']['roll_range'] == [-0.2, 0.2]
 
 
 def test_yaml12_exponent_floats_read_as_numbers():

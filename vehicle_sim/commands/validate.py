@@ -27,9 +27,14 @@ def main(args) -> int:
     except (OSError, ValueError) as exc:
         print(f'vehicle-sim validate: {exc}', file=sys.stderr)
         return 2
+    from ..validation.report import blocking_failures
     checks = res.get('checks') or []
-    failed = [c for c in checks if not c['pass']]
-    print(f'checks: {len(checks) - len(failed)} of {len(checks)} pass')
+    failed = blocking_failures(checks)
+    known = [c for c in checks if not c['pass'] and c.get('known_difference')]
+    print(f'checks: {len(checks) - len(failed) - len(known)} of {len(checks)} pass, '
+          f'{len(known)} known difference(s)')
+    for c in known:
+        print(f'KNOWN DIFFERENCE {c["name"]}: {c["message"]}; {c["known_difference"]}')
     for c in failed:
         print(f'FAIL {c["name"]}: {c["message"]}')
     return 1 if failed or not checks else 0

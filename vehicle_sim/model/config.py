@@ -159,7 +159,7 @@ _SUSPENSION = Section({
                           doc='x0 fit range: wheel travel (independent) or axle bounce (solid), m, bump +'),
     'steer_range': Field('floats', interval, default=[-0.7, 0.7], length=2,
                          doc='x1 fit range of steered types (macpherson, double_wishbone), rad'),
-    'roll_range': Field('floats', interval, default=[-0.12, 0.12], length=2,
+    'roll_range': Field('floats', interval, default=[-0.2, 0.2], length=2,
                         doc='x1 fit range of solid_axle: axle roll, rad, + = left wheel up'),
     'static_toe': Field('float', in_range(-0.05, 0.05), default=0.0,
                         doc='static toe per wheel, rad, + = toe-in (front of wheel towards centre line)'),

@@ -32,7 +32,7 @@ class SolidAxle(SuspensionKinematics):
         super().__init__(axle_section)
         susp = axle_section['suspension']
         hp = self.hardpoints
-        self.roll_range = tuple(float(v) for v in susp.get('roll_range', (-0.12, 0.12)))
+        self.roll_range = tuple(float(v) for v in susp.get('roll_range', (-0.2, 0.2)))
         wc = hp['wheel_center']
         self._c0 = np.array([wc[0], 0.0, wc[2]])
         left = lambda p: p                      # noqa: E731

@@ -48,35 +48,39 @@ def add_arguments(p):
 
 
 class BagSink:
-    """Writes one offline run with the node's topic table and message adapters."""
+    """Writes one offline run with the node's topic table; the outputs are what the
+    plant (vehicle_sim.plant) says is due after each step of ``model``."""
 
-    def __init__(self, path: Path, step: float, decimate: int = 1, namespace: str = "/vehicle",
+    def __init__(self, path: Path, model, decimate: int = 1, namespace: str = "/vehicle",
                  sensors=None):
         from msg_adapters.cdr import float64_message
         from msg_adapters.encode import OutputEncoder
         from msg_adapters.outputs import OutputMessages
 
+        from ..plant import Plant, state_streams
         from ..recording.topics import OUTPUT_TOPICS, command_topics, resolve
         from ..recording.writer import BagWriter
         from ..sensors import SensorModel
         self._float64 = float64_message
         self.writer = BagWriter(path)
-        self.step_ns = int(round(step * NS_PER_S))
-        self.decimate = max(1, int(decimate))
+        decimate = max(1, int(decimate))
+        streams = state_streams(STATE_KEYS, period=decimate)
         # SENSOR HOOK (issue 15): noise and delays of the outputs (None: the exact outputs)
-        self.sensors = (SensorModel(sensors, step, dict.fromkeys(STATE_KEYS, (self.decimate, 0)))
+        self.sensors = (SensorModel(sensors, model.step_size, dict.fromkeys(STATE_KEYS, (decimate, 0)))
                         if sensors is not None and sensors.enabled else None)
-        self.encoder = OutputEncoder(OutputMessages(
-            covariances=self.sensors and self.sensors.covariances()))
+        encoder = OutputEncoder(OutputMessages(covariances=self.sensors and self.sensors.covariances()))
+        self.plant = Plant(model, encoder, streams, int(round(model.step_size * NS_PER_S)),
+                           sensors=self.sensors)
         self.cmd = {}
         for spec in command_topics("float64"):
             self.cmd[spec.key] = self.writer.add_topic(resolve(spec.name, namespace), spec.type_name,
                                                        [spec.qos])
         self.out = {}
-        for spec in OUTPUT_TOPICS:
-            if spec.key in ("clock", "diagnostics"):
-                continue
-            self.out[spec.key] = self.writer.add_topic(resolve(spec.name, namespace), spec.type_name, [spec.qos])
+        wanted = {s.name for s in streams}      # stream name = output key
+        for spec in OUTPUT_TOPICS:              # in the table's order (the bag's channel ids)
+            if spec.key in wanted:
+                self.out[spec.key] = self.writer.add_topic(resolve(spec.name, namespace),
+                                                           spec.type_name, [spec.qos])
         self._prev_cmd = None
 
     def describe_run(self, model, vehicle, road):
@@ -90,31 +94,23 @@ class BagSink:
                                     sensors=self.sensors and self.sensors.settings).items():
             setter(key, value)
 
-    def write_initial(self, model):
-        if self.sensors is not None:
-            self.sensors.capture(model.outputs, 0)
-        self._write_outputs(model, 0)
+    def write_initial(self):
+        self._write(self.plant.initial())
 
     def on_step(self, model, cmd):
-        k = model.step_count
-        t_start = (k - 1) * self.step_ns
-        w = self.writer
-        if cmd != self._prev_cmd:     # commands as a driver node would send them: on change
+        """run_scenario's callback after each step: the driver's commands (as a driver node
+        would send them: on change, at the step's start time), then what is due."""
+        if cmd != self._prev_cmd:
+            t_start = self.plant.time_ns - self.plant.step_ns
             for key, value in zip(("cmd_steering", "cmd_throttle", "cmd_brake"), cmd):
-                w.write(self.cmd[key], t_start, self._float64(value))
+                self.writer.write(self.cmd[key], t_start, self._float64(value))
             self._prev_cmd = tuple(cmd)
-        w.write(self.out["applied_inputs"], t_start, self.encoder.applied_of(model.outputs))
-        if self.sensors is not None:
-            self.sensors.capture(model.outputs, k)
-        if k % self.decimate == 0:
-            self._write_outputs(model, k)
+        self._write(self.plant.due())
 
-    def _write_outputs(self, model, k):
-        t_ns = k * self.step_ns
-        out = model.outputs
-        for key in STATE_KEYS:
-            src, stamp = (out, t_ns) if self.sensors is None else self.sensors.output(key, out, k, t_ns)
-            self.writer.write(self.out[key], t_ns, self.encoder.encode(key, src, stamp))
+    def _write(self, outputs):
+        write, out = self.writer.write, self.out
+        for name, t_ns, payload in outputs:
+            write(out[name], t_ns, payload)
 
     def close(self, status=None):
         self.writer.close(status)
@@ -151,12 +147,12 @@ def main(args) -> int:
                          initial_speed=scenario.initial_speed, tire_model=args.tire_model)
     if args.out is not None:
         try:
-            sink = BagSink(args.out, args.step, args.decimate, sensors=args.sensor_settings)
+            sink = BagSink(args.out, model, args.decimate, sensors=args.sensor_settings)
         except (FileExistsError, OSError) as exc:
             print(f"vehicle-sim run: error: cannot write {args.out}: {exc}", file=sys.stderr)
             return 2
         sink.describe_run(model, args.vehicle, scenario.road)
-        sink.write_initial(model)
+        sink.write_initial()
     try:
         res = run_scenario(scenario, model=model, on_step=sink.on_step if sink else None)
     except BaseException as exc:       # Ctrl-C, a full disk: the bag says the run was cut short

@@ -423,23 +423,31 @@ def is_complete(mcap_path):
         return f.read(8) == b'\x89MCAP0\r\n'
 
 
+# libyaml where PyYAML has it: the same documents, ~10x faster (a batch replay reads
+# metadata.yaml once per bag)
+_SAFE_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
+
 def read_metadata(bag_dir):
     """metadata.yaml's rosbag2_bagfile_information ({} if missing or unreadable)."""
     try:
-        meta = yaml.safe_load((Path(bag_dir) / 'metadata.yaml').read_text(encoding='utf-8'))
+        meta = yaml.load((Path(bag_dir) / 'metadata.yaml').read_text(encoding='utf-8'),
+                         Loader=_SAFE_LOADER)
         return dict(meta['rosbag2_bagfile_information'])
     except (OSError, yaml.YAMLError, TypeError, KeyError, ValueError):
         return {}
 
 
-def bag_status(path):
+def bag_status(path, info=None):
     """Why a rosbag2 MCAP bag (directory or .mcap file) is incomplete, or None if it is
     complete: an MCAP file without footer, or metadata.yaml still marked 'recording' /
-    'incomplete: ...' (a recorder that was killed or hit a full disk)."""
+    'incomplete: ...' (a recorder that was killed or hit a full disk). ``info``: its
+    read_metadata(), if already read."""
     path = Path(path)
     bag_dir = path if path.is_dir() else path.parent
     mcaps = [path] if path.suffix == '.mcap' else sorted(bag_dir.glob('*.mcap'))
-    info = read_metadata(bag_dir) if (bag_dir / 'metadata.yaml').is_file() else {}
+    if info is None:
+        info = read_metadata(bag_dir) if (bag_dir / 'metadata.yaml').is_file() else {}
     status = str((info.get('custom_data') or {}).get(STATUS_KEY) or '')
     if status.startswith('incomplete'):
         return status.partition(': ')[2] or status

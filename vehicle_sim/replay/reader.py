@@ -121,9 +121,6 @@ class Bag:
     """
 
     def __init__(self, path):
-        from rosbags.highlevel import AnyReader
-        from rosbags.typesys import Stores, get_typestore
-
         self.path = Path(path)
         resolved, kind = _resolve_path(self.path)
         info = _bag_info(resolved)
@@ -132,27 +129,46 @@ class Bag:
         self._files = info.get('relative_file_paths') or []
         self._is_ros2 = kind == 'rosbag2'
         self._resolved = resolved
-        from msg_adapters.cdr import register_extra_types     # + ackermann, autoware control
-        self._jazzy = register_extra_types(get_typestore(Stores.ROS2_JAZZY))
-        _refuse_incomplete(self.path, resolved, self.storage)
+        from msg_adapters.cdr import typestore             # Jazzy + ackermann, autoware control
+        self._jazzy = typestore()                          # (shared: only read from here)
+        _refuse_incomplete(self.path, resolved, self.storage, info if resolved.is_dir() else None)
+        self._reader = self._native = None
+        if self._is_ros2 and resolved.is_dir() and self.storage == 'mcap':
+            from .mcap_native import NativeIndex
+            self._native = NativeIndex.open(resolved, info, self._jazzy)
+        if self._native is not None:       # the bags vehicle_sim writes: no rosbags reader
+            native = self._native
+            self.typestore = native.typestore
+            self.start_ns, self.end_ns = native.start_ns, native.end_ns
+            self.message_count, self.topics = native.message_count, dict(native.topics)
+            return
+        self._open_rosbags()
+        reader = self._reader
         try:
-            self._reader = AnyReader([resolved], default_typestore=self._jazzy)
-            self._reader.open()
-        except BagError:
-            raise
-        except Exception as err:  # rosbags raises many types for damaged files
-            raise BagError(self.path, f'cannot open bag (truncated or corrupt?): '
-                                      f'{describe_exception(err)}') from None
-        try:
-            self.start_ns = int(self._reader.start_time) if self._reader.message_count else 0
-            self.end_ns = int(self._reader.end_time) if self._reader.message_count else 0
-            self.message_count = int(self._reader.message_count)
+            self.start_ns = int(reader.start_time) if reader.message_count else 0
+            self.end_ns = int(reader.end_time) if reader.message_count else 0
+            self.message_count = int(reader.message_count)
             self.topics = {}
-            for conn in self._reader.connections:
+            for conn in reader.connections:
                 self.topics.setdefault(conn.topic, conn.msgtype)
         except Exception as err:
             self.close()
             raise BagError(self.path, f'cannot read bag index: {describe_exception(err)}') from None
+
+    def _open_rosbags(self):
+        """The rosbags reader (every format; also what a native read falls back on)."""
+        from rosbags.highlevel import AnyReader
+        try:
+            self._reader = AnyReader([self._resolved], default_typestore=self._jazzy)
+            self._reader.open()
+        except BagError:
+            raise
+        except Exception as err:  # rosbags raises many types for damaged files
+            self._reader = None
+            raise BagError(self.path, f'cannot open bag (truncated or corrupt?): '
+                                      f'{describe_exception(err)}') from None
+        self.typestore = self._reader.typestore
+        return self._reader
 
     def __enter__(self):
         return self
@@ -162,6 +178,9 @@ class Bag:
         return False
 
     def close(self):
+        native, self._native = getattr(self, '_native', None), None
+        if native is not None:
+            native.close()
         reader, self._reader = getattr(self, '_reader', None), None
         if reader is not None:
             try:
@@ -175,7 +194,7 @@ class Bag:
 
     def _ensure_type(self, topic, msgtype):
         """Make sure ``msgtype`` can be deserialized; fill in from Jazzy where the bag lacks it."""
-        store = self._reader.typestore
+        store = self.typestore
         if msgtype in store.fielddefs:
             return
         if self._is_ros2 and msgtype in self._jazzy.fielddefs:
@@ -199,65 +218,88 @@ class Bag:
         wanted = [t for t in topics if t in self.topics]
         for topic in wanted:
             self._ensure_type(topic, self.topics[topic])
-        conns = [c for c in self._reader.connections if c.topic in wanted]
         keep_raw = set(keep_raw) if self._is_ros2 else set()
-        keep_raw_asked = set(keep_raw)
         decode = {t: tpl for t, (msgtype, tpl) in (decode or {}).items()
                   if self._is_ros2 and self.topics.get(t) == msgtype}
-        keep_raw |= set(decode)
-        collected = {t: ([], [], []) for t in wanted}
-        raws = {t: [] for t in wanted if t in keep_raw}
-        if not conns:
+        if not wanted:
             return {}
+        result = {}
+        for topic, (log_list, payloads) in self._raw_messages(wanted).items():
+            if not log_list:
+                continue
+            values = None
+            if topic in decode:
+                msgs, stamps, values = self._decoded(topic, payloads, decode[topic])
+            else:
+                msgs, stamps = self._deserialized(topic, payloads)
+            result[topic] = TopicData(topic, self.topics[topic],
+                                      np.asarray(log_list, dtype=np.int64), stamps, msgs,
+                                      payloads if topic in keep_raw else None, values,
+                                      decode[topic] if values is not None else None)
+        return result
+
+    def _raw_messages(self, wanted):
+        """{topic: ([log ns], [payload bytes])} in log-time order, the log times checked
+        in recording order: one pass over the files (mcap_native) for the bags it takes,
+        else rosbags' messages plus a pass in storage order."""
+        from .mcap_native import Backwards, Unsupported
+        if self._native is not None:
+            try:
+                return self._native.scan(wanted)
+            except Backwards as back:
+                topic, previous, current = back.args
+                raise BagError(self.path, _backwards('log time', topic, previous, current,
+                                                     self.start_ns)) from None
+            except Unsupported:
+                pass                # e.g. a channel rosbags would match otherwise
+        reader = self._reader or self._open_rosbags()
+        collected = {t: ([], []) for t in wanted}
+        conns = [c for c in reader.connections if c.topic in collected]
         try:
-            for conn, log_ns, raw in self._reader.messages(connections=conns):
-                log_list, stamp_list, msgs = collected[conn.topic]
+            for conn, log_ns, raw in reader.messages(connections=conns):
+                log_list, payloads = collected[conn.topic]
                 if log_list and log_ns < log_list[-1]:
                     raise BagError(self.path, _backwards('log time', conn.topic, log_list[-1],
                                                          log_ns, self.start_ns))
-                if conn.topic in decode:
-                    log_list.append(int(log_ns))
-                    raws[conn.topic].append(bytes(raw))
-                    continue
-                msg = self.deserialize(raw, conn.msgtype)
-                header = getattr(msg, 'header', None)
-                if header is not None and hasattr(header, 'stamp'):
-                    stamp = stamp_to_ns(header.stamp)
-                    if stamp_list and stamp < stamp_list[-1]:
-                        raise BagError(self.path, _backwards('header stamp', conn.topic,
-                                                             stamp_list[-1], stamp, 0))
-                    stamp_list.append(stamp)
                 log_list.append(int(log_ns))
-                msgs.append(msg)
-                if conn.topic in raws:
-                    raws[conn.topic].append(bytes(raw))
+                payloads.append(bytes(raw))
         except BagError:
             raise
         except Exception as err:
             raise BagError(self.path, f'cannot read messages (truncated or corrupt?): '
                                       f'{describe_exception(err)}') from None
         self._check_recording_order(wanted)
-        result = {}
-        for topic, (log_list, stamp_list, msgs) in collected.items():
-            values = None
-            if topic in decode and log_list:
-                msgs, stamps, values = self._decoded(topic, raws[topic], decode[topic])
-            elif not msgs:
-                continue
-            else:
-                stamps = np.asarray(stamp_list, dtype=np.int64) if len(stamp_list) == len(msgs) else None
-            result[topic] = TopicData(topic, self.topics[topic],
-                                      np.asarray(log_list, dtype=np.int64), stamps, msgs,
-                                      raws.get(topic) if topic in keep_raw_asked else None, values,
-                                      decode[topic] if values is not None else None)
-        return result
+        return collected
+
+    def _deserialized(self, topic, payloads):
+        """(messages, header stamps or None) of one topic's payloads."""
+        msgtype = self.topics[topic]
+        msgs, stamp_list = [], []
+        try:
+            for raw in payloads:
+                msg = self.deserialize(raw, msgtype)
+                header = getattr(msg, 'header', None)
+                if header is not None and hasattr(header, 'stamp'):
+                    stamp = stamp_to_ns(header.stamp)
+                    if stamp_list and stamp < stamp_list[-1]:
+                        raise BagError(self.path, _backwards('header stamp', topic,
+                                                             stamp_list[-1], stamp, 0))
+                    stamp_list.append(stamp)
+                msgs.append(msg)
+        except BagError:
+            raise
+        except Exception as err:
+            raise BagError(self.path, f'cannot read messages (truncated or corrupt?): '
+                                      f'{describe_exception(err)}') from None
+        return msgs, (np.asarray(stamp_list, dtype=np.int64) if len(stamp_list) == len(msgs)
+                      else None)
 
     def _decoded(self, topic, payloads, template):
         """(messages, stamps, values) of a topic read as raw payloads (read(decode=...))."""
         msgtype = self.topics[topic]
 
         from msg_adapters.cdr import deserialize_lenient
-        store = self._reader.typestore       # kept: the lazy messages outlive the open bag
+        store = self.typestore               # kept: the lazy messages outlive the open bag
 
         def deserialize(raw):
             return deserialize_lenient(raw, msgtype, store)
@@ -304,9 +346,10 @@ class Bag:
 
     def iter_raw(self, topics=None):
         """Yield (topic, msgtype, log_ns, raw bytes, is_ros1) in log-time order (for `play`)."""
-        conns = [c for c in self._reader.connections if topics is None or c.topic in topics]
+        reader = self._reader or self._open_rosbags()
+        conns = [c for c in reader.connections if topics is None or c.topic in topics]
         try:
-            for conn, log_ns, raw in self._reader.messages(connections=conns):
+            for conn, log_ns, raw in reader.messages(connections=conns):
                 yield conn.topic, conn.msgtype, int(log_ns), raw, not self._is_ros2
         except Exception as err:
             raise BagError(self.path, f'cannot read messages (truncated or corrupt?): '
@@ -322,16 +365,17 @@ class Bag:
         if not self._is_ros2:
             return self._reader.deserialize(raw, msgtype)
         from msg_adapters.cdr import deserialize_lenient
-        return deserialize_lenient(raw, msgtype, self._reader.typestore)
+        return deserialize_lenient(raw, msgtype, self.typestore)
 
 
-def _refuse_incomplete(path, resolved, storage):
-    """BagError naming the repair command for an MCAP bag a recorder did not finish."""
+def _refuse_incomplete(path, resolved, storage, info=None):
+    """BagError naming the repair command for an MCAP bag a recorder did not finish
+    (``info``: its metadata, already read)."""
     if storage != 'mcap':
         return
     from vehicle_sim.recording.writer import bag_status, repair_hint
     try:
-        problem = bag_status(resolved)
+        problem = bag_status(resolved, info)
     except OSError as err:
         raise BagError(path, f'cannot read: {err.strerror or err}') from None
     if problem:

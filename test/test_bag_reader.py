@@ -1,0 +1,154 @@
+"""The one-pass MCAP reader (replay/mcap_native.py) reads what rosbags reads, and refuses
+what rosbags refuses with the same words (it hands anything unusual to rosbags)."""
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from vehicle_sim.replay import mcap_native, samples
+from vehicle_sim.replay.errors import BagError
+from vehicle_sim.replay.pipeline import ReplayJob, replay_bag
+from vehicle_sim.replay.reader import open_bag
+
+BAGS = Path(__file__).resolve().parents[1] / 'bags'
+
+
+@pytest.fixture
+def rosbags_only(monkeypatch):
+    """Bags opened inside this fixture's scope take the rosbags path, as before."""
+    def use_rosbags():
+        monkeypatch.setattr(mcap_native.NativeIndex, 'open', classmethod(lambda cls, *a: None))
+    return use_rosbags
+
+
+def _command_bag(path):
+    store = samples.jazzy()
+    f32, f64 = store.types['std_msgs/msg/Float32'], store.types['std_msgs/msg/Float64']
+    msgs = [('/vehicle/cmd/steering', 'std_msgs/msg/Float64', 5 + 10_000_000 * i, f64(data=0.01 * i))
+            for i in range(300)]
+    msgs += [('/vehicle/cmd/throttle', 'std_msgs/msg/Float32', 7 + 20_000_000 * i, f32(data=0.002 * i))
+             for i in range(150)]
+    msgs.sort(key=lambda m: m[2])
+    return samples.write_bag(path, msgs)
+
+
+def _read_all(path):
+    from msg_adapters.encode import default_template
+    from vehicle_sim.recording.topics import output_topic
+    with open_bag(path) as bag:
+        decode = {f'/vehicle/{key}': (output_topic(key).type_name, default_template(key))
+                  for key in ('odom', 'applied_inputs')}
+        data = bag.read(list(bag.topics), keep_raw=list(bag.topics), decode=decode)
+        head = (bag.storage, bag.start_ns, bag.end_ns, bag.message_count, bag.topics,
+                bag._native is not None)
+    return head, data
+
+
+@pytest.mark.parametrize('name', ['node_closed_loop', 'step_steer', 'commands'])
+def test_one_pass_read_equals_the_rosbags_read(name, tmp_path, rosbags_only):
+    path = _command_bag(tmp_path / 'cmd') if name == 'commands' else BAGS / name
+    head, data = _read_all(path)
+    assert head[-1], 'the bag was not read in one pass'
+    rosbags_only()
+    old_head, old = _read_all(path)
+    assert not old_head[-1]
+    assert head[:-1] == old_head[:-1]
+    assert list(data) == list(old)
+    for topic, d in data.items():
+        o = old[topic]
+        assert d.msgtype == o.msgtype and np.array_equal(d.log_ns, o.log_ns), topic
+        assert (d.stamp_ns is None) == (o.stamp_ns is None)
+        assert d.stamp_ns is None or np.array_equal(d.stamp_ns, o.stamp_ns), topic
+        assert [bytes(r) for r in d.raw] == [bytes(r) for r in o.raw], topic
+        assert (d.values is None) == (o.values is None)
+        assert d.values is None or np.array_equal(d.values, o.values), topic
+        assert repr(d.messages[len(d) // 2]) == repr(o.messages[len(o) // 2]), topic
+
+
+def _damaged(tmp_path, how):
+    bag = tmp_path / how
+    shutil.copytree(BAGS / 'node_closed_loop', bag)
+    meta_path = bag / 'metadata.yaml'
+    meta = yaml.safe_load(meta_path.read_text())
+    info = meta['rosbag2_bagfile_information']
+    mcap = bag / 'bag_0.mcap'
+    if how == 'chunk_byte':              # a flipped byte in the middle of a chunk's compressed data
+        from mcap.reader import make_reader
+        with open(mcap, 'rb') as f:
+            chunk = make_reader(f).get_summary().chunk_indexes[3]
+        data = bytearray(mcap.read_bytes())
+        data[chunk.chunk_start_offset + chunk.chunk_length // 2] ^= 0xFF
+        mcap.write_bytes(bytes(data))
+    elif how == 'type_hash':             # definitions that do not match their type hashes
+        for t in info['topics_with_message_count']:
+            t['topic_metadata']['type_description_hash'] = 'RIHS01_' + '0' * 64
+    elif how == 'qos':                   # an offered QoS profile without its depth
+        for t in info['topics_with_message_count']:
+            for q in t['topic_metadata']['offered_qos_profiles']:
+                q.pop('depth', None)
+    elif how == 'version':
+        info['version'] = 10
+    elif how == 'missing_file':
+        info['relative_file_paths'] = ['bag_0.mcap', 'bag_1.mcap']
+    meta_path.write_text(yaml.safe_dump(meta))
+    return bag
+
+
+@pytest.mark.parametrize('how', ['chunk_byte', 'type_hash', 'qos', 'version', 'missing_file'])
+def test_a_damaged_bag_gets_the_same_verdict_as_before(how, tmp_path, rosbags_only):
+    bag = _damaged(tmp_path, how)
+
+    def verdict():
+        job = ReplayJob(input=str(bag), output=str(tmp_path / 'out' / how), label=how,
+                        report_dir=str(tmp_path / 'rep'), plots='none')
+        entry = replay_bag(job)
+        return entry['status'], entry['error'], entry['signals_failed']
+
+    now = verdict()
+    rosbags_only()
+    assert now == verdict()
+
+
+def test_time_going_back_across_chunks_is_found_in_recording_order(tmp_path, rosbags_only):
+    """A topic whose log times jump back between two chunks (a restarted clock): rosbags
+    sorts them; the one pass sees the recording order and names the jump, as the second
+    pass did."""
+    from vehicle_sim.recording import BagWriter
+    from msg_adapters.cdr import float64_message
+    path = tmp_path / 'jump'
+    writer = BagWriter(path, chunk_size=4096)
+    h = writer.add_topic('/vehicle/cmd/steering', 'std_msgs/msg/Float64')
+    times = [i * 10_000_000 for i in range(400)] + [i * 10_000_000 + 5 for i in range(100, 200)]
+    for t in times:
+        writer.write(h, t, float64_message(0.1))
+    writer.close()
+    with open_bag(path) as bag:
+        assert bag._native is not None
+        with pytest.raises(BagError) as native:
+            bag.read(['/vehicle/cmd/steering'])
+    rosbags_only()
+    with open_bag(path) as bag:
+        with pytest.raises(BagError) as before:
+            bag.read(['/vehicle/cmd/steering'])
+    assert str(native.value) == str(before.value)
+    assert 'log time 3.990000 s then 1.000000 s' in str(native.value)
+
+
+def test_a_channel_rosbags_would_match_otherwise_is_read_by_rosbags(tmp_path):
+    """Offered QoS in metadata.yaml other than the file's: rosbags decides (here: it skips
+    the channel's messages), the one-pass reader does not guess."""
+    bag = tmp_path / 'qos'
+    shutil.copytree(BAGS / 'step_steer', bag)
+    meta_path = bag / 'metadata.yaml'
+    meta = yaml.safe_load(meta_path.read_text())
+    for t in meta['rosbag2_bagfile_information']['topics_with_message_count']:
+        for q in t['topic_metadata']['offered_qos_profiles']:
+            q['depth'] = q['depth'] + 1
+    meta_path.write_text(yaml.safe_dump(meta))
+    with open_bag(bag) as b:
+        assert b._native is not None
+        with pytest.raises(mcap_native.Unsupported):
+            b._native.scan(list(b.topics))
+        assert b.read(list(b.topics)) == {}       # what rosbags makes of it

@@ -1,0 +1,379 @@
+"""One pass over the MCAP files of a rosbag2 bag, without rosbags' per-message machinery.
+
+`vehicle_sim.replay.reader.Bag` uses this for rosbag2 directories whose storage is MCAP, the
+bags the node and `vehicle-sim run` write. It walks the records of each file once, in the
+order they were written (chunks decompressed once), so the recording-order check and the
+collection of the payloads are the same pass; rosbags would sort by time and the check
+needed a second pass over every chunk.
+
+Only what is plainly well formed is taken: any record, compression, schema encoding or
+metadata this module does not expect raises `Unsupported`, and the caller then reads the
+bag with rosbags as before, which accepts or refuses it with its own message. So a bag is
+refused for exactly the reasons it was before.
+"""
+import mmap
+import struct
+import zlib
+from functools import lru_cache
+
+MAGIC = b'\x89MCAP0\r\n'
+_HEAD = struct.Struct('<BQ')            # opcode, record length
+_MESSAGE = struct.Struct('<HIQQ')       # channel id, sequence, log time, publish time
+_CHUNK = struct.Struct('<QQQI')         # start, end, uncompressed size, crc
+_U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
+_FOOTER = struct.Struct('<BQQQI')       # opcode, length 20, summary start, offset start, crc
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+OP_DATA_END = 0x0F
+_SKIPPED = frozenset((0x07, 0x08, 0x09, 0x0A, 0x0B, 0x0C, 0x0D, 0x0E))   # indexes, attachments, metadata
+QOS_KEYS = ('history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan',
+            'liveliness', 'liveliness_lease_duration', 'avoid_ros_namespace_conventions')
+
+
+class Unsupported(Exception):
+    """Not a file this reader takes: read the bag with rosbags instead."""
+
+
+class Backwards(Exception):
+    """A log time went backwards within a topic, in recording order: (topic, previous, now)."""
+
+
+def _string(buf, at):
+    n, = _U32.unpack_from(buf, at)
+    end = at + 4 + n
+    if end > len(buf):
+        raise Unsupported('string past its record')
+    return bytes(buf[at + 4:end]).decode('utf-8'), end
+
+
+def _map(buf, at):
+    """MCAP Map<string, string> at ``at`` -> (dict, end)."""
+    n, = _U32.unpack_from(buf, at)
+    at, end, result = at + 4, at + 4 + n, {}
+    while at < end:
+        key, at = _string(buf, at)
+        result[key], at = _string(buf, at)
+    if at != end:
+        raise Unsupported('map length')
+    return result, end
+
+
+def _records(buf, start, end):
+    """(opcode, body start, body end) of the records in buf[start:end]."""
+    at = start
+    while at < end:
+        if at + 9 > end:
+            raise Unsupported('record head past the end')
+        op, length = _HEAD.unpack_from(buf, at)
+        body = at + 9
+        at = body + length
+        if at > end:
+            raise Unsupported('record past the end')
+        yield op, body, at
+
+
+class McapFile:
+    """An open MCAP file (memory-mapped): its schemas and channels from the summary."""
+
+    def __init__(self, path):
+        self.path = path
+        with open(path, 'rb') as f:
+            try:
+                self._map = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+            except ValueError:          # empty file
+                raise Unsupported('empty file') from None
+        buf = self.buf = memoryview(self._map)
+        n = len(buf)
+        if n < 2 * len(MAGIC) + 9 + _FOOTER.size or buf[:8] != MAGIC or buf[n - 8:] != MAGIC:
+            raise Unsupported('magic')
+        op, length = _HEAD.unpack_from(buf, 8)
+        if op != OP_HEADER:
+            raise Unsupported('no header record')
+        profile, _ = _string(buf, 17)
+        if profile != 'ros2':
+            raise Unsupported('profile')
+        self.data_start = 17 + length
+        footer_at = n - 8 - _FOOTER.size
+        op, length, summary_start, _, _ = _FOOTER.unpack_from(buf, footer_at)
+        if op != OP_FOOTER or length != 20 or not self.data_start <= summary_start <= footer_at \
+                or summary_start == 0:
+            raise Unsupported('footer')
+        self.summary_start = summary_start
+        self.schemas, self.channels = {}, {}       # id -> (name, encoding, data) / (topic, schema id, metadata)
+        for op, body, end in _records(buf, summary_start, footer_at):
+            self._summary_record(op, body, end)
+
+    def _summary_record(self, op, body, end):
+        buf = self.buf
+        if op == OP_SCHEMA:
+            sid, = _U16.unpack_from(buf, body)
+            name, at = _string(buf, body + 2)
+            encoding, at = _string(buf, at)
+            size, = _U32.unpack_from(buf, at)
+            self.schemas[sid] = (name, encoding, bytes(buf[at + 4:at + 4 + size]).decode('utf-8'))
+        elif op == OP_CHANNEL:
+            cid, sid = struct.unpack_from('<HH', buf, body)
+            topic, at = _string(buf, body + 4)
+            encoding, at = _string(buf, at)
+            metadata, _ = _map(buf, at)
+            if encoding != 'cdr':
+                raise Unsupported('message encoding')
+            self.channels[cid] = (topic, sid, metadata)
+
+    def close(self):
+        buf, self.buf = self.buf, None
+        if buf is not None:
+            buf.release()
+            self._map.close()
+
+    def scan(self, channels, out, last):
+        """Append (log ns, payload) of the messages on ``channels`` {id: key} to out[key]
+        (lists of log times, lists of payloads) in the order they were written; ``last``
+        {key: previous log ns} carries the order check across files. Raises Backwards."""
+        buf = self.buf
+        end = self.summary_start
+        for op, body, rec_end in _records(buf, self.data_start, end):
+            if op == OP_CHUNK:
+                self._chunk(body, rec_end, channels, out, last)
+            elif op == OP_DATA_END:
+                return
+            elif op == OP_CHANNEL:
+                self._known_channel(buf, body)
+            elif op != OP_SCHEMA and op not in _SKIPPED:
+                raise Unsupported(f'record {op:#x} in the data section')   # e.g. unchunked messages
+        raise Unsupported('no data end record')
+
+    def _chunk(self, body, end, channels, out, last):
+        buf = self.buf
+        _, _, size, crc = _CHUNK.unpack_from(buf, body)
+        compression, at = _string(buf, body + _CHUNK.size)
+        length, = _U64.unpack_from(buf, at)
+        data = buf[at + 8:at + 8 + length]
+        if at + 8 + length != end:
+            raise Unsupported('chunk length')
+        if compression == 'zstd':
+            import zstandard
+            data = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        elif compression == 'lz4':
+            import lz4.frame
+            data = lz4.frame.decompress(data)
+        elif compression != '':
+            raise Unsupported(f'chunk compression {compression!r}')
+        if len(data) != size or (crc and zlib.crc32(data) != crc):
+            raise Unsupported('chunk size or checksum')
+        data = memoryview(data)
+        known = self.channels
+        head, message, n = _HEAD.unpack_from, _MESSAGE.unpack_from, len(data)
+        at = 0
+        while at < n:                  # _records() inlined: this loop runs per message
+            if at + 9 > n:
+                raise Unsupported('record head past the chunk end')
+            op, length = head(data, at)
+            body = at + 9
+            at = body + length
+            if at > n:
+                raise Unsupported('record past the chunk end')
+            if op == OP_MESSAGE:
+                if length < _MESSAGE.size:
+                    raise Unsupported('message record length')
+                cid, _, log_ns, _ = message(data, body)
+                key = channels.get(cid)
+                if key is None:
+                    if cid not in known:
+                        raise Unsupported(f'channel {cid} is not in the summary')
+                else:
+                    prev = last.get(key)
+                    if prev is not None and log_ns < prev:
+                        raise Backwards(key, prev, log_ns)
+                    last[key] = log_ns
+                    times, payloads = out[key]
+                    times.append(log_ns)
+                    payloads.append(bytes(data[body + _MESSAGE.size:at]))
+            elif op == OP_CHANNEL:
+                self._known_channel(data, body)
+            elif op != OP_SCHEMA:
+                raise Unsupported(f'record {op:#x} in a chunk')
+
+    def _known_channel(self, buf, body):
+        """The summary lists every channel (else the topics were taken from it wrongly)."""
+        cid, = _U16.unpack_from(buf, body)
+        if cid not in self.channels:
+            raise Unsupported(f'channel {cid} is not in the summary')
+
+
+@lru_cache(maxsize=256)
+def qos_ok(text):
+    """True if an offered_qos_profiles YAML text is a list of complete QoS profiles (what
+    rosbags' parse_qos takes without raising)."""
+    if not text:
+        return True
+    import yaml
+    try:
+        items = yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
+    except yaml.YAMLError:
+        return False
+    return isinstance(items, list) and all(_qos_profile_ok(item) for item in items)
+
+
+def _qos_profile_ok(item):
+    if not isinstance(item, dict) or any(k not in item for k in QOS_KEYS):
+        return False
+    times = ('deadline', 'lifespan', 'liveliness_lease_duration')
+    return all(isinstance(item[k], dict) and 'sec' in item[k] and 'nsec' in item[k] for k in times)
+
+
+class NativeIndex:
+    """A rosbag2 MCAP bag opened as rosbags' AnyReader would open it (same topics, times,
+    counts and typestore, the same checks of the metadata and the files), from metadata.yaml
+    (already parsed) and the files' summaries. `open` returns None where it cannot be sure."""
+
+    def __init__(self, bag_dir, info, default_store):
+        try:
+            version = int(info['version'])
+            names = list(info['relative_file_paths'])
+            if version > 9 or info['storage_identifier'] != 'mcap' or not names:
+                raise Unsupported('metadata')
+            if str(info.get('compression_mode') or '').lower() not in ('', 'none'):
+                raise Unsupported('compressed files')
+            self.connections = []            # (topic, type, type hash, qos) as metadata lists them
+            for item in info['topics_with_message_count']:
+                meta = item['topic_metadata']
+                if meta['serialization_format'] != 'cdr':
+                    raise Unsupported('serialization format')
+                qos = meta.get('offered_qos_profiles', [])
+                if not (qos_ok(qos) if isinstance(qos, str) else _qos_list_ok(qos)):
+                    raise Unsupported('qos')
+                int(item['message_count'])
+                self.connections.append((str(meta['name']), str(meta['type']),
+                                         meta.get('type_description_hash', ''), qos))
+            duration = int(info['duration']['nanoseconds'])
+            start = int(info['starting_time']['nanoseconds_since_epoch'])
+            self.message_count = int(info['message_count'])
+        except (KeyError, TypeError, ValueError, AttributeError):
+            raise Unsupported('metadata') from None
+        self.start_ns = start if self.message_count else 0
+        self.end_ns = start + duration + 1 if self.message_count else 0
+        self.topics = {}
+        for topic, msgtype, _, _ in self.connections:
+            self.topics.setdefault(topic, msgtype)
+        from pathlib import Path, PurePath
+        paths = [Path(bag_dir) / PurePath(n).name for n in names]
+        if not all(p.is_file() for p in paths):
+            raise Unsupported('missing files')
+        self.files = []
+        try:
+            for p in paths:
+                self.files.append(McapFile(p))
+            self.typestore = _typestore(self._definitions(), default_store)
+        except BaseException:
+            self.close()
+            raise
+
+    @classmethod
+    def open(cls, bag_dir, info, default_store):
+        try:
+            return cls(bag_dir, info, default_store)
+        except (Unsupported, OSError, struct.error, UnicodeDecodeError):
+            return None
+
+    def _definitions(self):
+        """((type, msg definition, type hash), ...) of the metadata's topics: rosbags takes a
+        topic's definition from the first channel of the files whose schema has its type."""
+        schemas = []
+        for f in self.files:
+            for topic, sid, metadata in f.channels.values():
+                qos = metadata.get('offered_qos_profiles', '')
+                if not qos_ok(qos):
+                    raise Unsupported('channel qos')
+                schema = f.schemas.get(sid)
+                if schema is None:
+                    raise Unsupported('schemaless channel')
+                if schema[1] not in ('ros2msg', ''):
+                    raise Unsupported(f'schema encoding {schema[1]!r}')
+                schemas.append(schema)
+        found = []
+        for _, msgtype, digest, _ in self.connections:
+            text = next((data for name, encoding, data in schemas
+                         if name == msgtype and encoding == 'ros2msg'), None)
+            if text is not None:
+                found.append((msgtype, text, digest))
+        return tuple(found)
+
+    def channels_of(self, f, wanted):
+        """{channel id: topic} of file f for the wanted topics. Raises Unsupported unless
+        each such channel matches the one metadata entry of its topic in type and QoS (where
+        rosbags would skip a channel's messages or take them for another entry)."""
+        result = {}
+        for cid, (topic, sid, metadata) in f.channels.items():
+            if topic not in wanted:
+                continue
+            entries = [(msgtype, qos) for name, msgtype, _, qos in self.connections if name == topic]
+            schema = f.schemas.get(sid)
+            if len(entries) != 1 or schema is None or entries[0][0] != schema[0] or \
+                    _parsed_qos(entries[0][1]) != _parsed_qos(metadata.get('offered_qos_profiles', '')):
+                raise Unsupported(f'channel {cid} ({topic}) does not match its metadata entry')
+            result[cid] = topic
+        return result
+
+    def scan(self, wanted):
+        """{topic: ([log ns], [payload])} of the wanted topics, in recording order (which is
+        log-time order within a topic, else Backwards)."""
+        out = {t: ([], []) for t in wanted}
+        last = {}
+        for f in self.files:
+            channels = self.channels_of(f, set(wanted))
+            if channels:
+                f.scan(channels, out, last)
+        return out
+
+    def close(self):
+        for f in getattr(self, 'files', ()):
+            try:
+                f.close()
+            except BufferError:       # a view still alive: the map goes with it
+                pass
+
+
+def _parsed_qos(qos):
+    if isinstance(qos, str):
+        if not qos:
+            return []
+        import yaml
+        return yaml.load(qos, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
+    return list(qos or [])
+
+
+def _qos_list_ok(qos):
+    return isinstance(qos, list) and all(_qos_profile_ok(item) for item in qos)
+
+
+_TYPESTORES = {}
+
+
+def _typestore(definitions, default_store):
+    """AnyReader's typestore: the bag's own definitions (their type hashes checked), or the
+    default store's types where the bag carries none; one per set of definitions and process
+    (a batch of bags from one recorder parses them once)."""
+    key = definitions or ('default', id(default_store))
+    store = _TYPESTORES.get(key)
+    if store is None:
+        from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+        typs = {}
+        try:
+            if definitions:
+                for msgtype, text, _ in definitions:
+                    typs.update(get_types_from_msg(text, msgtype))
+            else:
+                typs.update(default_store.fielddefs)
+            store = get_typestore(Stores.EMPTY)
+            store.register(typs)
+            for msgtype, _, digest in definitions:
+                if digest and store.hash_rihs01(msgtype) != digest:
+                    raise Unsupported('type hash')    # rosbags says which
+        except Unsupported:
+            raise
+        except Exception:                             # noqa: BLE001 -- rosbags says what
+            raise Unsupported('definitions') from None
+        if len(_TYPESTORES) > 32:
+            _TYPESTORES.clear()
+        _TYPESTORES[key] = store
+    return store

@@ -77,21 +77,25 @@ def test_same_messages_give_identical_bytes(tmp_path):
 
 
 @pytest.mark.parametrize('chunk_size', [1 << 20, 700], ids=['default chunks', 'many chunks'])
-def test_fast_message_path_writes_the_bytes_of_mcaps_own_add_message(tmp_path, monkeypatch, chunk_size):
+@pytest.mark.parametrize('flush_every_ns', [50_000_000, None], ids=['flushes', 'batches'])
+def test_fast_message_path_writes_the_bytes_of_mcaps_own_add_message(tmp_path, monkeypatch, chunk_size,
+                                                                     flush_every_ns):
     """BagWriter appends message records to the open chunk itself (_FastMessages); the file
     must be the one mcap.Writer.add_message writes, chunk boundaries included, for
-    write(), write_many(), time going backwards on a topic and flushes in between."""
+    write(), write_many() (whole batches when there is no flush_every_ns), time going
+    backwards on a topic and flushes in between."""
     import vehicle_sim.recording.writer as writer_module
 
     def write(path):
-        w = BagWriter(path, chunk_size=chunk_size, flush_every_ns=50_000_000)
+        w = BagWriter(path, chunk_size=chunk_size, flush_every_ns=flush_every_ns)
         h1 = w.add_topic('/a', 'std_msgs/msg/Float64', topics.QOS_RECORDED)
         h2 = w.add_topic('/b', 'std_msgs/msg/Float64', topics.QOS_RECORDED)
         for k in range(300):
             w.write(h1, 10_000_000 + k * 2_000_000 - (5_000_000 if k % 7 == 0 else 0), _float64(0.01 * k))
             w.write_many([(h2, k * 2_000_000, _float64(k)), (h1, k * 2_000_000 + 1, _float64(-k))])
+        w.write_many((h1 + k % 2, 700_000_000 - k * 1000, bytes(_float64(k)) * (k % 3 + 1)) for k in range(500))
         w.close()
-        return (path / f'{path.name}_0.mcap').read_bytes()
+        return (path / f'{path.name}_0.mcap').read_bytes(), (path / 'metadata.yaml').read_bytes()
 
     fast = write(tmp_path / 'fast' / 'bag')
     assert writer_module._FastMessages.for_writer is not None

@@ -110,6 +110,26 @@ _MESSAGE_OPCODE = 0x05
 _MESSAGE_FIXED = 2 + 4 + 8 + 8
 
 
+class _PackedIndex:
+    """A chunk's MessageIndex for one channel with its (log time, offset) entries packed as
+    they are written (mcap's MessageIndex keeps a list of tuples and writes each number with
+    its own call when the chunk closes): the same record bytes."""
+
+    __slots__ = ('channel_id', 'packed')
+    _ENTRY = struct.Struct('<QQ')
+
+    def __init__(self, channel_id):
+        self.channel_id, self.packed = channel_id, bytearray()
+
+    def write(self, stream):
+        from mcap.opcode import Opcode
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(len(self.packed))
+        stream.write(self.packed)
+        stream.finish_record()
+
+
 class _FastMessages:
     """mcap.Writer.add_message(channel_id=h, log_time=t, publish_time=t, data=...) for a
     chunked writer, without the per-message Message record object and its six small writes:
@@ -136,34 +156,57 @@ class _FastMessages:
         except Exception:    # noqa: BLE001 -- other internals: the library's own path
             return None
 
-    def __call__(self, channel_id, t, data):
-        stats = self._stats
-        if stats.message_count == 0:
-            stats.message_start_time = t
-        elif t < stats.message_start_time:
-            stats.message_start_time = t
-        if t > stats.message_end_time:
-            stats.message_end_time = t
-        stats.channel_message_counts[channel_id] += 1
-        stats.message_count += 1
+    def add_many(self, messages, counts):
+        """Append (channel id, log time ns (int), data) messages in order, counting them in
+        counts[channel id - 1]; returns (n, min time, max time). The writer's statistics
+        are updated once, to what add_message's running min/max/counts would leave; the
+        chunk builder's per message, since a chunk may close within the batch."""
+        stats, head, opcode, fixed = self._stats, _MESSAGE_HEAD.pack, _MESSAGE_OPCODE, _MESSAGE_FIXED
+        entry, limit, channel_counts = _PackedIndex._ENTRY.pack, self._chunk_size, stats.channel_message_counts
         cb = self._w._Writer__chunk_builder
-        if cb.num_messages == 0:
-            cb.message_start_time = t
-        elif t < cb.message_start_time:
-            cb.message_start_time = t
-        if t > cb.message_end_time:
-            cb.message_end_time = t
-        buf = cb.record_writer._buffer
-        index = cb.message_indices.get(channel_id)
-        if not index:
-            index = cb.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
-        at = buf.tell()
-        index.records.append((t, at))
-        cb.num_messages += 1
-        buf.write(_MESSAGE_HEAD.pack(_MESSAGE_OPCODE, _MESSAGE_FIXED + len(data), channel_id, 0, t, t))
-        buf.write(data)
-        if at + 9 + _MESSAGE_FIXED + len(data) > self._chunk_size:
-            self._finalize()
+        buf, indices = cb.record_writer._buffer, cb.message_indices
+        c_first, c_min, c_max, c_n = cb.num_messages == 0, cb.message_start_time, cb.message_end_time, cb.num_messages
+        t_min = t_max = None
+        n = 0
+        for channel_id, t, data in messages:
+            t = int(t)
+            if t_min is None:
+                t_min = t_max = t
+            elif t < t_min:
+                t_min = t
+            elif t > t_max:
+                t_max = t
+            if c_first:
+                c_min, c_first = t, False
+            elif t < c_min:
+                c_min = t
+            if t > c_max:
+                c_max = t
+            index = indices.get(channel_id)
+            if index is None:
+                index = indices[channel_id] = _PackedIndex(channel_id)
+            at = buf.tell()
+            index.packed += entry(t, at)
+            c_n += 1
+            size = len(data)
+            buf.write(head(opcode, fixed + size, channel_id, 0, t, t))
+            buf.write(data)
+            channel_counts[channel_id] += 1
+            counts[channel_id - 1] += 1
+            n += 1
+            if at + 9 + fixed + size > limit:
+                cb.message_start_time, cb.message_end_time, cb.num_messages = c_min, c_max, c_n
+                self._finalize()               # resets the builder: a new buffer
+                buf = cb.record_writer._buffer
+                c_first, c_min, c_max, c_n = True, 0, 0, 0
+        cb.message_start_time, cb.message_end_time, cb.num_messages = c_min, c_max, c_n
+        if n:
+            if stats.message_count == 0 or t_min < stats.message_start_time:
+                stats.message_start_time = t_min
+            if t_max > stats.message_end_time:
+                stats.message_end_time = t_max
+            stats.message_count += n
+        return n, t_min, t_max
 
 
 class BagWriter:
@@ -195,9 +238,8 @@ class BagWriter:
         self._file = open(self.mcap_path, 'xb')
         self._writer = McapWriter(self._file, chunk_size=chunk_size, compression=comp[compression])
         self._writer.start(profile='ros2', library=_library_id())
-        self._add_message = _FastMessages.for_writer(self._writer, chunk_size) or (
-            lambda handle, t, data: self._writer.add_message(channel_id=handle, log_time=t,
-                                                             data=data, publish_time=t))
+        self._fast = _FastMessages.for_writer(self._writer, chunk_size)
+        self._pending = []          # messages of buffered(), not yet appended
         self._schemas = {}          # type_name -> schema id
         self._topics = []           # [(name, type, rihs01, qos_list)] by handle - 1
         self._counts = []
@@ -239,31 +281,73 @@ class BagWriter:
         Raises BagWriteError if the file cannot be written (then and on every later call)."""
         self.write_many(((handle, log_time_ns, cdr_bytes),))
 
+    def buffered(self, size=4096):
+        """A write(handle, log_time_ns, cdr_bytes) that keeps the messages and appends them
+        ``size`` at a time (write_many: one call per batch instead of one per message). Every
+        other write, flush() and close() append what it holds first, so the file is the one
+        the same write() calls would give."""
+        pending = self._pending
+
+        def put(handle, log_time_ns, cdr_bytes):
+            pending.append((handle, log_time_ns, cdr_bytes))
+            if len(pending) >= size:
+                self._write_pending()
+        return put
+
+    def _write_pending(self):
+        if self._pending:
+            batch = self._pending[:]
+            self._pending.clear()
+            self._write_many(batch)
+
     def write_many(self, messages):
         """Append (handle, log_time_ns, cdr_bytes) messages in order: the same file as one
         write() each, at a fraction of the cost (the MCAP message records are appended to the
         open chunk directly, see _FastMessages). Raises BagWriteError as write()."""
         self._check_open()
-        counts, add = self._counts, self._add_message
+        self._write_pending()
+        self._write_many(messages)
+
+    def _write_many(self, messages):
+        self._check_open()
         try:
-            for handle, log_time_ns, cdr_bytes in messages:
-                t = int(log_time_ns)
-                add(handle, t, cdr_bytes)
-                counts[handle - 1] += 1
-                if self._t_min is None or t < self._t_min:
-                    self._t_min = t
-                if self._t_max is None or t > self._t_max:
-                    self._t_max = t
-                if self.flush_every_ns:
-                    if self._next_flush_ns is None:
-                        self._next_flush_ns = t + self.flush_every_ns
-                    elif t >= self._next_flush_ns:
-                        self.flush()
-                        self._next_flush_ns = t + self.flush_every_ns
+            every = self.flush_every_ns
+            if not every:
+                self._add_run(messages)
+                return
+            run = []
+            for message in messages:        # a flush after the message that reaches its time
+                run.append(message)
+                t = int(message[1])
+                if self._next_flush_ns is None:
+                    self._next_flush_ns = t + every
+                elif t >= self._next_flush_ns:
+                    self._add_run(run)
+                    run = []
+                    self.flush()
+                    self._next_flush_ns = t + every
+            if run:
+                self._add_run(run)
         except BagWriteError:
             raise
         except OSError as exc:
             raise self._fail('write', exc) from None
+
+    def _add_run(self, messages):
+        if self._fast is not None:
+            n, t_min, t_max = self._fast.add_many(messages, self._counts)
+        else:                               # mcap's own add_message (other mcap versions)
+            n, t_min, t_max, counts = 0, None, None, self._counts
+            for handle, t, data in messages:
+                t = int(t)
+                self._writer.add_message(channel_id=handle, log_time=t, data=data, publish_time=t)
+                counts[handle - 1] += 1
+                n += 1
+                t_min = t if t_min is None else min(t_min, t)
+                t_max = t if t_max is None else max(t_max, t)
+        if n:
+            self._t_min = t_min if self._t_min is None else min(self._t_min, t_min)
+            self._t_max = t_max if self._t_max is None else max(self._t_max, t_max)
 
     def flush(self):
         """Close the current chunk and write it out (crash point). metadata.yaml is rewritten
@@ -271,6 +355,7 @@ class BagWriter:
         close(), and repair() rebuilds them after a crash. (Rewriting it at every flush cost
         a YAML dump per flush, which measurably delayed the live plant's ticks.)"""
         self._check_open()
+        self._write_pending()
         try:
             self._writer.flush()
             self.flush_count += 1
@@ -300,6 +385,7 @@ class BagWriter:
         if self.failure is not None:
             self._closed = True
             return
+        self._write_pending()
         try:
             self._status = status
             info = self._metadata()['rosbag2_bagfile_information']

@@ -62,6 +62,38 @@ class ReplayJob:
 
 
 # -- helpers ---------------------------------------------------------------------------------
+_FILES = {}           # per process: (loader, file, its mtime and size) -> what the loader made
+
+
+def per_file_version(loader, path, *args):
+    """loader(*args), whose result depends only on the file at ``path``, once per version of
+    that file and process: a batch replays many bags against one vehicle, tolerance and
+    parameter file (parsing them was ~0.1 s per bag). A deep copy each time; a file that
+    cannot be stat'ed is left to the loader (its error)."""
+    import copy
+    try:
+        st = os.stat(path)
+        key = (loader, os.path.realpath(path), st.st_mtime_ns, st.st_size, args)
+    except (OSError, TypeError, ValueError):
+        return loader(*args)
+    if key not in _FILES:
+        if len(_FILES) >= 64:
+            _FILES.clear()
+        _FILES[key] = loader(*args)
+    return copy.deepcopy(_FILES[key])
+
+
+def vehicle_config(vehicle):
+    """load_vehicle_config(vehicle), per_file_version."""
+    from vehicle_sim.model import load_vehicle_config
+    from vehicle_sim.paths import vehicle_config_path
+    try:
+        path = vehicle_config_path(vehicle)
+    except (OSError, ValueError):           # unknown name: the loader says so
+        return load_vehicle_config(vehicle)
+    return per_file_version(load_vehicle_config, path, vehicle)
+
+
 _MODELS = {}          # per process: setup -> (model, lock), the models a worker has built
 _MODELS_KEPT = 4
 
@@ -73,9 +105,9 @@ def cached_model(vehicle, integrator, step, road, initial_speed, initial_pose, c
     model, test_replay.py). Saves the static equilibrium (~1 s) per bag of a batch.
     ``config``: a vehicle config dict to use instead of loading ``vehicle`` (sweeps)."""
     import json
-    from vehicle_sim.model import VehicleModel, load_vehicle_config, road_from_spec
+    from vehicle_sim.model import VehicleModel, road_from_spec
     if config is None:
-        config = load_vehicle_config(vehicle)
+        config = vehicle_config(vehicle)
     key = json.dumps([config, integrator, float(step), road, float(initial_speed),
                       [float(v) for v in initial_pose]], sort_keys=True,
                      default=lambda o: o.tolist() if hasattr(o, 'tolist') else repr(o))
@@ -129,8 +161,9 @@ def _metadata(custom):
 
 def default_rates():
     """{key: Hz} for the output topics: the node's defaults (its shipped parameter file)."""
+    from vehicle_sim.paths import config_dir
     from .node_params import shipped_rates
-    return shipped_rates()
+    return per_file_version(shipped_rates, config_dir() / 'node_params.yaml')
 
 
 def _schedule_for(path, key, topic, type_name, reference, t0_ns, h_ns, rates, forced=None):
@@ -369,8 +402,9 @@ class _Plan:
 
 
 def _replay(job, entry):
-    from .tolerances import load_tolerances
-    tolerances = load_tolerances(job.tolerances)
+    from .tolerances import default_tolerances_path, load_tolerances
+    tolerances = per_file_version(load_tolerances, job.tolerances or default_tolerances_path(),
+                                  job.tolerances)
     plan = _read_bag(job, entry)
     _time_base(job, plan)
     if job.duration is not None:
@@ -565,7 +599,7 @@ def _run(job, plan, model, step_inputs, entry):
             if topic in plan.data:
                 by_handle[handle] = captured[topic] = _ReferenceCapture(spec.type_name,
                                                                         plan.data[topic])
-        write = writer.write
+        write = writer.buffered()        # appended in batches; close() writes the rest
 
         def sink(handle, t_ns, payload):
             write(handle, t_ns, payload)

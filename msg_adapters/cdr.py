@@ -104,3 +104,39 @@ _CDR_LE = b'\x00\x01\x00\x00'       # encapsulation header: CDR, little endian
 def float64_message(value) -> bytes:
     """std_msgs/Float64 as canonical CDR (the header and one aligned double)."""
     return _FLOAT64.pack(_CDR_LE, float(value))
+
+
+class ScalarPayloads:
+    """std_msgs Float64 / Float32 payloads decoded straight to an array, for replaying
+    command topics without a message object per sample. ``decode(payloads)`` (the interface
+    of encode.CdrTemplate.decode, for replay.reader) gives (values (n, 1) float64, None)
+    when every payload is the plain little-endian CDR of one such message (header, value,
+    nothing else: what rclpy, rosbags and float64_message write), else None (the caller
+    deserializes them one by one)."""
+
+    _VALUE = {'std_msgs/msg/Float64': ('<f8', 8), 'std_msgs/msg/Float32': ('<f4', 4)}
+
+    def __init__(self, type_name):
+        self.type_name = type_name
+        self._dtype, width = self._VALUE[type_name]
+        self._size = len(_CDR_LE) + width
+
+    def decode(self, payloads):
+        import numpy as np
+        size = self._size
+        if not payloads or any(len(p) != size for p in payloads):
+            return None
+        rows = np.frombuffer(b''.join(payloads), dtype=np.uint8).reshape(len(payloads), size)
+        if not np.array_equal(rows[:, :4], np.broadcast_to(np.frombuffer(_CDR_LE, np.uint8), (len(rows), 4))):
+            return None
+        values = np.ascontiguousarray(rows[:, 4:]).view(self._dtype).astype(np.float64)
+        return values.reshape(len(rows), 1), None
+
+
+class Scalar:
+    """A std_msgs Float64/Float32 as the command adapters read it (``data``)."""
+
+    __slots__ = ('data',)
+
+    def __init__(self, data):
+        self.data = data

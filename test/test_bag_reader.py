@@ -152,3 +152,55 @@ def test_a_channel_rosbags_would_match_otherwise_is_read_by_rosbags(tmp_path):
         with pytest.raises(mcap_native.Unsupported):
             b._native.scan(list(b.topics))
         assert b.read(list(b.topics)) == {}       # what rosbags makes of it
+
+
+def _hostile_commands(path, steer_type):
+    """Scalar commands with what the adapters reject or clamp: NaN, inf, out of range, a
+    burst over the rate limit; throttle as Float64, steering as ``steer_type``."""
+    store = samples.jazzy()
+    f64, steer = store.types['std_msgs/msg/Float64'], store.types[steer_type]
+    values = [0.1, float("nan"), 0.3, float("inf"), -40.0, 0.2, float("-inf"), 3e38, 0.05]
+    msgs = [('/vehicle/cmd/steering', steer_type, 1_000 + 7_000_000 * i, steer(data=v))
+            for i, v in enumerate(values * 20)]
+    msgs += [('/vehicle/cmd/throttle', 'std_msgs/msg/Float64', 3_000 + 50_000 * i,  # 20 kHz burst
+              f64(data=0.001 * i - 0.1)) for i in range(400)]
+    msgs += [('/vehicle/cmd/brake', 'std_msgs/msg/Float64', 2_000_000_000, f64(data=2.0))]
+    msgs.sort(key=lambda m: m[2])
+    return samples.write_bag(path, msgs)
+
+
+@pytest.mark.parametrize('steer_type', ['std_msgs/msg/Float64', 'std_msgs/msg/Float32'])
+def test_scalar_commands_decoded_to_arrays_replay_as_the_messages_did(steer_type, tmp_path, monkeypatch):
+    from msg_adapters.cdr import ScalarPayloads
+    import vehicle_sim.replay.pipeline as pipeline
+    bag = _hostile_commands(tmp_path / 'cmds', steer_type)
+    decoded = []
+    real = ScalarPayloads.decode
+    monkeypatch.setattr(ScalarPayloads, 'decode', lambda self, p: decoded.append(real(self, p)) or decoded[-1])
+
+    def replay(name):
+        job = ReplayJob(input=str(bag), output=str(tmp_path / name / 'out'), label=name,
+                        report_dir=str(tmp_path / 'rep'), plots='none')
+        entry = replay_bag(job)
+        assert entry['status'] == 'no_reference', entry['error']
+        mcap = next((tmp_path / name / 'out').glob('*.mcap')).read_bytes()
+        return mcap, entry['commands'], entry['steps']
+
+    arrays = replay('arrays')
+    assert len(decoded) == 3 and all(d is not None for d in decoded)      # all three topics
+    monkeypatch.setattr(ScalarPayloads, 'decode', lambda self, p: None)    # message by message
+    assert replay('messages') == arrays
+    rejected = {ch: c['rejected'] for ch, c in arrays[1].items()}
+    assert rejected['steering'] == 60 and rejected['throttle'] > 100, rejected   # NaN, +-inf; rate
+    assert pipeline.SCALAR_COMMAND_TYPES == tuple(ScalarPayloads._VALUE)
+
+
+def test_a_scalar_payload_of_another_layout_is_deserialized():
+    from msg_adapters.cdr import ScalarPayloads, float64_message
+    dec = ScalarPayloads('std_msgs/msg/Float64')
+    good = [float64_message(v) for v in (0.5, -1.0)]
+    values, stamps = dec.decode(good)
+    assert values.tolist() == [[0.5], [-1.0]] and stamps is None
+    assert dec.decode(good + [float64_message(1.0) + b'\0' * 4]) is None    # trailing padding
+    assert dec.decode(good + [b'\x01\x00\x00\x00' + good[0][4:]]) is None    # big endian header
+    assert ScalarPayloads('std_msgs/msg/Float32').decode([b'\x00\x01\x00\x00\x00\x00\xc0\x3f'])[0].tolist() == [[1.5]]

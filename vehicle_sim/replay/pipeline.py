@@ -11,6 +11,7 @@ import shutil
 import time
 from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field
+from itertools import repeat
 from pathlib import Path
 
 import numpy as np
@@ -457,7 +458,8 @@ def _read_bag(job, entry):
         events_topic = resolve(EVENTS_TOPIC.name, ns)
         extra = [events_topic] if events_topic in bag.topics else []
         data = bag.read(wanted + list(references.values()) + extra, keep_raw=references.values(),
-                        decode=_array_decoders(applied_topic if use_applied else None, references))
+                        decode=_array_decoders(applied_topic if use_applied else None, references,
+                                               {t: bag.topics[t] for t in wanted}))
     events = data.pop(events_topic, None)
     reset_ns, placements_ns = [], []
     for t, m in (zip(events.log_ns.tolist(), events.messages) if events is not None else ()):
@@ -470,14 +472,19 @@ def _read_bag(job, entry):
                  convention, references, data, reset_ns=reset_ns, placements_ns=placements_ns)
 
 
-def _array_decoders(applied_topic, references):
+def _array_decoders(applied_topic, references, commands):
     """reader.read(decode=...): the applied inputs and the reference outputs in the fixed
-    layout the node and `vehicle-sim run` write are decoded straight to arrays."""
+    layout the node and `vehicle-sim run` write, and scalar command topics ({topic: type}),
+    are decoded straight to arrays."""
+    from msg_adapters.cdr import ScalarPayloads
     from msg_adapters.encode import default_template
     from vehicle_sim.recording.topics import output_topic
     wanted = dict(references, **({'applied_inputs': applied_topic} if applied_topic else {}))
-    return {topic: (output_topic(key).type_name, default_template(key))
-            for key, topic in wanted.items()}
+    decoders = {topic: (type_name, ScalarPayloads(type_name)) for topic, type_name in commands.items()
+                if type_name in SCALAR_COMMAND_TYPES}
+    decoders.update({topic: (output_topic(key).type_name, default_template(key))
+                     for key, topic in wanted.items()})
+    return decoders
 
 
 def _time_base(job, plan):
@@ -544,11 +551,13 @@ def _step_inputs(job, plan, steering_lock, entry, model):
         cmd = CommandInputs(plan.convention, steering_lock=steering_lock, **options)
     except (TypeError, ValueError, KeyError) as err:
         raise BagError(job.input, f'command adapter settings: {one_line(err)}') from None
+    from msg_adapters.cdr import Scalar
     events, described = [], {}
     for key, topic, ch in plan.command_plan:
         d = plan.data.get(topic)
-        if d is not None:
-            events.extend((int(t), key, m) for t, m in zip(d.log_ns.tolist(), d.messages))
+        if d is not None:        # decoded to values (scalars), or message objects
+            msgs = d.messages if d.values is None else map(Scalar, d.values[:, 0].tolist())
+            events.extend(zip(d.log_ns.tolist(), repeat(key), msgs))
     step_inputs = command_input_blocks(
         cmd, events, blocks, plan.t0, resets=plan.resets(),
         measured=(lambda: model.outputs) if plan.convention in MOTION_CONVENTIONS else None)

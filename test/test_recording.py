@@ -314,3 +314,26 @@ def test_type_hashes_match_the_installed_interfaces():
         checked += 1
     if not checked:
         pytest.skip('no installed interface JSON files to compare with')
+
+
+def test_metadata_text_is_the_python_emitters(tmp_path):
+    """metadata.yaml and the QoS texts are written with libyaml's emitter where PyYAML has
+    it; the text must be the pure-Python SafeDumper's (the bags of before, byte for byte)."""
+    import yaml
+    from vehicle_sim.recording.writer import _dump_yaml
+
+    class Python(yaml.SafeDumper):
+        def ignore_aliases(self, data):
+            return True
+    w = BagWriter(tmp_path / 'bag')
+    w.add_topic('/vehicle/odom', 'nav_msgs/msg/Odometry', topics.QOS_RECORDED)
+    w.set_custom_data('vehicle_sim.road', '{"kind": "bump", "note": "é 中文 it\'s: [x]"}')
+    w.close()
+    tricky = {'a': 'é ü 中文', 'b': 'x: y', 'c': 'line1\nline2', 'd': "it's", 'e': 'x' * 70000, 'f': '',
+              'g': None, 'h': [1.5, 1e300, float('nan'), -0.0, 2 ** 64], 'i': '  lead', 'j': 'yes',
+              'k': '0.002', 'm': {'n': [{'o': 1}]}, 'q': 'a\x00b', 'r': 'trailing ', 's': '#c',
+              'v': '\u2028', 'w': 'x\r\ny', 'qos': topics.QOS_RECORDED,
+              'metadata': yaml.safe_load((tmp_path / 'bag' / 'metadata.yaml').read_text())}
+    for key, value in tricky.items():
+        assert _dump_yaml({key: value}) == yaml.dump({key: value}, Dumper=Python, default_flow_style=False,
+                                                     sort_keys=True, width=1 << 16), key

@@ -51,6 +51,7 @@ class BagSink:
         from ..recording.writer import BagWriter
         self._float64 = float64_message
         self.writer = BagWriter(path)
+        self.write = self.writer.buffered()      # appended in batches; close() writes the rest
         self.encoder = OutputEncoder()
         self.step_ns = int(round(step * NS_PER_S))
         self.decimate = max(1, int(decimate))
@@ -80,19 +81,19 @@ class BagSink:
     def on_step(self, model, cmd):
         k = model.step_count
         t_start = (k - 1) * self.step_ns
-        w = self.writer
+        write = self.write
         if cmd != self._prev_cmd:     # commands as a driver node would send them: on change
             for key, value in zip(("cmd_steering", "cmd_throttle", "cmd_brake"), cmd):
-                w.write(self.cmd[key], t_start, self._float64(value))
+                write(self.cmd[key], t_start, self._float64(value))
             self._prev_cmd = tuple(cmd)
-        w.write(self.out["applied_inputs"], t_start, self.encoder.applied_of(model.outputs))
+        write(self.out["applied_inputs"], t_start, self.encoder.applied_of(model.outputs))
         if k % self.decimate == 0:
             self._write_outputs(model, k)
 
     def _write_outputs(self, model, k):
         t_ns = k * self.step_ns
         for key in STATE_KEYS:
-            self.writer.write(self.out[key], t_ns, self.encoder.encode(key, model.outputs, t_ns))
+            self.write(self.out[key], t_ns, self.encoder.encode(key, model.outputs, t_ns))
 
     def close(self, status=None):
         self.writer.close(status)

@@ -95,7 +95,9 @@ def _qos_list(qos_profiles):
     return list(qos_profiles)
 
 
-class _NoAliasDumper(yaml.SafeDumper):
+# libyaml's emitter where PyYAML has it: the same text as yaml.SafeDumper (test_recording
+# checks), at a fifth of the time (metadata.yaml and the QoS texts of every bag written)
+class _NoAliasDumper(getattr(yaml, 'CSafeDumper', yaml.SafeDumper)):
     def ignore_aliases(self, data):   # repeated QoS dicts are written out, no &id anchors
         return True
 

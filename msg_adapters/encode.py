@@ -54,11 +54,17 @@ class CdrTemplate:
         self._buf = bytearray(raw)
         self._u8 = np.frombuffer(self._buf, dtype=np.uint8)
         self._index = (self.value_offsets[:, None] + np.arange(8)).ravel()
+        # CDR aligns a float64 to 8 bytes after the 4-byte encapsulation header: the values
+        # are slots of one float64 view of the buffer (a scatter of n numbers, not 8n bytes)
+        if np.any((self.value_offsets - 4) % 8):
+            raise ValueError(f'{self.type_name}: a float64 field off the CDR alignment')
+        self._f8 = np.frombuffer(self._buf, dtype='<f8', offset=4, count=(len(raw) - 4) // 8)
+        self._slots = (self.value_offsets - 4) // 8
 
     def encode(self, values, t_ns=None):
         """bytes of the message holding ``values`` (n float64, layout order) stamped t_ns."""
         if self.size:
-            self._u8[self._index] = np.ascontiguousarray(values, dtype='<f8').view(np.uint8)
+            self._f8[self._slots] = values
         if self.stamp_offset is not None:
             t_ns = int(t_ns)
             _STAMP.pack_into(self._buf, self.stamp_offset, t_ns // NS, t_ns % NS)

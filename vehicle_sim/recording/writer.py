@@ -169,7 +169,8 @@ class _FastMessages:
         buf, indices = cb.record_writer._buffer, cb.message_indices
         c_first, c_min, c_max, c_n = cb.num_messages == 0, cb.message_start_time, cb.message_end_time, cb.num_messages
         t_min = t_max = None
-        n = 0
+        n, at, frame = 0, buf.tell(), 9 + fixed
+        write = buf.write
         for channel_id, t, data in messages:
             t = int(t)
             if t_min is None:
@@ -187,19 +188,20 @@ class _FastMessages:
             index = indices.get(channel_id)
             if index is None:
                 index = indices[channel_id] = _PackedIndex(channel_id)
-            at = buf.tell()
             index.packed += entry(t, at)
-            c_n += 1
             size = len(data)
-            buf.write(head(opcode, fixed + size, channel_id, 0, t, t))
-            buf.write(data)
+            write(head(opcode, fixed + size, channel_id, 0, t, t))
+            write(data)
+            at += frame + size              # the buffer's position, without asking it
             channel_counts[channel_id] += 1
             counts[channel_id - 1] += 1
+            c_n += 1
             n += 1
-            if at + 9 + fixed + size > limit:
+            if at > limit:
                 cb.message_start_time, cb.message_end_time, cb.num_messages = c_min, c_max, c_n
                 self._finalize()               # resets the builder: a new buffer
                 buf = cb.record_writer._buffer
+                write, at = buf.write, buf.tell()
                 c_first, c_min, c_max, c_n = True, 0, 0, 0
         cb.message_start_time, cb.message_end_time, cb.num_messages = c_min, c_max, c_n
         if n:

@@ -93,7 +93,7 @@ def test_fast_message_path_writes_the_bytes_of_mcaps_own_add_message(tmp_path, m
         for k in range(300):
             w.write(h1, 10_000_000 + k * 2_000_000 - (5_000_000 if k % 7 == 0 else 0), _float64(0.01 * k))
             w.write_many([(h2, k * 2_000_000, _float64(k)), (h1, k * 2_000_000 + 1, _float64(-k))])
-        w.write_many((h1 + k % 2, 700_000_000 - k * 1000, bytes(_float64(k)) * (k % 3 + 1)) for k in range(500))
+        w.write_many((h2 - k % 2, 700_000_000 - k * 1000, bytes(_float64(k)) * (k % 3 + 1)) for k in range(500))
         w.close()
         return (path / f'{path.name}_0.mcap').read_bytes(), (path / 'metadata.yaml').read_bytes()
 

@@ -31,6 +31,7 @@ import shutil
 import struct
 from pathlib import Path
 
+import numpy as np
 import yaml
 from mcap.records import Channel, Footer, Message, MessageIndex, Schema
 from mcap.stream_reader import StreamReader
@@ -158,11 +159,19 @@ class _FastMessages:
         except Exception:    # noqa: BLE001 -- other internals: the library's own path
             return None
 
+    BLOCK = 256              # batches from this size on are laid out with numpy (_add_block)
+
     def add_many(self, messages, counts):
         """Append (channel id, log time ns (int), data) messages in order, counting them in
         counts[channel id - 1]; returns (n, min time, max time). The writer's statistics
         are updated once, to what add_message's running min/max/counts would leave; the
         chunk builder's per message, since a chunk may close within the batch."""
+        if not isinstance(messages, (list, tuple)):
+            messages = list(messages)
+        if len(messages) >= self.BLOCK:
+            block = self._add_block(messages, counts)
+            if block is not None:
+                return block
         stats, head, opcode, fixed = self._stats, _MESSAGE_HEAD.pack, _MESSAGE_OPCODE, _MESSAGE_FIXED
         entry, limit, channel_counts = _PackedIndex._ENTRY.pack, self._chunk_size, stats.channel_message_counts
         cb = self._w._Writer__chunk_builder
@@ -210,6 +219,68 @@ class _FastMessages:
             if t_max > stats.message_end_time:
                 stats.message_end_time = t_max
             stats.message_count += n
+        return n, t_min, t_max
+
+    _HEADS = np.dtype([('op', 'u1'), ('length', '<u8'), ('channel', '<u2'), ('sequence', '<u4'),
+                       ('log', '<u8'), ('publish', '<u8')])        # packed: the 31-byte record head
+
+    def _add_block(self, messages, counts):
+        """add_many for a long batch: record heads, chunk boundaries, message index entries
+        and counts as array operations, the records of a chunk appended in one write (the
+        bytes of the per-message loop, test_recording). None (nothing written) where the
+        batch has what the loop must handle: a time outside uint64."""
+        ids, times, datas = zip(*messages)
+        try:
+            t = np.array(times, dtype=np.int64)
+        except (OverflowError, TypeError, ValueError):
+            return None
+        if t.min() < 0:
+            return None
+        ids = np.array(ids, dtype=np.int64)
+        rec = np.fromiter(map(len, datas), dtype=np.int64, count=len(datas)) + 9 + _MESSAGE_FIXED
+        n = len(t)
+        heads = np.zeros(n, dtype=self._HEADS)
+        heads['op'], heads['length'], heads['channel'] = _MESSAGE_OPCODE, rec - 9, ids
+        heads['log'] = heads['publish'] = t
+        head_bytes = memoryview(heads.tobytes())
+        stats, limit = self._stats, self._chunk_size
+        cb = self._w._Writer__chunk_builder
+        start = 0
+        while start < n:
+            at = cb.record_writer._buffer.tell()
+            ends = at + np.cumsum(rec[start:])
+            over = np.flatnonzero(ends > limit)
+            stop = start + int(over[0]) + 1 if len(over) else n
+            offsets = ends[:stop - start] - rec[start:stop]
+            part_ids, part_t = ids[start:stop], t[start:stop]
+            first = np.unique(part_ids, return_index=True)
+            for cid in first[0][np.argsort(first[1])].tolist():     # index records: first seen first
+                sel = part_ids == cid
+                index = cb.message_indices.get(cid)
+                if index is None:
+                    index = cb.message_indices[cid] = _PackedIndex(cid)
+                index.packed += np.column_stack((part_t[sel], offsets[sel])).astype('<u8').tobytes()
+                k = int(np.count_nonzero(sel))
+                stats.channel_message_counts[cid] += k
+                counts[cid - 1] += k
+            lo, hi = int(part_t.min()), int(part_t.max())
+            cb.message_start_time = lo if cb.num_messages == 0 else min(cb.message_start_time, lo)
+            cb.message_end_time = max(cb.message_end_time, hi)
+            cb.num_messages += stop - start
+            size = _MESSAGE_FIXED + 9
+            parts = [None] * (2 * (stop - start))
+            parts[0::2] = [head_bytes[i * size:(i + 1) * size] for i in range(start, stop)]
+            parts[1::2] = datas[start:stop]
+            cb.record_writer._buffer.write(b''.join(parts))
+            if int(ends[stop - start - 1]) > limit:
+                self._finalize()
+            start = stop
+        t_min, t_max = int(t.min()), int(t.max())
+        if stats.message_count == 0 or t_min < stats.message_start_time:
+            stats.message_start_time = t_min
+        if t_max > stats.message_end_time:
+            stats.message_end_time = t_max
+        stats.message_count += n
         return n, t_min, t_max
 
 

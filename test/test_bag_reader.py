@@ -42,13 +42,31 @@ def _read_all(path):
                   for key in ('odom', 'applied_inputs')}
         data = bag.read(list(bag.topics), keep_raw=list(bag.topics), decode=decode)
         head = (bag.storage, bag.start_ns, bag.end_ns, bag.message_count, bag.topics,
-                bag._native is not None)
+                bag._native is not None and bag._reader is None)     # read without rosbags
     return head, data
 
 
+def _without_crcs(src, dst):
+    """A copy of a bag with every chunk's CRC set to 0 (not computed, as rosbags' writer
+    leaves it): read without the check."""
+    from mcap.reader import make_reader
+    shutil.copytree(src, dst)
+    mcap = next(dst.glob('*.mcap'))
+    with open(mcap, 'rb') as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    data = bytearray(mcap.read_bytes())
+    for c in chunks:
+        data[c.chunk_start_offset + 9 + 24:c.chunk_start_offset + 9 + 28] = b'\0\0\0\0'
+    mcap.write_bytes(bytes(data))
+    return dst
+
+
+@pytest.mark.parametrize('how', ['as written', 'no CRCs'])
 @pytest.mark.parametrize('name', ['node_closed_loop', 'step_steer', 'commands'])
-def test_one_pass_read_equals_the_rosbags_read(name, tmp_path, rosbags_only):
+def test_one_pass_read_equals_the_rosbags_read(name, how, tmp_path, rosbags_only):
     path = _command_bag(tmp_path / 'cmd') if name == 'commands' else BAGS / name
+    if how == 'no CRCs':
+        path = _without_crcs(path, tmp_path / 'nocrc')
     head, data = _read_all(path)
     assert head[-1], 'the bag was not read in one pass'
     rosbags_only()
@@ -120,20 +138,22 @@ def test_time_going_back_across_chunks_is_found_in_recording_order(tmp_path, ros
     path = tmp_path / 'jump'
     writer = BagWriter(path, chunk_size=4096)
     h = writer.add_topic('/vehicle/cmd/steering', 'std_msgs/msg/Float64')
+    h2 = writer.add_topic('/vehicle/cmd/throttle', 'std_msgs/msg/Float64')
     times = [i * 10_000_000 for i in range(400)] + [i * 10_000_000 + 5 for i in range(100, 200)]
-    for t in times:
+    for k, t in enumerate(times):
         writer.write(h, t, float64_message(0.1))
+        writer.write(h2, 4_000_000_000 - t if k >= 398 else t, float64_message(0.2))  # back first
     writer.close()
     with open_bag(path) as bag:
         assert bag._native is not None
         with pytest.raises(BagError) as native:
-            bag.read(['/vehicle/cmd/steering'])
+            bag.read(['/vehicle/cmd/throttle', '/vehicle/cmd/steering'])
     rosbags_only()
     with open_bag(path) as bag:
         with pytest.raises(BagError) as before:
-            bag.read(['/vehicle/cmd/steering'])
+            bag.read(['/vehicle/cmd/throttle', '/vehicle/cmd/steering'])
     assert str(native.value) == str(before.value)
-    assert 'log time 3.990000 s then 1.000000 s' in str(native.value)
+    assert 'throttle: log time 3.970000 s then 0.020000 s' in str(native.value)   # the first
 
 
 def test_a_channel_rosbags_would_match_otherwise_is_read_by_rosbags(tmp_path):

@@ -586,14 +586,14 @@ def is_complete(mcap_path):
 
 # libyaml where PyYAML has it: the same documents, ~10x faster (a batch replay reads
 # metadata.yaml once per bag)
-_SAFE_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+SAFE_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
 
 
 def read_metadata(bag_dir):
     """metadata.yaml's rosbag2_bagfile_information ({} if missing or unreadable)."""
     try:
         meta = yaml.load((Path(bag_dir) / 'metadata.yaml').read_text(encoding='utf-8'),
-                         Loader=_SAFE_LOADER)
+                         Loader=SAFE_LOADER)
         return dict(meta['rosbag2_bagfile_information'])
     except (OSError, yaml.YAMLError, TypeError, KeyError, ValueError):
         return {}

@@ -152,11 +152,12 @@ def steering_lock_of(model, default=8.0):
 def _metadata(custom):
     """Run setup recorded by the recorder in metadata.yaml custom_data (strings)."""
     import yaml
+    from vehicle_sim.recording.writer import SAFE_LOADER
     meta = {}
     for key, value in custom.items():
         if key.startswith(META_PREFIX):
             try:
-                meta[key[len(META_PREFIX):]] = yaml.safe_load(value)
+                meta[key[len(META_PREFIX):]] = yaml.load(value, Loader=SAFE_LOADER)
             except yaml.YAMLError:
                 meta[key[len(META_PREFIX):]] = value
     return meta

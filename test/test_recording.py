@@ -337,3 +337,39 @@ def test_metadata_text_is_the_python_emitters(tmp_path):
     for key, value in tricky.items():
         assert _dump_yaml({key: value}) == yaml.dump({key: value}, Dumper=Python, default_flow_style=False,
                                                      sort_keys=True, width=1 << 16), key
+
+
+@pytest.mark.parametrize('signum', ['SIGINT', 'SIGTERM'])
+def test_a_signal_during_a_batch_is_handled_after_it_and_the_bag_tells_the_truth(tmp_path, monkeypatch,
+                                                                                 signum):
+    """Ctrl-C (or a SIGTERM handler) in the middle of a long batch: the handler runs once the
+    batch is in, so the file, its counts and times agree and close() completes the bag."""
+    import os
+    import signal as signals
+    import vehicle_sim.recording.writer as writer_module
+    from vehicle_sim.recording.writer import bag_status, readable_counts
+    sig = getattr(signals, signum)
+    real = writer_module._FastMessages._add_block
+
+    def interrupted(self, messages, counts):     # the signal arrives inside the batch
+        os.kill(os.getpid(), sig)
+        return real(self, messages, counts)
+    monkeypatch.setattr(writer_module._FastMessages, '_add_block', interrupted)
+
+    class Stop(Exception):
+        pass
+
+    def handler(n, frame):
+        raise Stop
+    previous = signals.signal(sig, handler)
+    try:
+        w = BagWriter(tmp_path / 'bag', chunk_size=4096)
+        h = w.add_topic('/a', 'std_msgs/msg/Float64', topics.QOS_RECORDED)
+        with pytest.raises(Stop):
+            w.write_many([(h, 1_000 + k, _float64(k)) for k in range(3000)])
+        w.close()
+    finally:
+        signals.signal(sig, previous)
+    assert bag_status(tmp_path / 'bag') is None
+    assert w.topic_counts() == {'/a': 3000}
+    assert readable_counts(tmp_path / 'bag' / 'bag_0.mcap', ['/a']) == ([3000], 1_000, 3_999)

@@ -28,7 +28,9 @@ that says a run was cut short although the bag itself is complete.
 """
 import os
 import shutil
+import signal
 import struct
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -284,6 +286,34 @@ class _FastMessages:
         return n, t_min, t_max
 
 
+class _signals_deferred:
+    """Python signal handlers of SIGINT/SIGTERM held back while a batch is appended: a batch
+    is thousands of messages whose file records, indexes and counts must all be there or all
+    not (a Ctrl-C in the middle left counts without times, and no footer). A signal that
+    arrives meanwhile is handled right after, by the handler that was in place. Python runs
+    handlers only in the main thread, so elsewhere there is nothing to defer."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __enter__(self):
+        self._saved, self._caught = [], []
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        for signum in self.SIGNALS:
+            handler = signal.getsignal(signum)
+            if callable(handler):
+                self._saved.append((signum, handler))
+                signal.signal(signum, lambda n, frame: self._caught.append((n, frame)))
+        return self
+
+    def __exit__(self, *exc):
+        for signum, handler in self._saved:
+            signal.signal(signum, handler)
+        for signum, frame in self._caught[:1]:          # as the first would have been
+            dict(self._saved)[signum](signum, frame)
+        return False
+
+
 class BagWriter:
     """Write a rosbag2 MCAP bag directory.
 
@@ -409,6 +439,10 @@ class BagWriter:
             raise self._fail('write', exc) from None
 
     def _add_run(self, messages):
+        with _signals_deferred():
+            self._add_run_now(messages)
+
+    def _add_run_now(self, messages):
         if self._fast is not None:
             n, t_min, t_max = self._fast.add_many(messages, self._counts)
         else:                               # mcap's own add_message (other mcap versions)

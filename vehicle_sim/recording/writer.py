@@ -215,6 +215,11 @@ class _FastMessages:
                 write, at = buf.write, buf.tell()
                 c_first, c_min, c_max, c_n = True, 0, 0, 0
         cb.message_start_time, cb.message_end_time, cb.num_messages = c_min, c_max, c_n
+        return self._counted(n, t_min, t_max)
+
+    def _counted(self, n, t_min, t_max):
+        """The writer's statistics after n messages from t_min to t_max; (n, t_min, t_max)."""
+        stats = self._stats
         if n:
             if stats.message_count == 0 or t_min < stats.message_start_time:
                 stats.message_start_time = t_min
@@ -277,13 +282,7 @@ class _FastMessages:
             if int(ends[stop - start - 1]) > limit:
                 self._finalize()
             start = stop
-        t_min, t_max = int(t.min()), int(t.max())
-        if stats.message_count == 0 or t_min < stats.message_start_time:
-            stats.message_start_time = t_min
-        if t_max > stats.message_end_time:
-            stats.message_end_time = t_max
-        stats.message_count += n
-        return n, t_min, t_max
+        return self._counted(n, int(t.min()), int(t.max()))
 
 
 class _signals_deferred:

@@ -164,6 +164,7 @@ def _play_once(bag, pubs, classes, clock_pub, clock_msg, options, stats, seriali
     from msg_adapters.outputs import set_stamp
     rate = options.rate
     start_ns = bag.start_ns + int(options.start_offset * NS)
+    messages = bag.iter_raw(set(pubs))            # opens the reader: before the clock starts
     wall0 = now_fn()
     clock_period = 1.0 / options.clock_hz if clock_pub is not None and options.clock_hz > 0 else None
     next_clock = wall0
@@ -173,7 +174,7 @@ def _play_once(bag, pubs, classes, clock_pub, clock_msg, options, stats, seriali
         clock_pub.publish(clock_msg)
         stats.clock_messages += 1
 
-    for topic, msgtype, log_ns, raw, is_ros1 in bag.iter_raw(set(pubs)):
+    for topic, msgtype, log_ns, raw, is_ros1 in messages:
         if log_ns < start_ns:
             continue
         target = wall0 + (log_ns - start_ns) / NS / rate

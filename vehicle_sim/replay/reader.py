@@ -345,9 +345,14 @@ class Bag:
             return         # rosbags read the bag, so only this extra check is skipped
 
     def iter_raw(self, topics=None):
-        """Yield (topic, msgtype, log_ns, raw bytes, is_ros1) in log-time order (for `play`)."""
+        """An iterator of (topic, msgtype, log_ns, raw bytes, is_ros1) in log-time order (for
+        `play`). The rosbags reader it needs is opened here, not at the first message: play
+        starts its clock after this call."""
         reader = self._reader or self._open_rosbags()
         conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        return self._raw(reader, conns)
+
+    def _raw(self, reader, conns):
         try:
             for conn, log_ns, raw in reader.messages(connections=conns):
                 yield conn.topic, conn.msgtype, int(log_ns), raw, not self._is_ros2

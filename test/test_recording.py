@@ -77,21 +77,25 @@ def test_same_messages_give_identical_bytes(tmp_path):
 
 
 @pytest.mark.parametrize('chunk_size', [1 << 20, 700], ids=['default chunks', 'many chunks'])
-def test_fast_message_path_writes_the_bytes_of_mcaps_own_add_message(tmp_path, monkeypatch, chunk_size):
+@pytest.mark.parametrize('flush_every_ns', [50_000_000, None], ids=['flushes', 'batches'])
+def test_fast_message_path_writes_the_bytes_of_mcaps_own_add_message(tmp_path, monkeypatch, chunk_size,
+                                                                     flush_every_ns):
     """BagWriter appends message records to the open chunk itself (_FastMessages); the file
     must be the one mcap.Writer.add_message writes, chunk boundaries included, for
-    write(), write_many(), time going backwards on a topic and flushes in between."""
+    write(), write_many() (whole batches when there is no flush_every_ns), time going
+    backwards on a topic and flushes in between."""
     import vehicle_sim.recording.writer as writer_module
 
     def write(path):
-        w = BagWriter(path, chunk_size=chunk_size, flush_every_ns=50_000_000)
+        w = BagWriter(path, chunk_size=chunk_size, flush_every_ns=flush_every_ns)
         h1 = w.add_topic('/a', 'std_msgs/msg/Float64', topics.QOS_RECORDED)
         h2 = w.add_topic('/b', 'std_msgs/msg/Float64', topics.QOS_RECORDED)
         for k in range(300):
             w.write(h1, 10_000_000 + k * 2_000_000 - (5_000_000 if k % 7 == 0 else 0), _float64(0.01 * k))
             w.write_many([(h2, k * 2_000_000, _float64(k)), (h1, k * 2_000_000 + 1, _float64(-k))])
+        w.write_many((h2 - k % 2, 700_000_000 - k * 1000, bytes(_float64(k)) * (k % 3 + 1)) for k in range(500))
         w.close()
-        return (path / f'{path.name}_0.mcap').read_bytes()
+        return (path / f'{path.name}_0.mcap').read_bytes(), (path / 'metadata.yaml').read_bytes()
 
     fast = write(tmp_path / 'fast' / 'bag')
     assert writer_module._FastMessages.for_writer is not None
@@ -310,3 +314,62 @@ def test_type_hashes_match_the_installed_interfaces():
         checked += 1
     if not checked:
         pytest.skip('no installed interface JSON files to compare with')
+
+
+def test_metadata_text_is_the_python_emitters(tmp_path):
+    """metadata.yaml and the QoS texts are written with libyaml's emitter where PyYAML has
+    it; the text must be the pure-Python SafeDumper's (the bags of before, byte for byte)."""
+    import yaml
+    from vehicle_sim.recording.writer import _dump_yaml
+
+    class Python(yaml.SafeDumper):
+        def ignore_aliases(self, data):
+            return True
+    w = BagWriter(tmp_path / 'bag')
+    w.add_topic('/vehicle/odom', 'nav_msgs/msg/Odometry', topics.QOS_RECORDED)
+    w.set_custom_data('vehicle_sim.road', '{"kind": "bump", "note": "é 中文 it\'s: [x]"}')
+    w.close()
+    tricky = {'a': 'é ü 中文', 'b': 'x: y', 'c': 'line1\nline2', 'd': "it's", 'e': 'x' * 70000, 'f': '',
+              'g': None, 'h': [1.5, 1e300, float('nan'), -0.0, 2 ** 64], 'i': '  lead', 'j': 'yes',
+              'k': '0.002', 'm': {'n': [{'o': 1}]}, 'q': 'a\x00b', 'r': 'trailing ', 's': '#c',
+              'v': '\u2028', 'w': 'x\r\ny', 'qos': topics.QOS_RECORDED,
+              'metadata': yaml.safe_load((tmp_path / 'bag' / 'metadata.yaml').read_text())}
+    for key, value in tricky.items():
+        assert _dump_yaml({key: value}) == yaml.dump({key: value}, Dumper=Python, default_flow_style=False,
+                                                     sort_keys=True, width=1 << 16), key
+
+
+@pytest.mark.parametrize('signum', ['SIGINT', 'SIGTERM'])
+def test_a_signal_during_a_batch_is_handled_after_it_and_the_bag_tells_the_truth(tmp_path, monkeypatch,
+                                                                                 signum):
+    """Ctrl-C (or a SIGTERM handler) in the middle of a long batch: the handler runs once the
+    batch is in, so the file, its counts and times agree and close() completes the bag."""
+    import os
+    import signal as signals
+    import vehicle_sim.recording.writer as writer_module
+    from vehicle_sim.recording.writer import bag_status, readable_counts
+    sig = getattr(signals, signum)
+    real = writer_module._FastMessages._add_block
+
+    def interrupted(self, messages, counts):     # the signal arrives inside the batch
+        os.kill(os.getpid(), sig)
+        return real(self, messages, counts)
+    monkeypatch.setattr(writer_module._FastMessages, '_add_block', interrupted)
+
+    class Stop(Exception):
+        pass
+
+    def handler(n, frame):
+        raise Stop
+    previous = signals.signal(sig, handler)
+    try:
+        w = BagWriter(tmp_path / 'bag', chunk_size=4096)
+        h = w.add_topic('/a', 'std_msgs/msg/Float64', topics.QOS_RECORDED)
+        with pytest.raises(Stop):
+            w.write_many([(h, 1_000 + k, _float64(k)) for k in range(3000)])
+        w.close()
+    finally:
+        signals.signal(sig, previous)
+    assert bag_status(tmp_path / 'bag') is None
+    assert w.topic_counts() == {'/a': 3000}
+    assert readable_counts(tmp_path / 'bag' / 'bag_0.mcap', ['/a']) == ([3000], 1_000, 3_999)

@@ -63,6 +63,7 @@ class BagSink:
         from ..sensors import SensorModel
         self._float64 = float64_message
         self.writer = BagWriter(path)
+        self.write = self.writer.buffered()      # appended in batches; close() writes the rest
         decimate = max(1, int(decimate))
         streams = state_streams(STATE_KEYS, period=decimate)
         # SENSOR HOOK (issue 15): noise and delays of the outputs (None: the exact outputs)
@@ -103,12 +104,12 @@ class BagSink:
         if cmd != self._prev_cmd:
             t_start = self.plant.time_ns - self.plant.step_ns
             for key, value in zip(("cmd_steering", "cmd_throttle", "cmd_brake"), cmd):
-                self.writer.write(self.cmd[key], t_start, self._float64(value))
+                self.write(self.cmd[key], t_start, self._float64(value))
             self._prev_cmd = tuple(cmd)
         self._write(self.plant.due())
 
     def _write(self, outputs):
-        write, out = self.writer.write, self.out
+        write, out = self.write, self.out
         for name, t_ns, payload in outputs:
             write(out[name], t_ns, payload)
 

@@ -28,9 +28,12 @@ that says a run was cut short although the bag itself is complete.
 """
 import os
 import shutil
+import signal
 import struct
+import threading
 from pathlib import Path
 
+import numpy as np
 import yaml
 from mcap.records import Channel, Footer, Message, MessageIndex, Schema
 from mcap.stream_reader import StreamReader
@@ -95,7 +98,9 @@ def _qos_list(qos_profiles):
     return list(qos_profiles)
 
 
-class _NoAliasDumper(yaml.SafeDumper):
+# libyaml's emitter where PyYAML has it: the same text as yaml.SafeDumper (test_recording
+# checks), at a fifth of the time (metadata.yaml and the QoS texts of every bag written)
+class _NoAliasDumper(getattr(yaml, 'CSafeDumper', yaml.SafeDumper)):
     def ignore_aliases(self, data):   # repeated QoS dicts are written out, no &id anchors
         return True
 
@@ -108,6 +113,26 @@ def _dump_yaml(data):
 _MESSAGE_HEAD = struct.Struct('<BQHIQQ')   # opcode, record length, channel, sequence, log, publish
 _MESSAGE_OPCODE = 0x05
 _MESSAGE_FIXED = 2 + 4 + 8 + 8
+
+
+class _PackedIndex:
+    """A chunk's MessageIndex for one channel with its (log time, offset) entries packed as
+    they are written (mcap's MessageIndex keeps a list of tuples and writes each number with
+    its own call when the chunk closes): the same record bytes."""
+
+    __slots__ = ('channel_id', 'packed')
+    _ENTRY = struct.Struct('<QQ')
+
+    def __init__(self, channel_id):
+        self.channel_id, self.packed = channel_id, bytearray()
+
+    def write(self, stream):
+        from mcap.opcode import Opcode
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(len(self.packed))
+        stream.write(self.packed)
+        stream.finish_record()
 
 
 class _FastMessages:
@@ -136,34 +161,156 @@ class _FastMessages:
         except Exception:    # noqa: BLE001 -- other internals: the library's own path
             return None
 
-    def __call__(self, channel_id, t, data):
-        stats = self._stats
-        if stats.message_count == 0:
-            stats.message_start_time = t
-        elif t < stats.message_start_time:
-            stats.message_start_time = t
-        if t > stats.message_end_time:
-            stats.message_end_time = t
-        stats.channel_message_counts[channel_id] += 1
-        stats.message_count += 1
+    BLOCK = 256              # batches from this size on are laid out with numpy (_add_block)
+
+    def add_many(self, messages, counts):
+        """Append (channel id, log time ns (int), data) messages in order, counting them in
+        counts[channel id - 1]; returns (n, min time, max time). The writer's statistics
+        are updated once, to what add_message's running min/max/counts would leave; the
+        chunk builder's per message, since a chunk may close within the batch."""
+        if not isinstance(messages, (list, tuple)):
+            messages = list(messages)
+        if len(messages) >= self.BLOCK:
+            block = self._add_block(messages, counts)
+            if block is not None:
+                return block
+        stats, head, opcode, fixed = self._stats, _MESSAGE_HEAD.pack, _MESSAGE_OPCODE, _MESSAGE_FIXED
+        entry, limit, channel_counts = _PackedIndex._ENTRY.pack, self._chunk_size, stats.channel_message_counts
         cb = self._w._Writer__chunk_builder
-        if cb.num_messages == 0:
-            cb.message_start_time = t
-        elif t < cb.message_start_time:
-            cb.message_start_time = t
-        if t > cb.message_end_time:
-            cb.message_end_time = t
-        buf = cb.record_writer._buffer
-        index = cb.message_indices.get(channel_id)
-        if not index:
-            index = cb.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
-        at = buf.tell()
-        index.records.append((t, at))
-        cb.num_messages += 1
-        buf.write(_MESSAGE_HEAD.pack(_MESSAGE_OPCODE, _MESSAGE_FIXED + len(data), channel_id, 0, t, t))
-        buf.write(data)
-        if at + 9 + _MESSAGE_FIXED + len(data) > self._chunk_size:
-            self._finalize()
+        buf, indices = cb.record_writer._buffer, cb.message_indices
+        c_first, c_min, c_max, c_n = cb.num_messages == 0, cb.message_start_time, cb.message_end_time, cb.num_messages
+        t_min = t_max = None
+        n, at, frame = 0, buf.tell(), 9 + fixed
+        write = buf.write
+        for channel_id, t, data in messages:
+            t = int(t)
+            if t_min is None:
+                t_min = t_max = t
+            elif t < t_min:
+                t_min = t
+            elif t > t_max:
+                t_max = t
+            if c_first:
+                c_min, c_first = t, False
+            elif t < c_min:
+                c_min = t
+            if t > c_max:
+                c_max = t
+            index = indices.get(channel_id)
+            if index is None:
+                index = indices[channel_id] = _PackedIndex(channel_id)
+            index.packed += entry(t, at)
+            size = len(data)
+            write(head(opcode, fixed + size, channel_id, 0, t, t))
+            write(data)
+            at += frame + size              # the buffer's position, without asking it
+            channel_counts[channel_id] += 1
+            counts[channel_id - 1] += 1
+            c_n += 1
+            n += 1
+            if at > limit:
+                cb.message_start_time, cb.message_end_time, cb.num_messages = c_min, c_max, c_n
+                self._finalize()               # resets the builder: a new buffer
+                buf = cb.record_writer._buffer
+                write, at = buf.write, buf.tell()
+                c_first, c_min, c_max, c_n = True, 0, 0, 0
+        cb.message_start_time, cb.message_end_time, cb.num_messages = c_min, c_max, c_n
+        return self._counted(n, t_min, t_max)
+
+    def _counted(self, n, t_min, t_max):
+        """The writer's statistics after n messages from t_min to t_max; (n, t_min, t_max)."""
+        stats = self._stats
+        if n:
+            if stats.message_count == 0 or t_min < stats.message_start_time:
+                stats.message_start_time = t_min
+            if t_max > stats.message_end_time:
+                stats.message_end_time = t_max
+            stats.message_count += n
+        return n, t_min, t_max
+
+    _HEADS = np.dtype([('op', 'u1'), ('length', '<u8'), ('channel', '<u2'), ('sequence', '<u4'),
+                       ('log', '<u8'), ('publish', '<u8')])        # packed: the 31-byte record head
+
+    def _add_block(self, messages, counts):
+        """add_many for a long batch: record heads, chunk boundaries, message index entries
+        and counts as array operations, the records of a chunk appended in one write (the
+        bytes of the per-message loop, test_recording). None (nothing written) where the
+        batch has what the loop must handle: a time outside uint64."""
+        ids, times, datas = zip(*messages)
+        try:
+            t = np.array(times, dtype=np.int64)
+        except (OverflowError, TypeError, ValueError):
+            return None
+        if t.min() < 0:
+            return None
+        ids = np.array(ids, dtype=np.int64)
+        rec = np.fromiter(map(len, datas), dtype=np.int64, count=len(datas)) + 9 + _MESSAGE_FIXED
+        n = len(t)
+        heads = np.zeros(n, dtype=self._HEADS)
+        heads['op'], heads['length'], heads['channel'] = _MESSAGE_OPCODE, rec - 9, ids
+        heads['log'] = heads['publish'] = t
+        head_bytes = memoryview(heads.tobytes())
+        stats, limit = self._stats, self._chunk_size
+        cb = self._w._Writer__chunk_builder
+        start = 0
+        while start < n:
+            at = cb.record_writer._buffer.tell()
+            ends = at + np.cumsum(rec[start:])
+            over = np.flatnonzero(ends > limit)
+            stop = start + int(over[0]) + 1 if len(over) else n
+            offsets = ends[:stop - start] - rec[start:stop]
+            part_ids, part_t = ids[start:stop], t[start:stop]
+            first = np.unique(part_ids, return_index=True)
+            for cid in first[0][np.argsort(first[1])].tolist():     # index records: first seen first
+                sel = part_ids == cid
+                index = cb.message_indices.get(cid)
+                if index is None:
+                    index = cb.message_indices[cid] = _PackedIndex(cid)
+                index.packed += np.column_stack((part_t[sel], offsets[sel])).astype('<u8').tobytes()
+                k = int(np.count_nonzero(sel))
+                stats.channel_message_counts[cid] += k
+                counts[cid - 1] += k
+            lo, hi = int(part_t.min()), int(part_t.max())
+            cb.message_start_time = lo if cb.num_messages == 0 else min(cb.message_start_time, lo)
+            cb.message_end_time = max(cb.message_end_time, hi)
+            cb.num_messages += stop - start
+            size = _MESSAGE_FIXED + 9
+            parts = [None] * (2 * (stop - start))
+            parts[0::2] = [head_bytes[i * size:(i + 1) * size] for i in range(start, stop)]
+            parts[1::2] = datas[start:stop]
+            cb.record_writer._buffer.write(b''.join(parts))
+            if int(ends[stop - start - 1]) > limit:
+                self._finalize()
+            start = stop
+        return self._counted(n, int(t.min()), int(t.max()))
+
+
+class _signals_deferred:
+    """Python signal handlers of SIGINT/SIGTERM held back while a batch is appended: a batch
+    is thousands of messages whose file records, indexes and counts must all be there or all
+    not (a Ctrl-C in the middle left counts without times, and no footer). A signal that
+    arrives meanwhile is handled right after, by the handler that was in place. Python runs
+    handlers only in the main thread, so elsewhere there is nothing to defer."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __enter__(self):
+        self._saved, self._caught = [], []
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        for signum in self.SIGNALS:
+            handler = signal.getsignal(signum)
+            if callable(handler):
+                self._saved.append((signum, handler))
+                signal.signal(signum, lambda n, frame: self._caught.append((n, frame)))
+        return self
+
+    def __exit__(self, *exc):
+        for signum, handler in self._saved:
+            signal.signal(signum, handler)
+        for signum, frame in self._caught[:1]:          # as the first would have been
+            dict(self._saved)[signum](signum, frame)
+        return False
 
 
 class BagWriter:
@@ -195,9 +342,8 @@ class BagWriter:
         self._file = open(self.mcap_path, 'xb')
         self._writer = McapWriter(self._file, chunk_size=chunk_size, compression=comp[compression])
         self._writer.start(profile='ros2', library=_library_id())
-        self._add_message = _FastMessages.for_writer(self._writer, chunk_size) or (
-            lambda handle, t, data: self._writer.add_message(channel_id=handle, log_time=t,
-                                                             data=data, publish_time=t))
+        self._fast = _FastMessages.for_writer(self._writer, chunk_size)
+        self._pending = []          # messages of buffered(), not yet appended
         self._schemas = {}          # type_name -> schema id
         self._topics = []           # [(name, type, rihs01, qos_list)] by handle - 1
         self._counts = []
@@ -239,31 +385,77 @@ class BagWriter:
         Raises BagWriteError if the file cannot be written (then and on every later call)."""
         self.write_many(((handle, log_time_ns, cdr_bytes),))
 
+    def buffered(self, size=4096):
+        """A write(handle, log_time_ns, cdr_bytes) that keeps the messages and appends them
+        ``size`` at a time (write_many: one call per batch instead of one per message). Every
+        other write, flush() and close() append what it holds first, so the file is the one
+        the same write() calls would give."""
+        pending = self._pending
+
+        def put(handle, log_time_ns, cdr_bytes):
+            pending.append((handle, log_time_ns, cdr_bytes))
+            if len(pending) >= size:
+                self._write_pending()
+        return put
+
+    def _write_pending(self):
+        if self._pending:
+            batch = self._pending[:]
+            self._pending.clear()
+            self._write_many(batch)
+
     def write_many(self, messages):
         """Append (handle, log_time_ns, cdr_bytes) messages in order: the same file as one
         write() each, at a fraction of the cost (the MCAP message records are appended to the
         open chunk directly, see _FastMessages). Raises BagWriteError as write()."""
         self._check_open()
-        counts, add = self._counts, self._add_message
+        self._write_pending()
+        self._write_many(messages)
+
+    def _write_many(self, messages):
+        self._check_open()
         try:
-            for handle, log_time_ns, cdr_bytes in messages:
-                t = int(log_time_ns)
-                add(handle, t, cdr_bytes)
-                counts[handle - 1] += 1
-                if self._t_min is None or t < self._t_min:
-                    self._t_min = t
-                if self._t_max is None or t > self._t_max:
-                    self._t_max = t
-                if self.flush_every_ns:
-                    if self._next_flush_ns is None:
-                        self._next_flush_ns = t + self.flush_every_ns
-                    elif t >= self._next_flush_ns:
-                        self.flush()
-                        self._next_flush_ns = t + self.flush_every_ns
+            every = self.flush_every_ns
+            if not every:
+                self._add_run(messages)
+                return
+            run = []
+            for message in messages:        # a flush after the message that reaches its time
+                run.append(message)
+                t = int(message[1])
+                if self._next_flush_ns is None:
+                    self._next_flush_ns = t + every
+                elif t >= self._next_flush_ns:
+                    self._add_run(run)
+                    run = []
+                    self.flush()
+                    self._next_flush_ns = t + every
+            if run:
+                self._add_run(run)
         except BagWriteError:
             raise
         except OSError as exc:
             raise self._fail('write', exc) from None
+
+    def _add_run(self, messages):
+        with _signals_deferred():
+            self._add_run_now(messages)
+
+    def _add_run_now(self, messages):
+        if self._fast is not None:
+            n, t_min, t_max = self._fast.add_many(messages, self._counts)
+        else:                               # mcap's own add_message (other mcap versions)
+            n, t_min, t_max, counts = 0, None, None, self._counts
+            for handle, t, data in messages:
+                t = int(t)
+                self._writer.add_message(channel_id=handle, log_time=t, data=data, publish_time=t)
+                counts[handle - 1] += 1
+                n += 1
+                t_min = t if t_min is None else min(t_min, t)
+                t_max = t if t_max is None else max(t_max, t)
+        if n:
+            self._t_min = t_min if self._t_min is None else min(self._t_min, t_min)
+            self._t_max = t_max if self._t_max is None else max(self._t_max, t_max)
 
     def flush(self):
         """Close the current chunk and write it out (crash point). metadata.yaml is rewritten
@@ -271,6 +463,7 @@ class BagWriter:
         close(), and repair() rebuilds them after a crash. (Rewriting it at every flush cost
         a YAML dump per flush, which measurably delayed the live plant's ticks.)"""
         self._check_open()
+        self._write_pending()
         try:
             self._writer.flush()
             self.flush_count += 1
@@ -300,6 +493,7 @@ class BagWriter:
         if self.failure is not None:
             self._closed = True
             return
+        self._write_pending()
         try:
             self._status = status
             info = self._metadata()['rosbag2_bagfile_information']
@@ -423,23 +617,31 @@ def is_complete(mcap_path):
         return f.read(8) == b'\x89MCAP0\r\n'
 
 
+# libyaml where PyYAML has it: the same documents, ~10x faster (a batch replay reads
+# metadata.yaml once per bag)
+SAFE_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
+
 def read_metadata(bag_dir):
     """metadata.yaml's rosbag2_bagfile_information ({} if missing or unreadable)."""
     try:
-        meta = yaml.safe_load((Path(bag_dir) / 'metadata.yaml').read_text(encoding='utf-8'))
+        meta = yaml.load((Path(bag_dir) / 'metadata.yaml').read_text(encoding='utf-8'),
+                         Loader=SAFE_LOADER)
         return dict(meta['rosbag2_bagfile_information'])
     except (OSError, yaml.YAMLError, TypeError, KeyError, ValueError):
         return {}
 
 
-def bag_status(path):
+def bag_status(path, info=None):
     """Why a rosbag2 MCAP bag (directory or .mcap file) is incomplete, or None if it is
     complete: an MCAP file without footer, or metadata.yaml still marked 'recording' /
-    'incomplete: ...' (a recorder that was killed or hit a full disk)."""
+    'incomplete: ...' (a recorder that was killed or hit a full disk). ``info``: its
+    read_metadata(), if already read."""
     path = Path(path)
     bag_dir = path if path.is_dir() else path.parent
     mcaps = [path] if path.suffix == '.mcap' else sorted(bag_dir.glob('*.mcap'))
-    info = read_metadata(bag_dir) if (bag_dir / 'metadata.yaml').is_file() else {}
+    if info is None:
+        info = read_metadata(bag_dir) if (bag_dir / 'metadata.yaml').is_file() else {}
     status = str((info.get('custom_data') or {}).get(STATUS_KEY) or '')
     if status.startswith('incomplete'):
         return status.partition(': ')[2] or status

@@ -11,6 +11,7 @@ import shutil
 import time
 from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field
+from itertools import repeat
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +65,38 @@ class ReplayJob:
 
 
 # -- helpers ---------------------------------------------------------------------------------
+_FILES = {}           # per process: (loader, file, its mtime and size) -> what the loader made
+
+
+def per_file_version(loader, path, *args):
+    """loader(*args), whose result depends only on the file at ``path``, once per version of
+    that file and process: a batch replays many bags against one vehicle, tolerance and
+    parameter file (parsing them was ~0.1 s per bag). A deep copy each time; a file that
+    cannot be stat'ed is left to the loader (its error)."""
+    import copy
+    try:
+        st = os.stat(path)
+        key = (loader, os.path.realpath(path), st.st_mtime_ns, st.st_size, args)
+    except (OSError, TypeError, ValueError):
+        return loader(*args)
+    if key not in _FILES:
+        if len(_FILES) >= 64:
+            _FILES.clear()
+        _FILES[key] = loader(*args)
+    return copy.deepcopy(_FILES[key])
+
+
+def vehicle_config(vehicle):
+    """load_vehicle_config(vehicle), per_file_version."""
+    from vehicle_sim.model import load_vehicle_config
+    from vehicle_sim.paths import vehicle_config_path
+    try:
+        path = vehicle_config_path(vehicle)
+    except (OSError, ValueError):           # unknown name: the loader says so
+        return load_vehicle_config(vehicle)
+    return per_file_version(load_vehicle_config, path, vehicle)
+
+
 _MODELS = {}          # per process: setup -> (model, lock), the models a worker has built
 _MODELS_KEPT = 4
 
@@ -75,9 +108,9 @@ def cached_model(vehicle, integrator, step, road, initial_speed, initial_pose, c
     model, test_replay.py). Saves the static equilibrium (~1 s) per bag of a batch.
     ``config``: a vehicle config dict to use instead of loading ``vehicle`` (sweeps)."""
     import json
-    from vehicle_sim.model import VehicleModel, load_vehicle_config, road_from_spec
+    from vehicle_sim.model import VehicleModel, road_from_spec
     if config is None:
-        config = load_vehicle_config(vehicle)
+        config = vehicle_config(vehicle)
     key = json.dumps([config, integrator, float(step), road, float(initial_speed),
                       [float(v) for v in initial_pose]], sort_keys=True,
                      default=lambda o: o.tolist() if hasattr(o, 'tolist') else repr(o))
@@ -119,11 +152,12 @@ def steering_lock_of(model, default=8.0):
 def _metadata(custom):
     """Run setup recorded by the recorder in metadata.yaml custom_data (strings)."""
     import yaml
+    from vehicle_sim.recording.writer import SAFE_LOADER
     meta = {}
     for key, value in custom.items():
         if key.startswith(META_PREFIX):
             try:
-                meta[key[len(META_PREFIX):]] = yaml.safe_load(value)
+                meta[key[len(META_PREFIX):]] = yaml.load(value, Loader=SAFE_LOADER)
             except yaml.YAMLError:
                 meta[key[len(META_PREFIX):]] = value
     return meta
@@ -131,8 +165,9 @@ def _metadata(custom):
 
 def default_rates():
     """{key: Hz} for the output topics: the node's defaults (its shipped parameter file)."""
+    from vehicle_sim.paths import config_dir
     from .node_params import shipped_rates
-    return shipped_rates()
+    return per_file_version(shipped_rates, config_dir() / 'node_params.yaml')
 
 
 def _schedule_for(path, key, reference, t0_ns, h_ns, rates, forced=None, by_log_time=False):
@@ -372,8 +407,9 @@ class _Plan:
 
 
 def _replay(job, entry):
-    from .tolerances import load_tolerances
-    tolerances = load_tolerances(job.tolerances)
+    from .tolerances import default_tolerances_path, load_tolerances
+    tolerances = per_file_version(load_tolerances, job.tolerances or default_tolerances_path(),
+                                  job.tolerances)
     plan = _read_bag(job, entry)
     _time_base(job, plan)
     if job.duration is not None:
@@ -426,7 +462,8 @@ def _read_bag(job, entry):
         events_topic = resolve(EVENTS_TOPIC.name, ns)
         extra = [events_topic] if events_topic in bag.topics else []
         data = bag.read(wanted + list(references.values()) + extra, keep_raw=references.values(),
-                        decode=_array_decoders(applied_topic if use_applied else None, references))
+                        decode=_array_decoders(applied_topic if use_applied else None, references,
+                                               {t: bag.topics[t] for t in wanted}))
     events = data.pop(events_topic, None)
     reset_ns, placements_ns = [], []
     for t, m in (zip(events.log_ns.tolist(), events.messages) if events is not None else ()):
@@ -439,14 +476,19 @@ def _read_bag(job, entry):
                  convention, references, data, reset_ns=reset_ns, placements_ns=placements_ns)
 
 
-def _array_decoders(applied_topic, references):
+def _array_decoders(applied_topic, references, commands):
     """reader.read(decode=...): the applied inputs and the reference outputs in the fixed
-    layout the node and `vehicle-sim run` write are decoded straight to arrays."""
+    layout the node and `vehicle-sim run` write, and scalar command topics ({topic: type}),
+    are decoded straight to arrays."""
+    from msg_adapters.cdr import ScalarPayloads
     from msg_adapters.encode import default_template
     from vehicle_sim.recording.topics import output_topic
     wanted = dict(references, **({'applied_inputs': applied_topic} if applied_topic else {}))
-    return {topic: (output_topic(key).type_name, default_template(key))
-            for key, topic in wanted.items()}
+    decoders = {topic: (type_name, ScalarPayloads(type_name)) for topic, type_name in commands.items()
+                if type_name in SCALAR_COMMAND_TYPES}
+    decoders.update({topic: (output_topic(key).type_name, default_template(key))
+                     for key, topic in wanted.items()})
+    return decoders
 
 
 def _time_base(job, plan):
@@ -519,11 +561,13 @@ def _step_inputs(job, plan, steering_lock, entry, model):
         cmd = CommandInputs(plan.convention, steering_lock=steering_lock, **options)
     except (TypeError, ValueError, KeyError) as err:
         raise BagError(job.input, f'command adapter settings: {one_line(err)}') from None
+    from msg_adapters.cdr import Scalar
     events, described = [], {}
     for key, topic, ch in plan.command_plan:
         d = plan.data.get(topic)
-        if d is not None:
-            events.extend((int(t), key, m) for t, m in zip(d.log_ns.tolist(), d.messages))
+        if d is not None:        # decoded to values (scalars), or message objects
+            msgs = d.messages if d.values is None else map(Scalar, d.values[:, 0].tolist())
+            events.extend(zip(d.log_ns.tolist(), repeat(key), msgs))
     step_inputs = command_input_blocks(
         cmd, events, blocks, plan.t0, resets=plan.resets(),
         measured=(lambda: model.outputs) if plan.convention in MOTION_CONVENTIONS else None)
@@ -577,7 +621,7 @@ def _run(job, plan, model, step_inputs, entry):
                 captured[topic] = _ReferenceCapture(spec.type_name, plan.data[topic])
             route[key] = (writer.add_topic(topic, spec.type_name, QOS_RECORDED),
                           captured[topic].add if topic in captured else None)
-        write = writer.write
+        write = writer.buffered()        # appended in batches; close() writes the rest
 
         def sink(name, t_ns, payload):
             handle, capture = route[name]

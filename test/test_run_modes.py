@@ -128,15 +128,21 @@ def _closed_loop_lockstep(bag, until_s=1.5):
 
 
 def _messages(bag):
+    """(topic, log time, payload) in log-time order. Messages of one log time are listed by
+    topic: commands are recorded by the executor's callback and outputs by the stepping
+    thread, so two with the same log time (sim time 0: the first command and the initial
+    outputs) reach the writer in either order, and a bag defines no order among them."""
     from rosbags.highlevel import AnyReader
     with AnyReader([bag]) as reader:
-        return [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages() if c.topic != '/diagnostics']
+        msgs = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages() if c.topic != '/diagnostics']
+    return sorted(msgs, key=lambda m: (m[1], m[0]))     # stable: one topic keeps its order
 
 
 def test_lockstep_closed_loop_alternates_strictly_and_twice_gives_the_same_bag(tmp_path):
     """Each command set advances the plant exactly one control period (odom every 10 ms of
     sim time, from the initial state on), and two runs record the same messages, byte for byte,
-    at the same log times (/diagnostics excluded: it reports wall-clock timing)."""
+    at the same log times (/diagnostics excluded: it reports wall-clock timing; ties in log
+    time listed by topic, see _messages)."""
     pytest.importorskip('rclpy')
     first = _closed_loop_lockstep(tmp_path / 'a')
     second = _closed_loop_lockstep(tmp_path / 'b')

@@ -44,7 +44,11 @@ PARAMS = (
     ("dummy", (), "index nq: the always-zero column that unused corner variables map to", I8),
     ("steered", (), "1 if the front axle steers (2 tie-rod constraints)", I8),
     ("var", (4, 2), "corner variable (x0, x1) -> index in q (dummy if unused)", I8),
-    ("cols", (N_BODIES, 3), "each body's nonzero Jacobian columns, -1 padded", I8),
+    ("cols", (N_BODIES, 3), "each body's nonzero Jacobian columns (ascending), -1 padded", I8),
+    ("lc_row", ("nq", "nq"), "columns k < i of the nonzeros of row i of M_p's Cholesky factor (ascending)", I8),
+    ("lc_nrow", ("nq",), "their number per row", I8),
+    ("lc_col", ("nq", "nq"), "rows i > j of the nonzeros of column j of the factor (ascending)", I8),
+    ("lc_ncol", ("nq",), "their number per column", I8),
     ("h", (), "integration step, s"),
     # inertia
     ("cg", (3,), "chassis CG in the design frame, m"),

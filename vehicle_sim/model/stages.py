@@ -290,9 +290,11 @@ def velocity_transformation(p, d, x):
         for i in range(3):
             st = 0.0
             sr = 0.0
-            for n in range(nq):
-                st += T[b, i, n] * d.qdx[n]
-                sr += R[b, i, n] * d.qdx[n]
+            for c in range(3):              # the body's nonzero columns, ascending
+                n = p.cols[b, c]
+                if n >= 0:
+                    st += T[b, i, n] * d.qdx[n]
+                    sr += R[b, i, n] * d.qdx[n]
             if i == 0:
                 t0 = st
             elif i == 1:
@@ -628,36 +630,46 @@ def assembly(p, d, x):
 
 # ------------------------------------------------------------------------- 8. mass factorisation
 @jit
-def cholesky(M, Lc, n):
-    """Lower Cholesky factor of the SPD n x n M into Lc; False if not positive definite."""
-    for j in range(n):
+def cholesky(M, Lc, p):
+    """Lower Cholesky factor of the SPD M_p into Lc; False if not positive definite. Only the
+    factor's structural nonzeros are visited (p.lc_row, p.lc_col: the bodies' Jacobian columns
+    and their fill-in); the dense algorithm adds exact zeros elsewhere, so no bit changes.
+    Lc's other entries stay the zeros they were allocated with."""
+    for j in range(p.nq):
         s = M[j, j]
-        for k in range(j):
+        for t in range(p.lc_nrow[j]):
+            k = p.lc_row[j, t]
             s -= Lc[j, k] * Lc[j, k]
         if not s > 0.0:
             return False
         dj = math.sqrt(s)
         Lc[j, j] = dj
-        for i in range(j + 1, n):
+        for u in range(p.lc_ncol[j]):
+            i = p.lc_col[j, u]
             s = M[i, j]
-            for k in range(j):
+            for t in range(p.lc_nrow[j]):
+                k = p.lc_row[j, t]
                 s -= Lc[i, k] * Lc[j, k]
             Lc[i, j] = s / dj
     return True
 
 
 @jit
-def cholesky_solve(Lc, B, n, m):
-    """Solve (Lc Lc^T) X = B in place for the first m columns of B (n x m)."""
+def cholesky_solve(p, Lc, B, m):
+    """Solve (Lc Lc^T) X = B in place for the first m columns of B (nq x m), over the
+    factor's structural nonzeros (as ``cholesky``)."""
+    n = p.nq
     for c in range(m):
         for i in range(n):
             s = B[i, c]
-            for k in range(i):
+            for t in range(p.lc_nrow[i]):
+                k = p.lc_row[i, t]
                 s -= Lc[i, k] * B[k, c]
             B[i, c] = s / Lc[i, i]
         for i in range(n - 1, -1, -1):
             s = B[i, c]
-            for k in range(i + 1, n):
+            for u in range(p.lc_ncol[i]):
+                k = p.lc_col[i, u]
                 s -= Lc[k, i] * B[k, c]
             B[i, c] = s / Lc[i, i]
 
@@ -695,13 +707,24 @@ def lu_solve(M, b, n):
 
 
 @jit
+def g_dot(p, G, k, B, c):
+    """G[k] . B[:, c] over the nonzeros of tie rod k's constraint row (its corner's variables,
+    ascending, then the pinion, the last coordinate): the dense sum adds only exact zeros."""
+    s = 0.0
+    for t in range(3):
+        a = p.cols[k, t]
+        if a >= 0:
+            s += G[k, a] * B[a, c]
+    return s + G[k, p.pinion] * B[p.pinion, c]
+
+
+@jit
 def mass_factorisation(p, d):
     """Eq. 8-9, the state part: M_p = Lc Lc^T, Z = M_p^-1 [G^T | P_g], W^-1 = (G M_p^-1
     G^T)^-1, c = M_p^-1 G^T W^-1 gamma, N P_g and the 6x6 matrix M_g - P_g^T N P_g."""
     nq = p.nq
     G, Z, Wi, Pg = d.G, d.Z, d.W_inv, d.Pg
-    d.Lc[:, :] = 0.0
-    d.mp_ok = cholesky(d.Mp, d.Lc, nq)
+    d.mp_ok = cholesky(d.Mp, d.Lc, p)
     if not d.mp_ok:
         return
     for n in range(nq):
@@ -709,18 +732,13 @@ def mass_factorisation(p, d):
         Z[n, 1] = G[1, n]
         for j in range(6):
             Z[n, 2 + j] = Pg[n, j]
-    cholesky_solve(d.Lc, Z, nq, 8)
+    cholesky_solve(p, d.Lc, Z, 8)
     d.c_term[:] = 0.0
     if p.steered:
-        W00 = 0.0
-        W01 = 0.0
-        W10 = 0.0
-        W11 = 0.0
-        for n in range(nq):
-            W00 += G[0, n] * Z[n, 0]
-            W01 += G[0, n] * Z[n, 1]
-            W10 += G[1, n] * Z[n, 0]
-            W11 += G[1, n] * Z[n, 1]
+        W00 = g_dot(p, G, 0, Z, 0)
+        W01 = g_dot(p, G, 0, Z, 1)
+        W10 = g_dot(p, G, 1, Z, 0)
+        W11 = g_dot(p, G, 1, Z, 1)
         det = W00 * W11 - W01 * W10
         Wi[0] = W11 / det
         Wi[1] = -W01 / det
@@ -731,11 +749,8 @@ def mass_factorisation(p, d):
         for n in range(nq):
             d.c_term[n] = Z[n, 0] * cg0 + Z[n, 1] * cg1
         for j in range(6):                      # N P_g, column by column
-            g0 = 0.0
-            g1 = 0.0
-            for n in range(nq):
-                g0 += G[0, n] * Z[n, 2 + j]
-                g1 += G[1, n] * Z[n, 2 + j]
+            g0 = g_dot(p, G, 0, Z, 2 + j)
+            g1 = g_dot(p, G, 1, Z, 2 + j)
             h0 = Wi[0] * g0 + Wi[1] * g1
             h1 = Wi[2] * g0 + Wi[3] * g1
             for n in range(nq):
@@ -811,13 +826,10 @@ def apply_N(p, d, v, out, add):
     """out = N v (+ c_term if add) with N = M_p^-1 - M_p^-1 G^T W^-1 G M_p^-1; v (nq, 1)
     is overwritten by M_p^-1 v."""
     nq = p.nq
-    cholesky_solve(d.Lc, v, nq, 1)
+    cholesky_solve(p, d.Lc, v, 1)
     if p.steered:
-        g0 = 0.0
-        g1 = 0.0
-        for n in range(nq):
-            g0 += d.G[0, n] * v[n, 0]
-            g1 += d.G[1, n] * v[n, 0]
+        g0 = g_dot(p, d.G, 0, v, 0)
+        g1 = g_dot(p, d.G, 1, v, 0)
         h0 = d.W_inv[0] * g0 + d.W_inv[1] * g1
         h1 = d.W_inv[2] * g0 + d.W_inv[3] * g1
         for n in range(nq):

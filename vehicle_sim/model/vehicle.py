@@ -111,6 +111,28 @@ class _Layout:
         self.n = 21 + 2 * nq
 
 
+def factor_pattern(cols, nq):
+    """Structural nonzeros of the Cholesky factor of M_p (stages.cholesky): M_p couples the
+    Jacobian columns of each body (``cols``, -1 padded), the factor adds its fill-in.
+    Returns (row lists, row counts, column lists, column counts), ascending, -1 padded."""
+    nz = np.eye(nq, dtype=bool)
+    for body in cols:
+        used = [int(c) for c in body if c >= 0]
+        nz[np.ix_(used, used)] = True
+    nz = np.tril(nz)
+    for j in range(nq):                   # symbolic elimination: column j fills rows x rows
+        rows = np.flatnonzero(nz[j + 1:, j]) + j + 1
+        nz[np.ix_(rows, rows)] |= np.tril(np.ones((rows.size, rows.size), dtype=bool))
+    row, col = -np.ones((nq, nq), dtype=np.int64), -np.ones((nq, nq), dtype=np.int64)
+    nrow, ncol = np.zeros(nq, dtype=np.int64), np.zeros(nq, dtype=np.int64)
+    for i in range(nq):
+        left = np.flatnonzero(nz[i, :i])
+        below = np.flatnonzero(nz[i + 1:, i]) + i + 1
+        nrow[i], ncol[i] = left.size, below.size
+        row[i, :left.size], col[i, :below.size] = left, below
+    return row, nrow, col, ncol
+
+
 class VehicleModel:
     """The vehicle plant. See docs/ARCHITECTURE.md for the API contract.
 
@@ -263,11 +285,12 @@ class VehicleModel:
         p.var = L.var
         cols = -np.ones((N_BODIES, 3), dtype=np.int64)
         for k in range(4):
-            used = [int(i) for i in L.var[k] if i != L.dummy]
+            used = sorted(int(i) for i in L.var[k] if i != L.dummy)
             cols[k, :len(used)] = used
             cols[N_WHEEL + k, :len(used) + 1] = used + [L.spin0 + k]
         cols[B_RACK, 0] = cols[B_PINION, 0] = L.pinion
         p.cols = cols
+        p.lc_row, p.lc_nrow, p.lc_col, p.lc_ncol = factor_pattern(cols, L.nq)
         p.h = self.step_size
         m_body = np.zeros(N_BODIES)
         m_body[N_CARRIER:N_CARRIER + 4] = self.m_unsprung

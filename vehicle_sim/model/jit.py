@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numba
 from numba.core import config as _numba_config
+from numba.core import types as _types
 
 NUMBA_VERSION = numba.__version__
 
@@ -40,6 +41,20 @@ def _cache_dir() -> str:
 CACHE_DIR = _cache_dir()
 
 
+def _typed_without_literals(dispatcher):
+    """Compile calls from other kernels for the plain argument types: numba otherwise
+    compiles one specialization per constant argument value (``cross_into(..., 0)`` and
+    ``(..., 1)``, ``quat_matrix(..., True)``: two compilations each), which only costs
+    compile time (cold start)."""
+    resolve = dispatcher.get_call_template
+
+    def get_call_template(args, kws):
+        return resolve(tuple(_types.unliteral(a) for a in args),
+                       {k: _types.unliteral(v) for k, v in kws.items()})
+    dispatcher.get_call_template = get_call_template
+    return dispatcher
+
+
 def jit(fn):
     """Compile ``fn`` (cached on disk in CACHE_DIR). error_model numpy: x/0 gives inf/nan
     as numpy does (a diverging state is caught by the step's check, never by an
@@ -47,6 +62,6 @@ def jit(fn):
     saved = _numba_config.CACHE_DIR
     _numba_config.CACHE_DIR = CACHE_DIR      # read when the dispatcher's cache is created
     try:
-        return numba.njit(cache=True, error_model="numpy", nogil=True)(fn)
+        return _typed_without_literals(numba.njit(cache=True, error_model="numpy", nogil=True)(fn))
     finally:
         _numba_config.CACHE_DIR = saved

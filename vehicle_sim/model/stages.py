@@ -924,7 +924,16 @@ def same_state(d, x):
 
 @jit
 def derivative(P, D, road_table, x, out):
-    """out = f(x) with D.inputs and D.gear in force (stages in the module doc)."""
+    """out = f(x) with D.inputs and D.gear in force (stages in the module doc). x and out
+    reach the stages as plain 1-D arrays whatever the caller holds (a record's own field,
+    a row of one, an array from Python): numba compiles a kernel per argument type, so
+    this keeps the derivative to one compilation."""
+    evaluate_stages(P, D, road_table, x[:], out[:])
+
+
+@jit
+def evaluate_stages(P, D, road_table, x, out):
+    """The stages in order (``derivative``)."""
     p = P[0]
     d = D[0]
     if not same_state(d, x):

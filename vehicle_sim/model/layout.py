@@ -185,6 +185,9 @@ DATA = (
     ("diverged_value", (), "the offending value of the last failed state check"),
     ("diverged_corner", (), "corner * 2 + variable of a FAR_OUT_OF_RANGE stop", I8),
     ("x_eval", ("nx",), "state of the last full evaluation (stage skip)"),
+    ("step_count", (), "steps since the reset (the step ends at (step_count + 1) h)", I8),
+    ("x_query", ("nx",), "state of a derivative asked for from Python (MODE_DERIVATIVE)"),
+    ("f_query", ("nx",), "its derivative"),
     ("x_eval_valid", (), "x_eval holds a state", B1),
     # corner kinematics (super-element surrogates)
     ("A", (3, 3), "chassis -> world rotation"),

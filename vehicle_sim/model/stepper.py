@@ -131,6 +131,7 @@ def reset_step(P, D, table):
     for i in range(3):
         d.inputs_eval[i] = d.command[i]
     d.inputs_dirty = False
+    d.step_count = 0
     start(P, D, table)
     update_outputs(p, d, 0.0)
 
@@ -228,8 +229,9 @@ def update_outputs(p, d, time):
 
 
 @jit
-def model_step(P, D, table, time_next):
-    """Advance D.x by one step; returns OK, or a check code with D.x restored."""
+def model_step(P, D, table):
+    """Advance D.x by one step (D.step_count + 1); returns OK, or a check code with D.x
+    restored."""
     p = P[0]
     d = D[0]
     gear = d.gear
@@ -251,20 +253,23 @@ def model_step(P, D, table, time_next):
         for i in range(d.x.size):
             d.x[i] = d.backup[i]
         return code
-    update_outputs(p, d, time_next)
+    d.step_count += 1
+    update_outputs(p, d, d.step_count * p.h)     # exact: the time is never accumulated
     return OK
 
 
 @jit
-def model_call(P, D, table, x, out, time_next, mode):
+def model_call(P, D, table, mode):
     """The model's one compiled entry point from Python: MODE_STEP -> model_step (returns
-    its code), MODE_RESET -> reset_step, MODE_DERIVATIVE -> out = f(x). numba optimises a
-    compiled entry point together with everything it calls: one entry point compiles
-    the derivative once instead of once per entry (cold start)."""
+    its code), MODE_RESET -> reset_step, MODE_DERIVATIVE -> D.f_query = f(D.x_query).
+    numba optimises a compiled entry point together with everything it calls: one entry
+    point compiles the derivative once instead of once per entry (cold start); four
+    arguments because the call's type dispatch from Python costs per argument."""
     if mode == MODE_STEP:
-        return model_step(P, D, table, time_next)
+        return model_step(P, D, table)
+    d = D[0]
     if mode == MODE_RESET:
         reset_step(P, D, table)
     else:
-        derivative(P, D, table, x, out)
+        derivative(P, D, table, d.x_query, d.f_query)
     return OK

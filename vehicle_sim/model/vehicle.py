@@ -330,6 +330,7 @@ class VehicleModel:
         p.ab3, p.am3 = AB_COEFFICIENTS[3], AM3_COEFFICIENTS
         # the names the rest of the code (outputs, body_motion, tests) reads
         self._x = d.x
+        self._gear = d.gear
         self._inputs = d.inputs
         self._command = d.command
         self._inputs_eval = d.inputs_eval
@@ -352,6 +353,11 @@ class VehicleModel:
     @property
     def time(self) -> float:
         return self.step_count * self.step_size
+
+    @property
+    def step_count(self) -> int:
+        """Steps since the reset (counted by the compiled step)."""
+        return int(self._dv.step_count)
 
     @property
     def state(self) -> np.ndarray:
@@ -411,7 +417,6 @@ class VehicleModel:
         x[L.qd] = 0.0
         x[L.qd.start + L.spin0:L.qd.start + L.spin0 + 4] = V / self._rolling_radius_static
         x[L.tire] = 0.0
-        self.step_count = 0
         self.powertrain.reset()
         self._inputs_t = (0.0, 0.0, 0.0)
         self._inputs[:] = self._inputs_t
@@ -420,18 +425,15 @@ class VehicleModel:
         self._command[:] = self._inputs_t
         # the first gear update picks the gear for the initial speed: done here, so that
         # the outputs at t = 0 already show the torque of that gear
-        model_call(self._P, self._D, self._road_table, x, x, 0.0, MODE_RESET)
+        model_call(self._P, self._D, self._road_table, MODE_RESET)
         self.powertrain.gear_index = int(self._dv.gear)
 
     def step(self) -> None:
         """Advance by exactly one step; raise ModelDiverged if the state leaves the physical range."""
-        x = self._x
-        code = model_call(self._P, self._D, self._road_table, x, x, (self.step_count + 1) * self.step_size,
-                          MODE_STEP)
+        code = model_call(self._P, self._D, self._road_table, MODE_STEP)
         if code:
             raise ModelDiverged(self.time + self.step_size, self._divergence_reason(code))
-        self.step_count += 1
-        self.powertrain.gear_index = int(self._dv.gear)
+        self.powertrain.gear_index = self._gear.item()
 
     def _divergence_reason(self, code) -> str:
         value = float(self._dv.diverged_value)
@@ -458,8 +460,11 @@ class VehicleModel:
     def _derivative(self, x: np.ndarray, out: np.ndarray) -> None:
         """out = x' = f(x) (stages.derivative) with the inputs in force and the engaged gear;
         x and out C-contiguous float64 (n,)."""
-        self._dv.gear = self.powertrain.gear_index
-        model_call(self._P, self._D, self._road_table, x, out, 0.0, MODE_DERIVATIVE)
+        dv = self._dv
+        dv.gear = self.powertrain.gear_index
+        dv.x_query[:] = x
+        model_call(self._P, self._D, self._road_table, MODE_DERIVATIVE)
+        out[:] = dv.f_query
 
     def body_motion(self, x: np.ndarray | None = None) -> dict:
         """Kinematics of every body at state x, from the velocity transformation (eq. 4-5).

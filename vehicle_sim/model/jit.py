@@ -55,6 +55,15 @@ def _typed_without_literals(dispatcher):
     return dispatcher
 
 
+def jit_inline(fn):
+    """Compile ``fn`` into each kernel that calls it (numba ``inline="always"``) instead of as
+    a kernel of its own: numba links and optimises a kernel together with everything it
+    calls, so every kernel on the way from the entry point to the derivative (integrator,
+    history push, step) compiled the whole derivative again (cold start). For the thin
+    layers above the derivative only; never called from Python."""
+    return numba.njit(inline="always", error_model="numpy", nogil=True)(fn)
+
+
 def jit(fn):
     """Compile ``fn`` (cached on disk in CACHE_DIR). error_model numpy: x/0 gives inf/nan
     as numpy does (a diverging state is caught by the step's check, never by an

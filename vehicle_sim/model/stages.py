@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from .jit import jit
+from .jit import jit, jit_inline
 from .road import road_contact
 from .tire.gim import gim_tire
 from .force_elements import antiroll_forces, damper_force, spring_force
@@ -922,7 +922,7 @@ def same_state(d, x):
     return True
 
 
-@jit
+@jit_inline
 def derivative(P, D, road_table, x, out):
     """out = f(x) with D.inputs and D.gear in force (stages in the module doc). x and out
     reach the stages as plain 1-D arrays whatever the caller holds (a record's own field,

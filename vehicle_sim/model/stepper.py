@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 
 from .actuators import actuate, actuators_reset
-from .jit import jit
+from .jit import jit, jit_inline
 from .powertrain import gear_update
 from .stages import GRAVITY, derivative, quat_matrix
 
@@ -39,7 +39,7 @@ def project(x, i0, reciprocal):
             x[i] /= s
 
 
-@jit
+@jit_inline
 def rk4(P, D, table, x):
     """Classical RK4 from hist[0] = f(x)."""
     d = D[0]
@@ -61,7 +61,7 @@ def rk4(P, D, table, x):
     project(x, P[0].x_p, False)
 
 
-@jit
+@jit_inline
 def push(P, D, table, x):
     """Shift the derivative history and evaluate f at the new state into hist[0]."""
     d = D[0]
@@ -73,7 +73,7 @@ def push(P, D, table, x):
     d.hist_count = min(d.hist_count + 1, order)
 
 
-@jit
+@jit_inline
 def integrate(P, D, table):
     """One step of the model's method on D.x (hist[0] = f(x_n) on entry and on exit)."""
     p = P[0]
@@ -105,7 +105,7 @@ def integrate(P, D, table):
     push(P, D, table, x)
 
 
-@jit
+@jit_inline
 def start(P, D, table):
     """Forget the history and evaluate f at the current state (reset)."""
     d = D[0]
@@ -115,7 +115,7 @@ def start(P, D, table):
     d.hist_count = 1
 
 
-@jit
+@jit_inline
 def reset_step(P, D, table):
     """After the state is reset: gearbox reset and the gear for the initial speed, inputs
     as evaluated, f(x_0) (history restarted) and the outputs at t = 0."""
@@ -228,7 +228,7 @@ def update_outputs(p, d, time):
     d.out_applied_brake = d.inputs_eval[2]
 
 
-@jit
+@jit_inline
 def model_step(P, D, table):
     """Advance D.x by one step (D.step_count + 1); returns OK, or a check code with D.x
     restored."""

@@ -25,9 +25,12 @@ Nothing here knows about ROS.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
@@ -37,6 +40,7 @@ from .defects import defect_mask
 from .config import load_vehicle_config
 from .force_elements import AntiRollBar, SuspensionForces
 from .integrators import AB_COEFFICIENTS, AM3_COEFFICIENTS, check_method
+from .jit import CACHE_DIR
 from .layout import DATA, N_BODIES, N_CHANNELS, PARAMS, allocate
 from .outputs import ModelOutputs
 from .powertrain import Powertrain
@@ -63,12 +67,37 @@ _SURROGATE_CACHE: dict = {}
 
 
 def _surrogates(axles, front, rear) -> CornerSurrogates:
-    """Fit the suspension surrogates once per distinct pair of axle sections (per process)."""
+    """Fit the suspension surrogates once per distinct pair of axle sections: per process,
+    and on disk beside the compiled kernels (jit.CACHE_DIR, renamed by any change of a model
+    source), so that a start with a warm cache skips the loop-closure solves (~0.8 s)."""
     key = json.dumps(axles, sort_keys=True, default=str)
     sur = _SURROGATE_CACHE.get(key)
     if sur is None:
-        sur = _SURROGATE_CACHE[key] = CornerSurrogates(front, rear)
+        path = Path(CACHE_DIR) / "surrogates" / (hashlib.sha1(key.encode()).hexdigest()[:24] + ".npy")
+        stored = _load_array(path)
+        sur = _SURROGATE_CACHE[key] = CornerSurrogates(front, rear, coefficients=stored)
+        if stored is None or stored.shape != sur.coefficients.shape:
+            _store_array(path, sur.coefficients)
     return sur    # shared: evaluate() is re-entrant only in the sense of sequential calls
+
+
+def _load_array(path):
+    try:
+        return np.load(path, allow_pickle=False)
+    except (OSError, ValueError):
+        return None
+
+
+def _store_array(path, array) -> None:
+    """Atomically (another process may read or write the same file); an unwritable cache
+    only costs the next start the fit."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as f:
+            np.save(f, array)
+        os.replace(f.name, path)
+    except OSError:
+        pass
 
 
 class ModelDiverged(RuntimeError):

@@ -70,7 +70,9 @@ class CornerSurrogates:
       out_of_range (4,) set by every evaluate(): x was clamped to the fit range
     """
 
-    def __init__(self, front, rear, degree=(8, 8), grid=None):
+    def __init__(self, front, rear, degree=(8, 8), grid=None, coefficients=None):
+        """``coefficients``: a stored fit of the same axles, degree and grid (the disk cache of
+        model/vehicle.py), used instead of solving the loop closures again."""
         self.axles = (front, rear)
         self.degree = (int(degree[0]), int(degree[1]))
         n0, n1 = self.degree[0] + 1, self.degree[1] + 1
@@ -105,9 +107,12 @@ class CornerSurrogates:
         # clamp bounds: unused x1 accepts anything (its t is forced to 0 by scale 0)
         self._clip_lo = np.where(self.has_x1[:, None] | (np.arange(2) == 0), self.lo, -np.inf)
         self._clip_hi = np.where(self.has_x1[:, None] | (np.arange(2) == 0), self.hi, np.inf)
-        self.coefficients = np.zeros((4, N_CHANNELS, n0 * n1))
-        for c in (0, 2):
-            self.coefficients[c:c + 2] = self._fit_axle(c)
+        if coefficients is not None and np.shape(coefficients) == (4, N_CHANNELS, n0 * n1):
+            self.coefficients = np.array(coefficients, dtype=float)
+        else:
+            self.coefficients = np.zeros((4, N_CHANNELS, n0 * n1))
+            for c in (0, 2):
+                self.coefficients[c:c + 2] = self._fit_axle(c)
         # monomial form, padded to n x n
         cheb = np.zeros((4, N_CHANNELS, n, n))
         cheb[:, :, :n0, :n1] = self.coefficients.reshape(4, N_CHANNELS, n0, n1)

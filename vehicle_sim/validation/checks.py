@@ -114,7 +114,7 @@ def drive_reaction(cfg, duration=0.6, speed=36.0 * KMH, plant_method=('ab2', 0.0
                        f'full throttle: the plant diverged ({c["diverged"]})')
     err = max(v['difference_pct_of_peak'] for v in c['signals'].values())
     lim = CHECK_TOL['absolute_peak_pct']
-    diff = cfg['powertrain'].get('differential', 'outboard')
+    diff = cfg['powertrain']['differential']
     msg = (f'full throttle from {speed / KMH:.0f} km/h ({diff} differential): pitch and driven-axle travel '
            f'differ from the absolute-coordinate reference by {err:.2f} % of peak (limit {lim:g} %)')
     if err > lim:
@@ -134,10 +134,11 @@ def step_independence(cfg, steps=(0.001, 0.004), log=print, **plant_options) -> 
     m0 = models[0]
     m0.set_inputs(0.0, 0.0, 1.0)
     locked = sliding = False
+    radius = float(cfg['axles']['front']['tire']['unloaded_radius'])
     for _ in range(int(round(0.4 / m0.step_size))):
         m0.step()
         # locked: every wheel below 5 % of the free-rolling spin; sliding: still moving
-        locked = bool(np.all(np.abs(m0.outputs.wheel_spin_rate) < 0.05 * m0.outputs.speed[()] / 0.3))
+        locked = bool(np.all(np.abs(m0.outputs.wheel_spin_rate) < 0.05 * m0.outputs.speed[()] / radius))
         sliding = bool(m0.outputs.speed[()] > 5.0)
         if locked and sliding:
             break

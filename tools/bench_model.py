@@ -18,6 +18,7 @@ A benchmark, not a test: on a shared machine compare only figures of the same ru
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import resource
@@ -30,22 +31,16 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent.parent
 
-STEP_COST = r"""
-import json, math, sys, time
-import numpy as np
+sys.path.insert(0, str(HERE))
+from vehicle_sim.commands.bench import step_costs  # noqa: E402  (this checkout's method)
+
+# the child: another checkout's model, timed by this checkout's step_costs (its source)
+STEP_COST = "import json, math, sys, time\nimport numpy as np\n" + inspect.getsource(step_costs) + r"""
 from vehicle_sim.model import VehicleModel
 road, integrator, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
 model = VehicleModel("sedan_macpherson", integrator=integrator, step=0.002,
                      initial_speed=80.0 / 3.6, road=road)
-cost, warm, clock = np.zeros(steps), 200, time.perf_counter_ns
-for i in range(steps + warm):
-    if i % 5 == 0:
-        model.set_inputs(0.3 * math.sin(2.0 * math.pi * 0.5 * model.time), 0.2, 0.0)
-    t0 = clock()
-    model.step()
-    dt = clock() - t0
-    if i >= warm:
-        cost[i - warm] = dt * 1e-3
+cost = step_costs(model, steps) * 1e6
 print(json.dumps([float(np.median(cost)), float(np.percentile(cost, 99))]))
 """
 
@@ -91,18 +86,16 @@ def step_costs(sources, args):
 
 def start_times(sources, args):
     print("start-up: import + build + first step, s (wall / CPU), per round")
-    for kind in ("cold", "warm"):
-        line = {name: [] for name in sources}
-        for _ in range(args.rounds):
-            for name, src in sources.items():
-                with tempfile.TemporaryDirectory() as cache:
-                    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    times = {(kind, name): [] for kind in ("cold", "warm") for name in sources}
+    for _ in range(args.rounds):
+        for name, src in sources.items():
+            with tempfile.TemporaryDirectory() as cache:      # empty: compiles, then warm
+                env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+                for kind in ("cold", "warm"):
                     _, wall, cpu = run(src, START, env=env)
-                    if kind == "warm":
-                        _, wall, cpu = run(src, START, env=env)
-                line[name].append(f"{wall:.2f} / {cpu:.2f}")
-        for name, values in line.items():
-            print(f"{kind:<5} {name:<10} " + ", ".join(values), flush=True)
+                    times[kind, name].append(f"{wall:.2f} / {cpu:.2f}")
+    for (kind, name), values in times.items():
+        print(f"{kind:<5} {name:<10} " + ", ".join(values), flush=True)
 
 
 def main() -> int:

@@ -39,11 +39,11 @@ def add_arguments(p):
     live_bench.add_arguments(p.add_argument_group("live benchmark (--live)"))
 
 
-def bench_model(vehicle, integrator, step, steps, road="flat"):
-    from ..model import VehicleModel
-    model = VehicleModel(vehicle, integrator=integrator, step=step, initial_speed=80.0 / 3.6, road=road)
+def step_costs(model, steps, warm=200):
+    """Wall time (s) of each of ``steps`` steps after ``warm`` untimed ones, a 0.5 Hz steering
+    sine and throttle 0.2 set every 5th step (self-contained: tools/bench_model.py runs this
+    source on other checkouts' models)."""
     cost = np.zeros(steps)
-    warm = 200
     clock = time.perf_counter_ns
     for i in range(steps + warm):
         if i % 5 == 0:
@@ -53,6 +53,13 @@ def bench_model(vehicle, integrator, step, steps, road="flat"):
         dt = clock() - t0
         if i >= warm:
             cost[i - warm] = dt * 1e-9
+    return cost
+
+
+def bench_model(vehicle, integrator, step, steps, road="flat"):
+    from ..model import VehicleModel
+    model = VehicleModel(vehicle, integrator=integrator, step=step, initial_speed=80.0 / 3.6, road=road)
+    cost = step_costs(model, steps)
     med = float(np.median(cost))
     return {"integrator": integrator, "step": step, "steps": steps,
             "evaluations_per_step": INTEGRATORS[integrator].evaluations_per_step,

@@ -54,7 +54,7 @@ KEY_FIELDS = {
 _NORMALS = {'odom': 12, 'imu': 12, 'wheel_states': 0, 'tire_states': 0}   # draws per sample
 
 
-# name -> (default, description, range): the node declares these (vehicle_sim/node.py)
+# name -> (default, description, range): node parameters (vehicle_sim/node/params.py)
 PARAMETERS = {
     'sensor_seed': (0, 'seed of the sensor noise (recorded in the bag: a replay draws the same noise)',
                     (0, 2 ** 31 - 1)),

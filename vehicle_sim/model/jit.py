@@ -46,7 +46,9 @@ def _typed_without_literals(dispatcher):
     compiles one specialization per constant argument value (``cross_into(..., 0)`` and
     ``(..., 1)``, ``quat_matrix(..., True)``: two compilations each), which only costs
     compile time (cold start)."""
-    resolve = dispatcher.get_call_template
+    resolve = getattr(dispatcher, "get_call_template", None)
+    if resolve is None:                      # NUMBA_DISABLE_JIT=1: a plain function
+        return dispatcher
 
     def get_call_template(args, kws):
         return resolve(tuple(_types.unliteral(a) for a in args),

@@ -44,7 +44,11 @@ PARAMS = (
     ("dummy", (), "index nq: the always-zero column that unused corner variables map to", I8),
     ("steered", (), "1 if the front axle steers (2 tie-rod constraints)", I8),
     ("var", (4, 2), "corner variable (x0, x1) -> index in q (dummy if unused)", I8),
-    ("cols", (N_BODIES, 3), "each body's nonzero Jacobian columns, -1 padded", I8),
+    ("cols", (N_BODIES, 3), "each body's nonzero Jacobian columns (ascending), -1 padded", I8),
+    ("lc_row", ("nq", "nq"), "columns k < i of the nonzeros of row i of M_p's Cholesky factor (ascending)", I8),
+    ("lc_nrow", ("nq",), "their number per row", I8),
+    ("lc_col", ("nq", "nq"), "rows i > j of the nonzeros of column j of the factor (ascending)", I8),
+    ("lc_ncol", ("nq",), "their number per column", I8),
     ("h", (), "integration step, s"),
     # inertia
     ("cg", (3,), "chassis CG in the design frame, m"),
@@ -181,6 +185,9 @@ DATA = (
     ("diverged_value", (), "the offending value of the last failed state check"),
     ("diverged_corner", (), "corner * 2 + variable of a FAR_OUT_OF_RANGE stop", I8),
     ("x_eval", ("nx",), "state of the last full evaluation (stage skip)"),
+    ("step_count", (), "steps since the reset (the step ends at (step_count + 1) h)", I8),
+    ("x_query", ("nx",), "state of a derivative asked for from Python (MODE_DERIVATIVE)"),
+    ("f_query", ("nx",), "its derivative"),
     ("x_eval_valid", (), "x_eval holds a state", B1),
     # corner kinematics (super-element surrogates)
     ("A", (3, 3), "chassis -> world rotation"),

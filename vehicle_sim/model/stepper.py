@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 
 from .actuators import actuate, actuators_reset
-from .jit import jit
+from .jit import jit, jit_inline
 from .powertrain import gear_update
 from .stages import GRAVITY, derivative, quat_matrix
 
@@ -39,7 +39,7 @@ def project(x, i0, reciprocal):
             x[i] /= s
 
 
-@jit
+@jit_inline
 def rk4(P, D, table, x):
     """Classical RK4 from hist[0] = f(x)."""
     d = D[0]
@@ -61,7 +61,7 @@ def rk4(P, D, table, x):
     project(x, P[0].x_p, False)
 
 
-@jit
+@jit_inline
 def push(P, D, table, x):
     """Shift the derivative history and evaluate f at the new state into hist[0]."""
     d = D[0]
@@ -73,7 +73,7 @@ def push(P, D, table, x):
     d.hist_count = min(d.hist_count + 1, order)
 
 
-@jit
+@jit_inline
 def integrate(P, D, table):
     """One step of the model's method on D.x (hist[0] = f(x_n) on entry and on exit)."""
     p = P[0]
@@ -105,7 +105,7 @@ def integrate(P, D, table):
     push(P, D, table, x)
 
 
-@jit
+@jit_inline
 def start(P, D, table):
     """Forget the history and evaluate f at the current state (reset)."""
     d = D[0]
@@ -115,7 +115,7 @@ def start(P, D, table):
     d.hist_count = 1
 
 
-@jit
+@jit_inline
 def reset_step(P, D, table):
     """After the state is reset: gearbox reset and the gear for the initial speed, inputs
     as evaluated, f(x_0) (history restarted) and the outputs at t = 0."""
@@ -131,6 +131,7 @@ def reset_step(P, D, table):
     for i in range(3):
         d.inputs_eval[i] = d.command[i]
     d.inputs_dirty = False
+    d.step_count = 0
     start(P, D, table)
     update_outputs(p, d, 0.0)
 
@@ -227,9 +228,10 @@ def update_outputs(p, d, time):
     d.out_applied_brake = d.inputs_eval[2]
 
 
-@jit
-def model_step(P, D, table, time_next):
-    """Advance D.x by one step; returns OK, or a check code with D.x restored."""
+@jit_inline
+def model_step(P, D, table):
+    """Advance D.x by one step (D.step_count + 1); returns OK, or a check code with D.x
+    restored."""
     p = P[0]
     d = D[0]
     gear = d.gear
@@ -251,20 +253,23 @@ def model_step(P, D, table, time_next):
         for i in range(d.x.size):
             d.x[i] = d.backup[i]
         return code
-    update_outputs(p, d, time_next)
+    d.step_count += 1
+    update_outputs(p, d, d.step_count * p.h)     # exact: the time is never accumulated
     return OK
 
 
 @jit
-def model_call(P, D, table, x, out, time_next, mode):
+def model_call(P, D, table, mode):
     """The model's one compiled entry point from Python: MODE_STEP -> model_step (returns
-    its code), MODE_RESET -> reset_step, MODE_DERIVATIVE -> out = f(x). numba optimises a
-    compiled entry point together with everything it calls: one entry point compiles
-    the derivative once instead of once per entry (cold start)."""
+    its code), MODE_RESET -> reset_step, MODE_DERIVATIVE -> D.f_query = f(D.x_query).
+    numba optimises a compiled entry point together with everything it calls: one entry
+    point compiles the derivative once instead of once per entry (cold start); four
+    arguments because the call's type dispatch from Python costs per argument."""
     if mode == MODE_STEP:
-        return model_step(P, D, table, time_next)
+        return model_step(P, D, table)
+    d = D[0]
     if mode == MODE_RESET:
         reset_step(P, D, table)
     else:
-        derivative(P, D, table, x, out)
+        derivative(P, D, table, d.x_query, d.f_query)
     return OK

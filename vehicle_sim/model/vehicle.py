@@ -25,9 +25,12 @@ Nothing here knows about ROS.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
@@ -37,6 +40,7 @@ from .defects import defect_mask
 from .config import load_vehicle_config
 from .force_elements import AntiRollBar, SuspensionForces
 from .integrators import AB_COEFFICIENTS, AM3_COEFFICIENTS, check_method
+from .jit import CACHE_DIR
 from .layout import DATA, N_BODIES, N_CHANNELS, PARAMS, allocate
 from .outputs import ModelOutputs
 from .powertrain import Powertrain
@@ -63,12 +67,37 @@ _SURROGATE_CACHE: dict = {}
 
 
 def _surrogates(axles, front, rear) -> CornerSurrogates:
-    """Fit the suspension surrogates once per distinct pair of axle sections (per process)."""
+    """Fit the suspension surrogates once per distinct pair of axle sections: per process,
+    and on disk beside the compiled kernels (jit.CACHE_DIR, renamed by any change of a model
+    source), so that a start with a warm cache skips the loop-closure solves (~0.8 s)."""
     key = json.dumps(axles, sort_keys=True, default=str)
     sur = _SURROGATE_CACHE.get(key)
     if sur is None:
-        sur = _SURROGATE_CACHE[key] = CornerSurrogates(front, rear)
+        path = Path(CACHE_DIR) / "surrogates" / (hashlib.sha1(key.encode()).hexdigest()[:24] + ".npy")
+        stored = _load_array(path)
+        sur = _SURROGATE_CACHE[key] = CornerSurrogates(front, rear, coefficients=stored)
+        if stored is None or stored.shape != sur.coefficients.shape:
+            _store_array(path, sur.coefficients)
     return sur    # shared: evaluate() is re-entrant only in the sense of sequential calls
+
+
+def _load_array(path):
+    try:
+        return np.load(path, allow_pickle=False)
+    except (OSError, ValueError):
+        return None
+
+
+def _store_array(path, array) -> None:
+    """Atomically (another process may read or write the same file); an unwritable cache
+    only costs the next start the fit."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as f:
+            np.save(f, array)
+        os.replace(f.name, path)
+    except OSError:
+        pass
 
 
 class ModelDiverged(RuntimeError):
@@ -109,6 +138,28 @@ class _Layout:
         self.qd = slice(13 + nq, 13 + 2 * nq)
         self.tire = slice(13 + 2 * nq, 21 + 2 * nq)
         self.n = 21 + 2 * nq
+
+
+def factor_pattern(cols, nq):
+    """Structural nonzeros of the Cholesky factor of M_p (stages.cholesky): M_p couples the
+    Jacobian columns of each body (``cols``, -1 padded), the factor adds its fill-in.
+    Returns (row lists, row counts, column lists, column counts), ascending, -1 padded."""
+    nz = np.eye(nq, dtype=bool)
+    for body in cols:
+        used = [int(c) for c in body if c >= 0]
+        nz[np.ix_(used, used)] = True
+    nz = np.tril(nz)
+    for j in range(nq):                   # symbolic elimination: column j fills rows x rows
+        rows = np.flatnonzero(nz[j + 1:, j]) + j + 1
+        nz[np.ix_(rows, rows)] |= np.tril(np.ones((rows.size, rows.size), dtype=bool))
+    row, col = -np.ones((nq, nq), dtype=np.int64), -np.ones((nq, nq), dtype=np.int64)
+    nrow, ncol = np.zeros(nq, dtype=np.int64), np.zeros(nq, dtype=np.int64)
+    for i in range(nq):
+        left = np.flatnonzero(nz[i, :i])
+        below = np.flatnonzero(nz[i + 1:, i]) + i + 1
+        nrow[i], ncol[i] = left.size, below.size
+        row[i, :left.size], col[i, :below.size] = left, below
+    return row, nrow, col, ncol
 
 
 class VehicleModel:
@@ -263,11 +314,12 @@ class VehicleModel:
         p.var = L.var
         cols = -np.ones((N_BODIES, 3), dtype=np.int64)
         for k in range(4):
-            used = [int(i) for i in L.var[k] if i != L.dummy]
+            used = sorted(int(i) for i in L.var[k] if i != L.dummy)
             cols[k, :len(used)] = used
             cols[N_WHEEL + k, :len(used) + 1] = used + [L.spin0 + k]
         cols[B_RACK, 0] = cols[B_PINION, 0] = L.pinion
         p.cols = cols
+        p.lc_row, p.lc_nrow, p.lc_col, p.lc_ncol = factor_pattern(cols, L.nq)
         p.h = self.step_size
         m_body = np.zeros(N_BODIES)
         m_body[N_CARRIER:N_CARRIER + 4] = self.m_unsprung
@@ -307,6 +359,7 @@ class VehicleModel:
         p.ab3, p.am3 = AB_COEFFICIENTS[3], AM3_COEFFICIENTS
         # the names the rest of the code (outputs, body_motion, tests) reads
         self._x = d.x
+        self._gear = d.gear
         self._inputs = d.inputs
         self._command = d.command
         self._inputs_eval = d.inputs_eval
@@ -329,6 +382,11 @@ class VehicleModel:
     @property
     def time(self) -> float:
         return self.step_count * self.step_size
+
+    @property
+    def step_count(self) -> int:
+        """Steps since the reset (counted by the compiled step)."""
+        return int(self._dv.step_count)
 
     @property
     def state(self) -> np.ndarray:
@@ -388,7 +446,6 @@ class VehicleModel:
         x[L.qd] = 0.0
         x[L.qd.start + L.spin0:L.qd.start + L.spin0 + 4] = V / self._rolling_radius_static
         x[L.tire] = 0.0
-        self.step_count = 0
         self.powertrain.reset()
         self._inputs_t = (0.0, 0.0, 0.0)
         self._inputs[:] = self._inputs_t
@@ -397,18 +454,15 @@ class VehicleModel:
         self._command[:] = self._inputs_t
         # the first gear update picks the gear for the initial speed: done here, so that
         # the outputs at t = 0 already show the torque of that gear
-        model_call(self._P, self._D, self._road_table, x, x, 0.0, MODE_RESET)
+        model_call(self._P, self._D, self._road_table, MODE_RESET)
         self.powertrain.gear_index = int(self._dv.gear)
 
     def step(self) -> None:
         """Advance by exactly one step; raise ModelDiverged if the state leaves the physical range."""
-        x = self._x
-        code = model_call(self._P, self._D, self._road_table, x, x, (self.step_count + 1) * self.step_size,
-                          MODE_STEP)
+        code = model_call(self._P, self._D, self._road_table, MODE_STEP)
         if code:
             raise ModelDiverged(self.time + self.step_size, self._divergence_reason(code))
-        self.step_count += 1
-        self.powertrain.gear_index = int(self._dv.gear)
+        self.powertrain.gear_index = self._gear.item()
 
     def _divergence_reason(self, code) -> str:
         value = float(self._dv.diverged_value)
@@ -435,8 +489,11 @@ class VehicleModel:
     def _derivative(self, x: np.ndarray, out: np.ndarray) -> None:
         """out = x' = f(x) (stages.derivative) with the inputs in force and the engaged gear;
         x and out C-contiguous float64 (n,)."""
-        self._dv.gear = self.powertrain.gear_index
-        model_call(self._P, self._D, self._road_table, x, out, 0.0, MODE_DERIVATIVE)
+        dv = self._dv
+        dv.gear = self.powertrain.gear_index
+        dv.x_query[:] = x
+        model_call(self._P, self._D, self._road_table, MODE_DERIVATIVE)
+        out[:] = dv.f_query
 
     def body_motion(self, x: np.ndarray | None = None) -> dict:
         """Kinematics of every body at state x, from the velocity transformation (eq. 4-5).

@@ -14,21 +14,12 @@ import numpy as np
 import pytest
 
 from msg_adapters.inputs import CONVENTIONS, CommandInputs, JoyMapping
-from msg_adapters.motion import VehicleGeometry
 from vehicle_sim.model import ModelDiverged, VehicleModel
 from vehicle_sim.recording import topics as tp
+from vehicle_sim.vehicle_geometry import motion_options, vehicle_geometry
 
 STEP = 0.002
 DURATION = 60.0                 # s simulated per case ("for minutes" over the whole test)
-
-
-def _geometry(model):
-    st = model.config["steering"]
-    wheelbase = float(model.wheel_center_design[0, 0] - model.wheel_center_design[2, 0])
-    # the steering ratio as the node derives it (vehicle_geometry.py) is not needed for
-    # fuzzing: any positive ratio gives in-range road-wheel angles through the adapter
-    return VehicleGeometry(wheelbase=wheelbase, steering_ratio=16.0,
-                           steering_wheel_lock=float(st["steering_wheel_lock"]))
 
 
 def _messages(convention, rng, lock, max_steer):
@@ -72,9 +63,9 @@ CASES = ([(c, v, "sedan_macpherson") for c in CONVENTIONS for v in (0.0, 15.0)]
                          ids=[f"{c}-{'moving' if v else 'standing'}-{veh}" for c, v, veh in CASES])
 def test_random_in_range_commands_for_a_minute_never_make_the_plant_diverge(convention, initial_speed, vehicle):
     model = VehicleModel(vehicle, step=STEP, initial_speed=initial_speed)
-    geo = _geometry(model)
+    geo = vehicle_geometry(vehicle)              # the node's and the replay's adapter settings
     lock = geo.steering_wheel_lock
-    cmd = CommandInputs(convention, steering_lock=lock, geometry=geo, step=STEP)
+    cmd = CommandInputs(convention, steering_lock=lock, **motion_options(convention, vehicle, STEP))
     keys = {spec.key for spec in tp.command_topics(convention)}
     rng = np.random.default_rng([CONVENTIONS.index(convention), int(initial_speed), len(vehicle)])
     out = model.outputs

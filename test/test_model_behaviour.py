@@ -89,6 +89,26 @@ def test_launch_and_stop_stands_still_without_creep():
     assert abs(x[-1] - x[last][0]) < 1e-3      # no drift while standing
 
 
+def test_a_launch_from_rest_does_not_follow_rounding_noise():
+    """Full throttle after a brake hold from rest (the node sample's start): starting at
+    +-1e-15 m/s instead of 0 (the size of rounding noise at rest, which differs between
+    CPUs and math libraries) leaves the front wheel speed 1.5 s later the same to 1e-9 rad/s,
+    growth of rounding error. The carcass starts undeflected, where the sliding limit's
+    rate of |F_d| has no limit; taken without a floor the launch followed the sign of the
+    noise and the wheels differed by ~0.05 rad/s after 0.5 s and ~1 rad/s after 3 s."""
+    def front_wheel_speed(initial_speed):
+        m = VehicleModel("sedan_macpherson", initial_speed=0.0)
+        m.reset(speed=initial_speed)
+        for k in range(1000):                  # 0.24 s hold at half brake, then full throttle
+            m.set_inputs(0.0, 0.0, 0.5) if k < 120 else m.set_inputs(0.0, 1.0, 0.0)
+            m.step()
+        return float(m.outputs.wheel_spin_rate[0])
+
+    at_rest = front_wheel_speed(0.0)
+    assert at_rest > 20.0                      # the wheels spin up (traction-limited launch)
+    for noise in (1e-15, -1e-15):
+        assert abs(front_wheel_speed(noise) - at_rest) < 1e-9
+
 def test_divergence_is_reported_and_state_stays_finite():
     m = VehicleModel("sedan_macpherson", integrator="euler", step=0.02, initial_speed=25.0)
     with pytest.raises(ModelDiverged) as info:

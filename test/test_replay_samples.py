@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from vehicle_sim.cli import main as cli_main
@@ -36,10 +37,20 @@ def _assert_pass(entry):
 
 
 def _assert_exact(entry):
-    """Same code, same bag: every error exactly 0 (regenerate the samples after a model change)."""
+    """Same code, same bag, same platform (the bag's vehicle_sim.platform, model.jit.
+    float_platform: CPU, libm, numerics): every error exactly 0 (regenerate the samples after
+    a model change). On another platform the results agree to rounding, grown over the run:
+    the bag must still pass its tolerances, and every error stays below 1 % of its tolerance
+    (a model change moves some signal by far more; rounding growth over the 25 s run, measured
+    by perturbing the state by 1e-15, stays below 1e-9 of any tolerance)."""
     _assert_pass(entry)
     worst = max(entry['signals'], key=lambda s: s['max_abs_error'])
-    assert worst['max_abs_error'] == 0.0, worst['name']
+    if entry['setup']['platform']['same']:
+        assert worst['max_abs_error'] == 0.0, worst['name']
+        return True
+    for s in entry['signals']:
+        assert s['max_abs_error'] <= 0.01 * s['tolerance']['max'], s['name']
+    return False
 
 
 def test_samples_are_small():
@@ -89,7 +100,8 @@ def test_node_sample_whole_run(tmp_path):
     bag = _require('node_closed_loop')
     rc, entry = _replay(bag, tmp_path)
     assert rc == 0
-    _assert_exact(entry)
+    if not _assert_exact(entry):
+        return                              # another platform: payloads equal to rounding only
     identical = entry['identical_payloads']
     assert identical, 'no output topic compared byte for byte'
     for topic, (same, compared) in identical.items():
@@ -97,9 +109,53 @@ def test_node_sample_whole_run(tmp_path):
 
 
 @pytest.mark.slow
+def test_the_node_sample_replayed_from_a_state_off_by_rounding_stays_within_a_hundredth_of_its_tolerances(tmp_path):
+    """The premise of _assert_exact on another platform: 1e-15 m/s of initial speed (the
+    size of a rounding difference at rest) changes no replayed signal of the 25 s closed-loop
+    sample by more than 1 % of its tolerance (the launch from rest once followed such noise:
+    0.17 rad/s of front wheel speed 1.5 s later, 27 signals out of tolerance)."""
+    bag = _require('node_closed_loop')
+    rc, entry = _replay(bag, tmp_path, '--initial-speed', '1e-15')
+    assert rc == 0
+    _assert_pass(entry)
+    for s in entry['signals']:
+        assert s['max_abs_error'] <= 0.01 * s['tolerance']['max'], s['name']
+
+
+def _messages(path):
+    """{topic: (log times, {field: values})} of a bag, every numeric field flattened."""
+    from vehicle_sim.replay.reader import open_bag
+    from vehicle_sim.replay.signals import topic_series
+    with open_bag(path) as bag:
+        data = bag.read(sorted(bag.topics))
+    return {topic: (d.log_ns, {s.path: s.values for s in topic_series(d).values()})
+            for topic, d in data.items()}
+
+
+@pytest.mark.slow
 def test_regenerating_the_ecu_sample_gives_the_same_bytes(tmp_path):
+    """The sample is what today's code makes of its commands: the same bytes where it was
+    made (same platform, model.jit.float_platform), elsewhere the same messages at the same
+    times with every value equal to 1e-9 of its signal's largest magnitude (rounding, grown over a 5 s
+    replay; a model change moves the response by far more)."""
+    import yaml
+    from vehicle_sim.model.jit import float_platform
     bag = _require('ecu_commands')
     subprocess.run([sys.executable, str(REPO / 'tools' / 'make_sample_bags.py'), '--out', str(tmp_path),
                     '--only', 'ecu_commands'], check=True, cwd=REPO, capture_output=True)
-    for name in ('ecu_commands.db3', 'metadata.yaml'):
-        assert (tmp_path / 'ecu_commands' / name).read_bytes() == (bag / name).read_bytes(), name
+    made = tmp_path / 'ecu_commands'
+    custom = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']['custom_data']
+    if custom.get('vehicle_sim.platform') == float_platform():
+        for name in ('ecu_commands.db3', 'metadata.yaml'):
+            assert (made / name).read_bytes() == (bag / name).read_bytes(), name
+        return
+    stored, fresh = _messages(bag), _messages(made)
+    assert sorted(stored) == sorted(fresh)
+    for topic, (times, fields) in stored.items():
+        assert np.array_equal(times, fresh[topic][0]), topic
+        assert sorted(fields) == sorted(fresh[topic][1]), topic
+        for path, values in fields.items():
+            finite = np.abs(values[np.isfinite(values)])
+            scale = max(float(finite.max()) if finite.size else 0.0, 1e-12)
+            assert np.allclose(fresh[topic][1][path], values, rtol=0.0, atol=1e-9 * scale,
+                               equal_nan=True), (topic, path)

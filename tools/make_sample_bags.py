@@ -48,6 +48,7 @@ def make_ecu_commands(path):
     from vehicle_sim.recording.topics import STATE_KEYS, resolve
     from vehicle_sim.replay import samples
     from vehicle_sim.replay.pipeline import ReplayJob, replay_bag
+    from vehicle_sim.model.jit import float_platform
     from vehicle_sim.replay.reader import open_bag
 
     store = samples.jazzy()
@@ -60,7 +61,8 @@ def make_ecu_commands(path):
             commands.append((ECU_TOPICS[ch], 'std_msgs/msg/Float32', t, f32(data=value)))
     custom = {'vehicle_sim.vehicle': 'sedan_macpherson', 'vehicle_sim.integrator': 'ab2',
               'vehicle_sim.step': '0.002', 'vehicle_sim.initial_speed': repr(ECU_INITIAL_SPEED),
-              'vehicle_sim.initial_pose': '[0.0, 0.0, 0.0]', 'vehicle_sim.road': 'flat'}
+              'vehicle_sim.initial_pose': '[0.0, 0.0, 0.0]', 'vehicle_sim.road': 'flat',
+              'vehicle_sim.platform': float_platform()}
     scratch = path.parent / f'.{path.name}.tmp'
     if scratch.exists():
         shutil.rmtree(scratch)

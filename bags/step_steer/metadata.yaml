@@ -5,6 +5,7 @@ rosbag2_bagfile_information:
     vehicle_sim.initial_pose: '[0.0, 0.0, 0.0]'
     vehicle_sim.initial_speed: '22.22222222222222'
     vehicle_sim.integrator: ab2
+    vehicle_sim.platform: x86_64 znver3+12eeeaba glibc-2.36 numpy-2.4.6 numba-0.68.1
     vehicle_sim.road: flat
     vehicle_sim.step: '0.002'
     vehicle_sim.vehicle: sedan_macpherson

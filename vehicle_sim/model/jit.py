@@ -76,3 +76,22 @@ def jit(fn):
         return _typed_without_literals(numba.njit(cache=True, error_model="numpy", nogil=True)(fn))
     finally:
         _numba_config.CACHE_DIR = saved
+
+
+def float_platform() -> str:
+    """What decides the model's floating-point results beyond its source: the CPU (numba
+    compiles for the host; glibc's libm picks its sin/exp/... variant by CPU feature, e.g.
+    with FMA), the C library and the numerics packages. Two runs with the same code, inputs
+    and platform give the same bits; across platforms results agree to rounding, which a
+    long closed-loop run grows (docs/REPLAY.md, "Bit for bit"). Recorded in every bag's
+    metadata (vehicle_sim.platform)."""
+    import platform
+
+    import llvmlite.binding as llvm
+    import numpy
+
+    libc, version = platform.libc_ver()
+    features = sorted(f for f, on in llvm.get_host_cpu_features().items() if on)
+    digest = hashlib.sha1(" ".join(features).encode()).hexdigest()[:8]   # a VM may mask some
+    return (f"{platform.machine()} {llvm.get_host_cpu_name()}+{digest} "
+            f"{libc or 'libc'}-{version or '?'} numpy-{numpy.__version__} numba-{NUMBA_VERSION}")

@@ -143,12 +143,14 @@ def run_setup(vehicle, integrator, step, initial_speed, initial_pose, road, inpu
     rebuild the plant that made a bag (step s, initial_speed m/s, initial_pose (x, y, yaw));
     frames: the message frame names ({odom_frame, base_frame, imu_frame}), written only where
     they differ from the defaults (REP-105 names); sensors: vehicle_sim.sensors.SensorSettings
-    (noise settings and seed), written when enabled."""
+    (noise settings and seed), written when enabled; platform: model.jit.float_platform()."""
     import json
+    from vehicle_sim.model.jit import float_platform
     setup = {'vehicle': str(vehicle), 'integrator': str(integrator), 'step': repr(float(step)),
              'initial_speed': repr(float(initial_speed)),
              'initial_pose': json.dumps([float(v) for v in initial_pose]),
              'road': (road or 'flat') if isinstance(road, str) or not road else json.dumps(road)}
+    setup['platform'] = float_platform()     # where the same inputs give the same bits
     if input_convention is not None:
         setup['input_convention'] = str(input_convention)
     if tire_model not in (None, 'transient'):           # the default stays unwritten

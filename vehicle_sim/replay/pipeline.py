@@ -520,6 +520,11 @@ def _build_model(job, plan, entry):
     entry['setup'] = {'vehicle': str(plan.vehicle), 'integrator': plan.integrator,
                       'step_s': plan.step, 'initial_speed': speed, 'initial_pose': list(pose),
                       'road': road, 'source': source}
+    # bit for bit only where the bag was made: model.jit.float_platform()
+    from vehicle_sim.model.jit import float_platform
+    here, recorded = float_platform(), plan.meta.get('platform')
+    entry['setup']['platform'] = {'recorded': None if recorded is None else str(recorded),
+                                  'replay': here, 'same': recorded == here}
     try:
         if job.model_factory:
             return build_model(job.model_factory, plan.vehicle, plan.integrator, plan.step, road,

@@ -90,7 +90,11 @@ when the limit shrinks (load or friction drop), with a continuous right-hand sid
 (eigenvalue -1/t_q: h lambda = -1/3 at 2 ms, inside every offered method's region; the
 equations do not depend on the step) instead of a hard projection,
 which makes the multistep methods chatter. The excess rate is removed along the
-direction that makes the steady sliding force oppose the sliding velocity. Airborne (F_z = 0) the deflections relax to
+direction that makes the steady sliding force oppose the sliding velocity. In the rate of q
+|F_d| is taken as sqrt(|F_d|^2 + (0.001 mu F_z)^2): d|F_d|/dt has no limit at F_d = 0, and
+without the floor a launch from rest (carcass undeflected) followed the sign of rounding
+noise in u, w (1e-15 m/s of initial speed changed the wheel speed 3 s later by 1 rad/s);
+with it the limit acts from q ~ 0.001 on, as before above that. Airborne (F_z = 0) the deflections relax to
 0 with tau_b = 10 ms. So a wheel that locks and stops springs the car back only by the
 carcass deflection mu F_z / k_x (~1 cm).
 
@@ -143,6 +147,7 @@ TIRE_RESULTS = {"fz": "fz", "fx": "fx", "fy": "fy", "mz": "mz", "my": "my",
                 "effective_rolling_radius": "rolling_radius", "loaded_radius": "loaded_radius",
                 "contact_length": "contact_length", "slip_ratio": "slip_ratio", "slip_angle": "slip_angle",
                 "friction": "friction", "state_derivative": "tire_state_rate"}
+SLIDING_LIMIT_FLOOR = 1e-3              # of mu F_z: |F_d| in the rate of q is never below it
 FRICTION_SLIP_SPEED = 1.0                # m/s: floor of the speed dividing the sliding
 #                                           velocity in the friction law (mu only)
 
@@ -498,7 +503,11 @@ def gim_tire(p, d, omega, states, inv_tq_override):
             m0 = bx * fdx
             m1 = by * fdy
             mn = m0 * n0 + m1 * n1
-            g_den = math.hypot(fdx, fdy) * max(mufz, 1e-300)
+            # |F_d| regularised at SLIDING_LIMIT_FLOOR mu F_z: d|F_d|/dt has no limit at
+            # F_d = 0 (it depends on the direction F_d leaves 0 from), so an undeflected
+            # carcass (a launch from rest) would take the sign of rounding noise in u, w
+            fmag = math.sqrt(fdx * fdx + fdy * fdy + (SLIDING_LIMIT_FLOOR * mufz) ** 2)
+            g_den = fmag * max(mufz, 1e-300)
             rate_q = (n0 * du + n1 * dw) / max(g_den, 1e-300)
             excess = rate_q - (1.0 - q) * inv_tq
             excess = excess * (1.0 if (excess > 0.0 and mn > 0.0) else 0.0)

@@ -24,6 +24,7 @@ from .outputs import OUTPUT_FIELDS
 
 N_BODIES = 10
 N_CHANNELS = 21          # surrogate channels (docs/ARCHITECTURE.md)
+SUR_NPOW = 9             # surrogate powers per corner variable (degree 8): a compile-time loop length
 N_RAYS = 29              # contact rays per wheel on a non-flat road
 
 F8, I8, B1 = "f8", "i8", "i1"       # flags as int8 (numba has no nested bool arrays)
@@ -199,9 +200,6 @@ DATA = (
     ("sur_val", (4, N_CHANNELS), "surrogate channels (wheel centre, rotation, spring, damper, tie rod)"),
     ("sur_d1", (4, N_CHANNELS, 2), "first derivatives of the channels"),
     ("sur_d2", (4, N_CHANNELS, 2, 2), "second derivatives"),
-    ("sur_pw", (2, 3, "npow"), "powers of the scaled corner variables and their derivatives"),
-    ("sur_acc", (3, "nmono"), "partial sums over the x1 powers (orders 0, 1, 2)"),
-    ("sur_sum", (6, N_CHANNELS), "sums over the x0 powers"),
     ("out_of_range", (4,), "corner variables outside the fit range (extrapolated)", B1),
     ("sur_beyond", (4, 2), "distance of each corner variable beyond its fit range (0 inside), m or rad"),
     ("rho_c", (4, 3), "carrier CG (wheel centre) relative to the chassis CG, m"),

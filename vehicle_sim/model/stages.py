@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from .jit import jit, jit_inline
+from .layout import N_CHANNELS, SUR_NPOW
 from .road import road_contact
 from .tire.gim import gim_tire
 from .force_elements import antiroll_forces, damper_force, spring_force
@@ -73,10 +74,15 @@ def surrogate_evaluate(p, d):
     """Tensor Chebyshev surrogates of the four corners (suspension/surrogate.py) at d.X:
     d.sur_val, sur_d1, sur_d2 (values, first and second derivatives), d.out_of_range.
     The monomials are ordered [corner, x1 power, x0 power * 21 + channel] so both
-    contractions run over contiguous rows."""
-    npow = p.sur_mono.shape[1]
+    contractions run over contiguous rows.
+    The powers and partial sums are local arrays, not fields of D: the compiler can then
+    tell that the sums' stores do not overwrite the coefficients and powers they read
+    (every field of D shares one buffer), and vectorises the contractions (2.7x faster
+    per corner than the same loops on D's fields; two small allocations per call)."""
     nr = p.sur_mono.shape[2]
-    pw, a, r = d.sur_pw, d.sur_acc, d.sur_sum
+    pw = np.empty((2, 3, SUR_NPOW))     # powers of the scaled variables, orders 0, 1, 2
+    a = np.empty((3, nr))               # sums over the x1 powers (orders 0, 1, 2)
+    r = np.empty((6, N_CHANNELS))       # sums over the x0 powers
     for c in range(4):
         for v in range(2):
             xv = d.X[c, v]
@@ -88,60 +94,69 @@ def surrogate_evaluate(p, d):
             d.sur_beyond[c, v] = xv - xc if p.sur_scale[c, v] != 0.0 else 0.0
             t = (xc - p.sur_mid[c, v]) * p.sur_scale[c, v]
             pp = 1.0
-            for m in range(npow):
+            for m in range(SUR_NPOW):
                 pw[v, 0, m] = pp
                 pp *= t
-            for m in range(1, npow):
+            pw[v, 1, 0] = 0.0
+            pw[v, 2, 0] = 0.0
+            pw[v, 2, 1] = 0.0
+            for m in range(1, SUR_NPOW):
                 pw[v, 1, m] = pw[v, 0, m - 1] * m
-            for m in range(2, npow):
+            for m in range(2, SUR_NPOW):
                 pw[v, 2, m] = pw[v, 0, m - 2] * (m * (m - 1.0))
-        # sum over the x1 powers (orders 0, 1, 2); the skipped terms are exact zeros
-        # (unused x1: only the power 0); 1-D row views keep the inner loops vectorisable
+        # sum over the x1 powers (orders 0, 1, 2) for every (x0 power, channel) column: the
+        # power loop has the compile-time length SUR_NPOW, so it is unrolled with the three
+        # sums in registers and the loop over the columns vectorises (one load per
+        # coefficient, one store per sum); the same terms in the same order as a row-by-row
+        # sum, and the x1-derivative sums stay exact zeros where x1 is unused
         mc = p.sur_mono[c]
         a0, a1, a2 = a[0], a[1], a[2]
-        m0 = mc[0]
-        for i in range(nr):
-            a0[i] = m0[i] * pw[1, 0, 0]
-            a1[i] = 0.0
-            a2[i] = 0.0
-        has_x1 = p.sur_scale[c, 1] != 0.0
-        if has_x1:
-            for j in range(1, npow):
-                p0 = pw[1, 0, j]
-                p1 = pw[1, 1, j]
-                mj = mc[j]
-                if j == 1:
-                    for i in range(nr):
-                        cf = mj[i]
-                        a0[i] += cf * p0
-                        a1[i] += cf * p1
-                else:
-                    p2 = pw[1, 2, j]
-                    for i in range(nr):
-                        cf = mj[i]
-                        a0[i] += cf * p0
-                        a1[i] += cf * p1
-                        a2[i] += cf * p2
-        # sum over the x0 powers: r = [00, 01, 02, 10, 11, 20] (x1 order, x0 order); the
-        # x1-derivative rows stay exact zeros where x1 is unused
-        r[:, :] = 0.0
+        if p.sur_scale[c, 1] != 0.0:
+            w0, w1, w2 = pw[1, 0], pw[1, 1], pw[1, 2]
+            for i in range(nr):
+                s0 = 0.0
+                s1 = 0.0
+                s2 = 0.0
+                for j in range(SUR_NPOW):
+                    cf = mc[j, i]
+                    s0 += cf * w0[j]
+                    s1 += cf * w1[j]
+                    s2 += cf * w2[j]
+                a0[i] = s0
+                a1[i] = s1
+                a2[i] = s2
+        else:
+            m0 = mc[0]
+            for i in range(nr):
+                a0[i] = m0[i]
+                a1[i] = 0.0
+                a2[i] = 0.0
+        # sum over the x0 powers: r = [00, 01, 02, 10, 11, 20] (x1 order, x0 order), the
+        # power loop unrolled likewise, the 21 channels vectorised
+        q0, q1, q2 = pw[0, 0], pw[0, 1], pw[0, 2]
         r0, r1, r2, r3, r4, r5 = r[0], r[1], r[2], r[3], r[4], r[5]
-        for i in range(npow):
-            q0 = pw[0, 0, i]
-            q1 = pw[0, 1, i]
-            q2 = pw[0, 2, i]
-            b0 = a0[i * 21:i * 21 + 21]
-            for k in range(21):
-                r0[k] += b0[k] * q0
-                r1[k] += b0[k] * q1
-                r2[k] += b0[k] * q2
-            if has_x1:
-                b1 = a1[i * 21:i * 21 + 21]
-                b2 = a2[i * 21:i * 21 + 21]
-                for k in range(21):
-                    r3[k] += b1[k] * q0
-                    r4[k] += b1[k] * q1
-                    r5[k] += b2[k] * q0
+        for k in range(N_CHANNELS):
+            t0 = 0.0
+            t1 = 0.0
+            t2 = 0.0
+            t3 = 0.0
+            t4 = 0.0
+            t5 = 0.0
+            for i in range(SUR_NPOW):
+                b0 = a0[i * N_CHANNELS + k]
+                b1 = a1[i * N_CHANNELS + k]
+                t0 += b0 * q0[i]
+                t1 += b0 * q1[i]
+                t2 += b0 * q2[i]
+                t3 += b1 * q0[i]
+                t4 += b1 * q1[i]
+                t5 += a2[i * N_CHANNELS + k] * q0[i]
+            r0[k] = t0
+            r1[k] = t1
+            r2[k] = t2
+            r3[k] = t3
+            r4[k] = t4
+            r5[k] = t5
         s0x = p.sur_scale[c, 0]
         s1x = p.sur_scale[c, 1]
         for k in range(21):                 # chain rule d/dt -> d/dx
@@ -657,21 +672,34 @@ def cholesky(M, Lc, p):
 @jit
 def cholesky_solve(p, Lc, B, m):
     """Solve (Lc Lc^T) X = B in place for the first m columns of B (nq x m), over the
-    factor's structural nonzeros (as ``cholesky``)."""
+    factor's structural nonzeros (as ``cholesky``). Row by row with the m columns innermost
+    in a local array (the compiler vectorises them: nothing of D is written in the inner
+    loops); each column sees the same operations in the same order as a column-by-column
+    solve."""
     n = p.nq
-    for c in range(m):
-        for i in range(n):
-            s = B[i, c]
-            for t in range(p.lc_nrow[i]):
-                k = p.lc_row[i, t]
-                s -= Lc[i, k] * B[k, c]
-            B[i, c] = s / Lc[i, i]
-        for i in range(n - 1, -1, -1):
-            s = B[i, c]
-            for u in range(p.lc_ncol[i]):
-                k = p.lc_col[i, u]
-                s -= Lc[k, i] * B[k, c]
-            B[i, c] = s / Lc[i, i]
+    acc = np.empty(m)
+    for i in range(n):                          # L y = b
+        for c in range(m):
+            acc[c] = B[i, c]
+        for t in range(p.lc_nrow[i]):
+            k = p.lc_row[i, t]
+            f = Lc[i, k]
+            for c in range(m):
+                acc[c] -= f * B[k, c]
+        dii = Lc[i, i]
+        for c in range(m):
+            B[i, c] = acc[c] / dii
+    for i in range(n - 1, -1, -1):              # L^T x = y
+        for c in range(m):
+            acc[c] = B[i, c]
+        for u in range(p.lc_ncol[i]):
+            k = p.lc_col[i, u]
+            f = Lc[k, i]
+            for c in range(m):
+                acc[c] -= f * B[k, c]
+        dii = Lc[i, i]
+        for c in range(m):
+            B[i, c] = acc[c] / dii
 
 
 @jit

@@ -41,7 +41,7 @@ from .config import load_vehicle_config
 from .force_elements import AntiRollBar, SuspensionForces
 from .integrators import AB_COEFFICIENTS, AM3_COEFFICIENTS, check_method
 from .jit import CACHE_DIR
-from .layout import DATA, N_BODIES, N_CHANNELS, PARAMS, allocate
+from .layout import DATA, N_BODIES, N_CHANNELS, PARAMS, SUR_NPOW, allocate
 from .outputs import ModelOutputs
 from .powertrain import Powertrain
 from .road import RAY_ANGLES, road_from_spec, road_params
@@ -301,6 +301,9 @@ class VehicleModel:
         the attributes the rest of the code reads are named views of them."""
         L, sur, t, sf, pt = self.L, self.surrogates, self.tire, self.suspension_forces, self.powertrain
         npow = sur._mono.shape[2]
+        if npow != SUR_NPOW:         # the kernels unroll the power loops (layout.SUR_NPOW)
+            raise ValueError(f"suspension surrogate with {npow} powers per variable; the model "
+                             f"is compiled for {SUR_NPOW} (degree {SUR_NPOW - 1})")
         ntab = sf.table_size
         sizes = {"nq": L.nq, "nq1": L.nq + 1, "nx": L.n, "npow": npow, "nmono": N_CHANNELS * npow,
                  "ntab": ntab, "nmap": pt.speed_map.size, "ngear": pt.gear_ratios.size}

@@ -234,15 +234,19 @@ def corner_kinematics(p, d, x):
             d.H[k, j, 0] = 0.5 * (Mt[2, 1] - Mt[1, 2])
             d.H[k, j, 1] = 0.5 * (Mt[0, 2] - Mt[2, 0])
             d.H[k, j, 2] = 0.5 * (Mt[1, 0] - Mt[0, 1])
+        Cdd = d.Cdd                         # C'' = d2C/dx dx : x' x'
+        for a in range(3):
+            for b in range(3):
+                cdd = 0.0
+                for i in range(2):
+                    for j in range(2):
+                        cdd += d2[k, 3 + 3 * a + b, i, j] * XdXd[k, i, j]
+                Cdd[a, b] = cdd
         for a in range(3):                  # (d/dt R) q' = vee(C'' C^T)
             for cc in range(3):
                 s = 0.0
                 for b in range(3):
-                    cdd = 0.0
-                    for i in range(2):
-                        for j in range(2):
-                            cdd += d2[k, 3 + 3 * a + b, i, j] * XdXd[k, i, j]
-                    s += cdd * val[k, 3 + 3 * cc + b]
+                    s += Cdd[a, b] * val[k, 3 + 3 * cc + b]
                 Mt[a, cc] = s
         d.acc_rot[k, 0] = 0.5 * (Mt[2, 1] - Mt[1, 2])
         d.acc_rot[k, 1] = 0.5 * (Mt[0, 2] - Mt[2, 0])
@@ -338,15 +342,19 @@ def velocity_transformation(p, d, x):
         for i in range(3):
             D_r[k + 4, i] += d.acc_rot[k, i] + tmp[0, i] * sr
     val = d.sur_val
+    CJ = d.CJ                                # C J_local
     for k in range(4):                       # J = C J_local C^T; wheels: I_spin u u^T
+        for a in range(3):
+            for i in range(3):
+                ci = 0.0
+                for j in range(3):
+                    ci += val[k, 3 + 3 * a + j] * p.J_carrier_local[k, j, i]
+                CJ[a, i] = ci
         for a in range(3):
             for b in range(3):
                 s = 0.0
                 for i in range(3):
-                    ci = 0.0
-                    for j in range(3):
-                        ci += val[k, 3 + 3 * a + j] * p.J_carrier_local[k, j, i]
-                    s += ci * val[k, 3 + 3 * b + i]
+                    s += CJ[a, i] * val[k, 3 + 3 * b + i]
                 d.J[k, a, b] = s
                 d.J[k + 4, a, b] = p.spin_inertia[k] * (u[k, a] * u[k, b])
     for a in range(3):
@@ -703,35 +711,22 @@ def cholesky_solve(p, Lc, B, m):
 
 
 @jit
-def lu_solve(M, b, n):
-    """Solve M y = b (n x n, Gaussian elimination with partial pivoting), M and b overwritten."""
+def dense_cholesky(M, L, n):
+    """Lower Cholesky factor of the SPD n x n M into L; False if not positive definite."""
     for j in range(n):
-        piv_row = j
-        big = abs(M[j, j])
+        s = M[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return False
+        dj = math.sqrt(s)
+        L[j, j] = dj
         for i in range(j + 1, n):
-            if abs(M[i, j]) > big:
-                big = abs(M[i, j])
-                piv_row = i
-        if piv_row != j:
-            for k in range(n):
-                t = M[j, k]
-                M[j, k] = M[piv_row, k]
-                M[piv_row, k] = t
-            t = b[j]
-            b[j] = b[piv_row]
-            b[piv_row] = t
-        piv = M[j, j]
-        for i in range(j + 1, n):
-            f = M[i, j] / piv
-            if f != 0.0:
-                for k in range(j + 1, n):
-                    M[i, k] -= f * M[j, k]
-                b[i] -= f * b[j]
-    for i in range(n - 1, -1, -1):
-        s = b[i]
-        for k in range(i + 1, n):
-            s -= M[i, k] * b[k]
-        b[i] = s / M[i, i]
+            s = M[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / dj
+    return True
 
 
 @jit
@@ -793,6 +788,9 @@ def mass_factorisation(p, d):
             for n in range(nq):
                 s += Pg[n, i] * d.NPg[n, j]
             d.Ms0[i, j] = d.Mg[i, j] - s
+    # the reduced 6x6 mass matrix is symmetric positive definite (a Schur complement of the
+    # whole system's): factored here, with the state, and only solved per input change
+    d.mp_ok = dense_cholesky(d.Ms0, d.Ls, 6)
 
 
 # ------------------------------------------------------------------------- 9. driveline, brakes, column
@@ -870,7 +868,7 @@ def apply_N(p, d, v, out, add):
 @jit
 def reduced_solve(p, d):
     """Eq. 8-9: (M_g - P_g^T N P_g) Y1 = F_g - P_g^T (N tau + c), q'' = N (tau - P_g Y1) + c.
-    A singular M_p gives NaN (the step's check reports divergence)."""
+    A singular M_p or reduced matrix gives NaN (the step's check reports divergence)."""
     nq = p.nq
     for n in range(nq):
         d.tau[n] = d.Q[n] + d.tau_T[n] + d.tau_R[n]
@@ -886,11 +884,17 @@ def reduced_solve(p, d):
         for n in range(nq):
             s += d.Pg[n, i] * (d.Ntau[n] + d.c_term[n])
         d.rhs[i] = d.Fg[i] - s
-        for j in range(6):
-            d.Ms[i, j] = d.Ms0[i, j]
-    lu_solve(d.Ms, d.rhs, 6)
-    for i in range(6):
-        d.acc[i] = d.rhs[i]
+    L = d.Ls
+    for i in range(6):                          # L L^T acc = rhs
+        s = d.rhs[i]
+        for k in range(i):
+            s -= L[i, k] * d.rhs[k]
+        d.rhs[i] = s / L[i, i]
+    for i in range(5, -1, -1):
+        s = d.rhs[i]
+        for k in range(i + 1, 6):
+            s -= L[k, i] * d.acc[k]
+        d.acc[i] = s / L[i, i]
     for n in range(nq):
         s = 0.0
         for j in range(6):

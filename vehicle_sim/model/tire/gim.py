@@ -401,7 +401,8 @@ def slip_stiffnesses(p, k, fz):
     r = max(fz / fz0, 0.1)
     dfz = r - 1.0
     ks = p.tire_Ks0[k] * r * (1.0 + p.tire_ks_var[k] * dfz) * math.exp(p.tire_ks_exp[k] * dfz)
-    ka = p.tire_Ka0[k] * math.sin(2.0 * math.atan(r / p.tire_ka_peak[k])) * p.tire_ka_norm[k]
+    c = p.tire_ka_peak[k]
+    ka = p.tire_Ka0[k] * (2.0 * r * c / (c * c + r * r)) * p.tire_ka_norm[k]   # sin(2 atan(r/c))
     return ks, ka
 
 
@@ -409,7 +410,7 @@ def slip_stiffnesses(p, k, fz):
 def gim_force_law(ksss, kasa, mufz):
     """Gim's steady-state law (module doc) from the stiffness-weighted slips
     (K_s S_s, K_a S_a + K_g gamma) -> (F_x, F_y, l_n); |F| = mu F_z (1 - l_n^3) <= mu F_z."""
-    mag = math.hypot(ksss, kasa)
+    mag = math.sqrt(ksss * ksss + kasa * kasa)
     ln = max(1.0 - mag / max(3.0 * mufz, 1e-300), 0.0)
     ln2 = ln * ln
     share = ln2 + mufz * (1.0 - 3.0 * ln2 + 2.0 * ln2 * ln) / max(mag, 1e-300)
@@ -452,7 +453,7 @@ def gim_tire(p, d, omega, states, inv_tq_override):
         vsx = vr - vx
         vabs = abs(vx)
         den = max(max(vabs, abs(vr)), FRICTION_SLIP_SPEED)
-        mu = min(math.hypot(vsx, vy) / den, 1.0)
+        mu = min(math.sqrt(vsx * vsx + vy * vy) / den, 1.0)
         mu = p.tire_mu0[k] - mu * p.tire_dmu[k]
         d.friction[k] = mu
         mufz = mu * fz
@@ -478,7 +479,7 @@ def gim_tire(p, d, omega, states, inv_tq_override):
             # slips implied by the carcass deflection force (closed-form inverse of Gim's law)
             fdx = p.tire_kx[k] * u
             fdy = p.tire_ky[k] * w
-            q = math.hypot(fdx, fdy) / max(mufz, 1e-300)
+            q = math.sqrt(fdx * fdx + fdy * fdy) / max(mufz, 1e-300)
             ln = np.cbrt(max(1.0 - q, 0.0))
             ln2 = ln * ln
             scl = 3.0 / ((1.0 + ln + ln2) * max(q, 1.0))
@@ -523,7 +524,7 @@ def gim_tire(p, d, omega, states, inv_tq_override):
             # aligning moment is scaled with the force when the circle clips it
             fx = fdx + p.tire_cx[k] * du
             fy = fdy + p.tire_cy[k] * dw
-            lim = min(mufz / max(math.hypot(fx, fy), 1e-300), 1.0)
+            lim = min(mufz / max(math.sqrt(fx * fx + fy * fy), 1e-300), 1.0)
             d.fx[k] = fx * lim
             d.fy[k] = fy * lim
             d.mz[k] = cl * (-1.0 / 6.0) * ln2 * ln * (kasa - kg_gamma) * lim

@@ -66,14 +66,21 @@ def jit_inline(fn):
     return numba.njit(inline="always", error_model="numpy", nogil=True)(fn)
 
 
-def jit(fn):
+def jit(fn=None, *, contract=False):
     """Compile ``fn`` (cached on disk in CACHE_DIR). error_model numpy: x/0 gives inf/nan
     as numpy does (a diverging state is caught by the step's check, never by an
-    exception); no fastmath: it would re-associate sums and drop NaN semantics."""
+    exception); no fastmath: it would re-associate sums and drop NaN semantics.
+    ``contract=True`` (``@jit(contract=True)``) lets a * b + c become one fused multiply-add
+    (fastmath "contract" alone: no re-association, NaN and inf as before): for the long
+    multiply-add loops only (the surrogate's contractions); the results then depend on the
+    CPU having FMA, one more reason bit-for-bit is per platform (float_platform)."""
+    if fn is None:
+        return lambda f: jit(f, contract=contract)
     saved = _numba_config.CACHE_DIR
     _numba_config.CACHE_DIR = CACHE_DIR      # read when the dispatcher's cache is created
     try:
-        return _typed_without_literals(numba.njit(cache=True, error_model="numpy", nogil=True)(fn))
+        return _typed_without_literals(numba.njit(cache=True, error_model="numpy", nogil=True,
+                                                  fastmath={"contract"} if contract else False)(fn))
     finally:
         _numba_config.CACHE_DIR = saved
 

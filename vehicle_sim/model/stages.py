@@ -69,7 +69,7 @@ def quat_matrix(x, i0, A, normalise):
 
 
 # ------------------------------------------------------------------------- 1. corner kinematics
-@jit
+@jit(contract=True)
 def surrogate_evaluate(p, d):
     """Tensor Chebyshev surrogates of the four corners (suspension/surrogate.py) at d.X:
     d.sur_val, sur_d1, sur_d2 (values, first and second derivatives), d.out_of_range.

@@ -25,6 +25,7 @@ from .outputs import OUTPUT_FIELDS
 N_BODIES = 10
 N_CHANNELS = 21          # surrogate channels (docs/ARCHITECTURE.md)
 N_RAYS = 29              # contact rays per wheel on a non-flat road
+BLOCK_CAPACITY = 256     # steps per MODE_BLOCK call (~2.5 ms of compiled work per call)
 
 F8, I8, B1 = "f8", "i8", "i1"       # flags as int8 (numba has no nested bool arrays)
 
@@ -189,6 +190,12 @@ DATA = (
     ("x_query", ("nx",), "state of a derivative asked for from Python (MODE_DERIVATIVE)"),
     ("f_query", ("nx",), "its derivative"),
     ("x_eval_valid", (), "x_eval holds a state", B1),
+    # a block of steps in one call (MODE_BLOCK, stepper.model_call)
+    ("block_n", (), "steps of the block to run (rows of block_inputs)", I8),
+    ("block_inputs", (BLOCK_CAPACITY, 3), "per-step driver inputs of the block (as set_inputs)"),
+    ("block_applied", (BLOCK_CAPACITY, 3), "inputs in force at each step run (out_applied_*)"),
+    ("block_done", (), "steps of the block run (all, or those before the failed one)", I8),
+    ("block_gear", (), "engaged gear after the last step run", I8),
     # corner kinematics (super-element surrogates)
     ("A", (3, 3), "chassis -> world rotation"),
     ("qx", ("nq1",), "q with the dummy (zero) coordinate appended"),

@@ -19,7 +19,7 @@ from .powertrain import gear_update
 from .stages import GRAVITY, derivative, quat_matrix
 
 METHOD_AB, METHOD_RK4, METHOD_AM_PECE = 0, 1, 2
-MODE_STEP, MODE_RESET, MODE_DERIVATIVE = 0, 1, 2     # what model_call does
+MODE_STEP, MODE_RESET, MODE_DERIVATIVE, MODE_BLOCK = 0, 1, 2, 3     # what model_call does
 #: state check result codes (VehicleModel turns them into ModelDiverged messages)
 OK, NON_FINITE, CHASSIS_SPEED, CHASSIS_RATE, RELATIVE_RATE, FAR_OUT_OF_RANGE = range(6)
 FAR_FRACTION = 0.25          # of the fit span beyond which the extrapolated kinematics stop the run
@@ -258,16 +258,80 @@ def model_step(P, D, table):
     return OK
 
 
+def clamp_inputs(lock, old, steering_wheel_angle, throttle, brake):
+    """The driver inputs as they come into force: the steering wheel angle within +-lock,
+    throttle and brake within 0..1, a non-finite value keeps the one in force (``old``).
+    One definition for VehicleModel.set_inputs (Python) and MODE_BLOCK (compiled): written
+    out as Python's max(lo, v) / min(hi, v) pick (the same value on ties such as -0.0)."""
+    sw, th, br = steering_wheel_angle, throttle, brake
+    if math.isfinite(sw):
+        sw = sw if sw > -lock else -lock
+        sw = sw if sw < lock else lock
+    else:
+        sw = old[0]
+    if math.isfinite(th):
+        th = th if th > 0.0 else 0.0
+        th = th if th < 1.0 else 1.0
+    else:
+        th = old[1]
+    if math.isfinite(br):
+        br = br if br > 0.0 else 0.0
+        br = br if br < 1.0 else 1.0
+    else:
+        br = old[2]
+    return sw, th, br
+
+
+_clamp_inputs = jit_inline(clamp_inputs)
+
+
+@jit_inline
+def block_inputs(p, d, row):
+    """VehicleModel.set_inputs(*d.block_inputs[row]) with a steering wheel rate of 0."""
+    c = d.command
+    u = d.block_inputs
+    sw, th, br = _clamp_inputs(p.steering_lock, c, u[row, 0], u[row, 1], u[row, 2])
+    if sw != c[0] or th != c[1] or br != c[2] or d.steering_wheel_rate != 0.0:
+        d.steering_wheel_rate = 0.0
+        c[0] = sw
+        c[1] = th
+        c[2] = br
+        if not p.act_on:                      # else the step's actuators move the inputs
+            d.inputs[0] = sw
+            d.inputs[1] = th
+            d.inputs[2] = br
+        d.inputs_dirty = True
+
+
 @jit
 def model_call(P, D, table, mode):
     """The model's one compiled entry point from Python: MODE_STEP -> model_step (returns
-    its code), MODE_RESET -> reset_step, MODE_DERIVATIVE -> D.f_query = f(D.x_query).
+    its code), MODE_BLOCK -> D.block_n steps, each after the inputs of its row of
+    D.block_inputs (stops at the first failed step: its code, D.block_done steps run),
+    MODE_RESET -> reset_step, MODE_DERIVATIVE -> D.f_query = f(D.x_query).
     numba optimises a compiled entry point together with everything it calls: one entry
-    point compiles the derivative once instead of once per entry (cold start); four
-    arguments because the call's type dispatch from Python costs per argument."""
-    if mode == MODE_STEP:
-        return model_step(P, D, table)
+    point compiles the derivative once instead of once per entry (cold start), and one
+    loop serves MODE_STEP and MODE_BLOCK so the step is inlined once; four arguments
+    because the call's type dispatch from Python costs per argument."""
     d = D[0]
+    if mode == MODE_STEP or mode == MODE_BLOCK:
+        block = mode == MODE_BLOCK
+        n = d.block_n if block else 1
+        d.block_done = 0
+        d.block_gear = d.gear
+        for k in range(n):
+            if block:
+                block_inputs(P[0], d, k)
+            code = model_step(P, D, table)
+            if code != OK:
+                return code
+            if block:
+                d.block_applied[k, 0] = d.out_applied_steering_wheel_angle
+                d.block_applied[k, 1] = d.out_applied_throttle
+                d.block_applied[k, 2] = d.out_applied_brake
+            d.block_done = k + 1
+            d.block_gear = d.gear
+        return OK
     if mode == MODE_RESET:
         reset_step(P, D, table)
     else:

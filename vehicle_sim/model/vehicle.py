@@ -41,7 +41,7 @@ from .config import load_vehicle_config
 from .force_elements import AntiRollBar, SuspensionForces
 from .integrators import AB_COEFFICIENTS, AM3_COEFFICIENTS, check_method
 from .jit import CACHE_DIR
-from .layout import DATA, N_BODIES, N_CHANNELS, PARAMS, allocate
+from .layout import BLOCK_CAPACITY, DATA, N_BODIES, N_CHANNELS, PARAMS, allocate
 from .outputs import ModelOutputs
 from .powertrain import Powertrain
 from .road import RAY_ANGLES, road_from_spec, road_params
@@ -49,8 +49,8 @@ from .spatial import cross, quat_from_rpy, rpy_from_matrix
 from .stages import GRAVITY  # noqa: F401 (re-exported: tests, validation)
 from .stages import quat_matrix
 from .stepper import (CHASSIS_RATE, CHASSIS_SPEED, FAR_OUT_OF_RANGE, METHOD_AB, METHOD_AM_PECE,
-                      METHOD_RK4, MODE_DERIVATIVE, MODE_RESET, MODE_STEP, NON_FINITE, RELATIVE_RATE,
-                      model_call)
+                      METHOD_RK4, MODE_BLOCK, MODE_DERIVATIVE, MODE_RESET, MODE_STEP, NON_FINITE,
+                      RELATIVE_RATE, clamp_inputs, model_call)
 from .steering import SteeringSystem
 from .suspension import make_suspension
 from .suspension.surrogate import CornerSurrogates
@@ -397,12 +397,8 @@ class VehicleModel:
         """Driver inputs in force from the next step on (clamped to the physical range).
         ``steering_wheel_rate`` (rad/s): the rate of the steering-wheel angle, for the column
         damper (relative rate); 0 = a held wheel (a command that only gives the angle)."""
-        lock = self._lock
         old = self._inputs_t
-        sw, th, br = float(steering_wheel_angle), float(throttle), float(brake)
-        new = (min(lock, max(-lock, sw)) if math.isfinite(sw) else old[0],
-               min(1.0, max(0.0, th)) if math.isfinite(th) else old[1],
-               min(1.0, max(0.0, br)) if math.isfinite(br) else old[2])
+        new = clamp_inputs(self._lock, old, float(steering_wheel_angle), float(throttle), float(brake))
         rate = float(steering_wheel_rate)
         rate = rate if math.isfinite(rate) else 0.0
         if new != old or rate != self._sw_rate:
@@ -463,6 +459,34 @@ class VehicleModel:
         if code:
             raise ModelDiverged(self.time + self.step_size, self._divergence_reason(code))
         self.powertrain.gear_index = self._gear.item()
+
+    def step_block(self, inputs, applied=None) -> None:
+        """One step per row of ``inputs`` ((n, 3): steering wheel angle, throttle, brake),
+        each as ``set_inputs(*row)`` + ``step()`` (the same operations, bit for bit), in
+        compiled calls of up to BLOCK_CAPACITY steps. ``applied`` ((n, 3) or None) receives
+        the inputs in force at each step (out_applied_* after it). On divergence raises
+        ModelDiverged as step() would, with ``steps``: the rows run before the failed one
+        (their ``applied`` rows filled)."""
+        inputs = np.asarray(inputs, dtype=np.float64).reshape(-1, 3)
+        dv = self._dv
+        block_in, block_applied = dv.block_inputs, dv.block_applied
+        n = len(inputs)
+        for i in range(0, n, BLOCK_CAPACITY):
+            m = min(BLOCK_CAPACITY, n - i)
+            block_in[:m] = inputs[i:i + m]
+            dv.block_n = m
+            code = model_call(self._P, self._D, self._road_table, MODE_BLOCK)
+            done = int(dv.block_done)
+            if applied is not None:
+                applied[i:i + done] = block_applied[:done]
+            # the Python mirrors of what the block set (set_inputs, step)
+            self._inputs_t = tuple(self._command.tolist())
+            self._sw_rate = float(dv.steering_wheel_rate)
+            self.powertrain.gear_index = int(dv.block_gear)
+            if code:
+                err = ModelDiverged(self.time + self.step_size, self._divergence_reason(code))
+                err.steps = i + done
+                raise err
 
     def _divergence_reason(self, code) -> str:
         value = float(self._dv.diverged_value)

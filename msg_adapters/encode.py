@@ -170,8 +170,12 @@ class OutputEncoder:
     def applied_of(self, out):
         """applied_inputs bytes of the inputs ModelOutputs ``out`` says its step used (the
         message is unstamped: the same values give the same bytes, kept from the last call)."""
-        used = (float(out.applied_steering_wheel_angle), float(out.applied_throttle),
-                float(out.applied_brake))
+        return self.applied_bytes((float(out.applied_steering_wheel_angle), float(out.applied_throttle),
+                                   float(out.applied_brake)))
+
+    def applied_bytes(self, used):
+        """applied_of for the inputs ``used`` (a tuple of three floats): the bytes kept from
+        the last call while the values compare equal (so 0.0 after -0.0 keeps -0.0's bytes)."""
         if used != self._applied_last:
             self._applied_last, self._applied_bytes = used, self.encode_applied(*used)
         return self._applied_bytes

@@ -20,6 +20,8 @@ its measurement and the stamp its measurement time (`Plant._emitter`).
 """
 from dataclasses import dataclass, replace
 
+import numpy as np
+
 NS = 1_000_000_000
 
 # output keys that carry the state (run and replay write them); `applied_inputs` is
@@ -73,6 +75,16 @@ def state_streams(keys, period=1, phase=0, initial=True, log_applied=True):
     return applied + tuple(stream(key, period, phase=phase, initial=initial) for key in keys)
 
 
+class BlockFailed(RuntimeError):
+    """Plant.step_block: the model raised ``error`` at the block's row ``steps`` (the rows
+    before it ran and their outputs were handed to the sink)."""
+
+    def __init__(self, steps, error):
+        super().__init__(f'step {steps} of the block failed: {error}')
+        self.steps = steps
+        self.error = error
+
+
 class Plant:
     """The model with its output schedule and the outputs' canonical CDR.
 
@@ -106,6 +118,12 @@ class Plant:
         self.streams = streams
         self._plan = tuple((s.period, s.phase % s.period, s.name, self._emitter(s.key),
                             -self.step_ns if s.at_start else 0) for s in streams if s.period > 0)
+        # step_block: the applied-inputs streams come from the inputs alone, the others
+        # need the model's state after their step (one reference: safe to swap as _plan)
+        self._block_plan = (
+            tuple((s.period, s.phase % s.period, s.name, -self.step_ns if s.at_start else 0)
+                  for s in streams if s.period > 0 and s.key == APPLIED_LOG),
+            tuple((s.period, s.phase % s.period) for s in streams if s.period > 0 and s.key != APPLIED_LOG))
 
     def set_period(self, name, period):
         self.set_streams(replace(s, period=int(period)) if s.name == name else s
@@ -136,6 +154,68 @@ class Plant:
         """advance() and the outputs due after it: [(stream name, stamp ns, payload)]."""
         self.advance(steering_wheel_angle, throttle, brake)
         return self.due()
+
+    @property
+    def steps_in_blocks(self):
+        """step_block() is available: a model with a compiled block step and no sensor model
+        (the sensors measure after every step)."""
+        return self.sensors is None and hasattr(self.model, 'step_block')
+
+    def step_block(self, inputs, sink):
+        """One step per row of ``inputs`` ((n, 3) float64: steering wheel angle, throttle,
+        brake), handing what is due after each step to ``sink(name, t_ns, payload)``: the
+        same calls, stamps and bytes as step() row by row. The model runs in compiled blocks
+        (model.step_block) up to the next step at which an output other than the applied
+        inputs is due, and that step's outputs come from due(); the applied inputs of the
+        steps before it are encoded from the inputs each step ran with (the message depends
+        on nothing else). Raises BlockFailed(steps run, error) for what the model raises,
+        after the outputs of the steps run were handed to the sink."""
+        model = self.model
+        applied_plan, state_plan = self._block_plan
+        n = len(inputs)
+        applied = np.empty((n, 3))
+        i = 0
+        while i < n:
+            k = self._offset + model.step_count
+            end = n
+            for period, phase in state_plan:      # first step count > k at which it is due
+                end = min(end, i + 1 + (phase - k - 1) % period)
+            try:
+                model.step_block(inputs[i:end], applied[i:end])
+            except Exception as err:  # ModelDiverged, or anything numerical from the model
+                ran = getattr(err, 'steps', 0)
+                self._sink_applied(applied[i:i + ran], k, applied_plan, sink)
+                raise BlockFailed(i + ran, err) from err
+            self._sink_applied(applied[i:end - 1], k, applied_plan, sink)
+            for name, t_ns, payload in self.due():    # the model is at the block's last step
+                sink(name, t_ns, payload)
+            i = end
+
+    def _sink_applied(self, applied, k, plan, sink):
+        """The applied-inputs messages due after steps k+1 ... k+len(applied), the inputs in
+        force at each in the rows of ``applied``; encoded once per change (the encoder's
+        applied_bytes, which keeps the bytes while the values compare equal)."""
+        if not plan or not len(applied):
+            return
+        applied_bytes, step = self.encoder.applied_bytes, self.step_ns
+        t = self.t0_ns + (k + 1) * step
+        last = payload = None
+        if len(plan) == 1 and plan[0][0] == 1:           # the per-step log: every row
+            _, _, name, shift = plan[0]
+            t += shift
+            for row in applied.tolist():
+                if row != last:
+                    payload, last = applied_bytes(tuple(row)), row
+                sink(name, t, payload)
+                t += step
+            return
+        for c, row in enumerate(applied.tolist(), start=k + 1):
+            for period, phase, name, shift in plan:
+                if (c - phase) % period == 0:             # encoded only where due, as due() does
+                    if row != last:
+                        payload, last = applied_bytes(tuple(row)), row
+                    sink(name, t + shift, payload)
+            t += step
 
     def due(self):
         """The outputs due after the step just run (by advance(), or by a driver that

@@ -24,7 +24,7 @@ Memory follows the work, not the time span: the per-step inputs are made block b
 two messages costs the same memory as a short one (and `--duration` stops early).
 """
 from dataclasses import dataclass
-from itertools import chain
+from bisect import bisect_left, bisect_right
 
 import numpy as np
 
@@ -160,35 +160,76 @@ def run_lockstep(plant, inputs, sink, progress=None, resets=frozenset(), placeme
     are reset (reset_steps()); placements: {step index: ((x, y, yaw), speed)} of recorded
     /initialpose placements (after a reset at the same step, as the node does). Raises
     ModelDivergedDuringReplay (message names the simulation time).
+
+    A StepInputs block runs through Plant.step_block (compiled blocks of steps, the same
+    bytes) between the resets and placements when the plant can (Plant.steps_in_blocks);
+    the iterators, and a plant with a sensor model, step one step at a time.
     """
     placements = placements or {}
     blocks = [inputs] if isinstance(inputs, StepInputs) else inputs
-    advance, due = plant.advance, plant.due
-    for name, t_ns, payload in plant.initial():
-        sink(name, t_ns, payload)
-    k = 0
-    steps = chain.from_iterable(
-        zip(b.steering.tolist(), b.throttle.tolist(), b.brake.tolist()) if isinstance(b, StepInputs)
-        else b for b in blocks)
-    while True:
+    blockwise = getattr(plant, 'steps_in_blocks', False)
+    events = sorted(set(resets) | set(placements))     # the steps a block is cut before
+    prepared = [-1]                                    # the step whose reset/placement ran
+
+    def prepare(k):
+        """The reset and placement recorded before step k (once)."""
+        if prepared[0] == k:
+            return
+        prepared[0] = k
         if k in resets:
             plant.reset()
         if k in placements:
             pose, speed = placements[k]
             plant.reset(pose=pose, speed=speed)
-        try:
-            sw, th, br = next(steps)     # a closed-loop block makes it now, from the state after resets
-        except StopIteration:
-            break
-        try:
-            advance(sw, th, br)
-        except Exception as err:  # ModelDiverged, or anything numerical from the model
-            raise ModelDivergedDuringReplay(f'model failed at simulation time '
-                                            f'{(k + 1) * plant.step_ns / NS:.4f} s: {one_line(err)}') from None
-        for name, t_ns, payload in due():
-            sink(name, t_ns, payload)
-        k += 1
-        if progress is not None and ((k - 1) & 1023) == 0:
-            progress.update(k - 1)
+
+    def failed(k, err):
+        return ModelDivergedDuringReplay(f'model failed at simulation time '
+                                         f'{(k + 1) * plant.step_ns / NS:.4f} s: {one_line(err)}')
+
+    for name, t_ns, payload in plant.initial():
+        sink(name, t_ns, payload)
+    k = 0
+    for block in blocks:
+        if blockwise and isinstance(block, StepInputs):
+            k = _run_block(plant, block, sink, k, events, prepare, failed, progress)
+            continue
+        steps = (zip(block.steering.tolist(), block.throttle.tolist(), block.brake.tolist())
+                 if isinstance(block, StepInputs) else iter(block))
+        advance, due = plant.advance, plant.due
+        while True:
+            prepare(k)
+            try:
+                sw, th, br = next(steps)     # a closed-loop block makes it now, from the state after resets
+            except StopIteration:
+                break
+            try:
+                advance(sw, th, br)
+            except Exception as err:  # ModelDiverged, or anything numerical from the model
+                raise failed(k, err) from None
+            for name, t_ns, payload in due():
+                sink(name, t_ns, payload)
+            k += 1
+            if progress is not None and ((k - 1) & 1023) == 0:
+                progress.update(k - 1)
+    prepare(k)                       # one recorded at the end (as before the end was known)
     if progress is not None:
         progress.update(k)
+
+
+def _run_block(plant, block, sink, k, events, prepare, failed, progress):
+    """run_lockstep's steps k ... k + len(block) - 1 through Plant.step_block, cut at the
+    recorded resets and placements; returns the index of the next step."""
+    from vehicle_sim.plant import BlockFailed
+    rows = np.column_stack((block.steering, block.throttle, block.brake))
+    k0, end = k, k + len(rows)
+    cuts = events[bisect_right(events, k):bisect_left(events, end)] + [end]
+    for stop in cuts:
+        prepare(k)
+        try:
+            plant.step_block(rows[k - k0:stop - k0], sink)
+        except BlockFailed as err:
+            raise failed(k + err.steps, err.error) from None
+        if progress is not None and (k >> 10) != (stop >> 10):
+            progress.update(stop)
+        k = stop
+    return k

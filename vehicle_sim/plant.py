@@ -92,7 +92,8 @@ class Plant:
     holding every key the streams name; streams: Stream tuple (live_streams, state_streams);
     step_ns: the model step in integer ns; t0_ns: simulation time 0.
     `step(steering_wheel_angle, throttle, brake)` runs one step and returns what is due as
-    [(stream name, stamp ns, payload bytes)]."""
+    [(stream name, stamp ns, payload bytes)]; `step_block(inputs, sink)` runs many (open loop)
+    in compiled blocks and hands the same messages to a sink."""
 
     def __init__(self, model, encoder, streams, step_ns, t0_ns=0, sensors=None):
         self.model = model

@@ -11,15 +11,15 @@ rosbag2_bagfile_information:
     vehicle_sim.step: '0.002'
     vehicle_sim.vehicle: sedan_macpherson
   duration:
-    nanoseconds: 27112000000
+    nanoseconds: 25074000000
   files:
   - duration:
-      nanoseconds: 27112000000
-    message_count: 37624
+      nanoseconds: 25074000000
+    message_count: 35071
     path: bag_0.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 37624
+  message_count: 35071
   relative_file_paths:
   - bag_0.mcap
   ros_distro: jazzy
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 1236
+  - message_count: 1235
     topic_metadata:
       name: /vehicle/cmd/steering
       offered_qos_profiles:
@@ -49,7 +49,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: std_msgs/msg/Float64
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-  - message_count: 1236
+  - message_count: 1235
     topic_metadata:
       name: /vehicle/cmd/throttle
       offered_qos_profiles:
@@ -71,7 +71,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: std_msgs/msg/Float64
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-  - message_count: 1236
+  - message_count: 1235
     topic_metadata:
       name: /vehicle/cmd/brake
       offered_qos_profiles:
@@ -93,7 +93,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: std_msgs/msg/Float64
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-  - message_count: 1355
+  - message_count: 1253
     topic_metadata:
       name: /vehicle/odom
       offered_qos_profiles:
@@ -115,7 +115,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: nav_msgs/msg/Odometry
       type_description_hash: RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 1355
+  - message_count: 1253
     topic_metadata:
       name: /vehicle/imu
       offered_qos_profiles:
@@ -137,7 +137,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: sensor_msgs/msg/Imu
       type_description_hash: RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b
-  - message_count: 1355
+  - message_count: 1253
     topic_metadata:
       name: /vehicle/wheel_states
       offered_qos_profiles:
@@ -159,7 +159,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: sensor_msgs/msg/JointState
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 1355
+  - message_count: 1253
     topic_metadata:
       name: /vehicle/tire_states
       offered_qos_profiles:
@@ -181,7 +181,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: sensor_msgs/msg/JointState
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 13556
+  - message_count: 12537
     topic_metadata:
       name: /vehicle/applied_inputs
       offered_qos_profiles:
@@ -203,7 +203,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: std_msgs/msg/Float64MultiArray
       type_description_hash: RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
-  - message_count: 13556
+  - message_count: 12537
     topic_metadata:
       name: /clock
       offered_qos_profiles:
@@ -225,7 +225,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: rosgraph_msgs/msg/Clock
       type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-  - message_count: 27
+  - message_count: 25
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:
@@ -247,7 +247,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: diagnostic_msgs/msg/DiagnosticArray
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-  - message_count: 1355
+  - message_count: 1253
     topic_metadata:
       name: /tf
       offered_qos_profiles:

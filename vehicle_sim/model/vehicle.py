@@ -404,14 +404,19 @@ class VehicleModel:
         new = clamp_inputs(self._lock, old, float(steering_wheel_angle), float(throttle), float(brake))
         rate = float(steering_wheel_rate)
         rate = rate if math.isfinite(rate) else 0.0
-        if new != old or rate != self._sw_rate:
+        # element by element: ~3x cheaper than a slice assignment from a tuple (per change)
+        if new != old:
             self._inputs_t = new
+            command = self._command
+            command[0], command[1], command[2] = new
+            if not self.actuated:             # else the step's actuators move the inputs
+                inputs = self._inputs
+                inputs[0], inputs[1], inputs[2] = new
+            self._dv.inputs_dirty = True      # the step re-evaluates f(x_n) with them
+        if rate != self._sw_rate:
             self._sw_rate = rate
             self._dv.steering_wheel_rate = rate
-            self._command[:] = new
-            if not self.actuated:             # else the step's actuators move the inputs
-                self._inputs[:] = new
-            self._dv.inputs_dirty = True      # the step re-evaluates f(x_n) with them
+            self._dv.inputs_dirty = True
 
     @property
     def inputs(self):

@@ -85,6 +85,18 @@ def jit(fn=None, *, contract=False):
         _numba_config.CACHE_DIR = saved
 
 
+def entry_point(dispatcher, *args):
+    """The compiled ``dispatcher`` for these arguments' types, to be called without numba's
+    per-call type dispatch (typing the model's two record arrays costs ~0.6 us a call, a
+    tenth of a step): for arguments whose types never change, the model's own records and
+    road table. A plain function (NUMBA_DISABLE_JIT=1) is returned as it is."""
+    if not hasattr(dispatcher, "overloads"):
+        return dispatcher
+    signature = tuple(dispatcher.typeof_pyval(a) for a in args)
+    dispatcher.compile(signature)            # compiled, or loaded from the disk cache
+    return dispatcher.overloads[signature].entry_point
+
+
 def float_platform() -> str:
     """What decides the model's floating-point results beyond its source: the CPU (numba
     compiles for the host; glibc's libm picks its sin/exp/... variant by CPU feature, e.g.

@@ -40,7 +40,7 @@ from .defects import defect_mask
 from .config import load_vehicle_config
 from .force_elements import AntiRollBar, SuspensionForces
 from .integrators import AB_COEFFICIENTS, AM3_COEFFICIENTS, check_method
-from .jit import CACHE_DIR
+from .jit import CACHE_DIR, entry_point
 from .layout import BLOCK_CAPACITY, DATA, N_BODIES, N_CHANNELS, PARAMS, SUR_NPOW, allocate
 from .outputs import ModelOutputs
 from .powertrain import Powertrain
@@ -375,6 +375,8 @@ class VehicleModel:
                      "slip_angle": d.slip_angle, "drive": d.drive, "brake": d.brake_torque,
                      "steer": d.steer, "travel": d.travel}
         self.outputs = ModelOutputs(d)
+        # the compiled step for these records' types, called without per-call type dispatch
+        self._model_call = entry_point(model_call, self._P, self._D, self._road_table, MODE_STEP)
 
     # ------------------------------------------------------------------ public API
     @property
@@ -458,12 +460,12 @@ class VehicleModel:
         self._command[:] = self._inputs_t
         # the first gear update picks the gear for the initial speed: done here, so that
         # the outputs at t = 0 already show the torque of that gear
-        model_call(self._P, self._D, self._road_table, MODE_RESET)
+        self._model_call(self._P, self._D, self._road_table, MODE_RESET)
         self.powertrain.gear_index = int(self._dv.gear)
 
     def step(self) -> None:
         """Advance by exactly one step; raise ModelDiverged if the state leaves the physical range."""
-        code = model_call(self._P, self._D, self._road_table, MODE_STEP)
+        code = self._model_call(self._P, self._D, self._road_table, MODE_STEP)
         if code:
             raise ModelDiverged(self.time + self.step_size, self._divergence_reason(code))
         self.powertrain.gear_index = self._gear.item()
@@ -483,7 +485,7 @@ class VehicleModel:
             m = min(BLOCK_CAPACITY, n - i)
             block_in[:m] = inputs[i:i + m]
             dv.block_n = m
-            code = model_call(self._P, self._D, self._road_table, MODE_BLOCK)
+            code = self._model_call(self._P, self._D, self._road_table, MODE_BLOCK)
             done = int(dv.block_done)
             if applied is not None:
                 applied[i:i + done] = block_applied[:done]
@@ -524,7 +526,7 @@ class VehicleModel:
         dv = self._dv
         dv.gear = self.powertrain.gear_index
         dv.x_query[:] = x
-        model_call(self._P, self._D, self._road_table, MODE_DERIVATIVE)
+        self._model_call(self._P, self._D, self._road_table, MODE_DERIVATIVE)
         out[:] = dv.f_query
 
     def body_motion(self, x: np.ndarray | None = None) -> dict:

@@ -446,23 +446,36 @@ def sampled_penetration(p, d, table, k):
     fw[k, 2] = dn[k, 0] * a[k, 1] - dn[k, 1] * a[k, 0]
     R = p.tire_R0[k]
     ns = p.ray_cos.size
-    dist = d.ray_pen[k]                       # holds the ray lengths until the last line
+    # directions and lengths in a local array (rows e_x, e_y, e_z, length, -1/e_z): the compiler then
+    # knows the loops' stores do not touch what they read (D is one buffer) and vectorises
+    # them; copied to D.ray_dir / ray_pen at the end
+    rays = np.empty((5, ns))
+    e0, e1, e2, dist, down = rays[0], rays[1], rays[2], rays[3], rays[4]
+    d0, d1, d2 = dn[k, 0], dn[k, 1], dn[k, 2]
+    f0, f1, f2 = fw[k, 0], fw[k, 1], fw[k, 2]
+    cs, sn = p.ray_cos, p.ray_sin
     for j in range(ns):
-        for i in range(3):
-            E[i, k, j] = dn[k, i] * p.ray_cos[j] + fw[k, i] * p.ray_sin[j]
-        E[2, k, j] = min(E[2, k, j], -1e-6)
+        e0[j] = d0 * cs[j] + f0 * sn[j]
+        e1[j] = d1 * cs[j] + f1 * sn[j]
+        e2[j] = min(d2 * cs[j] + f2 * sn[j], -1e-6)
+        down[j] = -1.0 / e2[j]                  # length per metre of height, both passes
         dist[j] = R
-    e0, e1, e2 = E[0, k], E[1, k], E[2, k]
+    cx, cy, cz = c[k, 0], c[k, 1], c[k, 2]
     for _ in range(2):                        # rim point, then one refinement at the hit
         if p.road_kind == ROAD_BUMP:          # inline, so that the rays vectorise
+            bx, rc2, zc = p.bump_center_x, p.bump_rc2, p.bump_zc
             for j in range(ns):
-                dx = (c[k, 0] + dist[j] * e0[j]) - p.bump_center_x
-                h = max(math.sqrt(max(p.bump_rc2 - dx * dx, 0.0)) + p.bump_zc, 0.0)
-                dist[j] = (c[k, 2] - h) * (-1.0 / e2[j])
+                dx = (cx + dist[j] * e0[j]) - bx
+                h = max(math.sqrt(max(rc2 - dx * dx, 0.0)) + zc, 0.0)
+                dist[j] = (cz - h) * down[j]
         else:
             for j in range(ns):
-                h = road_height(p, table, c[k, 0] + dist[j] * e0[j], c[k, 1] + dist[j] * e1[j])
-                dist[j] = (c[k, 2] - h) * (-1.0 / e2[j])
+                h = road_height(p, table, cx + dist[j] * e0[j], cy + dist[j] * e1[j])
+                dist[j] = (cz - h) * down[j]
+    for j in range(ns):
+        E[0, k, j] = e0[j]
+        E[1, k, j] = e1[j]
+        E[2, k, j] = e2[j]
     best = 0
     for j in range(ns):
         pen[k, j] = R - dist[j]
@@ -487,11 +500,17 @@ def sampled_contact(p, d, table, k):
     defl = max(p1 - 0.25 * dp * off, pen[k, j])     # refined peak >= deepest ray
     d.deflection[k] = defl
     eb = d.tmp[0]                               # penetration-weighted mean direction
-    for i in range(3):
-        s = 0.0
-        for jj in range(ns):
-            s += E[i, k, jj] * max(pen[k, jj], 0.0)
-        eb[i] = s if defl > 0.0 else E[i, k, j]
+    s0 = 0.0                                    # three sums in one pass (independent chains)
+    s1 = 0.0
+    s2 = 0.0
+    for jj in range(ns):
+        w = max(pen[k, jj], 0.0)
+        s0 += E[0, k, jj] * w
+        s1 += E[1, k, jj] * w
+        s2 += E[2, k, jj] * w
+    eb[0] = s0 if defl > 0.0 else E[0, k, j]
+    eb[1] = s1 if defl > 0.0 else E[1, k, j]
+    eb[2] = s2 if defl > 0.0 else E[2, k, j]
     nrm = max(math.sqrt(eb[0] * eb[0] + eb[1] * eb[1] + eb[2] * eb[2]), 1e-300)
     for i in range(3):
         eb[i] /= nrm

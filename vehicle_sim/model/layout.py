@@ -239,10 +239,6 @@ DATA = (
     ("forward", (4, 3), "contact frame x (wheel heading in the road plane)"),
     ("lateral", (4, 3), "contact frame y"),
     ("inclination", (4,), "camber angle, + top leaning left, rad"),
-    ("ray_dir", (3, 4, N_RAYS), "contact ray directions (components first)"),
-    ("ray_pen", (4, N_RAYS), "penetration along each ray, m"),
-    ("ray_down", (4, 3), "downward in-plane direction per wheel"),
-    ("ray_fwd", (4, 3), "forward in-plane direction per wheel"),
     # tire (Gim)
     ("v_wc", (4, 3), "wheel-centre velocities, world"),
     ("arm", (4, 3), "contact point - wheel centre, world"),

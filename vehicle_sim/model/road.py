@@ -311,7 +311,7 @@ ROAD_FLAT, ROAD_BUMP, ROAD_PROFILE_X, ROAD_PROFILE_XY = 0, 1, 2, 3
 ROAD_PARAMS = ("road_kind", "bump_center_x", "bump_width", "bump_zc", "bump_rc2", "profile_nx",
                "profile_ny", "ray_cos", "ray_sin", "tire_R0")
 ROAD_DATA = ("wc_world", "spin_axis_world", "contact_point", "normal", "deflection", "forward", "lateral",
-             "inclination", "ray_dir", "ray_pen", "ray_down", "ray_fwd", "tmp")
+             "inclination", "tmp")
 
 
 def road_params(road):
@@ -434,25 +434,22 @@ def flat_contact(p, d, k):
 
 @jit
 def sampled_penetration(p, d, table, k):
-    """Rays of wheel k (module doc): directions, penetrations; returns the deepest ray."""
-    c, a, E, pen = d.wc_world, d.spin_axis_world, d.ray_dir, d.ray_pen
-    dn, fw = d.ray_down, d.ray_fwd
+    """Rays of wheel k (module doc): (index of the deepest ray, rays) with rays a local
+    (4, n_rays) array of rows e_x, e_y, e_z (directions) and the penetrations. Local, not
+    fields of D: the compiler then knows the loops' stores do not touch what they read (D is
+    one buffer) and vectorises them."""
+    c, a = d.wc_world, d.spin_axis_world
     cg = math.sqrt(max(1.0 - a[k, 2] * a[k, 2], 1e-12))
-    dn[k, 0] = a[k, 2] * a[k, 0] / cg
-    dn[k, 1] = a[k, 2] * a[k, 1] / cg
-    dn[k, 2] = (a[k, 2] * a[k, 2] - 1.0) / cg
-    fw[k, 0] = dn[k, 1] * a[k, 2] - dn[k, 2] * a[k, 1]      # d x a: forward in the wheel plane
-    fw[k, 1] = dn[k, 2] * a[k, 0] - dn[k, 0] * a[k, 2]
-    fw[k, 2] = dn[k, 0] * a[k, 1] - dn[k, 1] * a[k, 0]
+    d0 = a[k, 2] * a[k, 0] / cg               # down in the wheel plane
+    d1 = a[k, 2] * a[k, 1] / cg
+    d2 = (a[k, 2] * a[k, 2] - 1.0) / cg
+    f0 = d1 * a[k, 2] - d2 * a[k, 1]          # d x a: forward in the wheel plane
+    f1 = d2 * a[k, 0] - d0 * a[k, 2]
+    f2 = d0 * a[k, 1] - d1 * a[k, 0]
     R = p.tire_R0[k]
     ns = p.ray_cos.size
-    # directions and lengths in a local array (rows e_x, e_y, e_z, length, -1/e_z): the compiler then
-    # knows the loops' stores do not touch what they read (D is one buffer) and vectorises
-    # them; copied to D.ray_dir / ray_pen at the end
-    rays = np.empty((5, ns))
+    rays = np.empty((5, ns))                  # e_x, e_y, e_z, length -> penetration, -1/e_z
     e0, e1, e2, dist, down = rays[0], rays[1], rays[2], rays[3], rays[4]
-    d0, d1, d2 = dn[k, 0], dn[k, 1], dn[k, 2]
-    f0, f1, f2 = fw[k, 0], fw[k, 1], fw[k, 2]
     cs, sn = p.ray_cos, p.ray_sin
     for j in range(ns):
         e0[j] = d0 * cs[j] + f0 * sn[j]
@@ -472,45 +469,43 @@ def sampled_penetration(p, d, table, k):
             for j in range(ns):
                 h = road_height(p, table, cx + dist[j] * e0[j], cy + dist[j] * e1[j])
                 dist[j] = (cz - h) * down[j]
-    for j in range(ns):
-        E[0, k, j] = e0[j]
-        E[1, k, j] = e1[j]
-        E[2, k, j] = e2[j]
+    pen = dist
     best = 0
     for j in range(ns):
-        pen[k, j] = R - dist[j]
-        if pen[k, j] > pen[k, best]:
+        pen[j] = R - dist[j]
+        if pen[j] > pen[best]:
             best = j
-    return best
+    return best, rays
 
 
 @jit
 def sampled_contact(p, d, table, k):
     """Rigid-disc contact of wheel k with a non-flat road (module doc)."""
-    a, E, pen, n = d.spin_axis_world, d.ray_dir, d.ray_pen, d.normal
+    a, n = d.spin_axis_world, d.normal
     ns = p.ray_cos.size
-    j = sampled_penetration(p, d, table, k)
+    j, rays = sampled_penetration(p, d, table, k)
+    e0, e1, e2, pen = rays[0], rays[1], rays[2], rays[3]
     jm = min(max(j, 1), ns - 2)
-    p0 = pen[k, jm - 1]
-    p1 = pen[k, jm]
-    p2 = pen[k, jm + 1]
+    p0 = pen[jm - 1]
+    p1 = pen[jm]
+    p2 = pen[jm + 1]
     dp = p0 - p2
     curv = p0 + p2 - 2.0 * p1
     off = min(max(0.5 * dp / min(curv, -1e-15), -0.5), 0.5) * (1.0 if curv < -1e-15 else 0.0)
-    defl = max(p1 - 0.25 * dp * off, pen[k, j])     # refined peak >= deepest ray
+    defl = max(p1 - 0.25 * dp * off, pen[j])     # refined peak >= deepest ray
     d.deflection[k] = defl
     eb = d.tmp[0]                               # penetration-weighted mean direction
     s0 = 0.0                                    # three sums in one pass (independent chains)
     s1 = 0.0
     s2 = 0.0
     for jj in range(ns):
-        w = max(pen[k, jj], 0.0)
-        s0 += E[0, k, jj] * w
-        s1 += E[1, k, jj] * w
-        s2 += E[2, k, jj] * w
-    eb[0] = s0 if defl > 0.0 else E[0, k, j]
-    eb[1] = s1 if defl > 0.0 else E[1, k, j]
-    eb[2] = s2 if defl > 0.0 else E[2, k, j]
+        w = max(pen[jj], 0.0)
+        s0 += e0[jj] * w
+        s1 += e1[jj] * w
+        s2 += e2[jj] * w
+    eb[0] = s0 if defl > 0.0 else e0[j]
+    eb[1] = s1 if defl > 0.0 else e1[j]
+    eb[2] = s2 if defl > 0.0 else e2[j]
     nrm = max(math.sqrt(eb[0] * eb[0] + eb[1] * eb[1] + eb[2] * eb[2]), 1e-300)
     for i in range(3):
         eb[i] /= nrm

@@ -26,7 +26,9 @@ for _ in range(repeat):
     shutil.rmtree(out, ignore_errors=True)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
-    subprocess.run(cmd, stdout=subprocess.DEVNULL, check=True)
+    rc = subprocess.run(cmd, stdout=subprocess.DEVNULL).returncode
+    if rc not in (0, 1):        # 1: a replayed signal out of tolerance (the physics of
+        sys.exit(f"{cmd}: exit {rc}")   # another commit): the work was done all the same
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     used = (time.perf_counter() - t if clock == "wall" else
             r.ru_utime + r.ru_stime - before.ru_utime - before.ru_stime)
@@ -39,7 +41,10 @@ echo "bench ab2 median step ${median} us: stepping-only $(calc "2000 / $median")
 for i in 1 2 3 4 5 6; do cp -r "$HERE/bags/node_closed_loop" "$T/ncl$i"; done
 w2=$(least "$T/r2" $PY -m vehicle_sim.cli replay "$T/ncl1" "$T/ncl2" --plots none --out "$T/r2")
 w6=$(least "$T/r6" $PY -m vehicle_sim.cli replay "$T"/ncl[1-6] --plots none --out "$T/r6")
-echo "replay 2 bags ${w2} s, 6 bags ${w6} s (25.07 s each): end to end $(calc "6 * 25.074 / $w6"), marginal $(calc "4 * 25.074 / ($w6 - $w2)") sim s/s"
+# the simulated time of one bag as the replay reports it (the lockstep runs to the bag's
+# last message: more than the metadata's duration)
+sim=$($PY -c 'import json, sys; print(json.load(open(sys.argv[1]))["bags"][0]["sim_duration_s"])' "$T/r6/report.json")
+echo "replay 2 bags ${w2} s, 6 bags ${w6} s (${sim} s each): end to end $(calc "6 * $sim / $w6"), marginal $(calc "4 * $sim / ($w6 - $w2)") sim s/s"
 # run: 25 s simulated at 2 ms (12 500 steps) and at 0.5 ms (50 000): marginal cost per step
 r1=$(least "$T/run" $PY -m vehicle_sim.cli run launch-and-stop --out "$T/run")
 r4=$(least "$T/run" $PY -m vehicle_sim.cli run launch-and-stop --step 0.0005 --out "$T/run")

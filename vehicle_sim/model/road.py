@@ -46,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from .force_elements import interp
-from .jit import jit
+from .jit import jit, jit_inline
 from .layout import DATA, N_RAYS, PARAMS, allocate, fields
 
 _THETA_MAX = math.radians(70.0)
@@ -401,9 +401,9 @@ def road_gradient(p, table, x, y):
 @jit
 def _normalise(v, k):
     n = math.sqrt(v[k, 0] * v[k, 0] + v[k, 1] * v[k, 1] + v[k, 2] * v[k, 2])
-    n = max(n, 1e-300)
+    r = 1.0 / max(n, 1e-300)                  # one division, three products
     for i in range(3):
-        v[k, i] /= n
+        v[k, i] *= r
 
 
 @jit
@@ -432,17 +432,17 @@ def flat_contact(p, d, k):
     d.inclination[k] = math.asin(-az)
 
 
-@jit
+@jit_inline
 def sampled_penetration(p, d, table, k):
     """Rays of wheel k (module doc): (index of the deepest ray, rays) with rays a local
     (4, n_rays) array of rows e_x, e_y, e_z (directions) and the penetrations. Local, not
     fields of D: the compiler then knows the loops' stores do not touch what they read (D is
-    one buffer) and vectorises them."""
+    one buffer) and vectorises them. Inlined into sampled_contact: no call returning an array."""
     c, a = d.wc_world, d.spin_axis_world
-    cg = math.sqrt(max(1.0 - a[k, 2] * a[k, 2], 1e-12))
-    d0 = a[k, 2] * a[k, 0] / cg               # down in the wheel plane
-    d1 = a[k, 2] * a[k, 1] / cg
-    d2 = (a[k, 2] * a[k, 2] - 1.0) / cg
+    rg = 1.0 / math.sqrt(max(1.0 - a[k, 2] * a[k, 2], 1e-12))
+    d0 = a[k, 2] * a[k, 0] * rg               # down in the wheel plane
+    d1 = a[k, 2] * a[k, 1] * rg
+    d2 = (a[k, 2] * a[k, 2] - 1.0) * rg
     f0 = d1 * a[k, 2] - d2 * a[k, 1]          # d x a: forward in the wheel plane
     f1 = d2 * a[k, 0] - d0 * a[k, 2]
     f2 = d0 * a[k, 1] - d1 * a[k, 0]
@@ -506,9 +506,9 @@ def sampled_contact(p, d, table, k):
     eb[0] = s0 if defl > 0.0 else e0[j]
     eb[1] = s1 if defl > 0.0 else e1[j]
     eb[2] = s2 if defl > 0.0 else e2[j]
-    nrm = max(math.sqrt(eb[0] * eb[0] + eb[1] * eb[1] + eb[2] * eb[2]), 1e-300)
+    rn = 1.0 / max(math.sqrt(eb[0] * eb[0] + eb[1] * eb[1] + eb[2] * eb[2]), 1e-300)
     for i in range(3):
-        eb[i] /= nrm
+        eb[i] *= rn
         d.contact_point[k, i] = eb[i] * (p.tire_R0[k] - defl) + d.wc_world[k, i]
     # normal: in-plane part from the envelope, spin-axis part from the road slope
     gx, gy = road_gradient(p, table, d.contact_point[k, 0], d.contact_point[k, 1])

@@ -92,10 +92,10 @@ def test_launch_and_stop_stands_still_without_creep():
 def test_a_launch_from_rest_does_not_follow_rounding_noise():
     """Full throttle after a brake hold from rest (the node sample's start): starting at
     +-1e-15 m/s instead of 0 (the size of rounding noise at rest, which differs between
-    CPUs and math libraries) leaves the front wheel speed 1.5 s later the same to 1e-9 rad/s,
-    growth of rounding error. The carcass starts undeflected, where the sliding limit's
-    rate of |F_d| has no limit; taken without a floor the launch followed the sign of the
-    noise and the wheels differed by ~0.05 rad/s after 0.5 s and ~1 rad/s after 3 s."""
+    CPUs and math libraries) leaves the front wheel speed 2 s after the start (1.76 s after
+    the launch) the same to 1e-9 rad/s, growth of rounding error. The carcass starts
+    undeflected, where the sliding limit's rate of |F_d| has no limit; taken without a floor
+    the launch followed the sign of the noise: 0.17 rad/s apart here."""
     def front_wheel_speed(initial_speed):
         m = VehicleModel("sedan_macpherson", initial_speed=0.0)
         m.reset(speed=initial_speed)

@@ -41,8 +41,8 @@ def _assert_exact(entry):
     float_platform: CPU, libm, numerics): every error exactly 0 (regenerate the samples after
     a model change). On another platform the results agree to rounding, grown over the run:
     the bag must still pass its tolerances, and every error stays below 1 % of its tolerance
-    (a model change moves some signal by far more; rounding growth over the 25 s run, measured
-    by perturbing the state by 1e-15, stays below 1e-9 of any tolerance)."""
+    (a model change moves some signal by far more; that rounding-sized differences stay
+    within it is the next-but-one test, on every platform)."""
     _assert_pass(entry)
     worst = max(entry['signals'], key=lambda s: s['max_abs_error'])
     if entry['setup']['platform']['same']:
@@ -112,8 +112,8 @@ def test_node_sample_whole_run(tmp_path):
 def test_the_node_sample_replayed_from_a_state_off_by_rounding_stays_within_a_hundredth_of_its_tolerances(tmp_path):
     """The premise of _assert_exact on another platform: 1e-15 m/s of initial speed (the
     size of a rounding difference at rest) changes no replayed signal of the 25 s closed-loop
-    sample by more than 1 % of its tolerance (the launch from rest once followed such noise:
-    0.17 rad/s of front wheel speed 1.5 s later, 27 signals out of tolerance)."""
+    sample by more than 1 % of its tolerance (the launch from rest once followed such noise;
+    a bag recorded on another CPU then replayed with 27 signals out of tolerance)."""
     bag = _require('node_closed_loop')
     rc, entry = _replay(bag, tmp_path, '--initial-speed', '1e-15')
     assert rc == 0

@@ -77,8 +77,8 @@ def surrogate_evaluate(p, d):
     contractions run over contiguous rows.
     The powers and partial sums are local arrays, not fields of D: the compiler can then
     tell that the sums' stores do not overwrite the coefficients and powers they read
-    (every field of D shares one buffer), and vectorises the contractions (2.7x faster
-    per corner than the same loops on D's fields; two small allocations per call)."""
+    (every field of D shares one buffer), and vectorises the contractions (three small
+    allocations per call; docs/PERFORMANCE.md, "Second round")."""
     nr = p.sur_mono.shape[2]
     pw = np.empty((2, 3, SUR_NPOW))     # powers of the scaled variables, orders 0, 1, 2
     a = np.empty((3, nr))               # sums over the x1 powers (orders 0, 1, 2)
@@ -730,6 +730,21 @@ def dense_cholesky(M, L, n):
 
 
 @jit
+def dense_cholesky_solve(L, b, x, n):
+    """x = (L L^T)^-1 b for dense_cholesky's factor L; b is overwritten by L^-1 b."""
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * b[k]
+        b[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * x[k]
+        x[i] = s / L[i, i]
+
+
+@jit
 def g_dot(p, G, k, B, c):
     """G[k] . B[:, c] over the nonzeros of tie rod k's constraint row (its corner's variables,
     ascending, then the pinion, the last coordinate): the dense sum adds only exact zeros."""
@@ -884,17 +899,7 @@ def reduced_solve(p, d):
         for n in range(nq):
             s += d.Pg[n, i] * (d.Ntau[n] + d.c_term[n])
         d.rhs[i] = d.Fg[i] - s
-    L = d.Ls
-    for i in range(6):                          # L L^T acc = rhs
-        s = d.rhs[i]
-        for k in range(i):
-            s -= L[i, k] * d.rhs[k]
-        d.rhs[i] = s / L[i, i]
-    for i in range(5, -1, -1):
-        s = d.rhs[i]
-        for k in range(i + 1, 6):
-            s -= L[k, i] * d.acc[k]
-        d.acc[i] = s / L[i, i]
+    dense_cholesky_solve(d.Ls, d.rhs, d.acc, 6)
     for n in range(nq):
         s = 0.0
         for j in range(6):

@@ -34,7 +34,7 @@ slope). A bump road uses the flat closed form while no wheel is within the bump'
 The contact and the surface are compiled (``road_contact``, ``road_height``,
 ``road_gradient`` at the end of this file); ``Road.contact``/``height``/``gradient`` run them
 for tests and the validation reference. Cost in the model (4 wheels): flat ~0.05 us,
-sampled ~2 us per evaluation.
+sampled ~1 us per evaluation.
 """
 
 from __future__ import annotations
@@ -433,11 +433,15 @@ def flat_contact(p, d, k):
 
 
 @jit_inline
-def sampled_penetration(p, d, table, k):
-    """Rays of wheel k (module doc): (index of the deepest ray, rays) with rays a local
-    (4, n_rays) array of rows e_x, e_y, e_z (directions) and the penetrations. Local, not
-    fields of D: the compiler then knows the loops' stores do not touch what they read (D is
-    one buffer) and vectorises them. Inlined into sampled_contact: no call returning an array."""
+def sampled_penetration(p, d, table, k, rays):
+    """Rays of wheel k (module doc) written into ``rays`` (5, N_RAYS): rows e_x, e_y, e_z
+    (directions), the penetrations, -1/e_z; returns the index of the first deepest ray.
+    ``rays`` is road_contact's local array, not a field of D: the compiler then knows the
+    loops' stores do not touch what they read (D is one buffer) and vectorises them; inlined
+    (as sampled_contact), so it stays local, and allocated once for the four wheels. The ray
+    count is the compile-time N_RAYS (fixed loop trips) and the deepest ray is tracked in a
+    register, not re-read from the array (a store-to-load chain): 1.42 -> 0.95 us for four
+    wheels (PERFORMANCE.md)."""
     c, a = d.wc_world, d.spin_axis_world
     rg = 1.0 / math.sqrt(max(1.0 - a[k, 2] * a[k, 2], 1e-12))
     d0 = a[k, 2] * a[k, 0] * rg               # down in the wheel plane
@@ -447,8 +451,7 @@ def sampled_penetration(p, d, table, k):
     f1 = d2 * a[k, 0] - d0 * a[k, 2]
     f2 = d0 * a[k, 1] - d1 * a[k, 0]
     R = p.tire_R0[k]
-    ns = p.ray_cos.size
-    rays = np.empty((5, ns))                  # e_x, e_y, e_z, length -> penetration, -1/e_z
+    ns = N_RAYS
     e0, e1, e2, dist, down = rays[0], rays[1], rays[2], rays[3], rays[4]
     cs, sn = p.ray_cos, p.ray_sin
     for j in range(ns):
@@ -470,20 +473,24 @@ def sampled_penetration(p, d, table, k):
                 h = road_height(p, table, cx + dist[j] * e0[j], cy + dist[j] * e1[j])
                 dist[j] = (cz - h) * down[j]
     pen = dist
-    best = 0
     for j in range(ns):
         pen[j] = R - dist[j]
-        if pen[j] > pen[best]:
+    best = 0                                  # the first deepest ray (NaN never wins)
+    deepest = pen[0]
+    for j in range(1, ns):
+        if pen[j] > deepest:
             best = j
-    return best, rays
+            deepest = pen[j]
+    return best
 
 
-@jit
-def sampled_contact(p, d, table, k):
-    """Rigid-disc contact of wheel k with a non-flat road (module doc)."""
+@jit_inline
+def sampled_contact(p, d, table, k, rays):
+    """Rigid-disc contact of wheel k with a non-flat road (module doc); ``rays`` as in
+    sampled_penetration."""
     a, n = d.spin_axis_world, d.normal
-    ns = p.ray_cos.size
-    j, rays = sampled_penetration(p, d, table, k)
+    ns = N_RAYS
+    j = sampled_penetration(p, d, table, k, rays)
     e0, e1, e2, pen = rays[0], rays[1], rays[2], rays[3]
     jm = min(max(j, 1), ns - 2)
     p0 = pen[jm - 1]
@@ -548,11 +555,13 @@ def road_contact(p, d, table):
         for k in range(4):
             if not abs(d.wc_world[k, 0] - p.bump_center_x) > 0.5 * p.bump_width + p.tire_R0[k]:
                 flat = False
-    for k in range(4):
-        if flat:
+    if flat:
+        for k in range(4):
             flat_contact(p, d, k)
-        else:
-            sampled_contact(p, d, table, k)
+        return
+    rays = np.empty((5, N_RAYS))      # e_x, e_y, e_z, length -> penetration, -1/e_z
+    for k in range(4):
+        sampled_contact(p, d, table, k, rays)
 
 
 

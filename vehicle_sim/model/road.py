@@ -399,14 +399,6 @@ def road_gradient(p, table, x, y):
 
 
 @jit
-def _normalise(v, k):
-    n = math.sqrt(v[k, 0] * v[k, 0] + v[k, 1] * v[k, 1] + v[k, 2] * v[k, 2])
-    r = 1.0 / max(n, 1e-300)                  # one division, three products
-    for i in range(3):
-        v[k, i] *= r
-
-
-@jit
 def flat_contact(p, d, k):
     """Closed form for z = 0 (Road.contact's flat branch), wheel k."""
     c, a = d.wc_world, d.spin_axis_world
@@ -436,12 +428,11 @@ def flat_contact(p, d, k):
 def sampled_penetration(p, d, table, k, rays):
     """Rays of wheel k (module doc) written into ``rays`` (5, N_RAYS): rows e_x, e_y, e_z
     (directions), the penetrations, -1/e_z; returns the index of the first deepest ray.
-    ``rays`` is road_contact's local array, not a field of D: the compiler then knows the
-    loops' stores do not touch what they read (D is one buffer) and vectorises them; inlined
-    (as sampled_contact), so it stays local, and allocated once for the four wheels. The ray
-    count is the compile-time N_RAYS (fixed loop trips) and the deepest ray is tracked in a
-    register, not re-read from the array (a store-to-load chain): 1.42 -> 0.95 us for four
-    wheels (PERFORMANCE.md)."""
+    ``rays`` is sampled_contact's local array, not a field of D: the compiler then knows the
+    loops' stores do not touch what they read (D is one buffer) and vectorises them (inlined,
+    so that it stays local; one for the four wheels). The ray count is the compile-time
+    N_RAYS (fixed trip counts), and the deepest ray is tracked in a register, not re-read
+    from the array (that store-to-load chain cost ~0.1 us a wheel)."""
     c, a = d.wc_world, d.spin_axis_world
     rg = 1.0 / math.sqrt(max(1.0 - a[k, 2] * a[k, 2], 1e-12))
     d0 = a[k, 2] * a[k, 0] * rg               # down in the wheel plane
@@ -484,11 +475,18 @@ def sampled_penetration(p, d, table, k, rays):
     return best
 
 
+# Rows of sampled_contact's per-wheel table (wheels in its columns): each stage after the
+# rays is one loop over the four wheels on local rows, which the compiler runs four wide
+# (the square roots and divisions of the contact frame of all wheels at once).
+_DEFL, _EB, _CP, _GRAD, _NORMAL, _FWD, _LAT, _SIN, _AXIS = 0, 1, 4, 7, 9, 12, 15, 18, 19
+_ROWS = 22
+
+
 @jit_inline
-def sampled_contact(p, d, table, k, rays):
-    """Rigid-disc contact of wheel k with a non-flat road (module doc); ``rays`` as in
-    sampled_penetration."""
-    a, n = d.spin_axis_world, d.normal
+def _deepest_direction(p, d, table, k, rays, q):
+    """Wheel k's deflection (the deepest penetration, parabolically refined over the
+    neighbouring rays) and the penetration-weighted mean ray (not yet normalised) into
+    column k of q."""
     ns = N_RAYS
     j = sampled_penetration(p, d, table, k, rays)
     e0, e1, e2, pen = rays[0], rays[1], rays[2], rays[3]
@@ -500,8 +498,6 @@ def sampled_contact(p, d, table, k, rays):
     curv = p0 + p2 - 2.0 * p1
     off = min(max(0.5 * dp / min(curv, -1e-15), -0.5), 0.5) * (1.0 if curv < -1e-15 else 0.0)
     defl = max(p1 - 0.25 * dp * off, pen[j])     # refined peak >= deepest ray
-    d.deflection[k] = defl
-    eb = d.tmp[0]                               # penetration-weighted mean direction
     s0 = 0.0                                    # three sums in one pass (independent chains)
     s1 = 0.0
     s2 = 0.0
@@ -510,38 +506,86 @@ def sampled_contact(p, d, table, k, rays):
         s0 += e0[jj] * w
         s1 += e1[jj] * w
         s2 += e2[jj] * w
-    eb[0] = s0 if defl > 0.0 else e0[j]
-    eb[1] = s1 if defl > 0.0 else e1[j]
-    eb[2] = s2 if defl > 0.0 else e2[j]
-    rn = 1.0 / max(math.sqrt(eb[0] * eb[0] + eb[1] * eb[1] + eb[2] * eb[2]), 1e-300)
-    for i in range(3):
-        eb[i] *= rn
-        d.contact_point[k, i] = eb[i] * (p.tire_R0[k] - defl) + d.wc_world[k, i]
-    # normal: in-plane part from the envelope, spin-axis part from the road slope
-    gx, gy = road_gradient(p, table, d.contact_point[k, 0], d.contact_point[k, 1])
-    inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
-    na = (a[k, 2] - gx * a[k, 0] - gy * a[k, 1]) * inv
-    perp = math.sqrt(max(1.0 - na * na, 0.0))
-    for i in range(3):
-        n[k, i] = a[k, i] * na - eb[i] * perp
-    nn = math.sqrt(n[k, 0] * n[k, 0] + n[k, 1] * n[k, 1] + n[k, 2] * n[k, 2])
-    lat = abs(n[k, 0] * a[k, 0] + n[k, 1] * a[k, 1] + n[k, 2] * a[k, 2]) / max(nn, 1e-300)
-    if defl <= 0.0 or lat > 0.95 or not (math.isfinite(n[k, 0]) and math.isfinite(n[k, 1])
-                                         and math.isfinite(n[k, 2])):
-        n[k, 0] = -gx * inv                 # airborne / grazing: the road's own normal
-        n[k, 1] = -gy * inv
-        n[k, 2] = inv
-    _normalise(n, k)
-    f, lt = d.forward, d.lateral
-    f[k, 0] = a[k, 1] * n[k, 2] - a[k, 2] * n[k, 1]
-    f[k, 1] = a[k, 2] * n[k, 0] - a[k, 0] * n[k, 2]
-    f[k, 2] = a[k, 0] * n[k, 1] - a[k, 1] * n[k, 0]
-    _normalise(f, k)
-    lt[k, 0] = n[k, 1] * f[k, 2] - n[k, 2] * f[k, 1]
-    lt[k, 1] = n[k, 2] * f[k, 0] - n[k, 0] * f[k, 2]
-    lt[k, 2] = n[k, 0] * f[k, 1] - n[k, 1] * f[k, 0]
-    s = -(a[k, 0] * n[k, 0] + a[k, 1] * n[k, 1] + a[k, 2] * n[k, 2])
-    d.inclination[k] = math.asin(min(max(s, -1.0), 1.0))
+    q[_DEFL, k] = defl
+    q[_EB, k] = s0 if defl > 0.0 else e0[j]
+    q[_EB + 1, k] = s1 if defl > 0.0 else e1[j]
+    q[_EB + 2, k] = s2 if defl > 0.0 else e2[j]
+
+
+@jit_inline
+def _contact_frames(q):
+    """Normal, forward, lateral and sin(inclination) of the four wheels from the contact
+    direction q[_EB] (unit), the spin axis q[_AXIS] and the road gradient q[_GRAD] at the
+    contact point: the normal's in-plane part from the envelope, its spin-axis part from the
+    road slope. Reads and writes q only: one loop four wide."""
+    for k in range(4):
+        a0, a1, a2 = q[_AXIS, k], q[_AXIS + 1, k], q[_AXIS + 2, k]
+        gx, gy = q[_GRAD, k], q[_GRAD + 1, k]
+        inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+        na = (a2 - gx * a0 - gy * a1) * inv
+        perp = math.sqrt(max(1.0 - na * na, 0.0))
+        n0 = a0 * na - q[_EB, k] * perp
+        n1 = a1 * na - q[_EB + 1, k] * perp
+        n2 = a2 * na - q[_EB + 2, k] * perp
+        nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        lat = abs(n0 * a0 + n1 * a1 + n2 * a2) / max(nn, 1e-300)
+        if q[_DEFL, k] <= 0.0 or lat > 0.95 or not (math.isfinite(n0) and math.isfinite(n1)
+                                                     and math.isfinite(n2)):
+            n0 = -gx * inv                      # airborne / grazing: the road's own normal
+            n1 = -gy * inv
+            n2 = inv
+        r = 1.0 / max(math.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-300)
+        n0 *= r
+        n1 *= r
+        n2 *= r
+        f0 = a1 * n2 - a2 * n1
+        f1 = a2 * n0 - a0 * n2
+        f2 = a0 * n1 - a1 * n0
+        r = 1.0 / max(math.sqrt(f0 * f0 + f1 * f1 + f2 * f2), 1e-300)
+        f0 *= r
+        f1 *= r
+        f2 *= r
+        q[_NORMAL, k], q[_NORMAL + 1, k], q[_NORMAL + 2, k] = n0, n1, n2
+        q[_FWD, k], q[_FWD + 1, k], q[_FWD + 2, k] = f0, f1, f2
+        q[_LAT, k] = n1 * f2 - n2 * f1
+        q[_LAT + 1, k] = n2 * f0 - n0 * f2
+        q[_LAT + 2, k] = n0 * f1 - n1 * f0
+        s = -(a0 * n0 + a1 * n1 + a2 * n2)
+        q[_SIN, k] = min(max(s, -1.0), 1.0)
+
+
+@jit_inline
+def sampled_contact(p, d, table):
+    """Rigid-disc contact of the four wheels with a non-flat road (module doc)."""
+    rays = np.empty((5, N_RAYS))      # e_x, e_y, e_z, length -> penetration, -1/e_z
+    q = np.empty((_ROWS, 4))
+    for k in range(4):
+        _deepest_direction(p, d, table, k, rays, q)
+        for i in range(3):
+            q[_AXIS + i, k] = d.spin_axis_world[k, i]
+    wc = d.wc_world
+    for k in range(4):
+        b0, b1, b2 = q[_EB, k], q[_EB + 1, k], q[_EB + 2, k]
+        rn = 1.0 / max(math.sqrt(b0 * b0 + b1 * b1 + b2 * b2), 1e-300)
+        b0 *= rn
+        b1 *= rn
+        b2 *= rn
+        q[_EB, k], q[_EB + 1, k], q[_EB + 2, k] = b0, b1, b2
+        r = p.tire_R0[k] - q[_DEFL, k]
+        q[_CP, k] = b0 * r + wc[k, 0]
+        q[_CP + 1, k] = b1 * r + wc[k, 1]
+        q[_CP + 2, k] = b2 * r + wc[k, 2]
+    for k in range(4):
+        q[_GRAD, k], q[_GRAD + 1, k] = road_gradient(p, table, q[_CP, k], q[_CP + 1, k])
+    _contact_frames(q)
+    for k in range(4):
+        d.deflection[k] = q[_DEFL, k]
+        d.inclination[k] = math.asin(q[_SIN, k])
+        for i in range(3):
+            d.contact_point[k, i] = q[_CP + i, k]
+            d.normal[k, i] = q[_NORMAL + i, k]
+            d.forward[k, i] = q[_FWD + i, k]
+            d.lateral[k, i] = q[_LAT + i, k]
 
 
 @jit
@@ -559,9 +603,7 @@ def road_contact(p, d, table):
         for k in range(4):
             flat_contact(p, d, k)
         return
-    rays = np.empty((5, N_RAYS))      # e_x, e_y, e_z, length -> penetration, -1/e_z
-    for k in range(4):
-        sampled_contact(p, d, table, k, rays)
+    sampled_contact(p, d, table)
 
 
 

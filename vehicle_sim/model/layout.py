@@ -18,6 +18,7 @@ pinion (9); corners FL FR RL RR; vectors in chassis (base_link) axes unless "wor
 from __future__ import annotations
 
 import numpy as np
+from numba.core import config as numba_config
 
 from .actuators import N_DELAY
 from .outputs import OUTPUT_FIELDS
@@ -357,7 +358,33 @@ class Views:
 def allocate(table, sizes):
     """(record array of one zeroed record, its Views)."""
     arr = np.zeros(1, dtype=make_dtype(table, sizes))
+    if numba_config.DISABLE_JIT:
+        arr = arr.view(_UncompiledRecords)
     return arr, Views(arr)
+
+
+class _UncompiledRecords(np.ndarray):
+    """The record array under NUMBA_DISABLE_JIT=1, where the stages run as Python: its
+    record (``d = D[0]``) reads and writes fields as attributes, as compiled code does.
+    (np.recarray's records would not do: numpy's own attributes shadow fields such as
+    ``T`` and ``var``.)"""
+
+    def __getitem__(self, index):
+        item = super().__getitem__(index)
+        return _RecordFields(item) if isinstance(item, np.void) else item
+
+
+class _RecordFields:
+    __slots__ = ("_record",)
+
+    def __init__(self, record):
+        object.__setattr__(self, "_record", record)
+
+    def __getattr__(self, name):
+        return self._record[name]          # an array field: a view of the record's memory
+
+    def __setattr__(self, name, value):
+        self._record[name] = value
 
 
 def fields(table, names):

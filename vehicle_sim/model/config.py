@@ -198,6 +198,11 @@ def _actuator(what, rate_unit, rate_range):
     }, optional=True, doc=what)
 
 
+# Optional tire keys' defaults (docs/CONFIG.md gives the sources); GimTire's defaults too.
+DEFAULT_CARCASS_DAMPING_TIME = 0.010     # tau_c, s
+DEFAULT_SLIDING_RELAXATION_TIME = 0.010  # tau_b, s
+DEFAULT_SLIDING_LIMIT_TIME = 0.006       # t_q, s: rate (1 - q)/t_q at which a sliding deflection meets the limit
+
 _TIRE = Section({
     'unloaded_radius': Field('float', positive, doc='m'),
     'width': Field('float', positive, doc='m'),
@@ -223,11 +228,11 @@ _TIRE = Section({
     'friction_sliding': Field('float', in_range(0.05, 3.0), doc='U1, mu at full slide'),
     'relaxation_length_longitudinal': Field('float', positive, doc='m'),
     'relaxation_length_lateral': Field('float', positive, doc='m'),
-    'carcass_damping_time': Field('float', positive, default=0.01,
+    'carcass_damping_time': Field('float', positive, default=DEFAULT_CARCASS_DAMPING_TIME,
                                   doc='tau_c of the carcass damper in series with the contact, s'),
-    'sliding_relaxation_time': Field('float', positive, default=0.01,
+    'sliding_relaxation_time': Field('float', positive, default=DEFAULT_SLIDING_RELAXATION_TIME,
                                      doc='time constant relaxing the deflections of an airborne tire, s'),
-    'sliding_limit_time': Field('float', positive, default=0.006,
+    'sliding_limit_time': Field('float', positive, default=DEFAULT_SLIDING_LIMIT_TIME,
                                 doc='t_q: a sliding deflection meets the friction limit at the rate (1 - q)/t_q, s'),
 })
 

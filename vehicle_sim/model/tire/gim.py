@@ -125,12 +125,11 @@ import numpy as np
 from ..jit import jit
 from ..layout import DATA, PARAMS, allocate, fields
 
+# the optional tire keys' defaults: the vehicle file schema's
+from ..config import (DEFAULT_CARCASS_DAMPING_TIME, DEFAULT_SLIDING_LIMIT_TIME,
+                      DEFAULT_SLIDING_RELAXATION_TIME)
 from ..force_elements import per_corner
 
-# Optional tire keys and their defaults (docs/CONFIG.md gives the sources).
-DEFAULT_CARCASS_DAMPING_TIME = 0.010     # tau_c, s
-DEFAULT_SLIDING_RELAXATION_TIME = 0.010  # tau_b, s
-DEFAULT_SLIDING_LIMIT_TIME = 0.006       # t_q, s: rate (1 - q)/t_q at which a sliding deflection meets the limit
 ROLLING_RESISTANCE_SPEED = 0.1           # m/s over which sgn(W) in M_y is smoothed
 MAX_WHEEL_MODE_DAMPING_RATIO = 0.8
 MAX_WHEEL_MODE_FREQUENCY = 250.0         # rad/s (40 Hz): h omega <= 0.5 at h = 2 ms

@@ -429,8 +429,8 @@ def sampled_penetration(p, d, table, k, rays):
     """Rays of wheel k (module doc) written into ``rays`` (5, N_RAYS): rows e_x, e_y, e_z
     (directions), the penetrations, -1/e_z; returns the index of the first deepest ray.
     ``rays`` is sampled_contact's local array, not a field of D: the compiler then knows the
-    loops' stores do not touch what they read (D is one buffer) and vectorises them (inlined,
-    so that it stays local; one for the four wheels). The ray count is the compile-time
+    loops' stores do not touch what they read (D is one buffer) and vectorises them (inlined
+    into sampled_contact, so that it stays local; one for the four wheels). The ray count is the compile-time
     N_RAYS (fixed trip counts), and the deepest ray is tracked in a register, not re-read
     from the array (that store-to-load chain cost ~0.1 us a wheel)."""
     c, a = d.wc_world, d.spin_axis_world
@@ -554,7 +554,7 @@ def _contact_frames(q):
         q[_SIN, k] = min(max(s, -1.0), 1.0)
 
 
-@jit_inline
+@jit
 def sampled_contact(p, d, table):
     """Rigid-disc contact of the four wheels with a non-flat road (module doc)."""
     rays = np.empty((5, N_RAYS))      # e_x, e_y, e_z, length -> penetration, -1/e_z

@@ -70,6 +70,27 @@ class CdrTemplate:
             _STAMP.pack_into(self._buf, self.stamp_offset, t_ns // NS, t_ns % NS)
         return bytes(self._buf)
 
+    def encode_rows(self, values, t_ns=None):
+        """encode() of many samples at once: (n, len) uint8, row i the bytes of ``values[i]``
+        ((n, size) float64) stamped t_ns[i] ((n,) int64 ns): the template tiled, the values
+        written through one float64 view of the rows, the stamps as int32 / uint32 columns."""
+        values = np.asarray(values, dtype=np.float64)
+        n = len(values) if t_ns is None else len(t_ns)
+        rows = np.empty((n, len(self._buf)), dtype=np.uint8)
+        rows[:] = self._u8
+        if self.size:
+            f8 = rows[:, 4:4 + 8 * len(self._f8)].view('<f8')
+            f8[:, self._slots] = values
+        if self.stamp_offset is not None:
+            t_ns = np.asarray(t_ns, dtype=np.int64)
+            sec, nanosec = np.divmod(t_ns, NS)
+            bad = np.flatnonzero((sec < -2 ** 31) | (sec >= 2 ** 31))
+            if len(bad):                # beyond builtin_interfaces/Time: refused as encode() does
+                self.encode(values[bad[0]], int(t_ns[bad[0]]))
+            at = self.stamp_offset
+            rows[:, at:at + 4].view('<i4')[:, 0] = sec
+            rows[:, at + 4:at + 8].view('<u4')[:, 0] = nanosec
+        return rows
 
     def columns(self):
         """[(path, value indices, is_quaternion)] naming the values as
@@ -179,6 +200,28 @@ class OutputEncoder:
         if used != self._applied_last:
             self._applied_last, self._applied_bytes = used, self.encode_applied(*used)
         return self._applied_bytes
+
+    def applied_rows(self, used):
+        """applied_bytes for every row of ``used`` ((n, 3) float64, in step order) at once:
+        (payload table (m, len) uint8, row of the table per sample (n,)); one encoding per
+        run of rows that compare equal, the first run keeping the bytes of the last call's
+        values if it equals them (the cache is the one applied_bytes keeps)."""
+        used = np.asarray(used, dtype=np.float64)
+        if not len(used):
+            return np.empty((0, len(self._applied._buf)), dtype=np.uint8), np.zeros(0, dtype=np.intp)
+        change = np.empty(len(used), dtype=bool)
+        change[0] = tuple(used[0].tolist()) != self._applied_last
+        change[1:] = np.any(used[1:] != used[:-1], axis=1)
+        firsts = np.flatnonzero(change)
+        run = np.cumsum(change) - 1          # row of the table; -1: the cached bytes
+        table = self._applied.encode_rows(used[firsts])
+        if not change[0]:
+            cached = np.frombuffer(self._applied_bytes, dtype=np.uint8)[None]
+            table, run = np.concatenate((cached, table)), run + 1
+        if len(firsts):
+            self._applied_last = tuple(used[firsts[-1]].tolist())
+        self._applied_bytes = table[-1].tobytes()
+        return table, run
 
     def reset(self):
         for source in self._sources:

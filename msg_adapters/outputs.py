@@ -71,6 +71,11 @@ def time_msg(t_ns):
     return set_stamp(Time(), t_ns)
 
 
+def sample_buffer(buffer, field):
+    """``buffer`` for one sample (``field`` a vector), else a new array of a row per sample."""
+    return buffer if field.ndim == 1 else np.empty((len(field),) + buffer.shape)
+
+
 def _diag(n, variance):
     cov = np.zeros((n, n))
     np.fill_diagonal(cov, variance)
@@ -197,7 +202,7 @@ class OutputMessages:
                         'wheel_states': self.values_wheel_states,
                         'tire_states': self.values_tire_states,
                         'applied_inputs': self.values_applied_inputs,
-                        'clock': lambda out, t_ns=None: self._none}
+                        'clock': self.values_clock}
         self._assign = {key: compile_layout(layout) for key, layout in LAYOUTS.items()}
         self._stamp = {key: stamp_getter(key) for key in STAMPS}
 
@@ -219,45 +224,58 @@ class OutputMessages:
         """Forget the previous sample used for backward differences (after a model reset)."""
         self._ws_prev = None
 
+    # values_<key>(out, t_ns): ``out`` a ModelOutputs (one sample: a vector of the layout,
+    # written into the preallocated buffer) or ModelOutputs.of_rows (a sample per row, in
+    # time order, t_ns (n,) int64: an (n, size) array), the same numbers either way
     def values_odom(self, out, t_ns=None):
-        v = self._odom
-        v[0:3], v[3:7] = out.position, out.orientation
-        v[7:10], v[10:13] = out.velocity, out.angular_velocity
+        v = sample_buffer(self._odom, out.position)
+        v[..., 0:3], v[..., 3:7] = out.position, out.orientation
+        v[..., 7:10], v[..., 10:13] = out.velocity, out.angular_velocity
         return v
 
     def values_imu(self, out, t_ns=None):
-        v = self._imu
-        v[0:4], v[4:7], v[7:10] = out.orientation, out.imu_angular_velocity, out.imu_specific_force
+        v = sample_buffer(self._imu, out.orientation)
+        v[..., 0:4], v[..., 4:7], v[..., 7:10] = out.orientation, out.imu_angular_velocity, out.imu_specific_force
         return v
 
     def values_wheel_states(self, out, t_ns):
-        pos, vel = self._ws_pos, self._ws_vel
-        pos[0:4] = out.wheel_spin_angle
-        pos[4:8] = out.steer_angle
-        pos[8:12] = out.suspension_travel
-        vel[0:4] = out.wheel_spin_rate
-        prev = self._ws_prev
-        t_ns = int(t_ns)
-        if prev is not None and t_ns > prev[0]:
-            vel[4:12] = (pos[4:12] - prev[1]) * (_NS / (t_ns - prev[0]))
+        """The steer and suspension velocities are backward differences over the previous
+        sample (the last call's included): 0 at the first after a reset and where the time
+        does not advance."""
+        single = out.steer_angle.ndim == 1
+        v = self._ws[None] if single else np.full((len(out.steer_angle), 36), math.nan)
+        t = np.array([int(t_ns)] if single else t_ns, dtype=np.int64)
+        pos, vel = v[:, 0:12], v[:, 12:24]
+        pos[:, 0:4] = out.wheel_spin_angle
+        pos[:, 4:8] = out.steer_angle
+        pos[:, 8:12] = out.suspension_travel
+        vel[:, 0:4] = out.wheel_spin_rate
+        # the previous sample of each row: the row before, the first row's from the last call
+        prev_t, prev = np.empty_like(t), np.empty((len(t), 8))
+        prev_t[1:], prev[1:] = t[:-1], pos[:-1, 4:12]
+        if self._ws_prev is None:
+            prev_t[0], prev[0] = t[0], 0.0       # "does not advance": no difference
         else:
-            vel[4:12] = 0.0
-            prev = self._ws_prev = [t_ns, np.zeros(8)]
-        prev[0] = t_ns
-        prev[1][:] = pos[4:12]
-        self._ws_eff[0:4] = out.wheel_drive_torque
-        self._ws_eff[0:4] += out.wheel_brake_torque
-        return self._ws
+            prev_t[0], prev[0] = self._ws_prev
+        moved = t > prev_t
+        vel[:, 4:12] = 0.0
+        vel[moved, 4:12] = (pos[moved, 4:12] - prev[moved]) * (_NS / (t[moved] - prev_t[moved]))[:, None]
+        self._ws_prev = (int(t[-1]), pos[-1, 4:12].copy())
+        v[:, 24:28] = out.wheel_drive_torque + out.wheel_brake_torque
+        return self._ws if single else v
 
     def values_tire_states(self, out, t_ns=None):
-        tire = self._tire
+        tire = self._tire if out.tire_fx.ndim == 1 else np.empty((len(out.tire_fx),) + self._tire.shape)
         for j, field in enumerate(TIRE_FIELDS):
-            tire[:, j] = getattr(out, field)
-        return tire.ravel()           # corner-major: matches TIRE_STATE_NAMES
+            tire[..., j] = getattr(out, field)
+        return tire.reshape(tire.shape[:-2] + (-1,))     # corner-major: matches TIRE_STATE_NAMES
 
     def values_applied_inputs(self, out, t_ns=None):
-        return np.array([out.applied_steering_wheel_angle, out.applied_throttle,
-                         out.applied_brake], dtype=np.float64)
+        return np.stack((out.applied_steering_wheel_angle, out.applied_throttle, out.applied_brake),
+                        axis=-1).astype(np.float64, copy=False)
+
+    def values_clock(self, out, t_ns=None):
+        return self._none if np.ndim(t_ns) == 0 else np.zeros((len(t_ns), 0))
 
     def fill_odom(self, out, t_ns):
         return self.fill('odom', out, t_ns)

@@ -17,7 +17,7 @@ from tf2_msgs.msg import TFMessage
 from .names import BASE_FRAME, ODOM_FRAME
 import numpy as np
 
-from .outputs import compile_layout, set_stamp
+from .outputs import sample_buffer, compile_layout, set_stamp
 
 # numeric layout and stamp of the /tf message (as outputs.LAYOUTS / STAMPS)
 LAYOUTS = {'tf': (('transforms.0.transform.translation', 'xyz'),
@@ -43,8 +43,8 @@ class TransformMessages:
 
     def values(self, key, out, t_ns=None):
         """translation xyz, rotation xyzw (LAYOUTS['tf'] order) of ModelOutputs ``out``."""
-        v = self._v
-        v[0:3], v[3:7] = out.position, out.orientation
+        v = sample_buffer(self._v, out.position)        # one sample, or a row per sample
+        v[..., 0:3], v[..., 3:7] = out.position, out.orientation
         return v
 
     def reset(self):

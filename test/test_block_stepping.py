@@ -1,8 +1,9 @@
 """Block stepping (issue 16): VehicleModel.step_block (stepper.model_call MODE_BLOCK) and
 Plant.step_block, as run_lockstep uses them for open-loop StepInputs, give bit for bit what
 set_inputs + step one step at a time give: the whole VehicleData record, the Python mirrors,
-the divergence report, and every (stream, stamp, bytes) handed to the sink, resets and
-placements inside a block included."""
+the outputs after every step (the block's output rows), the divergence report, and every
+(stream, stamp, bytes) handed to the sink, one message at a time or as OutputBatches to a
+bag, resets and placements inside a block included."""
 import copy
 import math
 
@@ -13,7 +14,9 @@ from msg_adapters.encode import OutputEncoder
 from msg_adapters.outputs import OutputMessages
 from msg_adapters.tf import TransformMessages
 from vehicle_sim.model import ModelDiverged, VehicleModel, load_vehicle_config
+from vehicle_sim.model import ModelOutputs
 from vehicle_sim.model.layout import BLOCK_CAPACITY
+from vehicle_sim.model.outputs import OUTPUT_COLUMNS, OUTPUT_FIELDS, OUTPUT_SIZE
 from vehicle_sim.model.stepper import clamp_inputs
 from vehicle_sim.plant import APPLIED_LOG, PUBLISHED_APPLIED, Plant, live_streams, state_streams
 from vehicle_sim.replay.lockstep import ModelDivergedDuringReplay, StepInputs, run_lockstep
@@ -51,13 +54,18 @@ def _mirrors(model):
 
 
 def _per_step(model, rows):
-    applied = []
+    """The outputs after each step, one row per step (model.output_row)."""
+    outputs = []
     for sw, th, br in rows.tolist():
         model.set_inputs(sw, th, br)
         model.step()
-        o = model.outputs
-        applied.append((float(o.applied_steering_wheel_angle), float(o.applied_throttle), float(o.applied_brake)))
-    return np.array(applied)
+        outputs.append(model.output_row.copy())
+    return np.array(outputs).reshape(-1, OUTPUT_SIZE)
+
+
+def _applied(outputs):
+    o = ModelOutputs.of_rows(outputs)
+    return np.column_stack((o.applied_steering_wheel_angle, o.applied_throttle, o.applied_brake))
 
 
 def _actuated_config():
@@ -78,9 +86,9 @@ def test_a_block_is_bit_identical_to_set_inputs_and_step_each_row(config):
     rows = _hostile_inputs(2 * BLOCK_CAPACITY + 37)        # several compiled calls
     rows[0] = (0.05, 0.2, 0.0)                 # the same inputs: only the rate comes to 0
     ref = _per_step(a, rows)
-    got = np.full_like(rows, np.nan)
+    got = np.full((len(rows), OUTPUT_SIZE), np.nan)
     b.step_block(rows, got)
-    assert got.tobytes() == ref.tobytes()                  # the inputs in force, each step
+    assert got.tobytes() == ref.tobytes()                  # all outputs (the inputs in force), each step
     assert _record(b) == _record(a)
     assert _mirrors(b) == _mirrors(a)
     assert b._sw_rate == 0.0
@@ -97,14 +105,32 @@ def test_the_compiled_clamp_is_the_python_one():
             -math.nextafter(lock, 2 * lock), math.nan, math.inf, -math.inf, 1e308]
     rng = np.random.default_rng(3)
     rows = np.array([[rng.choice(edge), rng.choice(edge), rng.choice(edge)] for _ in range(400)])
-    applied = np.empty_like(rows)
-    m.step_block(rows, applied)
+    outputs = np.empty((len(rows), OUTPUT_SIZE))
+    m.step_block(rows, outputs)
     old = (0.0, 0.0, 0.0)
-    for row, got in zip(rows.tolist(), applied.tolist()):
+    for row, got in zip(rows.tolist(), _applied(outputs).tolist()):
         new = clamp_inputs(lock, old, *row)
         if new != old:
             old = new
         assert np.array(got).tobytes() == np.array(old).tobytes()
+
+
+def test_a_row_of_outputs_names_every_model_output_in_its_place():
+    """OUTPUT_COLUMNS is the layout of model.output_row (a view of the out_* fields) and of
+    the block's rows (stepper.record_outputs writes them one by one): each field of
+    ModelOutputs.of_rows is that field of ModelOutputs after the step, bit for bit."""
+    a, b = VehicleModel('sedan_macpherson', initial_speed=9.0), VehicleModel('sedan_macpherson', initial_speed=9.0)
+    rows = _hostile_inputs(300, seed=5)
+    outputs = np.empty((len(rows), OUTPUT_SIZE))
+    b.step_block(rows, outputs)
+    named = ModelOutputs.of_rows(outputs)
+    assert sum(np.size(np.zeros(shape)) for _, shape, _ in OUTPUT_FIELDS) == OUTPUT_SIZE == len(a.output_row)
+    for i, (sw, th, br) in enumerate(rows.tolist()):
+        a.set_inputs(sw, th, br)
+        a.step()
+        for name in OUTPUT_COLUMNS:
+            assert np.asarray(getattr(named, name)[i]).tobytes() == getattr(a.outputs, name).tobytes(), (i, name)
+    assert np.shares_memory(a.output_row, a.outputs.tire_mz)     # a view: no copy to go stale
 
 
 def _diverging(integrator='euler'):
@@ -125,12 +151,12 @@ def test_a_divergence_inside_a_block_reports_the_step_and_state_of_the_per_step_
     else:
         pytest.fail('the reference run did not diverge')
     assert expected[0] > 3                              # inside the block, not at its start
-    applied = np.zeros_like(rows)
+    outputs = np.zeros((len(rows), OUTPUT_SIZE))
     with pytest.raises(ModelDiverged) as info:
-        b.step_block(rows, applied)
+        b.step_block(rows, outputs)
     assert (info.value.steps, str(info.value), info.value.time) == expected
     assert _record(b) == _record(a) and _mirrors(b) == _mirrors(a)
-    assert applied[:expected[0]].tobytes() == _per_step(_diverging(), rows[:expected[0]]).tobytes()
+    assert outputs[:expected[0]].tobytes() == _per_step(_diverging(), rows[:expected[0]]).tobytes()
 
 
 class PerStepPlant(Plant):

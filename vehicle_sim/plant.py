@@ -85,6 +85,32 @@ class BlockFailed(RuntimeError):
         self.error = error
 
 
+class OutputBatch:
+    """The messages due over a block of steps, a stream at a time: ``parts`` [(stream name,
+    order keys (n,), stamps (n,) int64 ns, payloads (n, size) uint8: one message a row)].
+    Sorted by their keys the messages are in step()'s order: by step, then in stream order
+    within a step. Key ``key_before(i)`` sorts before every output of the batch's step i (the
+    driver's commands of that step, vehicle-sim run)."""
+
+    def __init__(self, parts, slots):
+        self.parts, self._slots = parts, slots
+
+    def key_before(self, steps):
+        return np.asarray(steps, dtype=np.int64) * self._slots
+
+    def messages(self):
+        """[(stream name, stamp ns, payload bytes)] in step()'s order."""
+        messages = [(key, name, t, rows[i].tobytes())
+                    for name, keys, stamps, rows in self.parts
+                    for i, (key, t) in enumerate(zip(keys.tolist(), stamps.tolist()))]
+        messages.sort(key=lambda m: m[0])
+        return [m[1:] for m in messages]
+
+    def send(self, sink):
+        for name, t_ns, payload in self.messages():
+            sink(name, t_ns, payload)
+
+
 class Plant:
     """The model with its output schedule and the outputs' canonical CDR.
 
@@ -105,6 +131,7 @@ class Plant:
         # measures the state now (the initial one) and after every step (due())
         self.sensors = sensors
         self._measured = {}                    # key -> (arrays, stamp) of this step's sample
+        self._rows = None                      # step_block's output rows (BATCH, OUTPUT_SIZE)
         if sensors is not None:
             sensors.capture(model.outputs, self.steps)
         self.set_streams(streams)
@@ -119,12 +146,13 @@ class Plant:
         self.streams = streams
         self._plan = tuple((s.period, s.phase % s.period, s.name, self._emitter(s.key),
                             -self.step_ns if s.at_start else 0) for s in streams if s.period > 0)
-        # step_block: the applied-inputs streams come from the inputs alone, the others
-        # need the model's state after their step (one reference: safe to swap as _plan)
-        self._block_plan = (
-            tuple((s.period, s.phase % s.period, s.name, -self.step_ns if s.at_start else 0)
-                  for s in streams if s.period > 0 and s.key == APPLIED_LOG),
-            tuple((s.period, s.phase % s.period) for s in streams if s.period > 0 and s.key != APPLIED_LOG))
+        # batch(): the same schedule with the output keys (a key's values may keep state,
+        # the backward differences: a batch forms each key's samples at once, so one stream
+        # a key, else step_block steps one at a time)
+        self._rows_plan = tuple((s.period, s.phase % s.period, s.name, s.key,
+                                 -self.step_ns if s.at_start else 0) for s in streams if s.period > 0)
+        keys = [entry[3] for entry in self._rows_plan]
+        self._batchable = len(set(keys)) == len(keys)
 
     def set_period(self, name, period):
         self.set_streams(replace(s, period=int(period)) if s.name == name else s
@@ -162,61 +190,76 @@ class Plant:
         (the sensors measure after every step)."""
         return self.sensors is None and hasattr(self.model, 'step_block')
 
+    BATCH = 4096      # steps per OutputBatch of step_block (output rows: ~2.7 MB)
+
     def step_block(self, inputs, sink):
         """One step per row of ``inputs`` ((n, 3) float64: steering wheel angle, throttle,
-        brake), handing what is due after each step to ``sink(name, t_ns, payload)``: the
-        same calls, stamps and bytes as step() row by row. The model runs in compiled blocks
-        (model.step_block) up to the next step at which an output other than the applied
-        inputs is due, and that step's outputs come from due(); the applied inputs of the
-        steps before it are encoded from the inputs each step ran with (the message depends
-        on nothing else). Raises BlockFailed(steps run, error) for what the model raises,
-        after the outputs of the steps run were handed to the sink."""
+        brake), handing what is due after each step to the sink: the same messages, stamps,
+        bytes and order as step() row by row, as OutputBatches to ``sink.batch(batch)`` where
+        the sink has that method, else one ``sink(name, t_ns, payload)`` per message. The
+        model runs in compiled blocks (model.step_block) that keep its outputs after every
+        step; the messages are formed from those rows a stream at a time (batch()). Raises
+        BlockFailed(steps run, error) for what the model raises, after the outputs of the
+        steps run were handed to the sink."""
         model = self.model
-        applied_plan, state_plan = self._block_plan
+        take = getattr(sink, 'batch', None) or (lambda batch: batch.send(sink))
         n = len(inputs)
-        applied = np.empty((n, 3))
+        if self._rows is None:
+            from .model.outputs import OUTPUT_SIZE
+            self._rows = np.empty((self.BATCH, OUTPUT_SIZE))
         i = 0
         while i < n:
-            k = self._offset + model.step_count
-            end = n
-            for period, phase in state_plan:      # first step count > k at which it is due
-                end = min(end, i + 1 + (phase - k - 1) % period)
+            m = min(self.BATCH, n - i)
+            k = self.steps
+            if not self._batchable or self.t0_ns + (k + m) * self.step_ns >= 1 << 63:
+                return self._step_rows(inputs[i:], sink, i)   # stamps beyond int64: exact ints
+            rows = self._rows[:m]
             try:
-                model.step_block(inputs[i:end], applied[i:end])
+                model.step_block(inputs[i:i + m], rows)
             except Exception as err:  # ModelDiverged, or anything numerical from the model
                 ran = getattr(err, 'steps', 0)
-                self._sink_applied(applied[i:i + ran], k, applied_plan, sink)
+                take(self.batch(rows[:ran], k))
                 raise BlockFailed(i + ran, err) from err
-            self._sink_applied(applied[i:end - 1], k, applied_plan, sink)
-            for name, t_ns, payload in self.due():    # the model is at the block's last step
-                sink(name, t_ns, payload)
-            i = end
+            take(self.batch(rows, k))
+            i += m
 
-    def _sink_applied(self, applied, k, plan, sink):
-        """The applied-inputs messages due after steps k+1 ... k+len(applied), the inputs in
-        force at each in the rows of ``applied``; encoded once per change (the encoder's
-        applied_bytes, which keeps the bytes while the values compare equal)."""
-        if not plan or not len(applied):
-            return
-        applied_bytes, step = self.encoder.applied_bytes, self.step_ns
-        t = self.t0_ns + (k + 1) * step
-        last = payload = None
-        if len(plan) == 1 and plan[0][0] == 1:           # the per-step log: every row
-            _, _, name, shift = plan[0]
-            t += shift
-            for row in applied.tolist():
-                if row != last:
-                    payload, last = applied_bytes(tuple(row)), row
-                sink(name, t, payload)
-                t += step
-            return
-        for c, row in enumerate(applied.tolist(), start=k + 1):
-            for period, phase, name, shift in plan:
-                if (c - phase) % period == 0:             # encoded only where due, as due() does
-                    if row != last:
-                        payload, last = applied_bytes(tuple(row)), row
-                    sink(name, t + shift, payload)
-            t += step
+    def _step_rows(self, inputs, sink, done=0):
+        """step_block one step() at a time (what the batches cannot carry)."""
+        for j, row in enumerate(inputs.tolist()):
+            try:
+                self.advance(*row)
+            except Exception as err:  # as step_block
+                raise BlockFailed(done + j, err) from err
+            for name, t_ns, payload in self.due():
+                sink(name, t_ns, payload)
+
+    def batch(self, rows, k):
+        """OutputBatch of what is due after steps k+1 ... k+len(rows), row i of ``rows`` the
+        model's outputs after step k+1+i (model.step_block's rows, model.output_row):
+        each stream's due rows formed by the one values function of its key (output_values)
+        and encoded at once (CdrTemplate.encode_rows); the applied inputs once per change
+        (OutputEncoder.applied_rows). Advances the encoder's state as due() would."""
+        from .model.outputs import ModelOutputs
+        plan, slots = self._rows_plan, len(self._rows_plan) + 1
+        due = [np.arange((phase - k - 1) % period, len(rows), period) for period, phase, *_ in plan]
+        logged = [i for i, entry in enumerate(plan) if entry[3] == APPLIED_LOG]
+        if logged:   # one run of the encoder's cache over the steps any applied log is due at
+            steps = np.unique(np.concatenate([due[i] for i in logged]))
+            applied = ModelOutputs.of_rows(rows[steps])
+            table, run = self.encoder.applied_rows(np.column_stack(
+                (applied.applied_steering_wheel_angle, applied.applied_throttle, applied.applied_brake)))
+        parts = []
+        for position, ((period, phase, name, key, shift), at) in enumerate(zip(plan, due)):
+            if not len(at):
+                continue
+            t = self.t0_ns + (k + 1 + at) * self.step_ns + shift
+            if key == APPLIED_LOG:
+                payloads = table[run[np.searchsorted(steps, at)]]
+            else:
+                values = self.output_values(key)(key, ModelOutputs.of_rows(rows[at]), t)
+                payloads = self.encoder.template(key).encode_rows(values, t)
+            parts.append((name, at * slots + 1 + position, t, payloads))
+        return OutputBatch(parts, slots)
 
     def due(self):
         """The outputs due after the step just run (by advance(), or by a driver that

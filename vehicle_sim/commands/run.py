@@ -15,6 +15,8 @@ from __future__ import annotations
 import json
 import math
 import sys
+
+import numpy as np
 from pathlib import Path
 
 from ..cli import UsageError, check_step, positive_int
@@ -83,6 +85,16 @@ class BagSink:
                 self.out[spec.key] = self.writer.add_topic(resolve(spec.name, namespace),
                                                            spec.type_name, [spec.qos])
         self._prev_cmd = None
+        # without a sensor model the outputs are written in batches: the model's output row
+        # after each step, the driver's commands as they change (Plant.batch), BATCH steps a
+        # batch; with one, its measurement after each step comes from Plant.due()
+        self._batched = self.sensors is None and hasattr(model, "output_row")
+        if self._batched:
+            from ..model.outputs import OUTPUT_SIZE
+            self._rows = np.empty((self.plant.BATCH, OUTPUT_SIZE))
+            self._filled = 0
+            self._k0 = self.plant.steps          # the step count before the batch's first row
+            self._commands = []                  # (row, (steering, throttle, brake)) on change
 
     def describe_run(self, model, vehicle, road):
         """Run setup in metadata.yaml custom_data, so a replay rebuilds the same model."""
@@ -101,12 +113,40 @@ class BagSink:
     def on_step(self, model, cmd):
         """run_scenario's callback after each step: the driver's commands (as a driver node
         would send them: on change, at the step's start time), then what is due."""
-        if cmd != self._prev_cmd:
+        changed = cmd != self._prev_cmd
+        if changed:
+            self._prev_cmd = tuple(cmd)
+        if self._batched:
+            if changed:
+                self._commands.append((self._filled, self._prev_cmd))
+            self._rows[self._filled] = model.output_row
+            self._filled += 1
+            if self._filled == len(self._rows):
+                self._write_batch()
+            return
+        if changed:
             t_start = self.plant.time_ns - self.plant.step_ns
             for key, value in zip(("cmd_steering", "cmd_throttle", "cmd_brake"), cmd):
                 self.write(self.cmd[key], t_start, self._float64(value))
-            self._prev_cmd = tuple(cmd)
         self._write(self.plant.due())
+
+    def _write_batch(self):
+        """The steps collected since the last batch: the plant's outputs, the commands at
+        the start of their step before them (OutputBatch.key_before)."""
+        if not self._batched or not self._filled:
+            return
+        plant, k0 = self.plant, self._k0
+        batch = plant.batch(self._rows[:self._filled], k0)
+        parts = []
+        if self._commands:
+            at = np.array([row for row, _ in self._commands], dtype=np.int64)
+            keys, t = batch.key_before(at), plant.t0_ns + (k0 + at) * plant.step_ns
+            for j, key in enumerate(("cmd_steering", "cmd_throttle", "cmd_brake")):
+                payloads = b"".join(self._float64(cmd[j]) for _, cmd in self._commands)
+                parts.append((self.cmd[key], keys, t, np.frombuffer(payloads, np.uint8).reshape(len(at), -1)))
+        parts += [(self.out[name], keys, t, rows) for name, keys, t, rows in batch.parts]
+        self.writer.write_columns(parts)
+        self._k0, self._filled, self._commands = k0 + self._filled, 0, []
 
     def _write(self, outputs):
         write, out = self.write, self.out
@@ -114,7 +154,10 @@ class BagSink:
             write(out[name], t_ns, payload)
 
     def close(self, status=None):
-        self.writer.close(status)
+        try:
+            self._write_batch()
+        finally:
+            self.writer.close(status)
 
 
 def check_arguments(args, scenario):

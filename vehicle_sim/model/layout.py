@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from .actuators import N_DELAY
-from .outputs import OUTPUT_FIELDS
+from .outputs import OUTPUT_FIELDS, OUTPUT_SIZE
 
 N_BODIES = 10
 N_CHANNELS = 21          # surrogate channels (docs/ARCHITECTURE.md)
@@ -194,7 +194,7 @@ DATA = (
     # a block of steps in one call (MODE_BLOCK, stepper.model_call)
     ("block_n", (), "steps of the block to run (rows of block_inputs)", I8),
     ("block_inputs", (BLOCK_CAPACITY, 3), "per-step driver inputs of the block (as set_inputs)"),
-    ("block_applied", (BLOCK_CAPACITY, 3), "inputs in force at each step run (out_applied_*)"),
+    ("block_out", (BLOCK_CAPACITY, OUTPUT_SIZE), "the out_* fields after each step run (OUTPUT_COLUMNS)"),
     ("block_done", (), "steps of the block run (all, or those before the failed one)", I8),
     ("block_gear", (), "engaged gear after the last step run", I8),
     # corner kinematics (super-element surrogates)

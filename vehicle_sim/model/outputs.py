@@ -47,6 +47,20 @@ OUTPUT_FIELDS = (tuple((k, (), v) for k, v in _SCALARS.items())
                  + tuple((k, (n,), v) for k, (n, v) in _VECTORS.items()))
 
 
+def _columns():
+    at, columns = 0, {}
+    for name, shape, _ in OUTPUT_FIELDS:
+        size = shape[0] if shape else 1
+        columns[name] = at if not shape else slice(at, at + size)
+        at += size
+    return columns, at
+
+
+#: {field: column (scalar) or slice of columns (vector)} of a row of outputs, OUTPUT_FIELDS
+#: order: the layout of the model's record of its out_* fields and of a block's output rows
+OUTPUT_COLUMNS, OUTPUT_SIZE = _columns()
+
+
 class ModelOutputs:
     """Named output arrays (see module docstring for units and frames)."""
 
@@ -59,6 +73,17 @@ class ModelOutputs:
             setattr(self, name, np.zeros(shape) if views is None else getattr(views, "out_" + name))
         if views is None:
             self.orientation[3] = 1.0
+
+    @classmethod
+    def of_rows(cls, rows):
+        """The fields of many steps: ``rows`` ((n, OUTPUT_SIZE), one row of outputs per step,
+        OUTPUT_COLUMNS) as views named as ModelOutputs' fields, a scalar an (n,) column and
+        a vector (n, size) columns."""
+        rows = np.asarray(rows)
+        self = cls.__new__(cls)
+        for name, column in OUTPUT_COLUMNS.items():
+            setattr(self, name, rows[:, column])
+        return self
 
     @classmethod
     def field_names(cls):

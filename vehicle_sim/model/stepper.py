@@ -229,6 +229,47 @@ def update_outputs(p, d, time):
 
 
 @jit_inline
+def _put(rows, row, at, v):
+    for i in range(v.size):
+        rows[row, at + i] = v[i]
+    return at + v.size
+
+
+@jit_inline
+def record_outputs(d, row):
+    """The out_* fields as row ``row`` of d.block_out, in OUTPUT_FIELDS order (outputs.
+    OUTPUT_COLUMNS): what the caller of a block reads for every step of it."""
+    o = d.block_out
+    o[row, 0] = d.out_time
+    o[row, 1] = d.out_speed
+    o[row, 2] = d.out_pinion_angle
+    o[row, 3] = d.out_applied_steering_wheel_angle
+    o[row, 4] = d.out_applied_throttle
+    o[row, 5] = d.out_applied_brake
+    at = _put(o, row, 6, d.out_position)
+    at = _put(o, row, at, d.out_orientation)
+    at = _put(o, row, at, d.out_rpy)
+    at = _put(o, row, at, d.out_velocity)
+    at = _put(o, row, at, d.out_angular_velocity)
+    at = _put(o, row, at, d.out_acceleration)
+    at = _put(o, row, at, d.out_angular_acceleration)
+    at = _put(o, row, at, d.out_imu_specific_force)
+    at = _put(o, row, at, d.out_imu_angular_velocity)
+    at = _put(o, row, at, d.out_wheel_spin_angle)
+    at = _put(o, row, at, d.out_wheel_spin_rate)
+    at = _put(o, row, at, d.out_wheel_drive_torque)
+    at = _put(o, row, at, d.out_wheel_brake_torque)
+    at = _put(o, row, at, d.out_steer_angle)
+    at = _put(o, row, at, d.out_suspension_travel)
+    at = _put(o, row, at, d.out_tire_normal_load)
+    at = _put(o, row, at, d.out_tire_slip_ratio)
+    at = _put(o, row, at, d.out_tire_slip_angle)
+    at = _put(o, row, at, d.out_tire_fx)
+    at = _put(o, row, at, d.out_tire_fy)
+    _put(o, row, at, d.out_tire_mz)
+
+
+@jit_inline
 def model_step(P, D, table):
     """Advance D.x by one step (D.step_count + 1); returns OK, or a check code with D.x
     restored."""
@@ -307,7 +348,8 @@ def block_inputs(p, d, row):
 def model_call(P, D, table, mode):
     """The model's one compiled entry point from Python: MODE_STEP -> model_step (returns
     its code), MODE_BLOCK -> D.block_n steps, each after the inputs of its row of
-    D.block_inputs (stops at the first failed step: its code, D.block_done steps run),
+    D.block_inputs, its outputs then in that row of D.block_out (stops at the first failed
+    step: its code, D.block_done steps run),
     MODE_RESET -> reset_step, MODE_DERIVATIVE -> D.f_query = f(D.x_query).
     numba optimises a compiled entry point together with everything it calls: one entry
     point compiles the derivative once instead of once per entry (cold start), and one
@@ -326,9 +368,7 @@ def model_call(P, D, table, mode):
             if code != OK:
                 return code
             if block:
-                d.block_applied[k, 0] = d.out_applied_steering_wheel_angle
-                d.block_applied[k, 1] = d.out_applied_throttle
-                d.block_applied[k, 2] = d.out_applied_brake
+                record_outputs(d, k)
             d.block_done = k + 1
             d.block_gear = d.gear
         return OK

@@ -42,7 +42,7 @@ from .force_elements import AntiRollBar, SuspensionForces
 from .integrators import AB_COEFFICIENTS, AM3_COEFFICIENTS, check_method
 from .jit import CACHE_DIR, entry_point
 from .layout import BLOCK_CAPACITY, DATA, N_BODIES, N_CHANNELS, PARAMS, SUR_NPOW, allocate
-from .outputs import ModelOutputs
+from .outputs import OUTPUT_FIELDS, OUTPUT_SIZE, ModelOutputs
 from .powertrain import Powertrain
 from .road import RAY_ANGLES, road_from_spec, road_params
 from .spatial import cross, quat_from_rpy, rpy_from_matrix
@@ -470,16 +470,17 @@ class VehicleModel:
             raise ModelDiverged(self.time + self.step_size, self._divergence_reason(code))
         self.powertrain.gear_index = self._gear.item()
 
-    def step_block(self, inputs, applied=None) -> None:
+    def step_block(self, inputs, outputs=None) -> None:
         """One step per row of ``inputs`` ((n, 3): steering wheel angle, throttle, brake),
         each as ``set_inputs(*row)`` + ``step()`` (the same operations, bit for bit), in
-        compiled calls of up to BLOCK_CAPACITY steps. ``applied`` ((n, 3) or None) receives
-        the inputs in force at each step (out_applied_* after it). On divergence raises
+        compiled calls of up to BLOCK_CAPACITY steps. ``outputs`` ((n, OUTPUT_SIZE) or None)
+        receives the outputs after each step (a row of outputs.OUTPUT_COLUMNS, the inputs in
+        force as out_applied_*; ModelOutputs.of_rows names them). On divergence raises
         ModelDiverged as step() would, with ``steps``: the rows run before the failed one
-        (their ``applied`` rows filled)."""
+        (their ``outputs`` rows filled)."""
         inputs = np.asarray(inputs, dtype=np.float64).reshape(-1, 3)
         dv = self._dv
-        block_in, block_applied = dv.block_inputs, dv.block_applied
+        block_in, block_out = dv.block_inputs, dv.block_out
         n = len(inputs)
         for i in range(0, n, BLOCK_CAPACITY):
             m = min(BLOCK_CAPACITY, n - i)
@@ -487,8 +488,8 @@ class VehicleModel:
             dv.block_n = m
             code = self._model_call(self._P, self._D, self._road_table, MODE_BLOCK)
             done = int(dv.block_done)
-            if applied is not None:
-                applied[i:i + done] = block_applied[:done]
+            if outputs is not None:
+                outputs[i:i + done] = block_out[:done]
             # the Python mirrors of what the block set (set_inputs, step)
             self._inputs_t = tuple(self._command.tolist())
             self._sw_rate = float(dv.steering_wheel_rate)
@@ -497,6 +498,20 @@ class VehicleModel:
                 err = ModelDiverged(self.time + self.step_size, self._divergence_reason(code))
                 err.steps = i + done
                 raise err
+
+    @property
+    def output_row(self) -> np.ndarray:
+        """The outputs now as one row (OUTPUT_SIZE float64, outputs.OUTPUT_COLUMNS): a view
+        of the model's out_* fields, which the record holds side by side in that order."""
+        row = self.__dict__.get("_output_row")
+        if row is None:
+            fields = self._D.dtype.fields
+            at = fields["out_" + OUTPUT_FIELDS[0][0]][1]
+            last = fields["out_" + OUTPUT_FIELDS[-1][0]]
+            if last[1] + last[0].itemsize - at != 8 * OUTPUT_SIZE:
+                raise RuntimeError("the out_* fields are not one float64 row")   # layout changed
+            row = self._output_row = np.ndarray((OUTPUT_SIZE,), np.float64, self._D, at)
+        return row
 
     def _divergence_reason(self, code) -> str:
         value = float(self._dv.diverged_value)

@@ -232,10 +232,9 @@ class _FastMessages:
                        ('log', '<u8'), ('publish', '<u8')])        # packed: the 31-byte record head
 
     def _add_block(self, messages, counts):
-        """add_many for a long batch: record heads, chunk boundaries, message index entries
-        and counts as array operations, the records of a chunk appended in one write (the
-        bytes of the per-message loop, test_recording). None (nothing written) where the
-        batch has what the loop must handle: a time outside uint64."""
+        """add_many for a long batch of (channel id, time, data) messages: _add_records with
+        the records of a chunk joined from the batch's heads and data. None (nothing written)
+        where the batch has what the loop must handle: a time outside uint64."""
         ids, times, datas = zip(*messages)
         try:
             t = np.array(times, dtype=np.int64)
@@ -244,12 +243,48 @@ class _FastMessages:
         if t.min() < 0:
             return None
         ids = np.array(ids, dtype=np.int64)
-        rec = np.fromiter(map(len, datas), dtype=np.int64, count=len(datas)) + 9 + _MESSAGE_FIXED
-        n = len(t)
-        heads = np.zeros(n, dtype=self._HEADS)
-        heads['op'], heads['length'], heads['channel'] = _MESSAGE_OPCODE, rec - 9, ids
+        sizes = np.fromiter(map(len, datas), dtype=np.int64, count=len(datas))
+        heads = self._heads(ids, t, sizes)
+        head_bytes, size = memoryview(heads.tobytes()), _MESSAGE_FIXED + 9
+
+        def records(start, stop):
+            parts = [None] * (2 * (stop - start))
+            parts[0::2] = [head_bytes[i * size:(i + 1) * size] for i in range(start, stop)]
+            parts[1::2] = datas[start:stop]
+            return b''.join(parts)
+        return self._add_records(ids, t, sizes, records, counts)
+
+    def add_columns(self, ids, times, data, offsets, sizes, counts):
+        """add_many for messages given as columns, in order: channel ids, log times (int64,
+        >= 0), and each message's payload at data[offsets[i]:offsets[i] + sizes[i]] (one
+        uint8 array): the records of a chunk are laid out by one compiled copy, no Python
+        object per message. Returns (n, min time, max time)."""
+        heads = self._heads(ids, times, sizes)
+        head_rows = heads.view(np.uint8).reshape(len(heads), _MESSAGE_FIXED + 9)
+        record_at = np.zeros(len(sizes) + 1, dtype=np.int64)
+        np.cumsum(sizes + _MESSAGE_FIXED + 9, out=record_at[1:])
+
+        def records(start, stop):
+            out = np.empty(int(record_at[stop] - record_at[start]), dtype=np.uint8)
+            _lay_records()(out, head_rows[start:stop], data, offsets[start:stop], sizes[start:stop])
+            return out
+        return self._add_records(ids, times, sizes, records, counts)
+
+    @classmethod
+    def _heads(cls, ids, t, sizes):
+        heads = np.zeros(len(t), dtype=cls._HEADS)
+        heads['op'], heads['length'], heads['channel'] = _MESSAGE_OPCODE, sizes + _MESSAGE_FIXED, ids
         heads['log'] = heads['publish'] = t
-        head_bytes = memoryview(heads.tobytes())
+        return heads
+
+    def _add_records(self, ids, t, sizes, records, counts):
+        """Append messages (channel ids, log times, payload sizes; ``records(start, stop)``:
+        the bytes of the records of messages start..stop-1) as the per-message loop of
+        add_many would: chunk boundaries, message index entries, statistics and counts as
+        array operations, a chunk's records appended in one write (the same bytes,
+        test_recording)."""
+        rec = sizes + 9 + _MESSAGE_FIXED
+        n = len(t)
         stats, limit = self._stats, self._chunk_size
         cb = self._w._Writer__chunk_builder
         start = 0
@@ -274,15 +309,35 @@ class _FastMessages:
             cb.message_start_time = lo if cb.num_messages == 0 else min(cb.message_start_time, lo)
             cb.message_end_time = max(cb.message_end_time, hi)
             cb.num_messages += stop - start
-            size = _MESSAGE_FIXED + 9
-            parts = [None] * (2 * (stop - start))
-            parts[0::2] = [head_bytes[i * size:(i + 1) * size] for i in range(start, stop)]
-            parts[1::2] = datas[start:stop]
-            cb.record_writer._buffer.write(b''.join(parts))
+            cb.record_writer._buffer.write(records(start, stop))
             if int(ends[stop - start - 1]) > limit:
                 self._finalize()
             start = stop
         return self._counted(n, int(t.min()), int(t.max()))
+
+
+def _lay_records_py(out, heads, data, offsets, sizes):
+    """out = head 0, payload 0, head 1, payload 1, ...: message records laid end to end."""
+    at = 0
+    width = heads.shape[1]
+    for i in range(len(sizes)):
+        out[at:at + width] = heads[i]
+        at += width
+        o, n = offsets[i], sizes[i]
+        out[at:at + n] = data[o:o + n]
+        at += n
+
+
+_LAY_RECORDS = []
+
+
+def _lay_records():
+    """_lay_records_py compiled (numba, cached on disk): a copy loop at memcpy speed, where
+    numpy would need an index per byte."""
+    if not _LAY_RECORDS:
+        import numba
+        _LAY_RECORDS.append(numba.njit(cache=True, nogil=True)(_lay_records_py))
+    return _LAY_RECORDS[0]
 
 
 class _signals_deferred:
@@ -441,6 +496,40 @@ class BagWriter:
         with _signals_deferred():
             self._add_run_now(messages)
 
+    def write_columns(self, parts):
+        """Append messages given as columns: ``parts`` [(handle, order keys (n,), log times
+        (n,) int64 ns, payloads (n, size) uint8: one message a row)], merged by their order
+        keys (equal keys: in the order of parts). The file is the one write_many() of the
+        same messages in that order gives; with the fast path (and no flush_every_ns) the
+        records are laid out from the arrays without a Python object per message. Raises
+        BagWriteError as write()."""
+        self._check_open()
+        self._write_pending()
+        parts = [(h, np.asarray(o, dtype=np.int64), np.asarray(t, dtype=np.int64), rows)
+                 for h, o, t, rows in parts if len(t)]
+        if not parts:
+            return
+        order = np.argsort(np.concatenate([o for _, o, _, _ in parts]), kind='stable')
+        ids = np.concatenate([np.full(len(t), h, dtype=np.int64) for h, _, t, _ in parts])[order]
+        times = np.concatenate([t for _, _, t, _ in parts])[order]
+        sizes = np.concatenate([np.full(len(t), rows.shape[1], dtype=np.int64)
+                                for _, _, t, rows in parts])
+        starts = np.cumsum(sizes) - sizes                       # of each row in ``data``
+        data = np.concatenate([np.ascontiguousarray(rows, dtype=np.uint8).reshape(-1)
+                               for _, _, _, rows in parts])
+        sizes, starts = sizes[order], starts[order]
+        if self._fast is None or self.flush_every_ns or times.min() < 0:
+            self._write_many([(h, t, data[a:a + n].tobytes()) for h, t, a, n in   # as one by one
+                              zip(ids.tolist(), times.tolist(), starts.tolist(), sizes.tolist())])
+            return
+        try:
+            with _signals_deferred():
+                self._note(*self._fast.add_columns(ids, times, data, starts, sizes, self._counts))
+        except BagWriteError:
+            raise
+        except OSError as exc:
+            raise self._fail('write', exc) from None
+
     def _add_run_now(self, messages):
         if self._fast is not None:
             n, t_min, t_max = self._fast.add_many(messages, self._counts)
@@ -453,6 +542,10 @@ class BagWriter:
                 n += 1
                 t_min = t if t_min is None else min(t_min, t)
                 t_max = t if t_max is None else max(t_max, t)
+        self._note(n, t_min, t_max)
+
+    def _note(self, n, t_min, t_max):
+        """The bag's time span after n messages from t_min to t_max."""
         if n:
             self._t_min = t_min if self._t_min is None else min(self._t_min, t_min)
             self._t_max = t_max if self._t_max is None else max(self._t_max, t_max)

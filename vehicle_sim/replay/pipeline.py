@@ -9,7 +9,6 @@ import math
 import os
 import shutil
 import time
-from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field
 from itertools import repeat
 from pathlib import Path
@@ -624,15 +623,8 @@ def _run(job, plan, model, step_inputs, entry):
                 by_log_time=bool(sensors and getattr(sensors, f'{key}_delay'))))
             if topic in plan.data:
                 captured[topic] = _ReferenceCapture(spec.type_name, plan.data[topic])
-            route[key] = (writer.add_topic(topic, spec.type_name, QOS_RECORDED),
-                          captured[topic].add if topic in captured else None)
-        write = writer.buffered()        # appended in batches; close() writes the rest
-
-        def sink(name, t_ns, payload):
-            handle, capture = route[name]
-            write(handle, t_ns, payload)
-            if capture is not None:
-                capture(t_ns, payload)
+            route[key] = (writer.add_topic(topic, spec.type_name, QOS_RECORDED), captured.get(topic))
+        sink = _Sink(writer, route)
 
         progress = (Progress(plan.n_steps, label=Path(job.input).name, min_total=25_000)
                     if job.progress else None)
@@ -675,39 +667,93 @@ def _sensor_settings(job, plan):
     return settings if settings is not None and settings.enabled else None
 
 
+class _Sink:
+    """run_lockstep's sink: each stream's messages to its topic of the new bag and to its
+    reference capture (route: stream name -> (writer handle, _ReferenceCapture or None)),
+    one message at a time (buffered, appended in batches) or an OutputBatch at once."""
+
+    def __init__(self, writer, route):
+        self._writer, self._route = writer, route
+        self._write = writer.buffered()          # close() writes what it holds
+
+    def __call__(self, name, t_ns, payload):
+        handle, capture = self._route[name]
+        self._write(handle, t_ns, payload)
+        if capture is not None:
+            capture.add(t_ns, payload)
+
+    def batch(self, batch):
+        route = self._route
+        self._writer.write_columns([(route[name][0], keys, t, rows) for name, keys, t, rows in batch.parts])
+        for name, _, t, rows in batch.parts:
+            if route[name][1] is not None:
+                route[name][1].add_rows(t, rows)
+
+
 class _ReferenceCapture:
     """The replayed messages of one reference topic that the comparison needs: for every
     reference time (header stamp and log time), the replayed sample at or just before it and
     the one at or just after it, which is all linear interpolation and the byte-for-byte check
-    use. Memory follows the reference, not the replayed time span."""
+    use. Memory follows the reference, not the replayed time span. Samples come in time
+    order, one at a time (add) or as rows (add_rows); they are selected a batch at a time
+    by sorted search (one at a time: QUEUE of them)."""
+
+    QUEUE = 1024
 
     def __init__(self, type_name, reference):
         from .signals import message_times
         self.type_name = type_name
-        self.ref = sorted(set(message_times(reference).tolist()) | set(reference.log_ns.tolist()))
+        self.ref = np.union1d(message_times(reference), reference.log_ns).astype(np.int64)
         self.times, self.payloads = [], []
         self._pending = None         # the newest sample, not kept (yet)
-        self._right = 0              # bisect_right(ref, time of the newest sample)
+        self._right = 0              # searchsorted(ref, time of the newest sample, 'right')
+        self._queue = []             # samples of add(), not yet selected
 
     def add(self, t_ns, payload):
+        self._queue.append((t_ns, payload))
+        if len(self._queue) >= self.QUEUE:
+            self._select_queue()
+
+    def add_rows(self, times, payloads):
+        """Samples at ``times`` ((n,) int64 ns), payload i the bytes of ``payloads[i]`` (an
+        (n, size) uint8 array or n bytes)."""
+        self._select_queue()
+        self._select(np.asarray(times, dtype=np.int64), payloads)
+
+    def _select_queue(self):
+        if self._queue:
+            times, payloads = zip(*self._queue)
+            self._queue = []
+            self._select(np.array(times, dtype=np.int64), payloads)
+
+    def _select(self, t, payloads):
+        if not len(t):
+            return
         ref = self.ref
+        right, left = np.searchsorted(ref, t, 'right'), np.searchsorted(ref, t, 'left')
+        # the first sample after a reference time: one in (previous sample, t]
+        keep = right > np.concatenate(([self._right], right[:-1]))
+        # the newest sample before a reference time: one in [t, next sample)
+        keep[:-1] |= left[1:] > left[:-1]
         pending, self._pending = self._pending, None
-        if pending is not None and bisect_left(ref, t_ns) > bisect_left(ref, pending[0]):
-            self._keep(*pending)     # a reference time in [pending, t): newest sample before it
-        right = bisect_right(ref, t_ns)
-        if right > self._right:      # a reference time in (previous, t]: first sample after it
-            self._keep(t_ns, payload)
+        if pending is not None and left[0] > np.searchsorted(ref, pending[0], 'left'):
+            self._keep(*pending)
+        for i in np.flatnonzero(keep[:-1]).tolist():
+            self._keep(int(t[i]), payloads[i])
+        if keep[-1]:
+            self._keep(int(t[-1]), payloads[-1])
         else:
-            self._pending = (t_ns, payload)
-        self._right = right
+            self._pending = (int(t[-1]), bytes(payloads[-1]))     # rows may be reused
+        self._right = int(right[-1])
 
     def _keep(self, t_ns, payload):
         self.times.append(t_ns)
-        self.payloads.append(payload)
+        self.payloads.append(bytes(payload))
 
     def result(self):
         """(type name, times, payloads) of the kept samples, in time order."""
-        if self._pending is not None and bisect_left(self.ref, self._pending[0]) < len(self.ref):
+        self._select_queue()
+        if self._pending is not None and np.searchsorted(self.ref, self._pending[0], 'left') < len(self.ref):
             self._keep(*self._pending)
         self._pending = None
         return self.type_name, self.times, self.payloads

@@ -60,6 +60,12 @@ class CdrTemplate:
             raise ValueError(f'{self.type_name}: a float64 field off the CDR alignment')
         self._f8 = np.frombuffer(self._buf, dtype='<f8', offset=4, count=(len(raw) - 4) // 8)
         self._slots = (self.value_offsets - 4) // 8
+        # encode_rows: the values as runs of consecutive slots (a message's vectors), one
+        # slice assignment each: (first value, first slot, length)
+        breaks = np.flatnonzero(np.diff(self._slots) != 1) + 1 if n else np.zeros(0, dtype=np.intp)
+        starts = np.concatenate(([0], breaks)).astype(int) if n else []
+        ends = np.concatenate((breaks, [n])).astype(int) if n else []
+        self._runs = [(a, int(self._slots[a]), b - a) for a, b in zip(starts, ends)]
 
     def encode(self, values, t_ns=None):
         """bytes of the message holding ``values`` (n float64, layout order) stamped t_ns."""
@@ -80,7 +86,8 @@ class CdrTemplate:
         rows[:] = self._u8
         if self.size:
             f8 = rows[:, 4:4 + 8 * len(self._f8)].view('<f8')
-            f8[:, self._slots] = values
+            for first, slot, length in self._runs:
+                f8[:, slot:slot + length] = values[:, first:first + length]
         if self.stamp_offset is not None:
             t_ns = np.asarray(t_ns, dtype=np.int64)
             sec, nanosec = np.divmod(t_ns, NS)

@@ -258,8 +258,11 @@ class OutputMessages:
         else:
             prev_t[0], prev[0] = self._ws_prev
         moved = t > prev_t
-        vel[:, 4:12] = 0.0
-        vel[moved, 4:12] = (pos[moved, 4:12] - prev[moved]) * (_NS / (t[moved] - prev_t[moved]))[:, None]
+        if moved.all():                          # as usual: no mask to apply
+            vel[:, 4:12] = (pos[:, 4:12] - prev) * (_NS / (t - prev_t))[:, None]
+        else:
+            vel[:, 4:12] = 0.0
+            vel[moved, 4:12] = (pos[moved, 4:12] - prev[moved]) * (_NS / (t[moved] - prev_t[moved]))[:, None]
         self._ws_prev = (int(t[-1]), pos[-1, 4:12].copy())
         v[:, 24:28] = out.wheel_drive_torque + out.wheel_brake_torque
         return self._ws if single else v

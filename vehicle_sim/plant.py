@@ -85,6 +85,14 @@ class BlockFailed(RuntimeError):
         self.error = error
 
 
+def _applied_columns():
+    from .model.outputs import OUTPUT_COLUMNS
+    return [OUTPUT_COLUMNS[f'applied_{name}'] for name in ('steering_wheel_angle', 'throttle', 'brake')]
+
+
+APPLIED_COLUMNS = _applied_columns()     # the inputs a step used, in a row of model outputs
+
+
 class OutputBatch:
     """The messages due over a block of steps, a stream at a time: ``parts`` [(stream name,
     order keys (n,), stamps (n,) int64 ns, payloads (n, size) uint8: one message a row)].
@@ -190,7 +198,7 @@ class Plant:
         (the sensors measure after every step)."""
         return self.sensors is None and hasattr(self.model, 'step_block')
 
-    BATCH = 4096      # steps per OutputBatch of step_block (output rows: ~2.7 MB)
+    BATCH = 2048      # steps per OutputBatch of step_block (output rows: 1.3 MB, in cache)
 
     def step_block(self, inputs, sink):
         """One step per row of ``inputs`` ((n, 3) float64: steering wheel angle, throttle,
@@ -244,17 +252,15 @@ class Plant:
         due = [np.arange((phase - k - 1) % period, len(rows), period) for period, phase, *_ in plan]
         logged = [i for i, entry in enumerate(plan) if entry[3] == APPLIED_LOG]
         if logged:   # one run of the encoder's cache over the steps any applied log is due at
-            steps = np.unique(np.concatenate([due[i] for i in logged]))
-            applied = ModelOutputs.of_rows(rows[steps])
-            table, run = self.encoder.applied_rows(np.column_stack(
-                (applied.applied_steering_wheel_angle, applied.applied_throttle, applied.applied_brake)))
+            steps = due[logged[0]] if len(logged) == 1 else np.unique(np.concatenate([due[i] for i in logged]))
+            table, run = self.encoder.applied_rows(rows[:, APPLIED_COLUMNS][steps])
         parts = []
         for position, ((period, phase, name, key, shift), at) in enumerate(zip(plan, due)):
             if not len(at):
                 continue
             t = self.t0_ns + (k + 1 + at) * self.step_ns + shift
             if key == APPLIED_LOG:
-                payloads = table[run[np.searchsorted(steps, at)]]
+                payloads = table[run if at is steps else run[np.searchsorted(steps, at)]]
             else:
                 values = self.output_values(key)(key, ModelOutputs.of_rows(rows[at]), t)
                 payloads = self.encoder.template(key).encode_rows(values, t)

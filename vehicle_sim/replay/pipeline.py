@@ -704,7 +704,7 @@ class _ReferenceCapture:
         from .signals import message_times
         self.type_name = type_name
         self.ref = np.union1d(message_times(reference), reference.log_ns).astype(np.int64)
-        self.times, self.payloads = [], []
+        self._kept = []              # (times (n,) int64, payloads: (n, size) uint8 or n bytes)
         self._pending = None         # the newest sample, not kept (yet)
         self._right = 0              # searchsorted(ref, time of the newest sample, 'right')
         self._queue = []             # samples of add(), not yet selected
@@ -715,8 +715,8 @@ class _ReferenceCapture:
             self._select_queue()
 
     def add_rows(self, times, payloads):
-        """Samples at ``times`` ((n,) int64 ns), payload i the bytes of ``payloads[i]`` (an
-        (n, size) uint8 array or n bytes)."""
+        """Samples at ``times`` ((n,) int64 ns) with ``payloads`` (an (n, size) uint8 array,
+        a row per payload, or a sequence of n)."""
         self._select_queue()
         self._select(np.asarray(times, dtype=np.int64), payloads)
 
@@ -737,26 +737,35 @@ class _ReferenceCapture:
         keep[:-1] |= left[1:] > left[:-1]
         pending, self._pending = self._pending, None
         if pending is not None and left[0] > np.searchsorted(ref, pending[0], 'left'):
-            self._keep(*pending)
-        for i in np.flatnonzero(keep[:-1]).tolist():
-            self._keep(int(t[i]), payloads[i])
-        if keep[-1]:
-            self._keep(int(t[-1]), payloads[-1])
+            self._kept.append(([pending[0]], [pending[1]]))
+        last = keep[-1]
+        keep[-1] = False
+        sel = np.flatnonzero(keep)
+        if len(sel):
+            self._kept.append((t[sel], payloads[sel] if isinstance(payloads, np.ndarray)
+                               else [payloads[i] for i in sel.tolist()]))
+        if last:
+            self._kept.append((t[-1:], [payloads[-1]]))
         else:
-            self._pending = (int(t[-1]), bytes(payloads[-1]))     # rows may be reused
+            self._pending = (int(t[-1]), payloads[-1])
         self._right = int(right[-1])
-
-    def _keep(self, t_ns, payload):
-        self.times.append(t_ns)
-        self.payloads.append(bytes(payload))
 
     def result(self):
         """(type name, times, payloads) of the kept samples, in time order."""
         self._select_queue()
         if self._pending is not None and np.searchsorted(self.ref, self._pending[0], 'left') < len(self.ref):
-            self._keep(*self._pending)
+            self._kept.append(([self._pending[0]], [self._pending[1]]))
         self._pending = None
-        return self.type_name, self.times, self.payloads
+        times, payloads = [], []
+        for t, kept in self._kept:
+            times.extend(np.asarray(t, dtype=np.int64).tolist())
+            if isinstance(kept, np.ndarray):      # rows: one bytes object, sliced
+                data, size = kept.tobytes(), kept.shape[1]
+                payloads.extend(data[i:i + size] for i in range(0, len(data), size))
+            else:
+                payloads.extend(p.tobytes() if isinstance(p, np.ndarray) else p for p in kept)
+        self._kept = [(times, payloads)]
+        return self.type_name, times, payloads
 
 
 def _compare(job, plan, captured, tolerances, entry):

@@ -18,7 +18,7 @@ from vehicle_sim.model import ModelOutputs
 from vehicle_sim.model.layout import BLOCK_CAPACITY
 from vehicle_sim.model.outputs import OUTPUT_COLUMNS, OUTPUT_FIELDS, OUTPUT_SIZE
 from vehicle_sim.model.stepper import clamp_inputs
-from vehicle_sim.plant import APPLIED_LOG, PUBLISHED_APPLIED, Plant, live_streams, state_streams
+from vehicle_sim.plant import APPLIED_LOG, PUBLISHED_APPLIED, Plant, live_streams, state_streams, stream
 from vehicle_sim.replay.lockstep import ModelDivergedDuringReplay, StepInputs, run_lockstep
 
 H_NS = 2_000_000
@@ -196,6 +196,9 @@ SCHEDULES = {
                           'applied_inputs': 3, 'clock': 0}, publish_tf=True, publish_clock=False),
     'applied only': state_streams((), log_applied=True),
     'every step': state_streams(('odom',), period=1),
+    # a key in two streams (its values keep state): one step at a time
+    'one key twice': state_streams(('odom', 'wheel_states'), period=5) + (
+        stream('wheel_states', 3, name='wheel_states_fast'),),
 }
 
 
@@ -234,3 +237,80 @@ def test_a_plant_with_a_sensor_model_or_a_model_without_blocks_steps_one_at_a_ti
     assert not Plant(FakeModel(step=0.002), OutputEncoder(), state_streams(('odom',)), H_NS).steps_in_blocks
     model = VehicleModel('sedan_macpherson')
     assert Plant(model, OutputEncoder(), state_streams(('odom',)), H_NS).steps_in_blocks
+
+
+def _bag(tmp_path, name, plant_class, streams, blocks, resets=frozenset(), placements=None, model=None):
+    """run_lockstep into a bag through the replay's sink (pipeline._Sink: batches to
+    BagWriter.write_columns where the plant makes them) with every stream captured for a
+    reference at every 7th step; (bag bytes, metadata, captures, error)."""
+    from types import SimpleNamespace
+    from vehicle_sim.recording.writer import BagWriter
+    from vehicle_sim.replay.pipeline import _ReferenceCapture, _Sink
+    model = model or VehicleModel('sedan_macpherson', initial_speed=8.0)
+    h_ns = round(model.step_size * 1e9)
+    plant = plant_class(model, OutputEncoder(OutputMessages(), TransformMessages()), streams, h_ns,
+                        t0_ns=5 * h_ns)
+    ref_t = (np.arange(0, 1000, 7) * h_ns + 5 * h_ns + h_ns // 2).astype(np.int64)
+    writer = BagWriter(tmp_path / name / 'bag', chunk_size=50_000)
+    route = {s.name: (writer.add_topic('/' + s.name, 'std_msgs/msg/Float64MultiArray'),
+                      _ReferenceCapture('T', SimpleNamespace(stamp_ns=ref_t, log_ns=ref_t)))
+             for s in streams}
+    error = None
+    try:
+        run_lockstep(plant, blocks, _Sink(writer, route), resets=resets, placements=placements)
+    except ModelDivergedDuringReplay as err:
+        error = str(err)
+    finally:
+        writer.close()
+    bag = tmp_path / name / 'bag'
+    return ((bag / 'bag_0.mcap').read_bytes(), (bag / 'metadata.yaml').read_bytes(),
+            {n: capture.result() for n, (_, capture) in route.items()}, error)
+
+
+@pytest.mark.parametrize('schedule', ['replay', 'live'])
+def test_batches_to_a_bag_write_the_bag_and_captures_of_the_per_step_path(tmp_path, schedule):
+    """The replay's output side end to end: OutputBatches laid out as MCAP records by
+    BagWriter.write_columns (chunks of 50 kB: many boundaries) and the reference captures fed
+    rows give the bag and the kept samples that one message at a time gives."""
+    streams = SCHEDULES[schedule]
+    rows = _hostile_inputs(900, seed=11)
+    blocks = _blocks(rows, (3, 500, 397))
+    resets, placements = frozenset({100, 503}), {250: ((1.0, 2.0, 0.3), 4.0)}
+    ref = _bag(tmp_path, 'ref', PerStepPlant, streams, blocks, resets, placements)
+    got = _bag(tmp_path, 'got', Plant, streams, blocks, resets, placements)
+    assert ref[3] is None and got[3] is None
+    assert got[0] == ref[0] and got[1] == ref[1]
+    assert got[2] == ref[2]
+    assert all(len(ref[2][s.name][1]) > 50 for s in streams if s.period)   # something was kept
+
+
+def test_a_divergence_inside_a_batch_leaves_a_complete_bag_with_every_output_of_the_steps_run(tmp_path):
+    from vehicle_sim.recording.writer import bag_status
+    rows = np.tile([3.0, 0.5, 0.0], (400, 1))
+    streams = state_streams(('odom', 'wheel_states'), period=4, phase=1)
+    ref = _bag(tmp_path, 'ref', PerStepPlant, streams, _blocks(rows, (400,)), model=_diverging())
+    got = _bag(tmp_path, 'got', Plant, streams, _blocks(rows, (400,)), model=_diverging())
+    assert ref[3] is not None and got[3] == ref[3]
+    assert got[0] == ref[0] and got[1] == ref[1] and got[2] == ref[2]
+    assert bag_status(tmp_path / 'got' / 'bag') is None
+    assert b'/odom' in got[1] and b'message_count: 0' not in got[1].split(b'/odom')[1][:400]
+
+
+def test_stamps_at_the_end_of_builtin_time_are_handed_one_step_at_a_time_up_to_the_refused_one():
+    """A bag whose time runs past 2**31 s (int32 seconds of builtin_interfaces/Time): the
+    messages before the first stamp CDR cannot carry are handed over, then encode's error,
+    as step() gives them."""
+    import struct
+    streams = SCHEDULES['replay']
+    rows = _hostile_inputs(900, seed=3)
+    results = []
+    for plant_class in (PerStepPlant, Plant):
+        model = VehicleModel('sedan_macpherson', initial_speed=8.0)
+        h_ns = round(model.step_size * 1e9)
+        plant = plant_class(model, OutputEncoder(OutputMessages()), streams, h_ns,
+                            t0_ns=(1 << 31) * 1_000_000_000 - 600 * h_ns)
+        sent = []
+        with pytest.raises(struct.error):
+            run_lockstep(plant, _blocks(rows, (900,)), lambda name, t, p: sent.append((name, t, bytes(p))))
+        results.append(sent)
+    assert len(results[0]) > 600 and results[1] == results[0]

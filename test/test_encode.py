@@ -127,3 +127,131 @@ def test_applied_bytes_of_the_outputs_follow_their_values_and_are_reused_while_u
     assert encoder.applied_of(out) is first
     out.applied_brake[()] = 0.5
     assert encoder.applied_of(out) == encoder.encode_applied(0.0, 0.25, 0.5) != first
+
+
+def _random_rows(rng, n):
+    """n random samples as rows of model outputs (OUTPUT_COLUMNS), with the special values."""
+    from vehicle_sim.model.outputs import OUTPUT_SIZE
+    rows = rng.normal(0.0, 1.0, (n, OUTPUT_SIZE)) * 10.0 ** rng.integers(-6, 6, (n, OUTPUT_SIZE))
+    special = rng.random((n, OUTPUT_SIZE)) < 0.02
+    rows[special] = rng.choice(SPECIAL, int(special.sum()))
+    return rows
+
+
+class _SampleValues:
+    """The message values of one sample at a time as LAYOUTS defines them, written out here
+    as the specification (the adapters form them for one sample and for rows with one
+    function): the fields in layout order; wheel_states' steer and suspension velocities the
+    backward difference over the previous sample, 0 after a reset or while time stands still."""
+
+    def __init__(self):
+        self.previous = None
+
+    def __call__(self, key, rows, i, t_ns):
+        from vehicle_sim.model.outputs import OUTPUT_COLUMNS
+        o = {name: np.atleast_1d(rows[i, column]) for name, column in OUTPUT_COLUMNS.items()}
+        if key in ('odom', 'tf'):
+            fields = ('position', 'orientation', 'velocity', 'angular_velocity')[:2 if key == 'tf' else 4]
+            return np.concatenate([o[f] for f in fields])
+        if key == 'imu':
+            return np.concatenate([o['orientation'], o['imu_angular_velocity'], o['imu_specific_force']])
+        if key == 'tire_states':
+            return np.column_stack([o[f] for f in mo.TIRE_FIELDS]).ravel()
+        if key == 'applied_inputs':
+            return np.concatenate([o['applied_steering_wheel_angle'], o['applied_throttle'], o['applied_brake']])
+        if key == 'clock':
+            return np.zeros(0)
+        position = np.concatenate([o['wheel_spin_angle'], o['steer_angle'], o['suspension_travel']])
+        velocity = np.concatenate([o['wheel_spin_rate'], np.zeros(8)])
+        if self.previous is not None and t_ns > self.previous[0]:
+            velocity[4:] = (position[4:] - self.previous[1]) * (1_000_000_000 / (t_ns - self.previous[0]))
+        self.previous = (t_ns, position[4:].copy())
+        effort = np.concatenate([o['wheel_drive_torque'] + o['wheel_brake_torque'], np.full(8, math.nan)])
+        return np.concatenate([position, velocity, effort])
+
+
+@pytest.mark.parametrize('frames', [{}, {'odom_frame': 'car_7/odom', 'base_frame': 'car_7/base'}],
+                         ids=['default frames', 'other frames'])
+def test_rows_of_samples_encode_to_the_bytes_of_one_sample_at_a_time(frames):
+    """Plant.batch's path (the values of many samples at once from rows of model outputs,
+    CdrTemplate.encode_rows) against encode() of the specified values one sample at a time,
+    for every output type:
+    600 random samples with NaN, +-inf, -0.0, subnormals, stamps that sometimes stand still
+    (the wheel_states differences are then 0), negative and ~68-year stamps, in batches of
+    odd sizes with a reset between two: the same bytes."""
+    from vehicle_sim.model import ModelOutputs as Outputs
+    rng = np.random.default_rng(1616)
+    rows_encoder = OutputEncoder(*_sources(**frames))
+    n = 600
+    rows = _random_rows(rng, n)
+    steps = rng.integers(0, 3_000_000_000, n) * (rng.random(n) > 0.05)     # 0: the time stands still
+    t = -1_500_000_000_000_000_000 + np.cumsum(steps)
+    t[-50:] = 2 ** 31 * 1_000_000_000 - 1 - np.arange(50)[::-1]             # the last stamps of Time
+    t[-50:] = np.maximum.accumulate(t[-50:])
+    cuts = [0, 1, 2, 97, 300, 301, 540, n]                                   # reset before 301
+    for key in rows_encoder.keys():
+        template, values = rows_encoder.template(key), rows_encoder.values_function(key)
+        spec = _SampleValues()
+        for a, b in zip(cuts, cuts[1:]):
+            if a == 301:
+                rows_encoder.reset()
+                spec.previous = None
+            with np.errstate(over='ignore', invalid='ignore'):
+                got = template.encode_rows(values(key, Outputs.of_rows(rows[a:b]), t[a:b]), t[a:b])
+                expected = [template.encode(spec(key, rows, i, int(t[i])), int(t[i])) for i in range(a, b)]
+            assert got.dtype == np.uint8 and got.shape[0] == b - a
+            assert [r.tobytes() for r in got] == expected, (key, a)
+
+
+def test_a_stamp_beyond_builtin_interfaces_time_is_refused_by_rows_as_by_one_sample():
+    import struct
+    template = OutputEncoder().template('odom')
+    values = np.zeros((3, template.size))
+    for bad in (2 ** 31 * 1_000_000_000, -2 ** 31 * 1_000_000_000 - 1):
+        with pytest.raises(struct.error):
+            template.encode(values[0], bad)
+        with pytest.raises(struct.error):
+            template.encode_rows(values, np.array([0, bad, 0]))
+
+
+def test_applied_rows_are_the_bytes_applied_bytes_gives_row_by_row():
+    """One encoding per run of equal rows, and the cache carried between calls as
+    applied_bytes keeps it: after -0.0 an equal 0.0 keeps -0.0's bytes (and the other way)."""
+    rng = np.random.default_rng(4)
+    base = rng.choice([0.0, -0.0, 0.25, 1.0, -3.5, 5e-324], (700, 3))
+    used = np.repeat(base, rng.integers(1, 6, len(base)), axis=0)[:1500]
+    used[::37] = -used[::37]                                   # sign flips: 0.0 <-> -0.0 too
+    rows_encoder, one_encoder = OutputEncoder(), OutputEncoder()
+    cuts = [0, 1, 5, 6, 400, 401, 999, 1000, len(used)]
+    for a in cuts[1:-1]:               # a call starts with values equal to the last, other bytes
+        used[a - 1], used[a] = (0.0, 0.0, 0.0), (-0.0, -0.0, -0.0)
+    for a, b in zip(cuts, cuts[1:]):
+        table, run = rows_encoder.applied_rows(used[a:b])
+        assert len(table) <= b - a + 1 and len(run) == b - a
+        expected = [one_encoder.applied_bytes(tuple(r)) for r in used[a:b].tolist()]
+        assert [r.tobytes() for r in table[run]] == expected
+    assert any(math.copysign(1, x) < 0 for x in used[:, 0] if x == 0)   # -0.0 was in it
+    table, run = rows_encoder.applied_rows(used[:0])
+    assert len(run) == 0
+
+
+def test_one_sample_gives_the_values_rows_give():
+    """The node's path (values of one ModelOutputs) and the batch's (rows) are one function:
+    the same numbers for the same sample, wheel_states' history included."""
+    from vehicle_sim.model import ModelOutputs as Outputs
+    rng = np.random.default_rng(8)
+    rows, t = _random_rows(rng, 40), np.arange(40, dtype=np.int64) * 20_000_000
+    spec = _SampleValues()
+    one = mo.OutputMessages()
+    for key in ('odom', 'imu', 'wheel_states', 'tire_states', 'applied_inputs', 'clock'):
+        with np.errstate(over='ignore', invalid='ignore'):
+            together = mo.OutputMessages().values(key, Outputs.of_rows(rows), t)
+        for i in range(len(rows)):
+            sample = Outputs.of_rows(rows[i:i + 1])
+            single = type(sample).__new__(type(sample))
+            for name in type(sample).__slots__:
+                setattr(single, name, getattr(sample, name)[0])
+            with np.errstate(over='ignore', invalid='ignore'):
+                mine = one.values(key, single, int(t[i]))
+                assert mine.shape == together[i].shape == spec(key, rows, i, int(t[i])).shape
+            assert mine.tobytes() == together[i].tobytes(), (key, i)

@@ -339,22 +339,24 @@ def test_metadata_text_is_the_python_emitters(tmp_path):
                                                      sort_keys=True, width=1 << 16), key
 
 
+@pytest.mark.parametrize('how', ['messages', 'columns'])
 @pytest.mark.parametrize('signum', ['SIGINT', 'SIGTERM'])
 def test_a_signal_during_a_batch_is_handled_after_it_and_the_bag_tells_the_truth(tmp_path, monkeypatch,
-                                                                                 signum):
+                                                                                 signum, how):
     """Ctrl-C (or a SIGTERM handler) in the middle of a long batch: the handler runs once the
     batch is in, so the file, its counts and times agree and close() completes the bag."""
     import os
     import signal as signals
     import vehicle_sim.recording.writer as writer_module
     from vehicle_sim.recording.writer import bag_status, readable_counts
+    import numpy as np
     sig = getattr(signals, signum)
-    real = writer_module._FastMessages._add_block
+    real = writer_module._FastMessages._add_records
 
-    def interrupted(self, messages, counts):     # the signal arrives inside the batch
+    def interrupted(self, *args):                # the signal arrives inside the batch
         os.kill(os.getpid(), sig)
-        return real(self, messages, counts)
-    monkeypatch.setattr(writer_module._FastMessages, '_add_block', interrupted)
+        return real(self, *args)
+    monkeypatch.setattr(writer_module._FastMessages, '_add_records', interrupted)
 
     class Stop(Exception):
         pass
@@ -366,10 +368,94 @@ def test_a_signal_during_a_batch_is_handled_after_it_and_the_bag_tells_the_truth
         w = BagWriter(tmp_path / 'bag', chunk_size=4096)
         h = w.add_topic('/a', 'std_msgs/msg/Float64', topics.QOS_RECORDED)
         with pytest.raises(Stop):
-            w.write_many([(h, 1_000 + k, _float64(k)) for k in range(3000)])
+            if how == 'columns':
+                payloads = np.frombuffer(b''.join(_float64(k) for k in range(3000)), np.uint8).reshape(3000, -1)
+                w.write_columns([(h, np.arange(3000), 1_000 + np.arange(3000), payloads)])
+            else:
+                w.write_many([(h, 1_000 + k, _float64(k)) for k in range(3000)])
         w.close()
     finally:
         signals.signal(sig, previous)
     assert bag_status(tmp_path / 'bag') is None
     assert w.topic_counts() == {'/a': 3000}
     assert readable_counts(tmp_path / 'bag' / 'bag_0.mcap', ['/a']) == ([3000], 1_000, 3_999)
+
+
+def _column_parts(rng, handles):
+    """Random columnar parts: several per channel, payload sizes from 4 to 3000 bytes, equal
+    order keys within and across parts (ties: part order), an empty part, times that go
+    backwards on a channel."""
+    import numpy as np
+    parts = []
+    for j in range(9):
+        n = 0 if j == 4 else int(rng.integers(1, 400))
+        size = int(rng.choice([4, 12, 31, 308, 3000]))
+        keys = np.sort(rng.integers(0, 600, n))
+        t = 10_000_000 + keys * 2_000_000 - rng.integers(0, 3, n) * 1_000_000 * (j == 2)
+        parts.append((handles[j % len(handles)], keys, t, rng.integers(0, 256, (n, size), dtype=np.uint8)))
+    return parts
+
+
+def _merged(parts):
+    """The messages of parts in the order write_columns promises: by key, ties in part order."""
+    messages = [(int(k), p, h, int(t), rows[i].tobytes())
+                for p, (h, keys, times, rows) in enumerate(parts)
+                for i, (k, t) in enumerate(zip(keys, times))]
+    messages.sort(key=lambda m: (m[0], m[1]))
+    return [(h, t, data) for _, _, h, t, data in messages]
+
+
+@pytest.mark.parametrize('chunk_size', [1 << 20, 700], ids=['default chunks', 'many chunks'])
+@pytest.mark.parametrize('flush_every_ns', [None, 50_000_000], ids=['batches', 'flushes'])
+def test_columns_write_the_bytes_of_the_same_messages_one_by_one(tmp_path, monkeypatch, chunk_size,
+                                                                 flush_every_ns):
+    """write_columns (replay and run --out: records laid out from arrays) against write_many
+    of the merged messages and against mcap's own add_message: the same file, chunk
+    boundaries included, between buffered writes and plain ones, odd mixes of channels."""
+    import numpy as np
+    import vehicle_sim.recording.writer as writer_module
+
+    def write(path, columns):
+        rng = np.random.default_rng(61)
+        w = BagWriter(path, chunk_size=chunk_size, flush_every_ns=flush_every_ns)
+        handles = [w.add_topic(f'/t{i}', 'std_msgs/msg/Float64', topics.QOS_RECORDED) for i in range(4)]
+        put = w.buffered()
+        for round_ in range(3):
+            put(handles[0], round_, _float64(round_))            # pending when the columns come
+            parts = _column_parts(rng, handles[1:] if round_ == 1 else handles)
+            if columns:
+                w.write_columns(parts)
+            else:
+                w.write_many(_merged(parts))
+            w.write(handles[2], 5_000_000_000 + round_, _float64(-round_))
+        w.write_columns([])
+        w.close()
+        return (path / f'{path.name}_0.mcap').read_bytes(), (path / 'metadata.yaml').read_bytes()
+
+    columns = write(tmp_path / 'columns' / 'bag', True)
+    assert columns == write(tmp_path / 'messages' / 'bag', False)
+    monkeypatch.setattr(writer_module._FastMessages, 'for_writer', classmethod(lambda cls, w, c: None))
+    assert write(tmp_path / 'library' / 'bag', True) == columns
+
+
+def test_a_time_the_file_cannot_hold_is_refused_by_columns_and_the_bag_stays_complete(tmp_path):
+    """A log time below 0 is refused as write_many() refuses it (struct.error at that
+    message, the ones before it written); one beyond int64 cannot be a column
+    (OverflowError, nothing written); what was written stays, counted, and close()
+    completes the bag."""
+    import struct
+    import numpy as np
+    from vehicle_sim.recording.writer import bag_status, readable_counts
+    w = BagWriter(tmp_path / 'bag')
+    h = w.add_topic('/a', 'std_msgs/msg/Float64', topics.QOS_RECORDED)
+    w.write_columns([(h, np.arange(300), np.arange(300) * 10, np.zeros((300, 12), np.uint8))])
+    with pytest.raises(struct.error):
+        w.write(h, -1, _float64(0))
+    with pytest.raises(struct.error):
+        w.write_columns([(h, [0, 1], [5, -1], np.zeros((2, 12), np.uint8))])
+    with pytest.raises(OverflowError):
+        w.write_columns([(h, [0], [2 ** 63], np.zeros((1, 12), np.uint8))])
+    w.close()
+    assert bag_status(tmp_path / 'bag') is None
+    assert readable_counts(tmp_path / 'bag' / 'bag_0.mcap', ['/a']) == ([301], 0, 2990)
+    assert w.topic_counts() == {'/a': 301}

@@ -219,8 +219,8 @@ class Plant:
         while i < n:
             m = min(self.BATCH, n - i)
             k = self.steps
-            if not self._batchable or self.t0_ns + (k + m) * self.step_ns >= 1 << 63:
-                return self._step_rows(inputs[i:], sink, i)   # stamps beyond int64: exact ints
+            if not self._batchable or not self._stamps_fit(k, m):
+                return self._step_rows(inputs[i:], sink, i)
             rows = self._rows[:m]
             try:
                 model.step_block(inputs[i:i + m], rows)
@@ -230,6 +230,12 @@ class Plant:
                 raise BlockFailed(i + ran, err) from err
             take(self.batch(rows, k))
             i += m
+
+    def _stamps_fit(self, k, m):
+        """The stamps of steps k ... k+m are builtin_interfaces/Time (int32 s) and int64 ns:
+        else step() one at a time hands what comes before the one refused (encode raises)."""
+        return -1 << 31 <= (self.t0_ns + k * self.step_ns) // NS and \
+            (self.t0_ns + (k + m) * self.step_ns) // NS < 1 << 31
 
     def _step_rows(self, inputs, sink, done=0):
         """step_block one step() at a time (what the batches cannot carry)."""

@@ -325,3 +325,68 @@ def test_replay_keeps_only_the_samples_the_comparison_uses():
     kept = interpolate_onto(np.array(times), np.array(values), ref_t)
     assert np.array_equal(kept, interpolate_onto(rep_t, rep_v, ref_t))
     assert math.isclose(kept[2], rep_v[10], rel_tol=0, abs_tol=0)   # exact hit: taken as is
+
+
+class _CaptureSpecification:
+    """The samples a reference capture keeps, one sample at a time with bisect (the former
+    _ReferenceCapture, kept as the specification): a sample is kept if a reference time lies
+    in (previous sample, sample] or in [sample, next sample); the last one if a reference
+    time is at or after it."""
+
+    def __init__(self, ref):
+        self.ref, self.times, self.payloads = sorted(set(ref)), [], []
+        self._pending, self._right = None, 0
+
+    def add(self, t_ns, payload):
+        from bisect import bisect_left, bisect_right
+        ref, pending, self._pending = self.ref, self._pending, None
+        if pending is not None and bisect_left(ref, t_ns) > bisect_left(ref, pending[0]):
+            self.times.append(pending[0])
+            self.payloads.append(pending[1])
+        right = bisect_right(ref, t_ns)
+        if right > self._right:
+            self.times.append(t_ns)
+            self.payloads.append(payload)
+        else:
+            self._pending = (t_ns, payload)
+        self._right = right
+
+    def result(self):
+        from bisect import bisect_left
+        if self._pending is not None and bisect_left(self.ref, self._pending[0]) < len(self.ref):
+            self.times.append(self._pending[0])
+            self.payloads.append(self._pending[1])
+        return self.times, self.payloads
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_the_capture_keeps_in_batches_what_one_sample_at_a_time_keeps(seed):
+    """Replayed samples (sometimes at a reference time, sometimes many between two, some
+    reference times before the first sample or after the last) fed as rows of random batch
+    sizes and one at a time, mixed: the same kept times and payloads as the bisect
+    specification."""
+    from types import SimpleNamespace
+    from vehicle_sim.replay.pipeline import _ReferenceCapture
+    rng = np.random.default_rng(seed)
+    rep_t = np.cumsum(rng.integers(1, 5, 3000)) * 1_000_000
+    ref_t = np.sort(np.concatenate((rng.choice(rep_t, 40), rng.integers(-5_000_000, rep_t[-1] + 9_000_000, 60),
+                                    rep_t[rng.integers(0, 3000, 5)] + 1)))
+    stamps = np.sort(rng.choice(ref_t, 30))                     # header stamps and log times
+    reference = SimpleNamespace(stamp_ns=stamps if seed % 2 else np.zeros(0, np.int64), log_ns=ref_t)
+    payloads = rng.integers(0, 256, (len(rep_t), 9), dtype=np.uint8)
+    spec = _CaptureSpecification(np.concatenate((stamps, ref_t)).tolist() if seed % 2 else ref_t.tolist())
+    capture = _ReferenceCapture('T', reference)
+    i = 0
+    while i < len(rep_t):
+        n = int(rng.choice([1, 2, 7, 300, 1500]))
+        if rng.random() < 0.3:                                   # one at a time
+            for t, p in zip(rep_t[i:i + n].tolist(), payloads[i:i + n]):
+                capture.add(t, p.tobytes())
+        else:
+            capture.add_rows(rep_t[i:i + n], payloads[i:i + n])
+        i += n
+    for t, p in zip(rep_t.tolist(), payloads):
+        spec.add(t, p.tobytes())
+    type_name, times, kept = capture.result()
+    assert type_name == 'T' and (times, kept) == spec.result()
+    assert 20 < len(times) < 400

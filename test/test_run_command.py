@@ -69,3 +69,42 @@ def test_bad_step_is_refused():
     p = _run("bump", "--step", "-1")
     assert p.returncode == 2
     assert "--step" in p.stderr
+
+
+@pytest.mark.parametrize("decimate", [1, 7])
+def test_batched_outputs_write_the_bag_of_the_per_step_path(tmp_path, monkeypatch, decimate):
+    """BagSink keeps each step's output row and the driver's commands as they change, and
+    writes them a batch at a time (Plant.batch, BagWriter.write_columns); batches of 333 steps
+    here, so that command changes and the schedule's phase fall on batch boundaries: the bag
+    the per-step path (Plant.due() after each step) writes, byte for byte. A run cut short
+    (KeyboardInterrupt in the driver) closes with the steps run in both."""
+    from vehicle_sim.commands.run import BagSink
+    from vehicle_sim.model import VehicleModel
+    from vehicle_sim.model.scenarios import make_scenario, run_scenario
+    from vehicle_sim.plant import Plant
+    monkeypatch.setattr(Plant, "BATCH", 333)
+    scenario = make_scenario("step-steer", steering_wheel_angle=0.4)
+    bags = []
+    for batched in (False, True):
+        for cut in (None, 1234):
+            model = VehicleModel("sedan_macpherson", initial_speed=scenario.initial_speed, road=scenario.road)
+            path = tmp_path / f"{batched}_{cut}" / "bag"
+            sink = BagSink(path, model, decimate)
+            assert sink._batched
+            sink._batched = batched
+            sink.write_initial()
+
+            def on_step(m, cmd, sink=sink, cut=cut):
+                sink.on_step(m, cmd)
+                if cut is not None and m.step_count == cut:
+                    raise KeyboardInterrupt
+            try:
+                run_scenario(scenario, model=model, on_step=on_step)
+            except KeyboardInterrupt:
+                sink.close("interrupted: KeyboardInterrupt")
+            else:
+                sink.close()
+            bags.append(((path / "bag_0.mcap").read_bytes(), (path / "metadata.yaml").read_bytes()))
+    per_step, per_step_cut, batched, batched_cut = bags
+    assert batched == per_step and batched_cut == per_step_cut
+    assert len(per_step_cut[0]) < len(per_step[0]) and b"interrupted" in per_step_cut[1]

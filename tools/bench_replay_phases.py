@@ -7,8 +7,9 @@ Replays copies of bags/node_closed_loop in one process (one bag first to warm up
 --bags bags in one `vehicle-sim replay` call, --repeat times), CPU time per bag, the least
 of the repeats: the whole replay, reading the bag, the lockstep (model, schedule, encoding,
 writing), the comparison; then, on the inputs of that bag, the lockstep with a sink that
-drops the messages, and the model alone: set_inputs + step per step, and step_block if the
-source has it. Runs the checkout on PYTHONPATH: give another checkout's directory to
+drops the messages (formed and encoded: one at a time, or as OutputBatches where the source
+makes them), and the model alone: set_inputs + step per step, and step_block if the source
+has it. Runs the checkout on PYTHONPATH: give another checkout's directory to
 measure it with the same script. A benchmark, not a test: compare figures of one session.
 """
 import argparse
@@ -86,9 +87,16 @@ def main():
         model = plant.model
         rows = np.vstack([np.column_stack((b.steering, b.throttle, b.brake)) for b in blocks])
 
+        class Drop:              # takes messages and OutputBatches (formed, encoded) alike
+            def __call__(self, name, t_ns, payload):
+                pass
+
+            def batch(self, batch):
+                pass
+
         def null_sink():
             plant.reset()
-            run_lockstep(plant, blocks, lambda name, t_ns, payload: None, **options)
+            run_lockstep(plant, blocks, Drop(), **options)
 
         def per_step():
             model.reset()

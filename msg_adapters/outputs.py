@@ -76,6 +76,17 @@ def sample_buffer(buffer, field):
     return buffer if field.ndim == 1 else np.empty((len(field),) + buffer.shape)
 
 
+def _wheel_states_but_differences(v, out):
+    """wheel_states values (v: one sample (36,) or rows (n, 36)) but for the steer and
+    suspension velocities: positions, spin rates, efforts (drive + brake torque)."""
+    v[..., 0:4] = out.wheel_spin_angle
+    v[..., 4:8] = out.steer_angle
+    v[..., 8:12] = out.suspension_travel
+    v[..., 12:16] = out.wheel_spin_rate
+    v[..., 24:28] = out.wheel_drive_torque
+    v[..., 24:28] += out.wheel_brake_torque
+
+
 def _diag(n, variance):
     cov = np.zeros((n, n))
     np.fill_diagonal(cov, variance)
@@ -181,8 +192,7 @@ class OutputMessages:
         self.wheel_states.header.frame_id = base_frame
         self.wheel_states.name = list(WHEEL_STATE_NAMES)
         self._ws = np.zeros(36)       # position, velocity, effort (LAYOUTS order)
-        self._ws_pos, self._ws_vel, self._ws_eff = self._ws[0:12], self._ws[12:24], self._ws[24:36]
-        self._ws_eff[:] = math.nan
+        self._ws[24:36] = math.nan    # the efforts of steer and suspension joints
         self._ws_prev = None          # (t_ns, steer+suspension positions) for backward differences
 
         self.tire_states = JointState()
@@ -242,30 +252,35 @@ class OutputMessages:
         """The steer and suspension velocities are backward differences over the previous
         sample (the last call's included): 0 at the first after a reset and where the time
         does not advance."""
-        single = out.steer_angle.ndim == 1
-        v = self._ws[None] if single else np.full((len(out.steer_angle), 36), math.nan)
-        t = np.array([int(t_ns)] if single else t_ns, dtype=np.int64)
-        pos, vel = v[:, 0:12], v[:, 12:24]
-        pos[:, 0:4] = out.wheel_spin_angle
-        pos[:, 4:8] = out.steer_angle
-        pos[:, 8:12] = out.suspension_travel
-        vel[:, 0:4] = out.wheel_spin_rate
+        if out.steer_angle.ndim == 1:         # the node's path: one sample, in place
+            v, t_ns = self._ws, int(t_ns)
+            _wheel_states_but_differences(v, out)
+            prev = self._ws_prev
+            if prev is not None and t_ns > prev[0]:
+                v[16:24] = (v[4:12] - prev[1]) * (_NS / (t_ns - prev[0]))
+            else:
+                v[16:24] = 0.0
+            self._ws_prev = (t_ns, v[4:12].copy())
+            return v
+        t = np.asarray(t_ns, dtype=np.int64)
+        v = np.full((len(t), 36), math.nan)
+        _wheel_states_but_differences(v, out)
+        pos = v[:, 4:12]
         # the previous sample of each row: the row before, the first row's from the last call
         prev_t, prev = np.empty_like(t), np.empty((len(t), 8))
-        prev_t[1:], prev[1:] = t[:-1], pos[:-1, 4:12]
+        prev_t[1:], prev[1:] = t[:-1], pos[:-1]
         if self._ws_prev is None:
             prev_t[0], prev[0] = t[0], 0.0       # "does not advance": no difference
         else:
             prev_t[0], prev[0] = self._ws_prev
         moved = t > prev_t
         if moved.all():                          # as usual: no mask to apply
-            vel[:, 4:12] = (pos[:, 4:12] - prev) * (_NS / (t - prev_t))[:, None]
+            v[:, 16:24] = (pos - prev) * (_NS / (t - prev_t))[:, None]
         else:
-            vel[:, 4:12] = 0.0
-            vel[moved, 4:12] = (pos[moved, 4:12] - prev[moved]) * (_NS / (t[moved] - prev_t[moved]))[:, None]
-        self._ws_prev = (int(t[-1]), pos[-1, 4:12].copy())
-        v[:, 24:28] = out.wheel_drive_torque + out.wheel_brake_torque
-        return self._ws if single else v
+            v[:, 16:24] = 0.0
+            v[moved, 16:24] = (pos[moved] - prev[moved]) * (_NS / (t[moved] - prev_t[moved]))[:, None]
+        self._ws_prev = (int(t[-1]), pos[-1].copy())
+        return v
 
     def values_tire_states(self, out, t_ns=None):
         tire = self._tire if out.tire_fx.ndim == 1 else np.empty((len(out.tire_fx),) + self._tire.shape)
@@ -274,11 +289,12 @@ class OutputMessages:
         return tire.reshape(tire.shape[:-2] + (-1,))     # corner-major: matches TIRE_STATE_NAMES
 
     def values_applied_inputs(self, out, t_ns=None):
-        return np.stack((out.applied_steering_wheel_angle, out.applied_throttle, out.applied_brake),
-                        axis=-1).astype(np.float64, copy=False)
+        v = np.array([out.applied_steering_wheel_angle, out.applied_throttle, out.applied_brake],
+                     dtype=np.float64)
+        return v if v.ndim == 1 else v.T
 
     def values_clock(self, out, t_ns=None):
-        return self._none if np.ndim(t_ns) == 0 else np.zeros((len(t_ns), 0))
+        return np.zeros((len(t_ns), 0)) if isinstance(t_ns, np.ndarray) else self._none
 
     def fill_odom(self, out, t_ns):
         return self.fill('odom', out, t_ns)

@@ -92,6 +92,7 @@ class BagSink:
         if self._batched:
             from ..model.outputs import OUTPUT_SIZE
             self._rows = np.empty((self.plant.BATCH, OUTPUT_SIZE))
+            self._output_row = model.output_row  # a view: the outputs after each step
             self._filled = 0
             self._k0 = self.plant.steps          # the step count before the batch's first row
             self._commands = []                  # (row, (steering, throttle, brake)) on change
@@ -119,7 +120,7 @@ class BagSink:
         if self._batched:
             if changed:
                 self._commands.append((self._filled, self._prev_cmd))
-            self._rows[self._filled] = model.output_row
+            self._rows[self._filled] = self._output_row
             self._filled += 1
             if self._filled == len(self._rows):
                 self._write_batch()

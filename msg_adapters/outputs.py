@@ -278,7 +278,8 @@ class OutputMessages:
             v[:, 16:24] = (pos - prev) * (_NS / (t - prev_t))[:, None]
         else:
             v[:, 16:24] = 0.0
-            v[moved, 16:24] = (pos[moved] - prev[moved]) * (_NS / (t[moved] - prev_t[moved]))[:, None]
+            dt = t[moved] - prev_t[moved]
+            v[moved, 16:24] = (pos[moved] - prev[moved]) * (_NS / dt)[:, None]
         self._ws_prev = (int(t[-1]), pos[-1].copy())
         return v
 

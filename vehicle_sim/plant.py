@@ -85,14 +85,6 @@ class BlockFailed(RuntimeError):
         self.error = error
 
 
-def _applied_columns():
-    from .model.outputs import OUTPUT_COLUMNS
-    return [OUTPUT_COLUMNS[f'applied_{name}'] for name in ('steering_wheel_angle', 'throttle', 'brake')]
-
-
-APPLIED_COLUMNS = _applied_columns()     # the inputs a step used, in a row of model outputs
-
-
 class OutputBatch:
     """The messages due over a block of steps, a stream at a time: ``parts`` [(stream name,
     order keys (n,), stamps (n,) int64 ns, payloads (n, size) uint8: one message a row)].
@@ -253,20 +245,18 @@ class Plant:
         each stream's due rows formed by the one values function of its key (output_values)
         and encoded at once (CdrTemplate.encode_rows); the applied inputs once per change
         (OutputEncoder.applied_rows). Advances the encoder's state as due() would."""
-        from .model.outputs import ModelOutputs
-        plan, slots = self._rows_plan, len(self._rows_plan) + 1
-        due = [np.arange((phase - k - 1) % period, len(rows), period) for period, phase, *_ in plan]
-        logged = [i for i, entry in enumerate(plan) if entry[3] == APPLIED_LOG]
-        if logged:   # one run of the encoder's cache over the steps any applied log is due at
-            steps = due[logged[0]] if len(logged) == 1 else np.unique(np.concatenate([due[i] for i in logged]))
-            table, run = self.encoder.applied_rows(rows[:, APPLIED_COLUMNS][steps])
+        from .model.outputs import OUTPUT_COLUMNS, ModelOutputs
+        plan, slots = self._rows_plan, len(self._rows_plan) + 1     # one stream a key
         parts = []
-        for position, ((period, phase, name, key, shift), at) in enumerate(zip(plan, due)):
+        for position, (period, phase, name, key, shift) in enumerate(plan):
+            at = np.arange((phase - k - 1) % period, len(rows), period)     # the due rows
             if not len(at):
                 continue
             t = self.t0_ns + (k + 1 + at) * self.step_ns + shift
-            if key == APPLIED_LOG:
-                payloads = table[run if at is steps else run[np.searchsorted(steps, at)]]
+            if key == APPLIED_LOG:      # the inputs each step used: the rows' applied_* columns
+                used = [OUTPUT_COLUMNS['applied_' + c] for c in ('steering_wheel_angle', 'throttle', 'brake')]
+                table, run = self.encoder.applied_rows(rows[:, used][at])
+                payloads = table[run]
             else:
                 values = self.output_values(key)(key, ModelOutputs.of_rows(rows[at]), t)
                 payloads = self.encoder.template(key).encode_rows(values, t)

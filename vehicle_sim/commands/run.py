@@ -15,9 +15,9 @@ from __future__ import annotations
 import json
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
-from pathlib import Path
 
 from ..cli import UsageError, check_step, positive_int
 from ..model.integrators import INTEGRATORS

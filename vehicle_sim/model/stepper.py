@@ -228,17 +228,18 @@ def update_outputs(p, d, time):
     d.out_applied_brake = d.inputs_eval[2]
 
 
-@jit_inline
+@jit
 def _put(rows, row, at, v):
     for i in range(v.size):
         rows[row, at + i] = v[i]
     return at + v.size
 
 
-@jit_inline
+@jit
 def record_outputs(d, row):
     """The out_* fields as row ``row`` of d.block_out, in OUTPUT_FIELDS order (outputs.
-    OUTPUT_COLUMNS): what the caller of a block reads for every step of it."""
+    OUTPUT_COLUMNS): what the caller of a block reads for every step of it. Kernels of their
+    own, not inlined: compiled once (cold start), called once per step of a block."""
     o = d.block_out
     o[row, 0] = d.out_time
     o[row, 1] = d.out_speed

@@ -332,11 +332,11 @@ _LAY_RECORDS = []
 
 
 def _lay_records():
-    """_lay_records_py compiled (numba, cached on disk): a copy loop at memcpy speed, where
-    numpy would need an index per byte."""
+    """_lay_records_py compiled (the model's compiler: numba, its on-disk cache where that
+    can be written), at first use: a copy loop, where numpy would need an index per byte."""
     if not _LAY_RECORDS:
-        import numba
-        _LAY_RECORDS.append(numba.njit(cache=True, nogil=True)(_lay_records_py))
+        from ..model.jit import jit
+        _LAY_RECORDS.append(jit(_lay_records_py))
     return _LAY_RECORDS[0]
 
 

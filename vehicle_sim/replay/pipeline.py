@@ -703,7 +703,9 @@ class _ReferenceCapture:
     def __init__(self, type_name, reference):
         from .signals import message_times
         self.type_name = type_name
-        self.ref = np.union1d(message_times(reference), reference.log_ns).astype(np.int64)
+        # int64 each (a union of int64 and uint64 arrays would be float64: ns lost)
+        self.ref = np.union1d(np.asarray(message_times(reference)).astype(np.int64),
+                              np.asarray(reference.log_ns).astype(np.int64))
         self._kept = []              # (times (n,) int64, payloads: (n, size) uint8 or n bytes)
         self._pending = None         # the newest sample, not kept (yet)
         self._right = 0              # searchsorted(ref, time of the newest sample, 'right')

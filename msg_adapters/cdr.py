@@ -106,6 +106,61 @@ def float64_message(value) -> bytes:
     return _FLOAT64.pack(_CDR_LE, float(value))
 
 
+class PayloadColumn:
+    """The serialized payloads of one topic as one uint8 buffer and offsets (n + 1, int64),
+    not a bytes object per message: what a bag reader collects, and what the array decoders
+    (ScalarPayloads, encode.CdrTemplate.decode) and byte-for-byte comparisons take whole.
+    A sequence of bytes where one message is looked at (``column[i]``, iteration)."""
+
+    __slots__ = ('buffer', 'offsets')
+
+    def __init__(self, buffer, offsets):
+        self.buffer, self.offsets = buffer, offsets
+
+    @classmethod
+    def of(cls, payloads):
+        """The column of a list of payloads (bytes-like)."""
+        import numpy as np
+        offsets = np.zeros(len(payloads) + 1, dtype=np.int64)
+        np.cumsum([len(p) for p in payloads], out=offsets[1:])
+        return cls(np.frombuffer(b''.join(payloads), dtype=np.uint8), offsets)
+
+    def __len__(self):
+        return len(self.offsets) - 1
+
+    def __getitem__(self, i):
+        i = range(len(self))[i]
+        return self.buffer[self.offsets[i]:self.offsets[i + 1]].tobytes()
+
+    def __iter__(self):
+        buffer, bounds = self.buffer, self.offsets.tolist()
+        return (buffer[a:b].tobytes() for a, b in zip(bounds, bounds[1:]))
+
+    def rows(self, size=None):
+        """(n, size) uint8 view of the payloads if every one is ``size`` bytes long (any one
+        size if None), else None."""
+        import numpy as np
+        n, offsets = len(self), self.offsets
+        if n == 0:
+            return None
+        if size is None:
+            size = int(offsets[1] - offsets[0])
+        if offsets[0] != 0 or not np.all(np.diff(offsets) == size):
+            return None
+        return self.buffer[:n * size].reshape(n, size)
+
+
+def payload_rows(payloads, size):
+    """(n, size) uint8 array of ``payloads`` (a PayloadColumn, or a list of bytes) if there
+    is at least one and every one is ``size`` bytes long, else None."""
+    if isinstance(payloads, PayloadColumn):
+        return payloads.rows(size)
+    import numpy as np
+    if not payloads or any(len(p) != size for p in payloads):
+        return None
+    return np.frombuffer(b''.join(payloads), dtype=np.uint8).reshape(len(payloads), size)
+
+
 class ScalarPayloads:
     """std_msgs Float64 / Float32 payloads decoded straight to an array, for replaying
     command topics without a message object per sample. ``decode(payloads)`` (the interface
@@ -122,11 +177,11 @@ class ScalarPayloads:
         self._size = len(_CDR_LE) + width
 
     def decode(self, payloads):
+        """payloads: a PayloadColumn or a list of bytes."""
         import numpy as np
-        size = self._size
-        if not payloads or any(len(p) != size for p in payloads):
+        rows = payload_rows(payloads, self._size)
+        if rows is None:
             return None
-        rows = np.frombuffer(b''.join(payloads), dtype=np.uint8).reshape(len(payloads), size)
         if not np.array_equal(rows[:, :4], np.broadcast_to(np.frombuffer(_CDR_LE, np.uint8), (len(rows), 4))):
             return None
         values = np.ascontiguousarray(rows[:, 4:]).view(self._dtype).astype(np.float64)

@@ -19,7 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .cdr import canonical
+from .cdr import canonical, payload_rows
 from .outputs import compile_layout, serialize_raw, stamp_getter, type_name as message_type_name
 
 NS = 1_000_000_000
@@ -95,10 +95,9 @@ class CdrTemplate:
         """(values (n, size) float64, stamps (n,) int64 ns or None) of CDR payloads that are
         this template with other values and stamps written in (all of them bytewise: the
         same length and the same bytes everywhere else); None if any payload is not."""
-        size = len(self._buf)
-        if not payloads or any(len(p) != size for p in payloads):
+        rows = payload_rows(payloads, len(self._buf))     # a PayloadColumn, or a list of bytes
+        if rows is None:
             return None
-        rows = np.frombuffer(b''.join(payloads), dtype=np.uint8).reshape(len(payloads), size)
         fixed = self._fixed_bytes()
         if not np.array_equal(rows[:, fixed], np.broadcast_to(self._u8[fixed], (len(rows), len(fixed)))):
             return None

@@ -16,6 +16,10 @@ import struct
 import zlib
 from functools import lru_cache
 
+import numpy as np
+
+from vehicle_sim.model.jit import jit
+
 MAGIC = b'\x89MCAP0\r\n'
 _HEAD = struct.Struct('<BQ')            # opcode, record length
 _MESSAGE = struct.Struct('<HIQQ')       # channel id, sequence, log time, publish time
@@ -27,6 +31,10 @@ OP_DATA_END = 0x0F
 _SKIPPED = frozenset((0x07, 0x08, 0x09, 0x0A, 0x0B, 0x0C, 0x0D, 0x0E))   # indexes, attachments, metadata
 QOS_KEYS = ('history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan',
             'liveliness', 'liveliness_lease_duration', 'avoid_ros_namespace_conventions')
+
+
+# channel_keys(): the key index of a wanted channel, else one of these
+NOT_WANTED, NOT_IN_SUMMARY = -1, -2
 
 
 class Unsupported(Exception):
@@ -69,6 +77,78 @@ def _records(buf, start, end):
         if at > end:
             raise Unsupported('record past the end')
         yield op, body, at
+
+
+class LastLogTimes:
+    """The newest log time of each wanted topic (key index) so far, in recording order."""
+
+    def __init__(self, topics):
+        self.topics = topics
+        self.ns = np.zeros(len(topics), dtype=np.int64)
+        self.seen = np.zeros(len(topics), dtype=np.bool_)
+
+
+@jit
+def _u64(data, at):
+    value = np.uint64(0)
+    for i in range(8):
+        value |= np.uint64(data[at + i]) << np.uint64(8 * i)
+    return value
+
+
+@jit
+def walk_chunk(data, at, keys, last_ns, seen, key, log_ns, starts, ends, count):
+    """Walk the records of a decompressed chunk (uint8) from offset ``at``: each message on
+    a wanted channel (``keys[channel id]`` >= 0, a key index) is put at ``count`` of the
+    arrays key, log_ns and starts/ends (its payload's), count + 1, and its log time checked
+    against the topic's last (last_ns/seen, updated). Stops at the first record that is not
+    a plain message on a channel of the summary, in log-time order for a wanted one, a
+    schema or a known channel: returns (its offset, or len(data) at the end; count). What
+    such a record means is for McapFile._record to say, in the words it always had."""
+    n = len(data)
+    while at < n:
+        if at + 9 > n:
+            return at, count
+        op = data[at]
+        length = _u64(data, at + 1)
+        body = at + 9
+        if length > np.uint64(n - body):
+            return at, count
+        end = body + np.int64(length)
+        if op == 5:                                        # OP_MESSAGE
+            if end - body < 22:                          # _MESSAGE.size
+                return at, count
+            channel = keys[np.int64(data[body]) | (np.int64(data[body + 1]) << 8)]
+            if channel == -2:                              # NOT_IN_SUMMARY
+                return at, count
+            if channel >= 0:
+                t = _u64(data, body + 6)
+                if (t >> np.uint64(63)) != np.uint64(0) or (seen[channel] and np.int64(t) < last_ns[channel]):
+                    return at, count
+                seen[channel] = True
+                last_ns[channel] = np.int64(t)
+                key[count], log_ns[count] = channel, np.int64(t)
+                starts[count], ends[count] = body + 22, end
+                count += 1
+        elif op == 4:                                      # OP_CHANNEL
+            if end - body < 2 or keys[np.int64(data[body]) | (np.int64(data[body + 1]) << 8)] == -2:
+                return at, count
+        elif op != 3:                                      # OP_SCHEMA
+            return at, count
+        at = end
+    return at, count
+
+
+@jit
+def gather(data, starts, ends):
+    """(the byte ranges starts[i]:ends[i] of data, one after another; their offsets, n + 1)."""
+    offsets = np.zeros(len(starts) + 1, dtype=np.int64)
+    for i in range(len(starts)):
+        offsets[i + 1] = offsets[i] + ends[i] - starts[i]
+    out = np.empty(offsets[-1], dtype=np.uint8)
+    for i in range(len(starts)):
+        out[offsets[i]:offsets[i + 1]] = data[starts[i]:ends[i]]
+    return out, offsets
 
 
 class McapFile:
@@ -125,15 +205,16 @@ class McapFile:
             buf.release()
             self._map.close()
 
-    def scan(self, channels, out, last):
-        """Append (log ns, payload) of the messages on ``channels`` {id: key} to out[key]
-        (lists of log times, lists of payloads) in the order they were written; ``last``
-        {key: previous log ns} carries the order check across files. Raises Backwards."""
+    def scan(self, keys, last, pieces):
+        """Collect the messages on the wanted channels in the order they were written: for
+        each chunk, (key index, log ns, payloads) arrays appended to ``pieces``. ``keys``
+        (CHANNEL_KEYS array, channel_keys()); ``last`` (LastLogTimes) carries the order check
+        across chunks and files. Raises Backwards or Unsupported."""
         buf = self.buf
         end = self.summary_start
         for op, body, rec_end in _records(buf, self.data_start, end):
             if op == OP_CHUNK:
-                self._chunk(body, rec_end, channels, out, last)
+                self._chunk(body, rec_end, keys, last, pieces)
             elif op == OP_DATA_END:
                 return
             elif op == OP_CHANNEL:
@@ -142,7 +223,15 @@ class McapFile:
                 raise Unsupported(f'record {op:#x} in the data section')   # e.g. unchunked messages
         raise Unsupported('no data end record')
 
-    def _chunk(self, body, end, channels, out, last):
+    def channel_keys(self, channels):
+        """CHANNEL_KEYS array of this file for ``channels`` {id: key index}."""
+        keys = np.full(1 << 16, NOT_IN_SUMMARY, dtype=np.int32)
+        keys[list(self.channels)] = NOT_WANTED
+        for cid, key in channels.items():
+            keys[cid] = key
+        return keys
+
+    def _chunk(self, body, end, keys, last, pieces):
         buf = self.buf
         _, _, size, crc = _CHUNK.unpack_from(buf, body)
         compression, at = _string(buf, body + _CHUNK.size)
@@ -160,38 +249,45 @@ class McapFile:
             raise Unsupported(f'chunk compression {compression!r}')
         if len(data) != size or (crc and zlib.crc32(data) != crc):
             raise Unsupported('chunk size or checksum')
-        data = memoryview(data)
-        known = self.channels
-        head, message, n = _HEAD.unpack_from, _MESSAGE.unpack_from, len(data)
-        at = 0
-        while at < n:                  # _records() inlined: this loop runs per message
-            if at + 9 > n:
-                raise Unsupported('record head past the chunk end')
-            op, length = head(data, at)
-            body = at + 9
-            at = body + length
-            if at > n:
-                raise Unsupported('record past the chunk end')
-            if op == OP_MESSAGE:
-                if length < _MESSAGE.size:
-                    raise Unsupported('message record length')
-                cid, _, log_ns, _ = message(data, body)
-                key = channels.get(cid)
-                if key is None:
-                    if cid not in known:
-                        raise Unsupported(f'channel {cid} is not in the summary')
-                else:
-                    prev = last.get(key)
-                    if prev is not None and log_ns < prev:
-                        raise Backwards(key, prev, log_ns)
-                    last[key] = log_ns
-                    times, payloads = out[key]
-                    times.append(log_ns)
-                    payloads.append(bytes(data[body + _MESSAGE.size:at]))
-            elif op == OP_CHANNEL:
-                self._known_channel(data, body)
-            elif op != OP_SCHEMA:
-                raise Unsupported(f'record {op:#x} in a chunk')
+        data = np.frombuffer(data, dtype=np.uint8)
+        bound = len(data) // (9 + _MESSAGE.size) + 1          # messages the chunk can hold
+        found = (np.empty(bound, np.int32), np.empty(bound, np.int64), np.empty(bound, np.int64),
+                 np.empty(bound, np.int64))                  # key, log ns, payload start, end
+        at = count = 0
+        while True:
+            at, count = walk_chunk(data, at, keys, last.ns, last.seen, *found, count)
+            if at >= len(data):
+                break
+            at = self._record(data, at, keys, last)          # raises, but for odd channel records
+        key, log_ns, starts, ends = (a[:count] for a in found)
+        pieces.append((key, log_ns, gather(data, starts, ends)[0], ends - starts))
+
+    def _record(self, data, at, keys, last):
+        """The record at ``at`` of a chunk that walk_chunk left: raise what it is (or, for a
+        channel record too short to name its channel, check that channel as it reads), else
+        return the offset of the next record."""
+        n = len(data)
+        if at + 9 > n:
+            raise Unsupported('record head past the chunk end')
+        op, length = _HEAD.unpack_from(data, at)
+        body = at + 9
+        if body + length > n:
+            raise Unsupported('record past the chunk end')
+        if op == OP_MESSAGE:
+            if length < _MESSAGE.size:
+                raise Unsupported('message record length')
+            cid, _, log_ns, _ = _MESSAGE.unpack_from(data, body)
+            key = int(keys[cid])
+            if key == NOT_IN_SUMMARY:
+                raise Unsupported(f'channel {cid} is not in the summary')
+            if last.seen[key] and log_ns < last.ns[key]:
+                raise Backwards(last.topics[key], int(last.ns[key]), log_ns)
+            raise Unsupported('log time past int64')
+        if op == OP_CHANNEL:
+            self._known_channel(data, body)
+        elif op != OP_SCHEMA:
+            raise Unsupported(f'record {op:#x} in a chunk')
+        return body + length
 
     def _known_channel(self, buf, body):
         """The summary lists every channel (else the topics were taken from it wrongly)."""
@@ -315,14 +411,30 @@ class NativeIndex:
         return result
 
     def scan(self, wanted):
-        """{topic: ([log ns], [payload])} of the wanted topics, in recording order (which is
-        log-time order within a topic, else Backwards)."""
-        out = {t: ([], []) for t in wanted}
-        last = {}
+        """{topic: (log ns int64 array, msg_adapters.cdr.PayloadColumn)} of the wanted topics,
+        in recording order (which is log-time order within a topic, else Backwards)."""
+        from msg_adapters.cdr import PayloadColumn
+        wanted = list(dict.fromkeys(wanted))
+        last, pieces = LastLogTimes(wanted), []
+        index = {topic: k for k, topic in enumerate(wanted)}
         for f in self.files:
             channels = self.channels_of(f, set(wanted))
             if channels:
-                f.scan(channels, out, last)
+                f.scan(f.channel_keys({cid: index[t] for cid, t in channels.items()}), last, pieces)
+        if not pieces:
+            pieces.append((np.empty(0, np.int32), np.empty(0, np.int64), np.empty(0, np.uint8),
+                           np.empty(0, np.int64)))
+        key, log_ns, payloads, lengths = (np.concatenate(a) for a in zip(*pieces))
+        ends = np.cumsum(lengths)
+        starts = ends - lengths
+        order = np.argsort(key, kind='stable')           # by topic, recording order within
+        payloads, offsets = gather(payloads, starts[order], ends[order])
+        bounds = np.searchsorted(key[order], np.arange(len(wanted) + 1))
+        out = {}
+        for k, topic in enumerate(wanted):
+            a, b = bounds[k], bounds[k + 1]
+            out[topic] = (log_ns[order[a:b]], PayloadColumn(payloads[offsets[a]:offsets[b]],
+                                                             offsets[a:b + 1] - offsets[a]))
         return out
 
     def close(self):

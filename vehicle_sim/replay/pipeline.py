@@ -746,15 +746,21 @@ def _compare(job, plan, captured, tolerances, entry):
 
 
 def _identical_payloads(ref, times, payloads):
-    """[identical, compared]: reference messages (by log time) whose CDR bytes equal the replay's."""
+    """[identical, compared]: reference messages (by log time) whose CDR bytes equal the
+    replay's (``times``, ``payloads``: lists; of two replayed samples at one time, the later)."""
     if ref.raw is None:
         return None
-    by_time = dict(zip(times, payloads))
-    compared = identical = 0
-    for t, raw in zip(ref.log_ns.tolist(), ref.raw):
-        mine = by_time.get(t)
-        if mine is None:
-            continue
-        compared += 1
-        identical += bytes(raw) == bytes(mine)
-    return [identical, compared]
+    from msg_adapters.cdr import PayloadColumn
+    replayed = np.asarray(times, dtype=np.int64)
+    order = np.argsort(replayed, kind='stable')
+    at = np.searchsorted(replayed[order], ref.log_ns, side='right') - 1   # the last at or before
+    found = at >= 0
+    found[found] = replayed[order[at[found]]] == ref.log_ns[found]
+    mine = order[at[found]].tolist()
+    theirs = np.flatnonzero(found)
+    ref_rows, rows = ref.raw.rows(), PayloadColumn.of([payloads[i] for i in mine]).rows()
+    if ref_rows is not None and rows is not None and ref_rows.shape[1] == rows.shape[1]:
+        identical = int(np.count_nonzero((ref_rows[theirs] == rows).all(axis=1)))
+    else:                       # payloads of more than one length: one by one
+        identical = sum(ref.raw[i] == payloads[j] for i, j in zip(theirs.tolist(), mine))
+    return [identical, len(mine)]

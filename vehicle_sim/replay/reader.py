@@ -38,7 +38,8 @@ class TopicData:
     log_ns: np.ndarray
     stamp_ns: object
     messages: list = field(repr=False)
-    raw: object = field(default=None, repr=False)   # serialized payloads, when asked for
+    raw: object = field(default=None, repr=False)   # serialized payloads (msg_adapters.cdr.
+                                                    #   PayloadColumn), when asked for
     values: object = field(default=None, repr=False)
     template: object = field(default=None, repr=False)
 
@@ -224,24 +225,24 @@ class Bag:
         if not wanted:
             return {}
         result = {}
-        for topic, (log_list, payloads) in self._raw_messages(wanted).items():
-            if not log_list:
+        for topic, (log_ns, payloads) in self._raw_messages(wanted).items():
+            if not len(log_ns):
                 continue
             values = None
             if topic in decode:
                 msgs, stamps, values = self._decoded(topic, payloads, decode[topic])
             else:
                 msgs, stamps = self._deserialized(topic, payloads)
-            result[topic] = TopicData(topic, self.topics[topic],
-                                      np.asarray(log_list, dtype=np.int64), stamps, msgs,
+            result[topic] = TopicData(topic, self.topics[topic], log_ns, stamps, msgs,
                                       payloads if topic in keep_raw else None, values,
                                       decode[topic] if values is not None else None)
         return result
 
     def _raw_messages(self, wanted):
-        """{topic: ([log ns], [payload bytes])} in log-time order, the log times checked
-        in recording order: one pass over the files (mcap_native) for the bags it takes,
-        else rosbags' messages plus a pass in storage order."""
+        """{topic: (log ns int64 array, msg_adapters.cdr.PayloadColumn)} in log-time order,
+        the log times checked in recording order: one pass over the files (mcap_native) for
+        the bags it takes, else rosbags' messages plus a pass in storage order."""
+        from msg_adapters.cdr import PayloadColumn
         from .mcap_native import Backwards, Unsupported
         if self._native is not None:
             try:
@@ -269,7 +270,8 @@ class Bag:
             raise BagError(self.path, f'cannot read messages (truncated or corrupt?): '
                                       f'{describe_exception(err)}') from None
         self._check_recording_order(wanted)
-        return collected
+        return {topic: (np.asarray(log_list, dtype=np.int64), PayloadColumn.of(payloads))
+                for topic, (log_list, payloads) in collected.items()}
 
     def _deserialized(self, topic, payloads):
         """(messages, header stamps or None) of one topic's payloads."""

@@ -99,12 +99,12 @@ def _u64(data, at):
 @jit
 def walk_chunk(data, at, keys, last_ns, seen, key, log_ns, starts, ends, count):
     """Walk the records of a decompressed chunk (uint8) from offset ``at``: each message on
-    a wanted channel (``keys[channel id]`` >= 0, a key index) is put at ``count`` of the
-    arrays key, log_ns and starts/ends (its payload's), count + 1, and its log time checked
+    a wanted channel (``keys[channel id]`` >= 0, its key index) is put at ``count`` of the
+    arrays key, log_ns and starts/ends (its payload), count + 1, and its log time checked
     against the topic's last (last_ns/seen, updated). Stops at the first record that is not
-    a plain message on a channel of the summary, in log-time order for a wanted one, a
-    schema or a known channel: returns (its offset, or len(data) at the end; count). What
-    such a record means is for McapFile._record to say, in the words it always had."""
+    a plain message on a channel of the summary (in log-time order, if wanted), a schema or
+    a known channel: returns (its offset, or len(data) at the end; count). What such a
+    record means is for McapFile._record to say, in the words it always had."""
     n = len(data)
     while at < n:
         if at + 9 > n:
@@ -116,7 +116,7 @@ def walk_chunk(data, at, keys, last_ns, seen, key, log_ns, starts, ends, count):
             return at, count
         end = body + np.int64(length)
         if op == 5:                                        # OP_MESSAGE
-            if end - body < 22:                          # _MESSAGE.size
+            if end - body < 22:                            # _MESSAGE.size
                 return at, count
             channel = keys[np.int64(data[body]) | (np.int64(data[body + 1]) << 8)]
             if channel == -2:                              # NOT_IN_SUMMARY
@@ -207,14 +207,14 @@ class McapFile:
 
     def scan(self, keys, last, pieces):
         """Collect the messages on the wanted channels in the order they were written: for
-        each chunk, (key index, log ns, payloads) arrays appended to ``pieces``. ``keys``
-        (CHANNEL_KEYS array, channel_keys()); ``last`` (LastLogTimes) carries the order check
-        across chunks and files. Raises Backwards or Unsupported."""
-        buf = self.buf
-        end = self.summary_start
-        for op, body, rec_end in _records(buf, self.data_start, end):
+        each chunk, append to ``pieces`` (key index, log ns, payloads, their offsets) arrays
+        sorted by key (in recording order within one). ``keys``: channel_keys(); ``last``
+        (LastLogTimes) carries the order check across chunks and files. Raises Backwards or
+        Unsupported."""
+        buf, decompressors = self.buf, {}
+        for op, body, rec_end in _records(buf, self.data_start, self.summary_start):
             if op == OP_CHUNK:
-                self._chunk(body, rec_end, keys, last, pieces)
+                self._walk(self._chunk_data(body, rec_end, decompressors), keys, last, pieces)
             elif op == OP_DATA_END:
                 return
             elif op == OP_CHANNEL:
@@ -224,14 +224,16 @@ class McapFile:
         raise Unsupported('no data end record')
 
     def channel_keys(self, channels):
-        """CHANNEL_KEYS array of this file for ``channels`` {id: key index}."""
+        """walk_chunk's channel table of this file: ``channels`` {id: key index} of the
+        wanted ones, NOT_WANTED for the file's other channels, else NOT_IN_SUMMARY."""
         keys = np.full(1 << 16, NOT_IN_SUMMARY, dtype=np.int32)
         keys[list(self.channels)] = NOT_WANTED
         for cid, key in channels.items():
             keys[cid] = key
         return keys
 
-    def _chunk(self, body, end, keys, last, pieces):
+    def _chunk_data(self, body, end, decompressors):
+        """The records of a chunk, decompressed (size and CRC checked)."""
         buf = self.buf
         _, _, size, crc = _CHUNK.unpack_from(buf, body)
         compression, at = _string(buf, body + _CHUNK.size)
@@ -240,8 +242,10 @@ class McapFile:
         if at + 8 + length != end:
             raise Unsupported('chunk length')
         if compression == 'zstd':
-            import zstandard
-            data = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+            if 'zstd' not in decompressors:
+                import zstandard
+                decompressors['zstd'] = zstandard.ZstdDecompressor()
+            data = decompressors['zstd'].decompress(data, max_output_size=size)
         elif compression == 'lz4':
             import lz4.frame
             data = lz4.frame.decompress(data)
@@ -249,10 +253,16 @@ class McapFile:
             raise Unsupported(f'chunk compression {compression!r}')
         if len(data) != size or (crc and zlib.crc32(data) != crc):
             raise Unsupported('chunk size or checksum')
+        return data
+
+    def _walk(self, data, keys, last, pieces):
+        """walk_chunk over the records of a decompressed chunk, and _record over those it
+        leaves; the payloads gathered by key (small copies: chunk by chunk, the memory is
+        reused, where one large buffer would be new pages every time)."""
         data = np.frombuffer(data, dtype=np.uint8)
-        bound = len(data) // (9 + _MESSAGE.size) + 1          # messages the chunk can hold
-        found = (np.empty(bound, np.int32), np.empty(bound, np.int64), np.empty(bound, np.int64),
-                 np.empty(bound, np.int64))                  # key, log ns, payload start, end
+        most = len(data) // (9 + _MESSAGE.size) + 1          # messages the chunk can hold
+        found = (np.empty(most, np.int32), np.empty(most, np.int64), np.empty(most, np.int64),
+                 np.empty(most, np.int64))                   # key, log ns, payload start, end
         at = count = 0
         while True:
             at, count = walk_chunk(data, at, keys, last.ns, last.seen, *found, count)
@@ -260,7 +270,8 @@ class McapFile:
                 break
             at = self._record(data, at, keys, last)          # raises, but for odd channel records
         key, log_ns, starts, ends = (a[:count] for a in found)
-        pieces.append((key, log_ns, gather(data, starts, ends)[0], ends - starts))
+        order = np.argsort(key, kind='stable')
+        pieces.append((key[order], log_ns[order], *gather(data, starts[order], ends[order])))
 
     def _record(self, data, at, keys, last):
         """The record at ``at`` of a chunk that walk_chunk left: raise what it is (or, for a
@@ -421,20 +432,20 @@ class NativeIndex:
             channels = self.channels_of(f, set(wanted))
             if channels:
                 f.scan(f.channel_keys({cid: index[t] for cid, t in channels.items()}), last, pieces)
-        if not pieces:
-            pieces.append((np.empty(0, np.int32), np.empty(0, np.int64), np.empty(0, np.uint8),
-                           np.empty(0, np.int64)))
-        key, log_ns, payloads, lengths = (np.concatenate(a) for a in zip(*pieces))
-        ends = np.cumsum(lengths)
-        starts = ends - lengths
-        order = np.argsort(key, kind='stable')           # by topic, recording order within
-        payloads, offsets = gather(payloads, starts[order], ends[order])
-        bounds = np.searchsorted(key[order], np.arange(len(wanted) + 1))
-        out = {}
+        out, keys = {}, np.arange(len(wanted) + 1)
+        pieces = [(np.searchsorted(key, keys).tolist(), *piece) for key, *piece in pieces if len(key)]
         for k, topic in enumerate(wanted):
-            a, b = bounds[k], bounds[k + 1]
-            out[topic] = (log_ns[order[a:b]], PayloadColumn(payloads[offsets[a]:offsets[b]],
-                                                             offsets[a:b + 1] - offsets[a]))
+            times, payloads, offsets, size = [], [], [np.zeros(1, np.int64)], 0
+            for at, log_ns, buffer, bounds in pieces:
+                a, b = at[k], at[k + 1]
+                if a == b:
+                    continue
+                times.append(log_ns[a:b])
+                payloads.append(buffer[bounds[a]:bounds[b]])
+                offsets.append(bounds[a + 1:b + 1] - bounds[a] + size)
+                size += int(bounds[b] - bounds[a])
+            out[topic] = (_joined(times, np.int64), PayloadColumn(_joined(payloads, np.uint8),
+                                                                  _joined(offsets, np.int64)))
         return out
 
     def close(self):
@@ -443,6 +454,12 @@ class NativeIndex:
                 f.close()
             except BufferError:       # a view still alive: the map goes with it
                 pass
+
+
+def _joined(arrays, dtype):
+    """np.concatenate, without a copy of one array."""
+    arrays = [a for a in arrays if len(a)]
+    return arrays[0] if len(arrays) == 1 else np.concatenate(arrays or [np.empty(0, dtype)])
 
 
 def _parsed_qos(qos):

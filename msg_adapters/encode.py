@@ -98,8 +98,8 @@ class CdrTemplate:
         rows = payload_rows(payloads, len(self._buf))     # a PayloadColumn, or a list of bytes
         if rows is None:
             return None
-        fixed = self._fixed_bytes()
-        if not np.array_equal(rows[:, fixed], np.broadcast_to(self._u8[fixed], (len(rows), len(fixed)))):
+        template = self._u8
+        if not all((rows[:, a:b] == template[a:b]).all() for a, b in self._fixed_runs()):
             return None
         values = np.ascontiguousarray(rows[:, self._index]).view('<f8').reshape(len(rows), self.size)
         stamps = None
@@ -111,12 +111,16 @@ class CdrTemplate:
             stamps = sec * NS + nsec
         return values, stamps
 
-    def _fixed_bytes(self):
-        variable = np.zeros(len(self._buf), dtype=bool)
-        variable[self._index] = True
+    def _fixed_runs(self):
+        """[(start, end)] of the byte runs that are the same in every payload of this layout
+        (compared as slices: a gather of the fixed bytes cost more than the comparison)."""
+        variable = np.zeros(len(self._buf) + 2, dtype=bool)
+        variable[[0, -1]] = True
+        variable[self._index + 1] = True
         if self.stamp_offset is not None:
-            variable[self.stamp_offset:self.stamp_offset + 8] = True
-        return np.flatnonzero(~variable)
+            variable[self.stamp_offset + 1:self.stamp_offset + 9] = True
+        edges = np.flatnonzero(np.diff(variable))          # where a fixed run starts or ends
+        return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
 def _find_once(raw, pattern, type_name):

@@ -315,10 +315,18 @@ def qos_ok(text):
         return True
     import yaml
     try:
-        items = yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
+        items = _loaded_qos(text)
     except yaml.YAMLError:
         return False
     return isinstance(items, list) and all(_qos_profile_ok(item) for item in items)
+
+
+@lru_cache(maxsize=256)
+def _loaded_qos(text):
+    """An offered_qos_profiles YAML text, parsed once per process (the bags of one recorder
+    carry the same few): shared, only to be read."""
+    import yaml
+    return yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
 
 
 def _qos_profile_ok(item):
@@ -464,10 +472,7 @@ def _joined(arrays, dtype):
 
 def _parsed_qos(qos):
     if isinstance(qos, str):
-        if not qos:
-            return []
-        import yaml
-        return yaml.load(qos, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
+        return _loaded_qos(qos) if qos else []
     return list(qos or [])
 
 

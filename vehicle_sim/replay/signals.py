@@ -61,6 +61,19 @@ def quaternion_to_rpy(x, y, z, w):
     return roll, pitch, yaw
 
 
+def quaternions_to_rpy(q):
+    """quaternion_to_rpy of every row of ``q`` ((n, 4) float64, x y z w) -> (n, 3): the same
+    operations in the same order, so the same bits where numpy's atan2 and asin are the C
+    library's; the clamp of sin(pitch) as min/max do it (NaN -> 1.0)."""
+    x, y, z, w = (q[:, i] for i in range(4))
+    sin_pitch = 2.0 * (w * y - z * x)
+    sin_pitch = np.where(sin_pitch < 1.0, sin_pitch, 1.0)        # min(1.0, s)
+    sin_pitch = np.where(sin_pitch > -1.0, sin_pitch, -1.0)      # max(-1.0, .)
+    return np.column_stack((np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)),
+                            np.arcsin(sin_pitch),
+                            np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))))
+
+
 def flatten(msg, prefix='', out=None):
     """Append (path, float) pairs of ``msg``'s numeric content to ``out`` (a dict); return it."""
     if out is None:
@@ -138,8 +151,7 @@ def _decoded_columns(data):
     values, columns = data.values, {}
     for path, index, is_quaternion in data.template.columns():
         if is_quaternion:
-            rpy = np.array([quaternion_to_rpy(*row) for row in values[:, index].tolist()],
-                           dtype=np.float64).reshape(-1, 3)
+            rpy = quaternions_to_rpy(values[:, index])
             for j, label in enumerate(('roll', 'pitch', 'yaw')):
                 columns[f'{path}.{label}'] = rpy[:, j].copy()
         else:

@@ -35,15 +35,19 @@ def _finite_or_none(value):
     return value if math.isfinite(value) else None
 
 
-def compare_series(reference, replay, tolerance):
-    """Compare two signals.Series; return the per-signal result dict (report schema)."""
-    result = {
+def _new_result(reference, tolerance):
+    return {
         'name': reference.name, 'topic': reference.topic, 'path': reference.path,
         'n_reference': int(len(reference.values)), 'n_compared': 0, 'n_excluded': 0,
         'rms': None, 'max_abs_error': None, 't_max_error_s': None, 'mean_error': None,
         'nrms': None, 'ref_range': None, 'tolerance': tolerance.as_dict(),
         'verdict': FAIL, 'failed': [], 'plot': None,
     }
+
+
+def compare_series(reference, replay, tolerance):
+    """Compare two signals.Series; return the per-signal result dict (report schema)."""
+    result = _new_result(reference, tolerance)
     if replay is None:
         result['failed'] = ['missing_in_replay']
         return result, None
@@ -62,35 +66,88 @@ def compare_series(reference, replay, tolerance):
     if np.count_nonzero(rep_ok) != len(replay.values):
         result['failed'].append('replay_not_finite')
     v_on_ref = interpolate_onto(t_rep, v_rep, t_ref)
+    trace, = _judge([result], [tolerance], t_ref, v_ref[None, :], v_on_ref[None, :])
+    return result, trace
+
+
+def _judge(results, tolerances, t_ref, v_ref, v_on_ref):
+    """Fill in the statistics and verdicts of signals compared at the same times ``t_ref``
+    (one row of v_ref and v_on_ref, (m, n) float64, per result); returns their traces. The
+    sums row by row: numpy sums a row of a 2-d array in another order than the same numbers
+    alone (other last bits), and a signal must get the same numbers either way."""
     err = v_on_ref - v_ref
     abs_err = np.abs(err)
-    i_max = int(np.argmax(abs_err))
-    rms = float(np.sqrt(np.mean(err * err)))
-    ref_range = float(np.max(v_ref) - np.min(v_ref))
-    nrms = rms / ref_range if ref_range > 0.0 else None
-    result.update({
-        'n_compared': int(len(t_ref)),
-        'rms': _finite_or_none(rms),
-        'max_abs_error': _finite_or_none(abs_err[i_max]),
-        't_max_error_s': float(t_ref[i_max]) / 1e9,
-        'mean_error': _finite_or_none(np.mean(err)),
-        'nrms': None if nrms is None else _finite_or_none(nrms),
-        'ref_range': _finite_or_none(ref_range),
-    })
-    failed = result['failed']
-    max_err = float(abs_err[i_max])
-    if not (max_err <= tolerance.atol):
-        checks = (('rms', rms, tolerance.rms), ('max', max_err, tolerance.max),
-                  ('nrms', nrms, tolerance.nrms))
-        for key, value, limit in checks:
-            if limit is None or value is None:
-                continue
-            if not value <= limit:  # also catches NaN
-                failed.append(key)
-    result['verdict'] = PASS if not failed else FAIL
-    trace = {'t_ref_s': t_ref.astype(np.float64) / 1e9, 'reference': v_ref,
-             'replay': v_on_ref, 'error': err}
-    return result, trace
+    i_max = np.argmax(abs_err, axis=1)
+    squared = err * err
+    rms = [np.sqrt(np.mean(row)) for row in squared]
+    mean = [np.mean(row) for row in err]
+    ref_range = np.max(v_ref, axis=1) - np.min(v_ref, axis=1)
+    t_ref_s = t_ref.astype(np.float64) / 1e9
+    traces = []
+    for k, (result, tolerance) in enumerate(zip(results, tolerances)):
+        i = int(i_max[k])
+        row_rms, row_range, max_err = float(rms[k]), float(ref_range[k]), float(abs_err[k, i])
+        nrms = row_rms / row_range if row_range > 0.0 else None
+        result.update({
+            'n_compared': int(len(t_ref)),
+            'rms': _finite_or_none(row_rms),
+            'max_abs_error': _finite_or_none(max_err),
+            't_max_error_s': float(t_ref[i]) / 1e9,
+            'mean_error': _finite_or_none(mean[k]),
+            'nrms': None if nrms is None else _finite_or_none(nrms),
+            'ref_range': _finite_or_none(row_range),
+        })
+        failed = result['failed']
+        if not (max_err <= tolerance.atol):
+            checks = (('rms', row_rms, tolerance.rms), ('max', max_err, tolerance.max),
+                      ('nrms', nrms, tolerance.nrms))
+            for key, value, limit in checks:
+                if limit is None or value is None:
+                    continue
+                if not value <= limit:  # also catches NaN
+                    failed.append(key)
+        result['verdict'] = PASS if not failed else FAIL
+        traces.append({'t_ref_s': t_ref_s, 'reference': v_ref[k], 'replay': v_on_ref[k],
+                       'error': err[k]})
+    return traces
+
+
+def _compare_together(items):
+    """compare_series of signals (reference, replay, tolerance) whose references share one
+    time array and whose replays another (the signals of one topic), every value finite:
+    interpolated and judged as one (m, n) array. Returns [(result, trace)]."""
+    reference, replay, _ = items[0]
+    t_rep, t_ref = replay.time_ns, reference.time_ns
+    keep = (t_ref >= t_rep[0]) & (t_ref <= t_rep[-1])
+    results = [_new_result(ref, tol) for ref, _, tol in items]
+    excluded = int(len(t_ref) - np.count_nonzero(keep))
+    t_ref = t_ref[keep]
+    for result in results:
+        result['n_excluded'] = excluded
+        if not len(t_ref):
+            result['failed'] = ['no_overlap']
+    if not len(t_ref):
+        return [(result, None) for result in results]
+    v_ref = np.stack([ref.values for ref, _, _ in items])[:, keep]
+    v_rep = np.stack([rep.values for _, rep, _ in items])
+    v_on_ref = interpolate_rows(t_rep, v_rep, t_ref)
+    traces = _judge(results, [tol for _, _, tol in items], t_ref, v_ref, v_on_ref)
+    return list(zip(results, traces))
+
+
+def interpolate_rows(t_src, v_src, t_dst):
+    """interpolate_onto for every row of v_src ((m, len(t_src))): one search for all rows,
+    and where the times coincide (an identical time base) no interpolation at all."""
+    idx = np.searchsorted(t_src, t_dst)
+    exact = np.zeros(len(t_dst), dtype=bool)
+    idx_ok = idx < len(t_src)
+    exact[idx_ok] = t_src[idx[idx_ok]] == t_dst[idx_ok]
+    if exact.all():
+        return v_src[:, idx]
+    x, xp = t_dst.astype(np.float64), t_src.astype(np.float64)
+    out = np.stack([np.interp(x, xp, row) for row in v_src])
+    out[:, exact] = v_src[:, idx[exact]]
+    return out
 
 
 def compare_topics(reference_series, replay_series, tolerances):
@@ -99,7 +156,7 @@ def compare_topics(reference_series, replay_series, tolerances):
     reference_series, replay_series: {full name: Series}. Returns (results list sorted by
     name, {name: trace} for plotting).
     """
-    results, traces = [], {}
+    chosen = []
     for name in sorted(reference_series):
         tol = tolerances.lookup(name)
         if tol.skip:
@@ -108,8 +165,19 @@ def compare_topics(reference_series, replay_series, tolerances):
         if not np.any(np.isfinite(reference_series[name].values)) and (
                 replay is None or not np.any(np.isfinite(replay.values))):
             continue   # not a value on either side (e.g. NaN = not modelled by design)
-        result, trace = compare_series(reference_series[name], replay, tol)
+        chosen.append((reference_series[name], replay, tol))
+    compared, together = [None] * len(chosen), {}
+    for i, (reference, replay, _) in enumerate(chosen):
+        if replay is not None and len(replay.values) and np.isfinite(reference.values).all() \
+                and np.isfinite(replay.values).all():
+            together.setdefault((id(reference.time_ns), id(replay.time_ns)), []).append(i)
+    for members in together.values():
+        for i, done in zip(members, _compare_together([chosen[i] for i in members])):
+            compared[i] = done
+    results, traces = [], {}
+    for i, (reference, replay, tol) in enumerate(chosen):
+        result, trace = compared[i] or compare_series(reference, replay, tol)
         results.append(result)
         if trace is not None:
-            traces[name] = trace
+            traces[result['name']] = trace
     return results, traces

@@ -78,9 +78,9 @@ def _judge(results, tolerances, t_ref, v_ref, v_on_ref):
     err = v_on_ref - v_ref
     abs_err = np.abs(err)
     i_max = np.argmax(abs_err, axis=1)
-    squared = err * err
-    rms = [np.sqrt(np.mean(row)) for row in squared]
-    mean = [np.mean(row) for row in err]
+    n = err.shape[1]                            # np.mean(row) is add.reduce(row) / n
+    rms = [np.sqrt(np.add.reduce(row) / n) for row in err * err]
+    mean = [np.add.reduce(row) / n for row in err]
     ref_range = np.max(v_ref, axis=1) - np.min(v_ref, axis=1)
     t_ref_s = t_ref.astype(np.float64) / 1e9
     traces = []

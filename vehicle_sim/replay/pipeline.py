@@ -750,17 +750,27 @@ def _identical_payloads(ref, times, payloads):
     replay's (``times``, ``payloads``: lists; of two replayed samples at one time, the later)."""
     if ref.raw is None:
         return None
-    from msg_adapters.cdr import PayloadColumn
     replayed = np.asarray(times, dtype=np.int64)
     order = np.argsort(replayed, kind='stable')
     at = np.searchsorted(replayed[order], ref.log_ns, side='right') - 1   # the last at or before
     found = at >= 0
     found[found] = replayed[order[at[found]]] == ref.log_ns[found]
-    mine = order[at[found]].tolist()
+    mine = [payloads[i] for i in order[at[found]].tolist()]
     theirs = np.flatnonzero(found)
-    ref_rows, rows = ref.raw.rows(), PayloadColumn.of([payloads[i] for i in mine]).rows()
-    if ref_rows is not None and rows is not None and ref_rows.shape[1] == rows.shape[1]:
-        identical = int(np.count_nonzero((ref_rows[theirs] == rows).all(axis=1)))
+    rows = ref.raw.rows()
+    if rows is not None and set(map(len, mine)) <= {rows.shape[1]}:
+        if len(theirs) < len(rows):
+            rows = rows[theirs]
+        identical = _equal_rows(rows, np.frombuffer(b''.join(mine), np.uint8).reshape(rows.shape))
     else:                       # payloads of more than one length: one by one
-        identical = sum(ref.raw[i] == payloads[j] for i, j in zip(theirs.tolist(), mine))
-    return [identical, len(mine)]
+        identical = sum(ref.raw[i] == p for i, p in zip(theirs.tolist(), mine))
+    return [identical, len(theirs)]
+
+
+def _equal_rows(a, b):
+    """How many rows of two (n, size) uint8 arrays are equal: compared as the widest words
+    that divide a row (byte by byte, the reduction per row costs ~8 times more)."""
+    size = a.shape[1]
+    word = next(w for w in (8, 4, 2, 1) if size % w == 0) if size else 1
+    a, b = (np.ascontiguousarray(x).view(f'<u{word}') for x in (a, b))
+    return int(np.count_nonzero((a == b).all(axis=1)))

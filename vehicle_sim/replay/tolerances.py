@@ -112,12 +112,16 @@ class Tolerances:
             tol = Tolerance(**_limits(source, where, entry), skip=bool(entry.get('skip', False)),
                             rule=' | '.join(patterns))
             self.rules.append(([compile_pattern(p) for p in patterns], tol))
+        # the rules as one regex, a named group each: re tries the alternatives in order, so
+        # the group that matched is the first rule that matches (one match per signal)
+        self._first_rule = re.compile('|'.join(
+            f'(?P<r{i}>{"|".join(p.pattern for p in patterns)})'
+            for i, (patterns, _) in enumerate(self.rules)) or r'(?!)', re.DOTALL)
 
     def lookup(self, name):
-        for patterns, tol in self.rules:
-            if any(p.match(name) for p in patterns):
-                return tol
-        return self.default
+        """The tolerance of the first rule with a pattern that matches ``name``, else the default."""
+        found = self._first_rule.match(name)
+        return self.rules[int(found.lastgroup[1:])][1] if found else self.default
 
 
 def load_tolerances(path=None):

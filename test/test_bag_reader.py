@@ -224,3 +224,161 @@ def test_a_scalar_payload_of_another_layout_is_deserialized():
     assert dec.decode(good + [float64_message(1.0) + b'\0' * 4]) is None    # trailing padding
     assert dec.decode(good + [b'\x01\x00\x00\x00' + good[0][4:]]) is None    # big endian header
     assert ScalarPayloads('std_msgs/msg/Float32').decode([b'\x00\x01\x00\x00\x00\x00\xc0\x3f'])[0].tolist() == [[1.5]]
+
+
+# -- the compiled record walk (mcap_native.walk_chunk) against the record-by-record walk ----
+def _struct_walk(f, data, channels, last):
+    """The walk McapFile._chunk did before walk_chunk, struct by struct (the specification):
+    {key: [(log ns, payload)]} of the channels {id: key} in recording order, ``last`` {key:
+    log ns} updated; raises what it raised."""
+    from vehicle_sim.replay.mcap_native import (_HEAD, _MESSAGE, OP_CHANNEL, OP_MESSAGE, OP_SCHEMA,
+                                                Backwards, Unsupported)
+    out, at, n = {}, 0, len(data)
+    while at < n:
+        if at + 9 > n:
+            raise Unsupported('record head past the chunk end')
+        op, length = _HEAD.unpack_from(data, at)
+        body = at + 9
+        at = body + length
+        if at > n:
+            raise Unsupported('record past the chunk end')
+        if op == OP_MESSAGE:
+            if length < _MESSAGE.size:
+                raise Unsupported('message record length')
+            cid, _, log_ns, _ = _MESSAGE.unpack_from(data, body)
+            key = channels.get(cid)
+            if key is None:
+                if cid not in f.channels:
+                    raise Unsupported(f'channel {cid} is not in the summary')
+            else:
+                if key in last and log_ns < last[key]:
+                    raise Backwards(key, last[key], log_ns)
+                last[key] = log_ns
+                out.setdefault(key, []).append((log_ns, bytes(data[body + _MESSAGE.size:at])))
+        elif op == OP_CHANNEL:
+            f._known_channel(data, body)
+        elif op != OP_SCHEMA:
+            raise Unsupported(f'record {op:#x} in a chunk')
+    return out
+
+
+def _compiled_walk(f, data, channels, topics, last=None):
+    """The same through McapFile._walk (walk_chunk and _record): {key: [(log ns, payload)]}."""
+    last = last or mcap_native.LastLogTimes(topics)
+    pieces = []
+    f._walk(data, f.channel_keys({cid: topics.index(k) for cid, k in channels.items()}), last, pieces)
+    (key, log_ns, payloads, offsets), = pieces
+    out = {}
+    for k, t, a, b in zip(key.tolist(), log_ns.tolist(), offsets[:-1].tolist(), offsets[1:].tolist()):
+        out.setdefault(topics[k], []).append((t, payloads[a:b].tobytes()))
+    return out
+
+
+def _outcome(walk, *args):
+    try:
+        return 'read', walk(*args)
+    except (mcap_native.Unsupported, mcap_native.Backwards) as err:
+        return type(err).__name__, err.args
+
+
+def _chunks(path):
+    """(McapFile, [decompressed chunk bytes]) of a bag's first MCAP file."""
+    f = mcap_native.McapFile(next(Path(path).glob('*.mcap')))
+    chunks = []
+    for op, body, end in mcap_native._records(f.buf, f.data_start, f.summary_start):
+        if op == mcap_native.OP_CHUNK:
+            chunks.append(bytes(f._chunk_data(body, end, {})))
+    return f, chunks
+
+
+@pytest.mark.parametrize('name', ['node_closed_loop', 'step_steer'])
+def test_the_compiled_record_walk_collects_what_the_struct_walk_collects(name):
+    f, chunks = _chunks(BAGS / name)
+    topics = sorted({t for t, _, _ in f.channels.values()})
+    for wanted in (topics, topics[::3]):                  # every topic; some
+        channels = {cid: t for cid, (t, _, _) in f.channels.items() if t in wanted}
+        before, compiled = {}, mcap_native.LastLogTimes(wanted)
+        for data in chunks:
+            assert _compiled_walk(f, data, channels, wanted, compiled) == \
+                _struct_walk(f, memoryview(data), channels, before)
+    f.close()
+
+
+def test_a_damaged_chunk_gets_the_same_verdict_from_the_compiled_walk():
+    """Cut short, bytes flipped, a record length or channel id changed, a message moved back
+    in time, an unknown opcode: walk_chunk stops where the struct walk raised, and _record
+    raises the same (or both read the same messages)."""
+    f, chunks = _chunks(BAGS / 'node_closed_loop')
+    topics = sorted({t for t, _, _ in f.channels.values()})
+    channels = {cid: t for cid, (t, _, _) in f.channels.items()}
+    rng = np.random.default_rng(20261222)
+
+    def pick(values):
+        return values[rng.integers(len(values))]
+    data = bytearray(chunks[1])
+    heads, at = [], 0                                   # record offsets of the intact chunk
+    while at < len(data):
+        heads.append(at)
+        at += 9 + int.from_bytes(data[at + 1:at + 9], 'little')
+    verdicts = set()
+    for trial in range(400):
+        bad = bytearray(data)
+        how, past_int64 = trial % 6, False
+        at = heads[rng.integers(len(heads))]
+        if how == 0:
+            bad = bad[:rng.integers(1, len(bad))]
+        elif how == 1:
+            bad[rng.integers(len(bad))] ^= 1 << int(rng.integers(8))
+        elif how == 2:                                   # a record length, 0 .. 2^64 - 1
+            bad[at + 1:at + 9] = pick([0, 1, 21, 2 ** 63, 2 ** 64 - 1, int(rng.integers(1, 400))]) \
+                .to_bytes(8, 'little')
+        elif how == 3 and bad[at] in (mcap_native.OP_MESSAGE, mcap_native.OP_CHANNEL):
+            bad[at + 9:at + 11] = pick([99, 0, max(channels)]).to_bytes(2, 'little')
+        elif how == 4 and bad[at] == mcap_native.OP_MESSAGE:   # back in time, or past int64
+            bad[at + 15:at + 23] = pick([0, 2 ** 63 + 5]).to_bytes(8, 'little')
+            past_int64 = bad[at + 22] >= 0x80
+        elif how == 5:
+            bad[at] = pick([0, 2, 6, 7, 0x0F, 0x42])
+        args = (f, bytes(bad), channels)
+        compiled = _outcome(_compiled_walk, *args, topics)
+        before = _outcome(lambda *a: _struct_walk(*a, {}), f, memoryview(bytes(bad)), channels)
+        if how == 4 and past_int64 and compiled == ('Unsupported', ('log time past int64',)):
+            continue           # after the year 2262: rosbags decides (int64 arrays of log times)
+        assert compiled == before, (trial, how)
+        verdicts.add(compiled[0] if compiled[0] != 'Unsupported' else compiled[1][0].split(' ')[0])
+    assert {'read', 'Backwards', 'record', 'message', 'channel'} <= verdicts   # all were met
+    f.close()
+
+
+def test_a_payload_column_is_the_payloads_it_was_made_of():
+    from msg_adapters.cdr import PayloadColumn, payload_rows
+    payloads = [b'\x00\x01\x00\x00abcd', b'', b'\x00\x01\x00\x00xy', b'\x00\x01\x00\x00abcd']
+    column = PayloadColumn.of(payloads)
+    assert len(column) == 4 and list(column) == payloads
+    assert [column[i] for i in range(-4, 4)] == payloads + payloads
+    assert column.rows() is None and payload_rows(column, 8) is None
+    same = PayloadColumn.of([payloads[0], payloads[3]])
+    assert same.rows().tolist() == [list(payloads[0])] * 2 and same.rows(7) is None
+    assert payload_rows([payloads[0], payloads[3]], 8).tolist() == same.rows(8).tolist()
+    assert PayloadColumn.of([]).rows() is None and list(PayloadColumn.of([])) == []
+    with pytest.raises(IndexError):
+        column[4]
+
+
+def test_the_array_decoders_decode_a_column_as_they_decode_its_list(tmp_path):
+    from msg_adapters.cdr import PayloadColumn
+    from msg_adapters.encode import default_template
+    with open_bag(BAGS / 'node_closed_loop') as bag:
+        raw = bag._native.scan(['/vehicle/odom', '/vehicle/applied_inputs', '/vehicle/cmd/steering'])
+    from msg_adapters.cdr import ScalarPayloads
+    for topic, decoder in (('/vehicle/odom', default_template('odom')),
+                           ('/vehicle/applied_inputs', default_template('applied_inputs')),
+                           ('/vehicle/cmd/steering', ScalarPayloads('std_msgs/msg/Float64'))):
+        column = raw[topic][1]
+        assert isinstance(column, PayloadColumn) and len(column) > 100
+        values, stamps = decoder.decode(column)
+        listed, listed_stamps = decoder.decode(list(column))
+        assert np.array_equal(values, listed) and (stamps is None) == (listed_stamps is None)
+        assert stamps is None or np.array_equal(stamps, listed_stamps)
+        odd = PayloadColumn.of(list(column)[:5] + [column[5][:-1]])     # one byte short
+        assert decoder.decode(odd) is None and decoder.decode(list(odd)) is None

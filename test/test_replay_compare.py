@@ -159,3 +159,114 @@ def test_node_params_mapping_and_shipped_rates():
     assert joy.steering_axis == 3 and joy.brake_range == (0.0, 1.0)
     CommandInputs('joy', joy=joy, out_of_range=s['command_options']['out_of_range'])
     assert shipped_rates() == {'odom': 100.0, 'imu': 100.0, 'wheel_states': 100.0, 'tire_states': 100.0}
+
+
+# -- the array paths against the per-signal and per-message ones ----------------------------
+def test_roll_pitch_yaw_of_many_quaternions_are_bit_for_bit_those_of_one():
+    """Bit-equal, not close: the reader checks the first decoded row against the message's
+    flatten() and falls back to message by message otherwise; on a platform whose numpy
+    atan2/asin are not the C library's this test says so."""
+    from vehicle_sim.replay.signals import quaternions_to_rpy
+    rng = np.random.default_rng(7)
+    q = rng.normal(size=(20000, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    h = math.sqrt(0.5)
+    edges = [[0, 0, 0, 1], [0, 0, 1, 0], [0.5, 0.5, 0.5, 0.5], [0, h, 0, h], [0, -h, 0, h],
+             [0, 0.7072, 0, 0.7072], [0, -0.7072, 0, 0.7072], [-0.0, -0.0, -0.0, 1.0],
+             [math.nan, 0, 0, 1], [0, 0, math.inf, 1], [1e-300, 0, 0, 1]]   # gimbal lock, clamp
+    q = np.vstack([edges, q])
+    many = quaternions_to_rpy(q)
+    one = np.array([quaternion_to_rpy(*row) for row in q.tolist()])
+    assert many.shape == (len(q), 3)
+    number = ~np.isnan(one)                           # NaN is NaN (whichever sign bit)
+    assert np.array_equal(np.isnan(many), ~number) and number.sum() > 3 * 20000
+    assert np.array_equal(many[number].view(np.int64), one[number].view(np.int64))
+
+
+def _mixed_signals():
+    """Signals of two topics: one replayed on the reference's own times, one on times in
+    between (interpolated), one not quite overlapping; some values NaN or inf."""
+    rng = np.random.default_rng(11)
+    t_ref = np.arange(0, 2000) * 2 * MS
+    t_odd = np.arange(3, 1900) * 2 * MS + MS // 3
+    ref, rep = {}, {}
+    for topic, t_rep in (('/a', t_ref), ('/b', t_odd)):
+        for k in range(6):
+            name = f'{topic}:x{k}'
+            v = np.cumsum(rng.normal(size=len(t_ref)))
+            ref[name] = series(name, t_ref, v)
+            rep[name] = series(name, t_rep, np.interp(t_rep, t_ref, v) + 1e-3 * k * rng.normal(size=len(t_rep)))
+    ref['/a:x1'].values[5] = math.nan
+    rep['/b:x2'].values[7] = math.inf
+    ref['/b:x3'].values[:] = 0.0                      # no range: nrms None
+    del rep['/a:x4']                                  # missing in the replay
+    return ref, rep
+
+
+def test_signals_compared_together_get_the_numbers_they_get_one_by_one():
+    ref, rep = _mixed_signals()
+    tolerances = Tolerances({'default': {'rms': 1e-3, 'max': 4e-3, 'atol': 1e-12}})
+    results, traces = compare_topics(ref, rep, tolerances)
+    assert [r['name'] for r in results] == sorted(ref)
+    for r in results:
+        alone, trace = compare_series(ref[r['name']], rep.get(r['name']), tolerances.lookup(r['name']))
+        assert r == alone, r['name']
+        assert (trace is None) == (r['name'] not in traces)
+        if trace is not None:
+            for key, values in trace.items():
+                assert np.array_equal(values, traces[r['name']][key]), (r['name'], key)
+    assert {r['verdict'] for r in results} == {'pass', 'fail'}
+
+
+def test_the_first_matching_rule_gives_a_signal_its_tolerance():
+    """lookup (one regex of all rules) names the rule the patterns, tried rule by rule, name."""
+    tolerances = load_tolerances()
+    names = ['/vehicle/odom:pose.pose.position.x', '/vehicle/odom:pose.pose.orientation.yaw',
+             '/vehicle/imu:linear_acceleration.z', '/vehicle/wheel_states:velocity[wheel_fl]',
+             '/vehicle/tire_states:data[3]', '/other:x', '', '*', '/vehicle/imu:a\nb']
+    names += [f'/vehicle/{t}:{p}' for t in ('odom', 'imu', 'tire_states', 'wheel_states', 'tf')
+              for p in ('x', 'twist.twist.angular.z', 'position[0]', 'effort[wheel_rr]')]
+    for name in names:
+        first = next((tol for patterns, tol in tolerances.rules
+                      if any(p.match(name) for p in patterns)), tolerances.default)
+        assert tolerances.lookup(name) is first, name
+    assert Tolerances({'default': {'rms': 1.0}}).lookup('/a:b') is not None    # no rules
+
+
+def _identical_one_by_one(ref, times, payloads):
+    """The per-message count (the specification): the replay's payload at each reference log
+    time (the later of two at one time), compared byte for byte."""
+    by_time = dict(zip(times, payloads))
+    compared = [(bytes(raw), by_time[t]) for t, raw in zip(ref.log_ns.tolist(), ref.raw)
+                if t in by_time]
+    return [sum(a == b for a, b in compared), len(compared)]
+
+
+@pytest.mark.parametrize('widths', [(24, 24), (30, 30), (7, 7), (24, 23)])
+def test_identical_payloads_are_counted_as_message_by_message(widths):
+    from msg_adapters.cdr import PayloadColumn
+    from vehicle_sim.replay.pipeline import _identical_payloads
+    from vehicle_sim.replay.reader import TopicData
+    rng = np.random.default_rng(sum(widths))
+    n = 300
+    log_ns = np.sort(rng.choice(10 * n, n, replace=False)).astype(np.int64) * MS
+    log_ns[10:12] = log_ns[9]                      # reference messages at one time
+    raw = [bytes(rng.integers(0, 256, widths[0], dtype=np.uint8)) for _ in range(n)]
+    ref = TopicData('/t', 'x/msg/Y', log_ns, None, [None] * n, PayloadColumn.of(raw))
+    times, payloads = [], []
+    for i, (t, p) in enumerate(zip(log_ns.tolist(), raw)):
+        if i % 7 == 3:
+            continue                                # not replayed at that time
+        mine = bytearray(p[:widths[1]] if i % 2 else p)
+        if i % 5 == 0:
+            mine[i % len(mine)] ^= 0x10             # one byte off
+        if i % 11 == 0:
+            times.append(t)                         # replayed twice at t: the later counts
+            payloads.append(bytes(p))
+        times.append(t)
+        payloads.append(bytes(mine))
+    times.append(int(log_ns[-1]) + MS)
+    payloads.append(raw[0])
+    assert _identical_payloads(ref, times, payloads) == _identical_one_by_one(ref, times, payloads)
+    assert _identical_payloads(ref, [], []) == [0, 0]
+    assert _identical_payloads(ref, times[:0] + [int(log_ns[5])], [raw[5]]) == [1, 1]

@@ -66,12 +66,13 @@ def quaternions_to_rpy(q):
     operations in the same order, so the same bits where numpy's atan2 and asin are the C
     library's; the clamp of sin(pitch) as min/max do it (NaN -> 1.0)."""
     x, y, z, w = (q[:, i] for i in range(4))
-    sin_pitch = 2.0 * (w * y - z * x)
-    sin_pitch = np.where(sin_pitch < 1.0, sin_pitch, 1.0)        # min(1.0, s)
-    sin_pitch = np.where(sin_pitch > -1.0, sin_pitch, -1.0)      # max(-1.0, .)
-    return np.column_stack((np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)),
-                            np.arcsin(sin_pitch),
-                            np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))))
+    with np.errstate(invalid='ignore'):                          # NaN in, NaN out, as math
+        sin_pitch = 2.0 * (w * y - z * x)
+        sin_pitch = np.where(sin_pitch < 1.0, sin_pitch, 1.0)    # min(1.0, s)
+        sin_pitch = np.where(sin_pitch > -1.0, sin_pitch, -1.0)  # max(-1.0, .)
+        return np.column_stack((np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)),
+                                np.arcsin(sin_pitch),
+                                np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))))
 
 
 def flatten(msg, prefix='', out=None):

@@ -202,7 +202,9 @@ def main(args):
             from vehicle_sim.replay.ray_backend import _ray
             _ray()
         tolerances = args.tolerances or str(default_tolerances_path())
-        load_tolerances(tolerances)      # fail early, once, on a bad file
+        from vehicle_sim.replay.pipeline import per_file_version
+        per_file_version(load_tolerances, tolerances, tolerances)   # fail early, once, on a bad
+                                         # file; the bags replayed here take it from the cache
     except (ValueError, ToleranceError, FileNotFoundError) as err:
         _error(one_line(err))
         return 2

@@ -156,21 +156,20 @@ def compare_topics(reference_series, replay_series, tolerances):
     reference_series, replay_series: {full name: Series}. Returns (results list sorted by
     name, {name: trace} for plotting).
     """
-    chosen = []
+    chosen, together = [], {}      # together: indices of chosen by (reference, replay) times
     for name in sorted(reference_series):
         tol = tolerances.lookup(name)
         if tol.skip:
             continue
-        replay = replay_series.get(name)
-        if not np.any(np.isfinite(reference_series[name].values)) and (
+        reference, replay = reference_series[name], replay_series.get(name)
+        finite = len(reference.values) and np.isfinite(reference.values).all()
+        if not finite and not np.any(np.isfinite(reference.values)) and (
                 replay is None or not np.any(np.isfinite(replay.values))):
             continue   # not a value on either side (e.g. NaN = not modelled by design)
-        chosen.append((reference_series[name], replay, tol))
-    compared, together = [None] * len(chosen), {}
-    for i, (reference, replay, _) in enumerate(chosen):
-        if replay is not None and len(replay.values) and np.isfinite(reference.values).all() \
-                and np.isfinite(replay.values).all():
-            together.setdefault((id(reference.time_ns), id(replay.time_ns)), []).append(i)
+        if finite and replay is not None and len(replay.values) and np.isfinite(replay.values).all():
+            together.setdefault((id(reference.time_ns), id(replay.time_ns)), []).append(len(chosen))
+        chosen.append((reference, replay, tol))
+    compared = [None] * len(chosen)
     for members in together.values():
         for i, done in zip(members, _compare_together([chosen[i] for i in members])):
             compared[i] = done

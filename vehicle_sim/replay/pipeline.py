@@ -755,7 +755,9 @@ def _identical_payloads(ref, times, payloads):
     at = np.searchsorted(replayed[order], ref.log_ns, side='right') - 1   # the last at or before
     found = at >= 0
     found[found] = replayed[order[at[found]]] == ref.log_ns[found]
-    mine = [payloads[i] for i in order[at[found]].tolist()]
+    mine = order[at[found]]
+    mine = payloads if np.array_equal(mine, np.arange(len(payloads))) else \
+        [payloads[i] for i in mine.tolist()]          # (all replayed at the reference's times)
     theirs = np.flatnonzero(found)
     rows = ref.raw.rows()
     if rows is not None and set(map(len, mine)) <= {rows.shape[1]}:

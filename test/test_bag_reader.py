@@ -302,6 +302,8 @@ def test_the_compiled_record_walk_collects_what_the_struct_walk_collects(name):
             assert _compiled_walk(f, data, channels, wanted, compiled) == \
                 _struct_walk(f, memoryview(data), channels, before)
     f.close()
+    import os
+    assert hasattr(mcap_native.walk_chunk, 'py_func') or os.environ.get('NUMBA_DISABLE_JIT') == '1'
 
 
 def test_a_damaged_chunk_gets_the_same_verdict_from_the_compiled_walk():

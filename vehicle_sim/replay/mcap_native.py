@@ -18,8 +18,6 @@ from functools import lru_cache
 
 import numpy as np
 
-from vehicle_sim.model.jit import jit
-
 MAGIC = b'\x89MCAP0\r\n'
 _HEAD = struct.Struct('<BQ')            # opcode, record length
 _MESSAGE = struct.Struct('<HIQQ')       # channel id, sequence, log time, publish time
@@ -88,7 +86,6 @@ class LastLogTimes:
         self.seen = np.zeros(len(topics), dtype=np.bool_)
 
 
-@jit
 def _u64(data, at):
     value = np.uint64(0)
     for i in range(8):
@@ -96,7 +93,6 @@ def _u64(data, at):
     return value
 
 
-@jit
 def walk_chunk(data, at, keys, last_ns, seen, key, log_ns, starts, ends, count):
     """Walk the records of a decompressed chunk (uint8) from offset ``at``: each message on
     a wanted channel (``keys[channel id]`` >= 0, its key index) is put at ``count`` of the
@@ -139,7 +135,6 @@ def walk_chunk(data, at, keys, last_ns, seen, key, log_ns, starts, ends, count):
     return at, count
 
 
-@jit
 def gather(data, starts, ends):
     """(the byte ranges starts[i]:ends[i] of data, one after another; their offsets, n + 1)."""
     offsets = np.zeros(len(starts) + 1, dtype=np.int64)
@@ -151,6 +146,20 @@ def gather(data, starts, ends):
         for j in range(len(source)):         # a loop over two views: vectorised, where a
             target[j] = source[j]            # slice assignment was twice as slow
     return out, offsets
+
+
+def _compiled():
+    """Compile the walk's functions (in place of these names: walk_chunk calls _u64) at the
+    first walk, not when a bag is opened (`vehicle-sim play` opens bags without the model's
+    compiler; numba's import alone is ~1 s)."""
+    global _COMPILED, _u64, walk_chunk, gather
+    if not _COMPILED:
+        from vehicle_sim.model.jit import jit
+        _u64, walk_chunk, gather = jit(_u64), jit(walk_chunk), jit(gather)
+        _COMPILED = True
+
+
+_COMPILED = False
 
 
 class McapFile:
@@ -261,6 +270,7 @@ class McapFile:
         """walk_chunk over the records of a decompressed chunk, and _record over those it
         leaves; the payloads gathered by key (small copies: chunk by chunk, the memory is
         reused, where one large buffer would be new pages every time)."""
+        _compiled()
         data = np.frombuffer(data, dtype=np.uint8)
         most = len(data) // (9 + _MESSAGE.size) + 1          # messages the chunk can hold
         found = (np.empty(most, np.int32), np.empty(most, np.int64), np.empty(most, np.int64),

@@ -267,10 +267,11 @@ def _compiled_walk(f, data, channels, topics, last=None):
     last = last or mcap_native.LastLogTimes(topics)
     pieces = []
     f._walk(data, f.channel_keys({cid: topics.index(k) for cid, k in channels.items()}), last, pieces)
-    (key, log_ns, payloads, offsets), = pieces
+    (first, log_ns, payloads, offsets), = pieces
     out = {}
-    for k, t, a, b in zip(key.tolist(), log_ns.tolist(), offsets[:-1].tolist(), offsets[1:].tolist()):
-        out.setdefault(topics[k], []).append((t, payloads[a:b].tobytes()))
+    for k, topic in enumerate(topics):
+        for i in range(first[k], first[k + 1]):
+            out.setdefault(topic, []).append((int(log_ns[i]), payloads[offsets[i]:offsets[i + 1]].tobytes()))
     return out
 
 

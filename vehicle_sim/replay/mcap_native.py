@@ -93,11 +93,11 @@ def _u64(data, at):
     return value
 
 
-def walk_chunk(data, at, keys, last_ns, seen, key, log_ns, starts, ends, count):
+def walk_chunk(data, at, keys, last_ns, seen, found, count):
     """Walk the records of a decompressed chunk (uint8) from offset ``at``: each message on
-    a wanted channel (``keys[channel id]`` >= 0, its key index) is put at ``count`` of the
-    arrays key, log_ns and starts/ends (its payload), count + 1, and its log time checked
-    against the topic's last (last_ns/seen, updated). Stops at the first record that is not
+    a wanted channel (``keys[channel id]`` >= 0, its key index) is put in column ``count``
+    of ``found`` (int64 rows: key, log ns, payload start, end), count + 1, and its log time
+    checked against the topic's last (last_ns/seen, updated). Stops at the first record that is not
     a plain message on a channel of the summary (in log-time order, if wanted), a schema or
     a known channel: returns (its offset, or len(data) at the end; count). What such a
     record means is for McapFile._record to say, in the words it always had."""
@@ -123,8 +123,8 @@ def walk_chunk(data, at, keys, last_ns, seen, key, log_ns, starts, ends, count):
                     return at, count
                 seen[channel] = True
                 last_ns[channel] = np.int64(t)
-                key[count], log_ns[count] = channel, np.int64(t)
-                starts[count], ends[count] = body + 22, end
+                found[0, count], found[1, count] = channel, np.int64(t)
+                found[2, count], found[3, count] = body + 22, end
                 count += 1
         elif op == 4:                                      # OP_CHANNEL
             if end - body < 2 or keys[np.int64(data[body]) | (np.int64(data[body + 1]) << 8)] == -2:
@@ -135,27 +135,40 @@ def walk_chunk(data, at, keys, last_ns, seen, key, log_ns, starts, ends, count):
     return at, count
 
 
-def gather(data, starts, ends):
-    """(the byte ranges starts[i]:ends[i] of data, one after another; their offsets, n + 1)."""
-    offsets = np.zeros(len(starts) + 1, dtype=np.int64)
-    for i in range(len(starts)):
-        offsets[i + 1] = offsets[i] + ends[i] - starts[i]
+def by_topic(data, found, count, topics):
+    """The messages of found[:, :count] (walk_chunk) topic by topic, in recording order
+    within one: (first message of each key index and one past the last, topics + 1; log ns;
+    the payloads one after another; their offsets, count + 1)."""
+    first = np.zeros(topics + 1, dtype=np.int64)
+    for i in range(count):
+        first[found[0, i] + 1] += 1
+    for k in range(topics):
+        first[k + 1] += first[k]
+    order, at = np.empty(count, dtype=np.int64), first[:-1].copy()
+    for i in range(count):                   # a counting sort: stable
+        order[at[found[0, i]]] = i
+        at[found[0, i]] += 1
+    log_ns, offsets = np.empty(count, dtype=np.int64), np.zeros(count + 1, dtype=np.int64)
+    for j in range(count):
+        i = order[j]
+        log_ns[j] = found[1, i]
+        offsets[j + 1] = offsets[j] + found[3, i] - found[2, i]
     out = np.empty(offsets[-1], dtype=np.uint8)
-    for i in range(len(starts)):
-        source, target = data[starts[i]:ends[i]], out[offsets[i]:offsets[i + 1]]
-        for j in range(len(source)):         # a loop over two views: vectorised, where a
-            target[j] = source[j]            # slice assignment was twice as slow
-    return out, offsets
+    for j in range(count):
+        source, target = data[found[2, order[j]]:found[3, order[j]]], out[offsets[j]:offsets[j + 1]]
+        for b in range(len(source)):         # a loop over two views: vectorised, where a
+            target[b] = source[b]            # slice assignment was 4 times slower
+    return first, log_ns, out, offsets
 
 
 def _compiled():
     """Compile the walk's functions (in place of these names: walk_chunk calls _u64) at the
     first walk, not when a bag is opened (`vehicle-sim play` opens bags without the model's
     compiler; numba's import alone is ~1 s)."""
-    global _COMPILED, _u64, walk_chunk, gather
+    global _COMPILED, _u64, walk_chunk, by_topic
     if not _COMPILED:
         from vehicle_sim.model.jit import jit
-        _u64, walk_chunk, gather = jit(_u64), jit(walk_chunk), jit(gather)
+        _u64, walk_chunk, by_topic = jit(_u64), jit(walk_chunk), jit(by_topic)
         _COMPILED = True
 
 
@@ -218,8 +231,8 @@ class McapFile:
 
     def scan(self, keys, last, pieces):
         """Collect the messages on the wanted channels in the order they were written: for
-        each chunk, append to ``pieces`` (key index, log ns, payloads, their offsets) arrays
-        sorted by key (in recording order within one). ``keys``: channel_keys(); ``last``
+        each chunk, append to ``pieces`` its messages by topic (by_topic: the bounds of each
+        key index, log ns, payloads, their offsets). ``keys``: channel_keys(); ``last``
         (LastLogTimes) carries the order check across chunks and files. Raises Backwards or
         Unsupported."""
         buf, decompressors = self.buf, {}
@@ -268,22 +281,19 @@ class McapFile:
 
     def _walk(self, data, keys, last, pieces):
         """walk_chunk over the records of a decompressed chunk, and _record over those it
-        leaves; the payloads gathered by key (small copies: chunk by chunk, the memory is
+        leaves; the payloads gathered by topic (small copies: chunk by chunk, the memory is
         reused, where one large buffer would be new pages every time)."""
         _compiled()
         data = np.frombuffer(data, dtype=np.uint8)
-        most = len(data) // (9 + _MESSAGE.size) + 1          # messages the chunk can hold
-        found = (np.empty(most, np.int32), np.empty(most, np.int64), np.empty(most, np.int64),
-                 np.empty(most, np.int64))                   # key, log ns, payload start, end
-        at = count = 0
+        found = np.empty((4, len(data) // (9 + _MESSAGE.size) + 1), dtype=np.int64)
+        at = count = 0                                       # (messages the chunk can hold)
         while True:
-            at, count = walk_chunk(data, at, keys, last.ns, last.seen, *found, count)
+            at, count = walk_chunk(data, at, keys, last.ns, last.seen, found, count)
             if at >= len(data):
                 break
             at = self._record(data, at, keys, last)          # raises, but for odd channel records
-        key, log_ns, starts, ends = (a[:count] for a in found)
-        order = np.argsort(key, kind='stable')
-        pieces.append((key[order], log_ns[order], *gather(data, starts[order], ends[order])))
+        first, *piece = by_topic(data, found, count, len(last.ns))
+        pieces.append((first.tolist(), *piece))
 
     def _record(self, data, at, keys, last):
         """The record at ``at`` of a chunk that walk_chunk left: raise what it is (or, for a
@@ -452,20 +462,26 @@ class NativeIndex:
             channels = self.channels_of(f, set(wanted))
             if channels:
                 f.scan(f.channel_keys({cid: index[t] for cid, t in channels.items()}), last, pieces)
-        out, keys = {}, np.arange(len(wanted) + 1)
-        pieces = [(np.searchsorted(key, keys).tolist(), *piece) for key, *piece in pieces if len(key)]
+        # every topic's payloads in one buffer, each topic's a slice of it: numpy gives an
+        # allocation of 4 MiB or more huge pages (madvise), where one per topic took ~2 us
+        # per new 4 KiB page (3 ms for the 4.5 MB of the node sample)
+        buffer = np.empty(sum(len(piece[2]) for piece in pieces), dtype=np.uint8)
+        out, end = {}, 0
         for k, topic in enumerate(wanted):
             times, payloads, offsets, size = [], [], [np.zeros(1, np.int64)], 0
-            for at, log_ns, buffer, bounds in pieces:
+            for at, log_ns, chunk, bounds in pieces:
                 a, b = at[k], at[k + 1]
                 if a == b:
                     continue
                 times.append(log_ns[a:b])
-                payloads.append(buffer[bounds[a]:bounds[b]])
+                payloads.append(chunk[bounds[a]:bounds[b]])
                 offsets.append(bounds[a + 1:b + 1] - bounds[a] + size)
                 size += int(bounds[b] - bounds[a])
-            out[topic] = (_joined(times, np.int64), PayloadColumn(_joined(payloads, np.uint8),
-                                                                  _joined(offsets, np.int64)))
+            column = buffer[end:end + size]
+            if payloads:
+                np.concatenate(payloads, out=column)
+            end += size
+            out[topic] = (_joined(times, np.int64), PayloadColumn(column, _joined(offsets, np.int64)))
         return out
 
     def close(self):

@@ -166,7 +166,8 @@ def compare_topics(reference_series, replay_series, tolerances):
         if not finite and not np.any(np.isfinite(reference.values)) and (
                 replay is None or not np.any(np.isfinite(replay.values))):
             continue   # not a value on either side (e.g. NaN = not modelled by design)
-        if finite and replay is not None and len(replay.values) and np.isfinite(replay.values).all():
+        if finite and replay is not None and len(replay.values) and \
+                np.isfinite(replay.values).all():
             together.setdefault((id(reference.time_ns), id(replay.time_ns)), []).append(len(chosen))
         chosen.append((reference, replay, tol))
     compared = [None] * len(chosen)

@@ -119,7 +119,8 @@ def walk_chunk(data, at, keys, last_ns, seen, found, count):
                 return at, count
             if channel >= 0:
                 t = _u64(data, body + 6)
-                if (t >> np.uint64(63)) != np.uint64(0) or (seen[channel] and np.int64(t) < last_ns[channel]):
+                if (t >> np.uint64(63)) != np.uint64(0) or \
+                        (seen[channel] and np.int64(t) < last_ns[channel]):
                     return at, count
                 seen[channel] = True
                 last_ns[channel] = np.int64(t)
@@ -481,7 +482,8 @@ class NativeIndex:
             if payloads:
                 np.concatenate(payloads, out=column)
             end += size
-            out[topic] = (_joined(times, np.int64), PayloadColumn(column, _joined(offsets, np.int64)))
+            out[topic] = (_joined(times, np.int64),
+                          PayloadColumn(column, _joined(offsets, np.int64)))
         return out
 
     def close(self):

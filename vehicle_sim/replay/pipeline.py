@@ -763,16 +763,19 @@ def _identical_payloads(ref, times, payloads):
     if rows is not None and set(map(len, mine)) <= {rows.shape[1]}:
         if len(theirs) < len(rows):
             rows = rows[theirs]
-        identical = _equal_rows(rows, np.frombuffer(b''.join(mine), np.uint8).reshape(rows.shape))
+        # joined in blocks: one large join would be new memory pages each time
+        identical = sum(_equal_rows(rows[i:i + 256], np.frombuffer(b''.join(mine[i:i + 256]),
+                                                                   np.uint8))
+                        for i in range(0, len(mine), 256))
     else:                       # payloads of more than one length: one by one
         identical = sum(ref.raw[i] == p for i, p in zip(theirs.tolist(), mine))
     return [identical, len(theirs)]
 
 
 def _equal_rows(a, b):
-    """How many rows of two (n, size) uint8 arrays are equal: compared as the widest words
-    that divide a row (byte by byte, the reduction per row costs ~8 times more)."""
+    """How many rows of two uint8 arrays, (n, size) and n * size, are equal: compared as the
+    widest words that divide a row (byte by byte, the reduction per row costs ~8 times more)."""
     size = a.shape[1]
     word = next(w for w in (8, 4, 2, 1) if size % w == 0) if size else 1
-    a, b = (np.ascontiguousarray(x).view(f'<u{word}') for x in (a, b))
+    a, b = (np.ascontiguousarray(x).reshape(len(a), size).view(f'<u{word}') for x in (a, b))
     return int(np.count_nonzero((a == b).all(axis=1)))

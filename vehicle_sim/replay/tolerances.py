@@ -119,7 +119,7 @@ class Tolerances:
             for i, (patterns, _) in enumerate(self.rules)) or r'(?!)', re.DOTALL)
 
     def lookup(self, name):
-        """The tolerance of the first rule with a pattern that matches ``name``, else the default."""
+        """The tolerance of the first rule with a pattern matching ``name``, else the default."""
         found = self._first_rule.match(name)
         return self.rules[int(found.lastgroup[1:])][1] if found else self.default
 

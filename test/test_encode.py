@@ -119,6 +119,24 @@ def test_decode_refuses_payloads_with_another_layout_so_the_reader_deserializes_
     assert template.decode([mine, other]) is None and template.decode([longer]) is None
 
 
+def test_decode_refuses_any_byte_changed_outside_the_values_and_the_stamp():
+    """The fixed bytes are compared as runs of slices: every byte of every run counts (a
+    flipped byte anywhere but in a value or the stamp gives None), the values and the stamp
+    do not (any bytes there decode)."""
+    encoder = OutputEncoder(*_sources())
+    for key in encoder.keys():
+        template = encoder.template(key)
+        good = bytes(template._buf)
+        variable = set((template.value_offsets[:, None] + np.arange(8)).ravel().tolist())
+        if template.stamp_offset is not None:
+            variable |= set(range(template.stamp_offset, template.stamp_offset + 8))
+        for at in range(len(good)):
+            bad = bytearray(good)
+            bad[at] ^= 0x5A
+            refused = template.decode([good, bytes(bad)]) is None
+            assert refused == (at not in variable), (key, at)
+
+
 def test_applied_bytes_of_the_outputs_follow_their_values_and_are_reused_while_unchanged():
     encoder, out = OutputEncoder(), ModelOutputs()
     out.applied_throttle[()] = 0.25

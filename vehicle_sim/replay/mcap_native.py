@@ -4,7 +4,10 @@
 bags the node and `vehicle-sim run` write. It walks the records of each file once, in the
 order they were written (chunks decompressed once), so the recording-order check and the
 collection of the payloads are the same pass; rosbags would sort by time and the check
-needed a second pass over every chunk.
+needed a second pass over every chunk. The walk over a chunk's records is compiled
+(walk_chunk, by_topic): a topic's messages come out as arrays (log times, one buffer of
+payloads and their offsets); a record it does not take as it is goes to the record-by-record
+code (McapFile._record), which says what it is in the words it always had.
 
 Only what is plainly well formed is taken: any record, compression, schema encoding or
 metadata this module does not expect raises `Unsupported`, and the caller then reads the
@@ -87,6 +90,7 @@ class LastLogTimes:
 
 
 def _u64(data, at):
+    """The little-endian uint64 at data[at:at + 8] (unaligned)."""
     value = np.uint64(0)
     for i in range(8):
         value |= np.uint64(data[at + i]) << np.uint64(8 * i)
@@ -97,10 +101,10 @@ def walk_chunk(data, at, keys, last_ns, seen, found, count):
     """Walk the records of a decompressed chunk (uint8) from offset ``at``: each message on
     a wanted channel (``keys[channel id]`` >= 0, its key index) is put in column ``count``
     of ``found`` (int64 rows: key, log ns, payload start, end), count + 1, and its log time
-    checked against the topic's last (last_ns/seen, updated). Stops at the first record that is not
-    a plain message on a channel of the summary (in log-time order, if wanted), a schema or
-    a known channel: returns (its offset, or len(data) at the end; count). What such a
-    record means is for McapFile._record to say, in the words it always had."""
+    checked against the topic's last (last_ns/seen, updated). Stops at the first record
+    that is not a plain message on a channel of the summary (in log-time order, if wanted),
+    a schema or a known channel: returns (its offset, or len(data) at the end; count). What
+    such a record means is for McapFile._record to say, in the words it always had."""
     n = len(data)
     while at < n:
         if at + 9 > n:
@@ -128,7 +132,8 @@ def walk_chunk(data, at, keys, last_ns, seen, found, count):
                 found[2, count], found[3, count] = body + 22, end
                 count += 1
         elif op == 4:                                      # OP_CHANNEL
-            if end - body < 2 or keys[np.int64(data[body]) | (np.int64(data[body + 1]) << 8)] == -2:
+            if end - body < 2 or \
+                    keys[np.int64(data[body]) | (np.int64(data[body + 1]) << 8)] == -2:
                 return at, count
         elif op != 3:                                      # OP_SCHEMA
             return at, count
@@ -282,8 +287,7 @@ class McapFile:
 
     def _walk(self, data, keys, last, pieces):
         """walk_chunk over the records of a decompressed chunk, and _record over those it
-        leaves; the payloads gathered by topic (small copies: chunk by chunk, the memory is
-        reused, where one large buffer would be new pages every time)."""
+        leaves; the chunk's payloads gathered by topic (by_topic) into ``pieces``."""
         _compiled()
         data = np.frombuffer(data, dtype=np.uint8)
         found = np.empty((4, len(data) // (9 + _MESSAGE.size) + 1), dtype=np.int64)
@@ -314,6 +318,8 @@ class McapFile:
             key = int(keys[cid])
             if key == NOT_IN_SUMMARY:
                 raise Unsupported(f'channel {cid} is not in the summary')
+            if key == NOT_WANTED:
+                return body + length
             if last.seen[key] and log_ns < last.ns[key]:
                 raise Backwards(last.topics[key], int(last.ns[key]), log_ns)
             raise Unsupported('log time past int64')

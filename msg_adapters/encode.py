@@ -101,7 +101,8 @@ class CdrTemplate:
         template = self._u8
         if not all((rows[:, a:b] == template[a:b]).all() for a, b in self._fixed_runs()):
             return None
-        values = np.ascontiguousarray(rows[:, self._index]).view('<f8').reshape(len(rows), self.size)
+        width = (rows.shape[1] - 4) // 8 * 8         # the values as slots of a float64 view,
+        values = rows[:, 4:4 + width].view('<f8')[:, self._slots]   # as encode() writes them
         stamps = None
         if self.stamp_offset is not None:
             at = self.stamp_offset

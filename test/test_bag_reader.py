@@ -385,3 +385,58 @@ def test_the_array_decoders_decode_a_column_as_they_decode_its_list(tmp_path):
         assert stamps is None or np.array_equal(stamps, listed_stamps)
         odd = PayloadColumn.of(list(column)[:5] + [column[5][:-1]])     # one byte short
         assert decoder.decode(odd) is None and decoder.decode(list(odd)) is None
+
+
+def _two_file_bag(path, second_start_ns):
+    """A rosbag2 bag of two MCAP files (the second: 50 steering commands from
+    second_start_ns on), its metadata.yaml listing both as a recorder that splits files does."""
+    first = _command_bag(path)
+    f64 = samples.jazzy().types['std_msgs/msg/Float64']
+    second = samples.write_bag(path.parent / (path.name + '_2'), [
+        ('/vehicle/cmd/steering', 'std_msgs/msg/Float64', second_start_ns + 3 * i, f64(data=0.5 * i))
+        for i in range(50)])
+    meta_path = first / 'metadata.yaml'
+    meta = yaml.safe_load(meta_path.read_text())
+    info = meta['rosbag2_bagfile_information']
+    other = yaml.safe_load((second / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    shutil.copy(next(second.glob('*.mcap')), first / 'cmd_1.mcap')
+    info['relative_file_paths'].append('cmd_1.mcap')
+    info['files'].append(dict(other['files'][0], path='cmd_1.mcap'))
+    info['message_count'] += other['message_count']
+    start, end = (min(i['starting_time']['nanoseconds_since_epoch'] for i in (info, other)),
+                  max(i['starting_time']['nanoseconds_since_epoch'] + i['duration']['nanoseconds']
+                      for i in (info, other)))
+    info['starting_time']['nanoseconds_since_epoch'], info['duration']['nanoseconds'] = start, end - start
+    for t in info['topics_with_message_count']:
+        if t['topic_metadata']['name'] == '/vehicle/cmd/steering':
+            t['message_count'] += other['message_count']
+    meta_path.write_text(yaml.safe_dump(meta))
+    return first
+
+
+@pytest.mark.parametrize('second_start_ns', [10_000_000_000, 1_000_000_000])
+def test_a_bag_of_two_files_reads_as_rosbags_reads_it(second_start_ns, tmp_path, rosbags_only):
+    """The files one after another (the log-time check carried from one to the next): the
+    same TopicData both ways, or (the second file's times going back into the first's) the
+    same refusal."""
+    bag = _two_file_bag(tmp_path / 'two', second_start_ns)
+
+    def read():
+        with open_bag(bag) as b:
+            native = b._native is not None
+            try:
+                return native, b.read(list(b.topics), keep_raw=list(b.topics))
+            except BagError as err:
+                return native, str(err)
+    native, now = read()
+    rosbags_only()
+    _, before = read()
+    assert native
+    if isinstance(before, str):
+        assert second_start_ns < 3_000_000_000 and now == before and 'backwards' in now
+        return
+    assert list(now) == list(before)
+    for topic, d in now.items():
+        assert np.array_equal(d.log_ns, before[topic].log_ns), topic
+        assert list(d.raw) == list(before[topic].raw), topic
+    assert len(now['/vehicle/cmd/steering']) == 350

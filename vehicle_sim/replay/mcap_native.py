@@ -4,7 +4,10 @@
 bags the node and `vehicle-sim run` write. It walks the records of each file once, in the
 order they were written (chunks decompressed once), so the recording-order check and the
 collection of the payloads are the same pass; rosbags would sort by time and the check
-needed a second pass over every chunk.
+needed a second pass over every chunk. The walk over a chunk's records is compiled
+(walk_chunk, by_topic): a topic's messages come out as arrays (log times, one buffer of
+payloads and their offsets); a record it does not take as it is goes to the record-by-record
+code (McapFile._record), which says what it is in the words it always had.
 
 Only what is plainly well formed is taken: any record, compression, schema encoding or
 metadata this module does not expect raises `Unsupported`, and the caller then reads the
@@ -15,6 +18,8 @@ import mmap
 import struct
 import zlib
 from functools import lru_cache
+
+import numpy as np
 
 MAGIC = b'\x89MCAP0\r\n'
 _HEAD = struct.Struct('<BQ')            # opcode, record length
@@ -27,6 +32,10 @@ OP_DATA_END = 0x0F
 _SKIPPED = frozenset((0x07, 0x08, 0x09, 0x0A, 0x0B, 0x0C, 0x0D, 0x0E))   # indexes, attachments, metadata
 QOS_KEYS = ('history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan',
             'liveliness', 'liveliness_lease_duration', 'avoid_ros_namespace_conventions')
+
+
+# channel_keys(): the key index of a wanted channel, else one of these
+NOT_WANTED, NOT_IN_SUMMARY = -1, -2
 
 
 class Unsupported(Exception):
@@ -69,6 +78,107 @@ def _records(buf, start, end):
         if at > end:
             raise Unsupported('record past the end')
         yield op, body, at
+
+
+class LastLogTimes:
+    """The newest log time of each wanted topic (key index) so far, in recording order."""
+
+    def __init__(self, topics):
+        self.topics = topics
+        self.ns = np.zeros(len(topics), dtype=np.int64)
+        self.seen = np.zeros(len(topics), dtype=np.bool_)
+
+
+def _u64(data, at):
+    """The little-endian uint64 at data[at:at + 8] (unaligned)."""
+    value = np.uint64(0)
+    for i in range(8):
+        value |= np.uint64(data[at + i]) << np.uint64(8 * i)
+    return value
+
+
+def walk_chunk(data, at, keys, last_ns, seen, found, count):
+    """Walk the records of a decompressed chunk (uint8) from offset ``at``: each message on
+    a wanted channel (``keys[channel id]`` >= 0, its key index) is put in column ``count``
+    of ``found`` (int64 rows: key, log ns, payload start, end), count + 1, and its log time
+    checked against the topic's last (last_ns/seen, updated). Stops at the first record
+    that is not a plain message on a channel of the summary (in log-time order, if wanted),
+    a schema or a known channel: returns (its offset, or len(data) at the end; count). What
+    such a record means is for McapFile._record to say, in the words it always had."""
+    n = len(data)
+    while at < n:
+        if at + 9 > n:
+            return at, count
+        op = data[at]
+        length = _u64(data, at + 1)
+        body = at + 9
+        if length > np.uint64(n - body):
+            return at, count
+        end = body + np.int64(length)
+        if op == 5:                                        # OP_MESSAGE
+            if end - body < 22:                            # _MESSAGE.size
+                return at, count
+            channel = keys[np.int64(data[body]) | (np.int64(data[body + 1]) << 8)]
+            if channel == -2:                              # NOT_IN_SUMMARY
+                return at, count
+            if channel >= 0:
+                t = _u64(data, body + 6)
+                if (t >> np.uint64(63)) != np.uint64(0) or \
+                        (seen[channel] and np.int64(t) < last_ns[channel]):
+                    return at, count
+                seen[channel] = True
+                last_ns[channel] = np.int64(t)
+                found[0, count], found[1, count] = channel, np.int64(t)
+                found[2, count], found[3, count] = body + 22, end
+                count += 1
+        elif op == 4:                                      # OP_CHANNEL
+            if end - body < 2 or \
+                    keys[np.int64(data[body]) | (np.int64(data[body + 1]) << 8)] == -2:
+                return at, count
+        elif op != 3:                                      # OP_SCHEMA
+            return at, count
+        at = end
+    return at, count
+
+
+def by_topic(data, found, count, topics):
+    """The messages of found[:, :count] (walk_chunk) topic by topic, in recording order
+    within one: (first message of each key index and one past the last, topics + 1; log ns;
+    the payloads one after another; their offsets, count + 1)."""
+    first = np.zeros(topics + 1, dtype=np.int64)
+    for i in range(count):
+        first[found[0, i] + 1] += 1
+    for k in range(topics):
+        first[k + 1] += first[k]
+    order, at = np.empty(count, dtype=np.int64), first[:-1].copy()
+    for i in range(count):                   # a counting sort: stable
+        order[at[found[0, i]]] = i
+        at[found[0, i]] += 1
+    log_ns, offsets = np.empty(count, dtype=np.int64), np.zeros(count + 1, dtype=np.int64)
+    for j in range(count):
+        i = order[j]
+        log_ns[j] = found[1, i]
+        offsets[j + 1] = offsets[j] + found[3, i] - found[2, i]
+    out = np.empty(offsets[-1], dtype=np.uint8)
+    for j in range(count):
+        source, target = data[found[2, order[j]]:found[3, order[j]]], out[offsets[j]:offsets[j + 1]]
+        for b in range(len(source)):         # a loop over two views: vectorised, where a
+            target[b] = source[b]            # slice assignment was 4 times slower
+    return first, log_ns, out, offsets
+
+
+def _compiled():
+    """Compile the walk's functions (in place of these names: walk_chunk calls _u64) at the
+    first walk, not when a bag is opened (`vehicle-sim play` opens bags without the model's
+    compiler; numba's import alone is ~1 s)."""
+    global _COMPILED, _u64, walk_chunk, by_topic
+    if not _COMPILED:
+        from vehicle_sim.model.jit import jit
+        _u64, walk_chunk, by_topic = jit(_u64), jit(walk_chunk), jit(by_topic)
+        _COMPILED = True
+
+
+_COMPILED = False
 
 
 class McapFile:
@@ -125,15 +235,16 @@ class McapFile:
             buf.release()
             self._map.close()
 
-    def scan(self, channels, out, last):
-        """Append (log ns, payload) of the messages on ``channels`` {id: key} to out[key]
-        (lists of log times, lists of payloads) in the order they were written; ``last``
-        {key: previous log ns} carries the order check across files. Raises Backwards."""
-        buf = self.buf
-        end = self.summary_start
-        for op, body, rec_end in _records(buf, self.data_start, end):
+    def scan(self, keys, last, pieces):
+        """Collect the messages on the wanted channels in the order they were written: for
+        each chunk, append to ``pieces`` its messages by topic (by_topic: the bounds of each
+        key index, log ns, payloads, their offsets). ``keys``: channel_keys(); ``last``
+        (LastLogTimes) carries the order check across chunks and files. Raises Backwards or
+        Unsupported."""
+        buf, decompressors = self.buf, {}
+        for op, body, rec_end in _records(buf, self.data_start, self.summary_start):
             if op == OP_CHUNK:
-                self._chunk(body, rec_end, channels, out, last)
+                self._walk(self._chunk_data(body, rec_end, decompressors), keys, last, pieces)
             elif op == OP_DATA_END:
                 return
             elif op == OP_CHANNEL:
@@ -142,7 +253,17 @@ class McapFile:
                 raise Unsupported(f'record {op:#x} in the data section')   # e.g. unchunked messages
         raise Unsupported('no data end record')
 
-    def _chunk(self, body, end, channels, out, last):
+    def channel_keys(self, channels):
+        """walk_chunk's channel table of this file: ``channels`` {id: key index} of the
+        wanted ones, NOT_WANTED for the file's other channels, else NOT_IN_SUMMARY."""
+        keys = np.full(1 << 16, NOT_IN_SUMMARY, dtype=np.int32)
+        keys[list(self.channels)] = NOT_WANTED
+        for cid, key in channels.items():
+            keys[cid] = key
+        return keys
+
+    def _chunk_data(self, body, end, decompressors):
+        """The records of a chunk, decompressed (size and CRC checked)."""
         buf = self.buf
         _, _, size, crc = _CHUNK.unpack_from(buf, body)
         compression, at = _string(buf, body + _CHUNK.size)
@@ -151,8 +272,10 @@ class McapFile:
         if at + 8 + length != end:
             raise Unsupported('chunk length')
         if compression == 'zstd':
-            import zstandard
-            data = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+            if 'zstd' not in decompressors:
+                import zstandard
+                decompressors['zstd'] = zstandard.ZstdDecompressor()
+            data = decompressors['zstd'].decompress(data, max_output_size=size)
         elif compression == 'lz4':
             import lz4.frame
             data = lz4.frame.decompress(data)
@@ -160,38 +283,51 @@ class McapFile:
             raise Unsupported(f'chunk compression {compression!r}')
         if len(data) != size or (crc and zlib.crc32(data) != crc):
             raise Unsupported('chunk size or checksum')
-        data = memoryview(data)
-        known = self.channels
-        head, message, n = _HEAD.unpack_from, _MESSAGE.unpack_from, len(data)
-        at = 0
-        while at < n:                  # _records() inlined: this loop runs per message
-            if at + 9 > n:
-                raise Unsupported('record head past the chunk end')
-            op, length = head(data, at)
-            body = at + 9
-            at = body + length
-            if at > n:
-                raise Unsupported('record past the chunk end')
-            if op == OP_MESSAGE:
-                if length < _MESSAGE.size:
-                    raise Unsupported('message record length')
-                cid, _, log_ns, _ = message(data, body)
-                key = channels.get(cid)
-                if key is None:
-                    if cid not in known:
-                        raise Unsupported(f'channel {cid} is not in the summary')
-                else:
-                    prev = last.get(key)
-                    if prev is not None and log_ns < prev:
-                        raise Backwards(key, prev, log_ns)
-                    last[key] = log_ns
-                    times, payloads = out[key]
-                    times.append(log_ns)
-                    payloads.append(bytes(data[body + _MESSAGE.size:at]))
-            elif op == OP_CHANNEL:
-                self._known_channel(data, body)
-            elif op != OP_SCHEMA:
-                raise Unsupported(f'record {op:#x} in a chunk')
+        return data
+
+    def _walk(self, data, keys, last, pieces):
+        """walk_chunk over the records of a decompressed chunk, and _record over those it
+        leaves; the chunk's payloads gathered by topic (by_topic) into ``pieces``."""
+        _compiled()
+        data = np.frombuffer(data, dtype=np.uint8)
+        found = np.empty((4, len(data) // (9 + _MESSAGE.size) + 1), dtype=np.int64)
+        at = count = 0                                       # (messages the chunk can hold)
+        while True:
+            at, count = walk_chunk(data, at, keys, last.ns, last.seen, found, count)
+            if at >= len(data):
+                break
+            at = self._record(data, at, keys, last)          # raises, but for odd channel records
+        first, *piece = by_topic(data, found, count, len(last.ns))
+        pieces.append((first.tolist(), *piece))
+
+    def _record(self, data, at, keys, last):
+        """The record at ``at`` of a chunk that walk_chunk left: raise what it is (or, for a
+        channel record too short to name its channel, check that channel as it reads), else
+        return the offset of the next record."""
+        n = len(data)
+        if at + 9 > n:
+            raise Unsupported('record head past the chunk end')
+        op, length = _HEAD.unpack_from(data, at)
+        body = at + 9
+        if body + length > n:
+            raise Unsupported('record past the chunk end')
+        if op == OP_MESSAGE:
+            if length < _MESSAGE.size:
+                raise Unsupported('message record length')
+            cid, _, log_ns, _ = _MESSAGE.unpack_from(data, body)
+            key = int(keys[cid])
+            if key == NOT_IN_SUMMARY:
+                raise Unsupported(f'channel {cid} is not in the summary')
+            if key == NOT_WANTED:
+                return body + length
+            if last.seen[key] and log_ns < last.ns[key]:
+                raise Backwards(last.topics[key], int(last.ns[key]), log_ns)
+            raise Unsupported('log time past int64')
+        if op == OP_CHANNEL:
+            self._known_channel(data, body)
+        elif op != OP_SCHEMA:
+            raise Unsupported(f'record {op:#x} in a chunk')
+        return body + length
 
     def _known_channel(self, buf, body):
         """The summary lists every channel (else the topics were taken from it wrongly)."""
@@ -208,10 +344,18 @@ def qos_ok(text):
         return True
     import yaml
     try:
-        items = yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
+        items = _loaded_qos(text)
     except yaml.YAMLError:
         return False
     return isinstance(items, list) and all(_qos_profile_ok(item) for item in items)
+
+
+@lru_cache(maxsize=256)
+def _loaded_qos(text):
+    """An offered_qos_profiles YAML text, parsed once per process (the bags of one recorder
+    carry the same few): shared, only to be read."""
+    import yaml
+    return yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
 
 
 def _qos_profile_ok(item):
@@ -315,14 +459,37 @@ class NativeIndex:
         return result
 
     def scan(self, wanted):
-        """{topic: ([log ns], [payload])} of the wanted topics, in recording order (which is
-        log-time order within a topic, else Backwards)."""
-        out = {t: ([], []) for t in wanted}
-        last = {}
+        """{topic: (log ns int64 array, msg_adapters.cdr.PayloadColumn)} of the wanted topics,
+        in recording order (which is log-time order within a topic, else Backwards)."""
+        from msg_adapters.cdr import PayloadColumn
+        wanted = list(dict.fromkeys(wanted))
+        last, pieces = LastLogTimes(wanted), []
+        index = {topic: k for k, topic in enumerate(wanted)}
         for f in self.files:
             channels = self.channels_of(f, set(wanted))
             if channels:
-                f.scan(channels, out, last)
+                f.scan(f.channel_keys({cid: index[t] for cid, t in channels.items()}), last, pieces)
+        # every topic's payloads in one buffer, each topic's a slice of it: numpy gives an
+        # allocation of 4 MiB or more huge pages (madvise), where one per topic took ~2 us
+        # per new 4 KiB page (3 ms for the 4.5 MB of the node sample)
+        buffer = np.empty(sum(len(piece[2]) for piece in pieces), dtype=np.uint8)
+        out, end = {}, 0
+        for k, topic in enumerate(wanted):
+            times, payloads, offsets, size = [], [], [np.zeros(1, np.int64)], 0
+            for at, log_ns, chunk, bounds in pieces:
+                a, b = at[k], at[k + 1]
+                if a == b:
+                    continue
+                times.append(log_ns[a:b])
+                payloads.append(chunk[bounds[a]:bounds[b]])
+                offsets.append(bounds[a + 1:b + 1] - bounds[a] + size)
+                size += int(bounds[b] - bounds[a])
+            column = buffer[end:end + size]
+            if payloads:
+                np.concatenate(payloads, out=column)
+            end += size
+            out[topic] = (_joined(times, np.int64),
+                          PayloadColumn(column, _joined(offsets, np.int64)))
         return out
 
     def close(self):
@@ -333,12 +500,15 @@ class NativeIndex:
                 pass
 
 
+def _joined(arrays, dtype):
+    """np.concatenate, without a copy of one array."""
+    arrays = [a for a in arrays if len(a)]
+    return arrays[0] if len(arrays) == 1 else np.concatenate(arrays or [np.empty(0, dtype)])
+
+
 def _parsed_qos(qos):
     if isinstance(qos, str):
-        if not qos:
-            return []
-        import yaml
-        return yaml.load(qos, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
+        return _loaded_qos(qos) if qos else []
     return list(qos or [])
 
 

@@ -803,15 +803,36 @@ def _compare(job, plan, captured, tolerances, entry):
 
 
 def _identical_payloads(ref, times, payloads):
-    """[identical, compared]: reference messages (by log time) whose CDR bytes equal the replay's."""
+    """[identical, compared]: reference messages (by log time) whose CDR bytes equal the
+    replay's (``times``, ``payloads``: lists; of two replayed samples at one time, the later)."""
     if ref.raw is None:
         return None
-    by_time = dict(zip(times, payloads))
-    compared = identical = 0
-    for t, raw in zip(ref.log_ns.tolist(), ref.raw):
-        mine = by_time.get(t)
-        if mine is None:
-            continue
-        compared += 1
-        identical += bytes(raw) == bytes(mine)
-    return [identical, compared]
+    replayed = np.asarray(times, dtype=np.int64)
+    order = np.argsort(replayed, kind='stable')
+    at = np.searchsorted(replayed[order], ref.log_ns, side='right') - 1   # the last at or before
+    found = at >= 0
+    found[found] = replayed[order[at[found]]] == ref.log_ns[found]
+    mine = order[at[found]]
+    mine = payloads if np.array_equal(mine, np.arange(len(payloads))) else \
+        [payloads[i] for i in mine.tolist()]          # (all replayed at the reference's times)
+    theirs = np.flatnonzero(found)
+    rows = ref.raw.rows()
+    if rows is not None and set(map(len, mine)) <= {rows.shape[1]}:
+        if len(theirs) < len(rows):
+            rows = rows[theirs]
+        # joined in blocks: one large join would be new memory pages each time
+        identical = sum(_equal_rows(rows[i:i + 256], np.frombuffer(b''.join(mine[i:i + 256]),
+                                                                   np.uint8))
+                        for i in range(0, len(mine), 256))
+    else:                       # payloads of more than one length: one by one
+        identical = sum(ref.raw[i] == p for i, p in zip(theirs.tolist(), mine))
+    return [identical, len(theirs)]
+
+
+def _equal_rows(a, b):
+    """How many rows of two uint8 arrays, (n, size) and n * size, are equal: compared as the
+    widest words that divide a row (byte by byte, the reduction per row costs ~8 times more)."""
+    size = a.shape[1]
+    word = next(w for w in (8, 4, 2, 1) if size % w == 0) if size else 1
+    a, b = (np.ascontiguousarray(x).reshape(len(a), size).view(f'<u{word}') for x in (a, b))
+    return int(np.count_nonzero((a == b).all(axis=1)))

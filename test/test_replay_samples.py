@@ -159,3 +159,24 @@ def test_regenerating_the_ecu_sample_gives_the_same_bytes(tmp_path):
             scale = max(float(finite.max()) if finite.size else 0.0, 1e-12)
             assert np.allclose(fresh[topic][1][path], values, rtol=0.0, atol=1e-9 * scale,
                                equal_nan=True), (topic, path)
+
+
+def _signal_results(entry):
+    return {s['name']: {k: v for k, v in s.items() if k != 'trace'} for s in entry['signals']}
+
+
+def test_a_failing_replay_judges_the_signals_message_by_message_would(tmp_path, monkeypatch):
+    """A replay that fails (another vehicle) compares its replayed messages as arrays,
+    decoded by the reference's own template (the bytes are not the reference's, so the
+    byte-for-byte shortcut does not apply): the same verdicts and numbers, to the last bit,
+    as with every message deserialized and flattened one by one (CdrTemplate.decode
+    refusing every payload puts reader and comparison on that path)."""
+    bag = _require('node_closed_loop')
+    extra = ('--vehicle', 'bmw320i_commonroad', '--duration', '4')
+    rc, columns = _replay(bag, tmp_path / 'columns', *extra)
+    assert rc == 1 and columns['signals_failed'] > 10
+    from msg_adapters.encode import CdrTemplate
+    monkeypatch.setattr(CdrTemplate, 'decode', lambda self, payloads: None)
+    rc, one_by_one = _replay(bag, tmp_path / 'one_by_one', *extra)
+    assert rc == 1
+    assert _signal_results(columns) == _signal_results(one_by_one)

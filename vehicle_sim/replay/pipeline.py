@@ -773,7 +773,7 @@ class _ReferenceCapture:
 def _compare(job, plan, captured, tolerances, entry):
     from .compare import compare_topics
     from msg_adapters.cdr import deserialize_lenient, typestore
-    from .reader import TopicData
+    from .reader import LazyMessages, TopicData
     from .signals import topic_series
     store = typestore()
     ref_series, rep_series = {}, {}
@@ -787,10 +787,17 @@ def _compare(job, plan, captured, tolerances, entry):
                 and np.array_equal(ref.log_ns, times):
             rep_series.update(series)      # byte-identical messages: identical signals
             continue
-        msgs = [deserialize_lenient(p, type_name, store) for p in payloads]
         stamps = np.array(times, dtype=np.int64)
-        rep_series.update(topic_series(TopicData(topic, type_name, stamps, stamps.copy(), msgs),
-                                       plan.t0))
+        template = ref.template         # the reference's decoder, where it decoded the topic
+        decoded = template.decode(payloads) if template is not None else None
+        if decoded is None:             # another layout: message by message
+            msgs = [deserialize_lenient(p, type_name, store) for p in payloads]
+            values = template = None
+        else:                           # as the reader: arrays, a message only where looked at
+            msgs = LazyMessages(payloads, lambda raw, t=type_name: deserialize_lenient(raw, t, store))
+            values = decoded[0]
+        rep_series.update(topic_series(TopicData(topic, type_name, stamps, stamps.copy(), msgs,
+                                                 values=values, template=template), plan.t0))
     results, traces = compare_topics(ref_series, rep_series, tolerances)
     failed = [r['name'] for r in results if r['verdict'] != 'pass']
     entry.update(signals=results, signals_compared=len(results), signals_failed=len(failed),

@@ -47,7 +47,7 @@ class TopicData:
         return len(self.messages)
 
 
-class _LazyMessages:
+class LazyMessages:
     """The messages of a topic decoded to arrays, deserialized only where one is looked at."""
 
     def __init__(self, payloads, deserialize):
@@ -318,7 +318,7 @@ class Bag:
             values = None
         else:
             values, stamps = decoded
-            msgs = _LazyMessages(payloads, deserialize)
+            msgs = LazyMessages(payloads, deserialize)
         if stamps is not None and len(stamps) > 1 and np.any(np.diff(stamps) < 0):
             i = int(np.flatnonzero(np.diff(stamps) < 0)[0])
             raise BagError(self.path, _backwards('header stamp', topic, int(stamps[i]),

@@ -144,14 +144,16 @@ class Plant:
         if len(set(names)) != len(names):
             raise ValueError(f'stream names must be unique: {names}')
         self.streams = streams
-        self._plan = tuple((s.period, s.phase % s.period, s.name, self._emitter(s.key),
-                            -self.step_ns if s.at_start else 0) for s in streams if s.period > 0)
-        # batch(): the same schedule with the output keys (a key's values may keep state,
-        # the backward differences: a batch forms each key's samples at once, so one stream
-        # a key, else step_block steps one at a time)
-        self._rows_plan = tuple((s.period, s.phase % s.period, s.name, s.key,
-                                 -self.step_ns if s.at_start else 0) for s in streams if s.period > 0)
-        keys = [entry[3] for entry in self._rows_plan]
+        # (period, phase, stream name, output key, stamp shift) of every stream on: batch()
+        # reads the keys; due() the emitters made from them (the same schedule)
+        rows_plan = tuple((s.period, s.phase % s.period, s.name, s.key,
+                           -self.step_ns if s.at_start else 0) for s in streams if s.period > 0)
+        self._plan = tuple((period, phase, name, self._emitter(key), shift)
+                           for period, phase, name, key, shift in rows_plan)
+        self._rows_plan = rows_plan
+        # a key's values may keep state (the backward differences) and a batch forms each
+        # key's samples at once: one stream a key, else step_block steps one at a time
+        keys = [key for _, _, _, key, _ in rows_plan]
         self._batchable = len(set(keys)) == len(keys)
 
     def set_period(self, name, period):

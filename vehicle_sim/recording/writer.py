@@ -26,6 +26,7 @@ repair), the writer stops, and metadata.yaml (if the disk still takes it) says
 key (its metadata.yaml counts are the file's); close(status='interrupted: ...') keeps one
 that says a run was cut short although the bag itself is complete.
 """
+import functools
 import os
 import shutil
 import signal
@@ -328,16 +329,12 @@ def _lay_records_py(out, heads, data, offsets, sizes):
         at += n
 
 
-_LAY_RECORDS = []
-
-
+@functools.cache
 def _lay_records():
     """_lay_records_py compiled (the model's compiler: numba, its on-disk cache where that
     can be written), at first use: a copy loop, where numpy would need an index per byte."""
-    if not _LAY_RECORDS:
-        from ..model.jit import jit
-        _LAY_RECORDS.append(jit(_lay_records_py))
-    return _LAY_RECORDS[0]
+    from ..model.jit import jit
+    return jit(_lay_records_py)
 
 
 class _signals_deferred:

@@ -39,9 +39,16 @@ def _subscribe(context, topics):
     node = Node(f'play_test_{uuid.uuid4().hex[:6]}', context=context)
     received = {t: [] for t in topics}
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+    def keeper(topic):
+        # (message, MessageInfo): rclpy passes the info to a callback of two parameters
+        def keep(message, info):
+            received[topic].append((info['source_timestamp'] * 1e-9, message))
+        return keep
+
     for topic in topics:
         cls = Clock if topic == '/clock' else Float64
-        node.create_subscription(cls, topic, lambda m, t=topic: received[t].append((time.monotonic(), m)), qos)
+        node.create_subscription(cls, topic, keeper(topic), qos)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     return node, executor, received
@@ -70,8 +77,11 @@ def test_play_publishes_in_order_with_timing_and_clock(ros_context, tmp_path, st
     assert rc == 0, err
     values = [m.data for _, m in received[topic]]
     assert values == [float(i) for i in range(20)]
-    arrival = [t for t, _ in received[topic]]
-    span = arrival[-1] - arrival[0]
+    # When the player published (the writer's source timestamp), not when this process's
+    # executor got round to the callback: a reader that matches the writer late, or a busy
+    # test process, receives the reliable samples in one burst.
+    published = [t for t, _ in received[topic]]
+    span = published[-1] - published[0]
     assert 0.25 < span < 1.5          # 19 gaps of 20 ms recorded: 0.38 s at rate 1
     clocks = [m.clock.sec * 1_000_000_000 + m.clock.nanosec for _, m in received['/clock']]
     assert clocks and clocks == sorted(clocks)

@@ -103,6 +103,34 @@ def test_fast_message_path_writes_the_bytes_of_mcaps_own_add_message(tmp_path, m
     assert write(tmp_path / 'library' / 'bag') == fast
 
 
+@pytest.mark.parametrize('chunk_size', [1 << 20, 700], ids=['default chunks', 'many chunks'])
+def test_chunks_are_compressed_at_rosbag2s_zstd_level_with_the_librarys_records(tmp_path, monkeypatch,
+                                                                               chunk_size):
+    """The bag's chunks are zstd level 1, rosbag2's (mcap C++ CompressionLevel Default); the
+    writer that does it is the library's chunk logic with one call changed: at the library's
+    level 3 it writes mcap.Writer's file byte for byte, flushes and many chunks included."""
+    import zstandard
+    import vehicle_sim.recording.writer as writer_module
+
+    def sample(name):
+        _write_sample(tmp_path / name / 'bag', n=300, chunk_size=chunk_size, flush_every_ns=70_000_000)
+        return (tmp_path / name / 'bag' / 'bag_0.mcap').read_bytes()
+
+    ours = sample('ours')
+    chunks = [r for r in StreamReader(str(tmp_path / 'ours' / 'bag' / 'bag_0.mcap'), emit_chunks=True).records
+              if type(r).__name__ == 'Chunk']
+    assert len(chunks) > 1 and {c.compression for c in chunks} == {'zstd'}
+    level1 = zstandard.ZstdCompressor(level=1)
+    for c in chunks:
+        raw = zstandard.ZstdDecompressor().decompress(c.data, max_output_size=c.uncompressed_size)
+        assert c.data == level1.compress(raw) != zstandard.compress(raw)    # level 3 differs
+    monkeypatch.setattr(writer_module, 'ZSTD_LEVEL', 3)
+    at_3 = sample('at_3')
+    monkeypatch.setattr(writer_module, '_mcap_writer', lambda f, size, comp: writer_module.McapWriter(
+        f, chunk_size=size, compression=comp))
+    assert sample('library') == at_3 != ours
+
+
 def test_process_writer_same_bytes_as_sync(tmp_path):
     # chunking follows message time (flush every 0.1 s of it), not the child's timing
     _write_sample(tmp_path / 's' / 'bag', flush_every_ns=100_000_000)

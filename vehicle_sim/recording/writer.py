@@ -32,13 +32,14 @@ import shutil
 import signal
 import struct
 import threading
+import zlib
 from pathlib import Path
 
 import numpy as np
 import yaml
-from mcap.records import Channel, Footer, Message, MessageIndex, Schema
+from mcap.records import Channel, Chunk, ChunkIndex, Footer, Message, MessageIndex, Schema
 from mcap.stream_reader import StreamReader
-from mcap.writer import CompressionType, Writer as McapWriter
+from mcap.writer import CompressionType, IndexType, Writer as McapWriter
 
 
 ROSBAG2_VERSION = 9          # rosbag2 Jazzy metadata version
@@ -134,6 +135,68 @@ class _PackedIndex:
         stream.write4(len(self.packed))
         stream.write(self.packed)
         stream.finish_record()
+
+
+# rosbag2's own chunk compression: its mcap storage plugin leaves mcap C++'s CompressionLevel
+# Default, zstd level 1 (ZStdCompressionLevel). python-mcap's zstandard.compress() is level 3
+# with a new context per chunk: at level 1 with one context per writer a replay's output
+# chunks compress in half the time to within 0.2 % of the size (docs/PERFORMANCE.md).
+ZSTD_LEVEL = 1
+
+
+class _Rosbag2ChunkWriter(McapWriter):
+    """mcap.Writer whose zstd chunks are compressed at ZSTD_LEVEL by one reused context: the
+    library's __finalize_chunk with that one call changed (the same records, indexes and
+    statistics). For the mcap versions of _FastMessages.VERSIONS only (writer_for)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        import zstandard
+        self._zstd = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
+
+    def _Writer__finalize_chunk(self):            # the name the library's methods call
+        builder = self._Writer__chunk_builder
+        if not builder or builder.num_messages == 0:
+            return
+        self._Writer__statistics.chunk_count += 1
+        chunk_data = builder.end()
+        chunk = Chunk(compression='zstd', data=self._zstd.compress(chunk_data),
+                      message_start_time=builder.message_start_time,
+                      message_end_time=builder.message_end_time,
+                      uncompressed_crc=zlib.crc32(chunk_data) if self._Writer__enable_crcs else 0,
+                      uncompressed_size=len(chunk_data))
+        flush, records = self._Writer__flush, self._Writer__record_builder
+        flush()
+        chunk_start_offset = self._Writer__stream.tell()
+        chunk.write(records)
+        index = ChunkIndex(message_start_time=chunk.message_start_time,
+                           message_end_time=chunk.message_end_time,
+                           chunk_start_offset=chunk_start_offset, chunk_length=records.count,
+                           message_index_offsets={}, message_index_length=0,
+                           compression=chunk.compression, compressed_size=len(chunk.data),
+                           uncompressed_size=chunk.uncompressed_size)
+        flush()
+        message_index_start_offset = self._Writer__stream.tell()
+        if self._Writer__index_types & IndexType.MESSAGE:
+            for channel_id, message_index in builder.message_indices.items():
+                index.message_index_offsets[channel_id] = message_index_start_offset + records.count
+                message_index.write(records)
+        index.message_index_length = records.count
+        flush()
+        self._Writer__chunk_indices.append(index)
+        builder.reset()
+
+
+def _mcap_writer(file, chunk_size, compression):
+    """The bag's mcap.Writer: _Rosbag2ChunkWriter for zstd where the library's internals are
+    the ones it was written against, else the library's own."""
+    try:
+        from importlib.metadata import version
+        known = version('mcap') in _FastMessages.VERSIONS
+    except Exception:    # noqa: BLE001 -- no distribution metadata: the library's own path
+        known = False
+    cls = _Rosbag2ChunkWriter if known and compression == CompressionType.ZSTD else McapWriter
+    return cls(file, chunk_size=chunk_size, compression=compression)
 
 
 class _FastMessages:
@@ -392,7 +455,7 @@ class BagWriter:
         self.mcap_path = self.path / self.mcap_name
         self.metadata_path = self.path / 'metadata.yaml'
         self._file = open(self.mcap_path, 'xb')
-        self._writer = McapWriter(self._file, chunk_size=chunk_size, compression=comp[compression])
+        self._writer = _mcap_writer(self._file, chunk_size, comp[compression])
         self._writer.start(profile='ros2', library=_library_id())
         self._fast = _FastMessages.for_writer(self._writer, chunk_size)
         self._pending = []          # messages of buffered(), not yet appended

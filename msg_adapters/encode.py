@@ -238,6 +238,13 @@ class OutputEncoder:
         for source in self._sources:
             source.reset()
 
+    def restart(self):
+        """As just built: reset() and no applied-inputs bytes kept from an earlier call (a
+        replay worker reuses one encoder for bag after bag; each bag's bytes must be those of
+        a fresh process)."""
+        self.reset()
+        self._applied_last = self._applied_bytes = None
+
 
 @lru_cache(maxsize=None)
 def default_template(key):

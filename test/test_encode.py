@@ -147,6 +147,21 @@ def test_applied_bytes_of_the_outputs_follow_their_values_and_are_reused_while_u
     assert encoder.applied_of(out) == encoder.encode_applied(0.0, 0.25, 0.5) != first
 
 
+def test_a_restarted_encoder_keeps_nothing_from_before_as_one_just_built():
+    """A replay worker reuses one encoder for bag after bag (restart() between): a bag
+    starting at 0.0 after one that ended at -0.0 gets 0.0's bytes, as in a fresh process
+    (without the restart the kept -0.0 bytes would be reused: values compare equal)."""
+    reused, fresh = OutputEncoder(), OutputEncoder()
+    negative = reused.applied_bytes((-0.0, 0.0, 0.0))
+    assert reused.applied_bytes((0.0, 0.0, 0.0)) is negative            # kept, as documented
+    reused.restart()
+    assert reused.applied_bytes((0.0, 0.0, 0.0)) == fresh.applied_bytes((0.0, 0.0, 0.0)) != negative
+    reused.applied_bytes((-0.0, 0.0, 0.0))
+    reused.restart()
+    table, run = reused.applied_rows(np.zeros((3, 3)))
+    assert [table[k].tobytes() for k in run] == [fresh.applied_bytes((0.0, 0.0, 0.0))] * 3
+
+
 def _random_rows(rng, n):
     """n random samples as rows of model outputs (OUTPUT_COLUMNS), with the special values."""
     from vehicle_sim.model.outputs import OUTPUT_SIZE

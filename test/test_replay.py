@@ -394,6 +394,24 @@ def test_report_schema_and_plots(reference_bag, tmp_path):
     assert (tmp_path / 'rep' / 'report.md').read_text().startswith('# Replay report')
 
 
+def test_report_json_is_the_report_with_one_line_per_signal_record():
+    """report.json's text: json.loads gives back the report (special floats refused as by
+    json.dumps(allow_nan=False)), the structure indented, each signal record on one line."""
+    from vehicle_sim.replay.report import report_json
+    signal = {'name': '/vehicle/odom:twist.twist.linear.x', 'rms': 0.5, 'tolerance': {'rms': 1.0},
+              'failed': [], 'plot': None, 'text': 'quote " and \\ and ü'}
+    report = {'schema': 'vehicle_sim.replay_report', 'summary': {'bags': 2}, 'empty': {}, 'none': [],
+              'bags': [{'input': 'a', 'commands': {}, 'signals': [signal, dict(signal, rms=1e-300)]},
+                       {'input': 'b', 'setup': {'initial_pose': [0.0, 1.5, -3.0]}, 'signals': []}]}
+    text = report_json(report)
+    assert json.loads(text) == report and text.endswith('}\n')
+    lines = text.splitlines()
+    assert sum(line.strip().startswith('{"name": ') for line in lines) == 2
+    assert '    {' in lines and '"initial_pose": [0.0, 1.5, -3.0]' in text
+    with pytest.raises(ValueError):
+        report_json(dict(report, summary={'nrms': float('nan')}))
+
+
 def test_without_matplotlib_report_says_so(reference_bag, tmp_path, monkeypatch):
     import vehicle_sim.replay.report as report_mod
     monkeypatch.setattr(report_mod, 'matplotlib_status',

@@ -637,8 +637,8 @@ def _run(job, plan, model, step_inputs, entry):
                 sensor_model = SensorModel(sensors, plan.step, {s.key: (s.period, s.phase)
                                                                 for s in streams[1:]})
                 entry['sensors'] = json.loads(sensors.to_json())
-            encoder = OutputEncoder(OutputMessages(
-                **frames, covariances=sensor_model and sensor_model.covariances()))
+            encoder = (_output_encoder(frames) if sensor_model is None else OutputEncoder(
+                OutputMessages(**frames, covariances=sensor_model.covariances())))
             plant = Plant(model, encoder, streams, plan.h_ns, plan.t0, sensors=sensor_model)
             run_lockstep(plant, step_inputs, sink, progress=progress, resets=plan.resets(),
                          placements=plan.placements())
@@ -653,6 +653,24 @@ def _run(job, plan, model, step_inputs, entry):
     sim_s = plan.n_steps * plan.h_ns / NS
     entry['sim_seconds_per_wall_second'] = sim_s / run_wall if run_wall > 0 else None
     return {topic: capture.result() for topic, capture in captured.items()}
+
+
+_ENCODERS = {}        # per process: the frame names -> OutputEncoder of the exact outputs
+
+
+def _output_encoder(frames):
+    """The OutputEncoder of the exact outputs (no sensor model) with these frame names, its
+    templates built once per process (~1.3 ms), restarted for each bag."""
+    from msg_adapters.encode import OutputEncoder
+    from msg_adapters.outputs import OutputMessages
+    key = json.dumps(frames, sort_keys=True)
+    encoder = _ENCODERS.get(key)
+    if encoder is None:
+        if len(_ENCODERS) >= 8:
+            _ENCODERS.clear()
+        encoder = _ENCODERS[key] = OutputEncoder(OutputMessages(**frames))
+    encoder.restart()
+    return encoder
 
 
 def _sensor_settings(job, plan):

@@ -233,13 +233,33 @@ def markdown(report):
     return '\n'.join(lines) + '\n'
 
 
+def report_json(report, indent='  '):
+    """report.json's text: the structure indented, each bag's signal records one per line
+    (the file reads as a table; json's C encoder writes the records, where indent=2 would
+    take its pure-Python encoder, ~5x the time, for a few hundred lines per bag)."""
+    def text(value, pad, key=None):
+        if isinstance(value, dict) and value:
+            inner = pad + indent
+            items = (f'{inner}{json.dumps(str(k))}: {text(v, inner, k)}' for k, v in value.items())
+            return '{\n' + ',\n'.join(items) + f'\n{pad}}}'
+        if isinstance(value, list) and value and (key in ('bags', 'signals') or pad == ''):
+            inner = pad + indent
+            rows = (f'{inner}{text(v, inner) if key == "bags" else _one_line(v)}' for v in value)
+            return '[\n' + ',\n'.join(rows) + f'\n{pad}]'
+        return _one_line(value)
+    return text(report, '') + '\n'
+
+
+def _one_line(value):
+    return json.dumps(value, allow_nan=False)
+
+
 def write_report(report_dir, report):
     """Write report.json and report.md into report_dir; return their paths."""
     report_dir = Path(report_dir)
     report_dir.mkdir(parents=True, exist_ok=True)
     json_path = report_dir / 'report.json'
     md_path = report_dir / 'report.md'
-    json_path.write_text(json.dumps(report, indent=2, sort_keys=False, allow_nan=False) + '\n',
-                         encoding='utf-8')
+    json_path.write_text(report_json(report), encoding='utf-8')
     md_path.write_text(markdown(report), encoding='utf-8')
     return json_path, md_path

@@ -264,7 +264,12 @@ def _bag(tmp_path, name, plant_class, streams, blocks, resets=frozenset(), place
         writer.close()
     bag = tmp_path / name / 'bag'
     return ((bag / 'bag_0.mcap').read_bytes(), (bag / 'metadata.yaml').read_bytes(),
-            {n: capture.result() for n, (_, capture) in route.items()}, error)
+            {n: _listed(capture.result()) for n, (_, capture) in route.items()}, error)
+
+
+def _listed(result):
+    type_name, times, payloads = result
+    return type_name, times, list(payloads)
 
 
 @pytest.mark.parametrize('schedule', ['replay', 'live'])

@@ -6,6 +6,7 @@ import os
 import re
 import resource
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -318,8 +319,9 @@ def test_replay_keeps_only_the_samples_the_comparison_uses():
     rep_t = np.arange(0, 1_000_000_001, 2_000_000, dtype=np.int64)
     rep_v = np.sin(rep_t / 1e8)
     for t, v in zip(rep_t.tolist(), rep_v.tolist()):
-        capture.add(t, v)
-    _, times, values = capture.result()
+        capture.add(t, struct.pack('<d', v))
+    _, times, payloads = capture.result()
+    values = np.frombuffer(payloads.buffer, '<f8')
     assert times == [4_000_000, 6_000_000, 10_000_000, 12_000_000, 20_000_000, 996_000_000,
                      998_000_000]
     kept = interpolate_onto(np.array(times), np.array(values), ref_t)
@@ -388,5 +390,5 @@ def test_the_capture_keeps_in_batches_what_one_sample_at_a_time_keeps(seed):
     for t, p in zip(rep_t.tolist(), payloads):
         spec.add(t, p.tobytes())
     type_name, times, kept = capture.result()
-    assert type_name == 'T' and (times, kept) == spec.result()
+    assert type_name == 'T' and (times, list(kept)) == spec.result()
     assert 20 < len(times) < 400

@@ -267,6 +267,7 @@ def test_identical_payloads_are_counted_as_message_by_message(widths):
         payloads.append(bytes(mine))
     times.append(int(log_ns[-1]) + MS)
     payloads.append(raw[0])
-    assert _identical_payloads(ref, times, payloads) == _identical_one_by_one(ref, times, payloads)
-    assert _identical_payloads(ref, [], []) == [0, 0]
-    assert _identical_payloads(ref, times[:0] + [int(log_ns[5])], [raw[5]]) == [1, 1]
+    column = PayloadColumn.of(payloads)              # as the capture gives them
+    assert _identical_payloads(ref, times, column) == _identical_one_by_one(ref, times, payloads)
+    assert _identical_payloads(ref, [], PayloadColumn.of([])) == [0, 0]
+    assert _identical_payloads(ref, times[:0] + [int(log_ns[5])], PayloadColumn.of([raw[5]])) == [1, 1]

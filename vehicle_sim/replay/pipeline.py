@@ -771,21 +771,25 @@ class _ReferenceCapture:
         self._right = int(right[-1])
 
     def result(self):
-        """(type name, times, payloads) of the kept samples, in time order."""
+        """(type name, times (a list of int ns), payloads (msg_adapters.cdr.PayloadColumn)) of
+        the kept samples, in time order: rows kept as they are, no bytes object per sample."""
+        from msg_adapters.cdr import PayloadColumn
         self._select_queue()
         if self._pending is not None and np.searchsorted(self.ref, self._pending[0], 'left') < len(self.ref):
             self._kept.append(([self._pending[0]], [self._pending[1]]))
         self._pending = None
-        times, payloads = [], []
-        for t, kept in self._kept:
-            times.extend(np.asarray(t, dtype=np.int64).tolist())
-            if isinstance(kept, np.ndarray):      # rows: one bytes object, sliced
-                data, size = kept.tobytes(), kept.shape[1]
-                payloads.extend(data[i:i + size] for i in range(0, len(data), size))
-            else:
-                payloads.extend(p.tobytes() if isinstance(p, np.ndarray) else p for p in kept)
-        self._kept = [(times, payloads)]
-        return self.type_name, times, payloads
+        times = [t for part, _ in self._kept for t in np.asarray(part, dtype=np.int64).tolist()]
+        rows = [np.asarray(kept, dtype=np.uint8).reshape(len(kept), -1) if isinstance(kept, np.ndarray)
+                else np.frombuffer(b''.join(map(bytes, kept)), np.uint8).reshape(len(kept), -1)
+                if len(set(map(len, kept))) == 1 else None for _, kept in self._kept]
+        if rows and all(r is not None for r in rows) and len({r.shape[1] for r in rows}) == 1:
+            size = rows[0].shape[1]
+            column = PayloadColumn(np.concatenate(rows).ravel(),
+                                   np.arange(len(times) + 1, dtype=np.int64) * size)
+        else:                               # payloads of more than one length
+            column = PayloadColumn.of([bytes(p) for _, kept in self._kept for p in kept])
+        self._kept = [(times, column)]
+        return self.type_name, times, column
 
 
 def _compare(job, plan, captured, tolerances, entry):
@@ -829,7 +833,8 @@ def _compare(job, plan, captured, tolerances, entry):
 
 def _identical_payloads(ref, times, payloads):
     """[identical, compared]: reference messages (by log time) whose CDR bytes equal the
-    replay's (``times``, ``payloads``: lists; of two replayed samples at one time, the later)."""
+    replay's (``times``: a list; ``payloads``: a PayloadColumn; of two replayed samples at one
+    time, the later)."""
     if ref.raw is None:
         return None
     replayed = np.asarray(times, dtype=np.int64)
@@ -838,19 +843,16 @@ def _identical_payloads(ref, times, payloads):
     found = at >= 0
     found[found] = replayed[order[at[found]]] == ref.log_ns[found]
     mine = order[at[found]]
-    mine = payloads if np.array_equal(mine, np.arange(len(payloads))) else \
-        [payloads[i] for i in mine.tolist()]          # (all replayed at the reference's times)
     theirs = np.flatnonzero(found)
-    rows = ref.raw.rows()
-    if rows is not None and set(map(len, mine)) <= {rows.shape[1]}:
+    rows, mine_rows = ref.raw.rows(), payloads.rows()
+    if rows is not None and mine_rows is not None and rows.shape[1] == mine_rows.shape[1]:
         if len(theirs) < len(rows):
             rows = rows[theirs]
-        # joined in blocks: one large join would be new memory pages each time
-        identical = sum(_equal_rows(rows[i:i + 256], np.frombuffer(b''.join(mine[i:i + 256]),
-                                                                   np.uint8))
-                        for i in range(0, len(mine), 256))
+        if not np.array_equal(mine, np.arange(len(mine_rows))):
+            mine_rows = mine_rows[mine]      # (all replayed at the reference's times: as is)
+        identical = _equal_rows(rows, mine_rows)
     else:                       # payloads of more than one length: one by one
-        identical = sum(ref.raw[i] == p for i, p in zip(theirs.tolist(), mine))
+        identical = sum(ref.raw[i] == payloads[j] for i, j in zip(theirs.tolist(), mine.tolist()))
     return [identical, len(theirs)]
 
 

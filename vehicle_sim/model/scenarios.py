@@ -126,18 +126,28 @@ class RunResult:
     wall_time: float = 0.0
 
 
-#: signals kept for metrics, plots and validation: name -> getter on ModelOutputs
+#: signals kept for metrics, plots and validation: name -> (ModelOutputs field, index or None)
 _SIGNALS = {
-    "x": lambda o: o.position[0], "y": lambda o: o.position[1], "z": lambda o: o.position[2],
-    "roll": lambda o: o.rpy[0], "pitch": lambda o: o.rpy[1], "yaw": lambda o: o.rpy[2],
-    "vx": lambda o: o.velocity[0], "vy": lambda o: o.velocity[1], "vz": lambda o: o.velocity[2],
-    "yaw_rate": lambda o: o.angular_velocity[2], "pitch_rate": lambda o: o.angular_velocity[1],
-    "roll_rate": lambda o: o.angular_velocity[0],
-    "ax": lambda o: o.acceleration[0], "ay": lambda o: o.acceleration[1], "az": lambda o: o.acceleration[2],
-    "steering_wheel_angle": lambda o: o.applied_steering_wheel_angle[()],
-    "throttle": lambda o: o.applied_throttle[()], "brake": lambda o: o.applied_brake[()],
-    "speed": lambda o: o.speed[()],
+    "x": ("position", 0), "y": ("position", 1), "z": ("position", 2),
+    "roll": ("rpy", 0), "pitch": ("rpy", 1), "yaw": ("rpy", 2),
+    "vx": ("velocity", 0), "vy": ("velocity", 1), "vz": ("velocity", 2),
+    "yaw_rate": ("angular_velocity", 2), "pitch_rate": ("angular_velocity", 1),
+    "roll_rate": ("angular_velocity", 0),
+    "ax": ("acceleration", 0), "ay": ("acceleration", 1), "az": ("acceleration", 2),
+    "steering_wheel_angle": ("applied_steering_wheel_angle", None),
+    "throttle": ("applied_throttle", None), "brake": ("applied_brake", None),
+    "speed": ("speed", None),
 }
+
+
+def _signal_columns():
+    """Columns of the model's output row (outputs.OUTPUT_COLUMNS) of _SIGNALS, then the four
+    tire normal loads ("fz")."""
+    from .outputs import OUTPUT_COLUMNS
+    columns = [OUTPUT_COLUMNS[name] if index is None else OUTPUT_COLUMNS[name].start + index
+               for name, index in _SIGNALS.values()]
+    fz = OUTPUT_COLUMNS["tire_normal_load"]
+    return np.array(columns + list(range(fz.start, fz.stop)), dtype=np.intp)
 
 
 def run_scenario(scenario: Scenario, vehicle="sedan_macpherson", integrator="ab2", step=0.002,
@@ -148,36 +158,30 @@ def run_scenario(scenario: Scenario, vehicle="sedan_macpherson", integrator="ab2
         model = VehicleModel(vehicle, integrator=integrator, step=step, road=scenario.road,
                              initial_speed=scenario.initial_speed)
     drive = scenario.make_driver(model)
-    n = int(round(scenario.duration / model.step_size))
-    t = np.zeros(n + 1)
-    sig = {k: np.zeros(n + 1) for k in _SIGNALS}
-    sig["fz"] = np.zeros((n + 1, 4))
-    out = model.outputs
-
-    def sample(i):
-        t[i] = model.time
-        for k, get in _SIGNALS.items():
-            sig[k][i] = get(out)
-        sig["fz"][i] = out.tire_normal_load
-
-    sample(0)
+    h, k0 = model.step_size, model.step_count
+    n = int(round(scenario.duration / h))
+    out, row, columns = model.outputs, model.output_row, _signal_columns()
+    kept = np.empty((n + 1, len(columns)))       # the signals after each step: one take a step
+    np.take(row, columns, out=kept[0])
     diverged = None
     wall0 = _time.perf_counter()
     last = 0
     for i in range(1, n + 1):
-        cmd = drive(model.time, out, model.step_size)
+        cmd = drive((k0 + i - 1) * h, out, h)    # model.time at the step's start
         model.set_inputs(*cmd)
         try:
             model.step()
         except ModelDiverged as exc:
             diverged = str(exc)
             break
-        sample(i)
+        np.take(row, columns, out=kept[i])
         last = i
         if on_step is not None:
             on_step(model, cmd)
     wall = _time.perf_counter() - wall0
-    t, sig = t[:last + 1], {k: v[:last + 1] for k, v in sig.items()}
+    t = (k0 + np.arange(last + 1)) * h          # model.time after each step, bit for bit
+    sig = {name: kept[:last + 1, j].copy() for j, name in enumerate(_SIGNALS)}
+    sig["fz"] = kept[:last + 1, len(_SIGNALS):].copy()
     res = RunResult(scenario.name, model.integrator_name, model.step_size, t, sig, {}, diverged, wall)
     res.metrics = scenario_metrics(scenario, res, model)
     return res

@@ -487,3 +487,22 @@ def test_a_time_the_file_cannot_hold_is_refused_by_columns_and_the_bag_stays_com
     assert bag_status(tmp_path / 'bag') is None
     assert readable_counts(tmp_path / 'bag' / 'bag_0.mcap', ['/a']) == ([301], 0, 2990)
     assert w.topic_counts() == {'/a': 301}
+
+
+def test_qos_texts_are_dumped_once_per_distinct_list_and_are_the_dump(monkeypatch):
+    """A channel's offered_qos_profiles text is cached per distinct QoS list: each list gets
+    its own dump's text, also lists that compare equal but dump differently (True and 1,
+    0.0 and -0.0), and a list dumped before is not dumped again."""
+    import vehicle_sim.recording.writer as writer_module
+    base = dict(topics.QOS_RECORDED)
+    variants = [[base], [dict(base, depth=True)], [dict(base, depth=1)], [dict(base, depth=0.0)],
+                [dict(base, depth=-0.0)], [dict(base, depth='1')], [base, base], []]
+    expected = [writer_module._dump_yaml(q).strip() if q else '' for q in variants]
+    assert len(set(expected)) == len(expected)
+    monkeypatch.setattr(writer_module, '_QOS_TEXTS', {})
+    dumps = []
+    real = writer_module._dump_yaml
+    monkeypatch.setattr(writer_module, '_dump_yaml', lambda data: dumps.append(1) or real(data))
+    for _ in range(2):
+        assert [writer_module._qos_text(q) for q in variants] == expected
+    assert len(dumps) == len(variants) - 1          # the empty list is '' without a dump

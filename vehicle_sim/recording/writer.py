@@ -68,8 +68,11 @@ def _typestore():
     return _TYPESTORE
 
 
+@functools.cache
 def message_definition(type_name):
-    """(ros2msg definition text, RIHS01 hash) for a ROS 2 type name like 'nav_msgs/msg/Odometry'."""
+    """(ros2msg definition text, RIHS01 hash) for a ROS 2 type name like 'nav_msgs/msg/Odometry'.
+    Once per type per process: both follow from the process's one typestore (generating
+    them was a third of a replay's add_topic)."""
     store = _typestore()
     if type_name not in store.types:
         raise ValueError(f'unknown message type {type_name!r} (not in the ROS2_JAZZY typestore nor interfaces/)')
@@ -98,6 +101,33 @@ def _qos_list(qos_profiles):
     if isinstance(qos_profiles, dict):
         return [qos_profiles]
     return list(qos_profiles)
+
+
+def _yaml_key(value):
+    """A hashable key that tells apart everything the YAML text of ``value`` depends on:
+    each scalar by type and repr (True is not 1, -0.0 not 0.0), containers by type, in order."""
+    if isinstance(value, dict):
+        return type(value), tuple((_yaml_key(k), _yaml_key(v)) for k, v in value.items())
+    if isinstance(value, (list, tuple)):
+        return type(value), tuple(_yaml_key(v) for v in value)
+    return type(value), repr(value)
+
+
+_QOS_TEXTS = {}              # _yaml_key(QoS list) -> its offered_qos_profiles text
+
+
+def _qos_text(qos):
+    """A channel's offered_qos_profiles text: the YAML of the QoS list ('' for none), dumped
+    once per distinct list per process (a replay offers the same QoS on every topic of every bag)."""
+    if not qos:
+        return ''
+    key = _yaml_key(qos)
+    text = _QOS_TEXTS.get(key)
+    if text is None:
+        if len(_QOS_TEXTS) >= 64:           # a bound for a process that sees many
+            _QOS_TEXTS.clear()
+        text = _QOS_TEXTS[key] = _dump_yaml(qos).strip()
+    return text
 
 
 # libyaml's emitter where PyYAML has it: the same text as yaml.SafeDumper (test_recording
@@ -187,14 +217,21 @@ class _Rosbag2ChunkWriter(McapWriter):
         builder.reset()
 
 
+@functools.cache
+def _mcap_version():
+    """The installed mcap release, None if unknown; asked once per process (importlib.metadata
+    scans the installed distributions: ~0.4 ms, twice per bag)."""
+    try:
+        from importlib.metadata import version
+        return version('mcap')
+    except Exception:    # noqa: BLE001 -- no distribution metadata: the library's own path
+        return None
+
+
 def _mcap_writer(file, chunk_size, compression):
     """The bag's mcap.Writer: _Rosbag2ChunkWriter for zstd where the library's internals are
     the ones it was written against, else the library's own."""
-    try:
-        from importlib.metadata import version
-        known = version('mcap') in _FastMessages.VERSIONS
-    except Exception:    # noqa: BLE001 -- no distribution metadata: the library's own path
-        known = False
+    known = _mcap_version() in _FastMessages.VERSIONS
     cls = _Rosbag2ChunkWriter if known and compression == CompressionType.ZSTD else McapWriter
     return cls(file, chunk_size=chunk_size, compression=compression)
 
@@ -218,8 +255,7 @@ class _FastMessages:
     @classmethod
     def for_writer(cls, writer, chunk_size):
         try:
-            from importlib.metadata import version
-            if version('mcap') not in cls.VERSIONS or writer._Writer__chunk_builder is None:
+            if _mcap_version() not in cls.VERSIONS or writer._Writer__chunk_builder is None:
                 return None
             return cls(writer, chunk_size)
         except Exception:    # noqa: BLE001 -- other internals: the library's own path
@@ -487,7 +523,7 @@ class BagWriter:
         qos = _qos_list(qos_profiles)
         handle = self._writer.register_channel(
             topic=name, message_encoding='cdr', schema_id=self._schemas[type_name],
-            metadata={'offered_qos_profiles': _dump_yaml(qos).strip() if qos else '',
+            metadata={'offered_qos_profiles': _qos_text(qos),
                       'topic_type_hash': rihs01})
         self._topics.append((name, type_name, rihs01, qos))
         self._counts.append(0)

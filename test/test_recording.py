@@ -440,30 +440,51 @@ def test_columns_write_the_bytes_of_the_same_messages_one_by_one(tmp_path, monke
     """write_columns (replay and run --out: records laid out from arrays) against write_many
     of the merged messages and against mcap's own add_message: the same file, chunk
     boundaries included, between buffered writes and plain ones, odd mixes of channels."""
-    import numpy as np
     import vehicle_sim.recording.writer as writer_module
-
-    def write(path, columns):
-        rng = np.random.default_rng(61)
-        w = BagWriter(path, chunk_size=chunk_size, flush_every_ns=flush_every_ns)
-        handles = [w.add_topic(f'/t{i}', 'std_msgs/msg/Float64', topics.QOS_RECORDED) for i in range(4)]
-        put = w.buffered()
-        for round_ in range(3):
-            put(handles[0], round_, _float64(round_))            # pending when the columns come
-            parts = _column_parts(rng, handles[1:] if round_ == 1 else handles)
-            if columns:
-                w.write_columns(parts)
-            else:
-                w.write_many(_merged(parts))
-            w.write(handles[2], 5_000_000_000 + round_, _float64(-round_))
-        w.write_columns([])
-        w.close()
-        return (path / f'{path.name}_0.mcap').read_bytes(), (path / 'metadata.yaml').read_bytes()
-
-    columns = write(tmp_path / 'columns' / 'bag', True)
-    assert columns == write(tmp_path / 'messages' / 'bag', False)
+    columns = _write_column_sample(tmp_path / 'columns' / 'bag', True, chunk_size, flush_every_ns)
+    assert columns == _write_column_sample(tmp_path / 'messages' / 'bag', False, chunk_size, flush_every_ns)
     monkeypatch.setattr(writer_module._FastMessages, 'for_writer', classmethod(lambda cls, w, c: None))
-    assert write(tmp_path / 'library' / 'bag', True) == columns
+    assert _write_column_sample(tmp_path / 'library' / 'bag', True, chunk_size, flush_every_ns) == columns
+
+
+def _write_column_sample(path, columns, chunk_size=1 << 20, flush_every_ns=None):
+    """(.mcap bytes, metadata.yaml bytes) of a bag of _column_parts, written as columns or as
+    the merged messages, between buffered and plain writes."""
+    import numpy as np
+    rng = np.random.default_rng(61)
+    w = BagWriter(path, chunk_size=chunk_size, flush_every_ns=flush_every_ns)
+    handles = [w.add_topic(f'/t{i}', 'std_msgs/msg/Float64', topics.QOS_RECORDED) for i in range(4)]
+    put = w.buffered()
+    for round_ in range(3):
+        put(handles[0], round_, _float64(round_))            # pending when the columns come
+        parts = _column_parts(rng, handles[1:] if round_ == 1 else handles)
+        if columns:
+            w.write_columns(parts)
+        else:
+            w.write_many(_merged(parts))
+        w.write(handles[2], 5_000_000_000 + round_, _float64(-round_))
+    w.write_columns([])
+    w.close()
+    return (path / f'{path.name}_0.mcap').read_bytes(), (path / 'metadata.yaml').read_bytes()
+
+
+def test_columns_laid_out_uncompiled_are_the_compiled_bytes(tmp_path):
+    """The record layout's one source also runs as Python (NUMBA_DISABLE_JIT=1: the
+    payload copy a slice assignment instead of the compiled memcpy): the same file."""
+    child = textwrap.dedent('''
+        import sys
+        sys.path[:0] = [{root!r}, {test!r}]
+        import numba
+        assert numba.config.DISABLE_JIT
+        from pathlib import Path
+        from test_recording import _write_column_sample
+        _write_column_sample(Path(sys.argv[1]), True, 700)
+    ''').format(root=str(ROOT), test=str(ROOT / 'test'))
+    subprocess.run([sys.executable, '-c', child, str(tmp_path / 'python' / 'bag')], check=True,
+                   env=dict(os.environ, NUMBA_DISABLE_JIT='1'))
+    compiled = _write_column_sample(tmp_path / 'compiled' / 'bag', True, 700)
+    bag = tmp_path / 'python' / 'bag'
+    assert ((bag / 'bag_0.mcap').read_bytes(), (bag / 'metadata.yaml').read_bytes()) == compiled
 
 
 def test_a_time_the_file_cannot_hold_is_refused_by_columns_and_the_bag_stays_complete(tmp_path):

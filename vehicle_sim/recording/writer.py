@@ -345,29 +345,32 @@ class _FastMessages:
         ids = np.array(ids, dtype=np.int64)
         sizes = np.fromiter(map(len, datas), dtype=np.int64, count=len(datas))
         heads = self._heads(ids, t, sizes)
-        head_bytes, size = memoryview(heads.tobytes()), _MESSAGE_FIXED + 9
+        head_bytes, head = memoryview(heads.tobytes()), _MESSAGE_FIXED + 9
 
-        def records(start, stop):
+        def records(buffer, start, stop, size, record_at):
             parts = [None] * (2 * (stop - start))
-            parts[0::2] = [head_bytes[i * size:(i + 1) * size] for i in range(start, stop)]
+            parts[0::2] = [head_bytes[i * head:(i + 1) * head] for i in range(start, stop)]
             parts[1::2] = datas[start:stop]
-            return b''.join(parts)
+            buffer.write(b''.join(parts))
         return self._add_records(ids, t, sizes, records, counts)
 
-    def add_columns(self, ids, times, data, offsets, sizes, counts):
-        """add_many for messages given as columns, in order: channel ids, log times (int64,
-        >= 0), and each message's payload at data[offsets[i]:offsets[i] + sizes[i]] (one
-        uint8 array): the records of a chunk are laid out by one compiled copy, no Python
-        object per message. Returns (n, min time, max time)."""
-        heads = self._heads(ids, times, sizes)
-        head_rows = heads.view(np.uint8).reshape(len(heads), _MESSAGE_FIXED + 9)
-        record_at = np.zeros(len(sizes) + 1, dtype=np.int64)
-        np.cumsum(sizes + _MESSAGE_FIXED + 9, out=record_at[1:])
+    def add_columns(self, ids, times, sizes, topics, counts):
+        """add_many for messages given as columns: channel ids, log times (int64, >= 0) and
+        payload sizes in the order of the file, their payloads in ``topics`` [(channel id,
+        log times, payloads (n, size) uint8 C-contiguous, the messages' places in that
+        order)]: the records of a chunk are laid out by one compiled call per topic in the
+        chunk buffer's own memory, no Python object per message. Returns (n, min time, max time)."""
+        lay = _lay_topic_records()
 
-        def records(start, stop):
-            out = np.empty(int(record_at[stop] - record_at[start]), dtype=np.uint8)
-            _lay_records()(out, head_rows[start:stop], data, offsets[start:stop], sizes[start:stop])
-            return out
+        def records(buffer, start, stop, size, record_at):
+            at = buffer.tell()
+            buffer.seek(at + size - 1)
+            buffer.write(b'\0')                  # the buffer grown to hold them, then filled
+            with buffer.getbuffer() as chunk:
+                out = np.frombuffer(chunk, np.uint8, size, at)
+                for channel, t, rows, position in topics:
+                    lay(out, channel, t, rows, position, record_at, start, stop)
+                del out
         return self._add_records(ids, times, sizes, records, counts)
 
     @classmethod
@@ -378,62 +381,65 @@ class _FastMessages:
         return heads
 
     def _add_records(self, ids, t, sizes, records, counts):
-        """Append messages (channel ids, log times, payload sizes; ``records(start, stop)``:
-        the bytes of the records of messages start..stop-1) as the per-message loop of
-        add_many would: chunk boundaries, message index entries, statistics and counts as
-        array operations, a chunk's records appended in one write (the same bytes,
-        test_recording)."""
-        rec = sizes + 9 + _MESSAGE_FIXED
+        """Append messages (channel ids, log times, payload sizes; ``records(buffer, start,
+        stop, size, record_at)`` appends the records of messages start..stop-1, size bytes,
+        to the chunk's BytesIO; record_at: where each record starts, from the first) as the
+        per-message loop of add_many would: chunk boundaries,
+        message index entries, statistics and counts as array operations, a chunk's records
+        appended at once (the same bytes, test_recording)."""
         n = len(t)
         stats, limit = self._stats, self._chunk_size
         cb = self._w._Writer__chunk_builder
+        record_at = np.zeros(n + 1, dtype=np.int64)          # of each record, from the first
+        np.cumsum(sizes + 9 + _MESSAGE_FIXED, out=record_at[1:])
         start = 0
         while start < n:
-            at = cb.record_writer._buffer.tell()
-            ends = at + np.cumsum(rec[start:])
-            over = np.flatnonzero(ends > limit)
-            stop = start + int(over[0]) + 1 if len(over) else n
-            offsets = ends[:stop - start] - rec[start:stop]
+            buffer = cb.record_writer._buffer
+            at = buffer.tell()
+            # the chunk closes after the record that takes it beyond the limit
+            beyond = int(np.searchsorted(record_at, limit - at + record_at[start], side='right'))
+            stop = min(max(beyond, start + 1), n)
+            offsets = at + (record_at[start:stop] - record_at[start])
             part_ids, part_t = ids[start:stop], t[start:stop]
-            first = np.unique(part_ids, return_index=True)
-            for cid in first[0][np.argsort(first[1])].tolist():     # index records: first seen first
-                sel = part_ids == cid
+            for cid, entries in _index_entries(part_ids, part_t, offsets):
                 index = cb.message_indices.get(cid)
                 if index is None:
                     index = cb.message_indices[cid] = _PackedIndex(cid)
-                index.packed += np.column_stack((part_t[sel], offsets[sel])).astype('<u8').tobytes()
-                k = int(np.count_nonzero(sel))
-                stats.channel_message_counts[cid] += k
-                counts[cid - 1] += k
+                index.packed += entries.tobytes()
+                stats.channel_message_counts[cid] += len(entries)
+                counts[cid - 1] += len(entries)
             lo, hi = int(part_t.min()), int(part_t.max())
             cb.message_start_time = lo if cb.num_messages == 0 else min(cb.message_start_time, lo)
             cb.message_end_time = max(cb.message_end_time, hi)
             cb.num_messages += stop - start
-            cb.record_writer._buffer.write(records(start, stop))
-            if int(ends[stop - start - 1]) > limit:
+            size = int(record_at[stop] - record_at[start])
+            records(buffer, start, stop, size, record_at)
+            if at + size > limit:
                 self._finalize()
             start = stop
         return self._counted(n, int(t.min()), int(t.max()))
 
 
-def _lay_records_py(out, heads, data, offsets, sizes):
-    """out = head 0, payload 0, head 1, payload 1, ...: message records laid end to end."""
-    at = 0
-    width = heads.shape[1]
-    for i in range(len(sizes)):
-        out[at:at + width] = heads[i]
-        at += width
-        o, n = offsets[i], sizes[i]
-        out[at:at + n] = data[o:o + n]
-        at += n
+def _index_entries(ids, t, offsets):
+    """[(channel id, its MessageIndex entries as (n, 2) '<u8' (log time, offset))] of a
+    chunk's messages, each channel's in message order, the channels in the order they first
+    appear (mcap writes index records first seen first): one stable sort, not a pass per channel."""
+    grouped = np.argsort(ids.astype(np.uint16), kind='stable')     # channel ids are u16
+    by_channel = ids[grouped]
+    starts = np.flatnonzero(np.diff(by_channel, prepend=-1))
+    ends = np.append(starts[1:], len(ids))
+    entries = np.empty((len(ids), 2), dtype='<u8')
+    entries[:, 0], entries[:, 1] = t[grouped], offsets[grouped]
+    return [(int(by_channel[a]), entries[a:b])
+            for a, b in sorted(zip(starts.tolist(), ends.tolist()), key=lambda ab: grouped[ab[0]])]
 
 
 @functools.cache
-def _lay_records():
-    """_lay_records_py compiled (the model's compiler: numba, its on-disk cache where that
-    can be written), at first use: a copy loop, where numpy would need an index per byte."""
-    from ..model.jit import jit
-    return jit(_lay_records_py)
+def _lay_topic_records():
+    """layout.lay_topic_records, the compiled record layout (numba: imported and loaded from
+    its on-disk cache, or compiled, at first use)."""
+    from .layout import lay_topic_records
+    return lay_topic_records
 
 
 class _signals_deferred:
@@ -609,18 +615,20 @@ class BagWriter:
         ids = np.concatenate([np.full(len(t), h, dtype=np.int64) for h, _, t, _ in parts])[order]
         times = np.concatenate([t for _, _, t, _ in parts])[order]
         sizes = np.concatenate([np.full(len(t), rows.shape[1], dtype=np.int64)
-                                for _, _, t, rows in parts])
-        starts = np.cumsum(sizes) - sizes                       # of each row in ``data``
-        data = np.concatenate([np.ascontiguousarray(rows, dtype=np.uint8).reshape(-1)
-                               for _, _, _, rows in parts])
-        sizes, starts = sizes[order], starts[order]
+                                for _, _, t, rows in parts])[order]
         if self._fast is None or self.flush_every_ns or times.min() < 0:
-            self._write_many([(h, t, data[a:a + n].tobytes()) for h, t, a, n in   # as one by one
-                              zip(ids.tolist(), times.tolist(), starts.tolist(), sizes.tolist())])
+            messages = [(h, t, row.tobytes()) for h, _, times_, rows in parts     # as one by one
+                        for t, row in zip(times_.tolist(), rows)]
+            self._write_many([messages[i] for i in order.tolist()])
             return
+        position = np.empty(len(order), dtype=np.int64)     # of each part's messages in the merge
+        position[order] = np.arange(len(order))
+        ends = np.cumsum([len(t) for _, _, t, _ in parts])
+        topics = [(h, t, np.ascontiguousarray(rows, dtype=np.uint8), position[end - len(t):end])
+                  for (h, _, t, rows), end in zip(parts, ends.tolist())]
         try:
             with _signals_deferred():
-                self._note(*self._fast.add_columns(ids, times, data, starts, sizes, self._counts))
+                self._note(*self._fast.add_columns(ids, times, sizes, topics, self._counts))
         except BagWriteError:
             raise
         except OSError as exc:

@@ -367,6 +367,30 @@ def test_metadata_text_is_the_python_emitters(tmp_path):
                                                      sort_keys=True, width=1 << 16), key
 
 
+def test_metadata_and_its_record_text_from_one_representation_are_the_two_dumps(tmp_path):
+    """close() represents metadata.yaml once and writes it and its rosbag2_bagfile_information
+    (the MCAP rosbag2 metadata record) from that: the texts of the two dumps, also for keys
+    and values that YAML quotes, folds or writes over several lines."""
+    from vehicle_sim.recording.writer import _dump_yaml, _dump_yaml_and_value
+    w = BagWriter(tmp_path / 'bag')
+    w.add_topic('/vehicle/odom', 'nav_msgs/msg/Odometry', topics.QOS_RECORDED)
+    for key, value in {'a': 'é ü 中文', 'b': 'x: y', 'c': 'line1\nline2', 'd': "it's", 'e': 'x' * 70000,
+                       'f': '', 'i': '  lead', 'j': 'yes', 'k': '0.002', 'q': 'a\x00b', 'r': 'trailing ',
+                       's': '#c', 'v': '\u2028', 'w': 'x\r\ny', 'y' * 200: 'long key', 'z': '[1, 2]',
+                       'g': 'folded words ' * 6000}.items():
+        w.set_custom_data(key, value)
+    w.close()
+    meta = w._metadata()
+    info = meta['rosbag2_bagfile_information']
+    assert _dump_yaml_and_value(meta, 'rosbag2_bagfile_information') == (_dump_yaml(meta), _dump_yaml(info))
+    assert _dump_yaml_and_value({'other': 1, 'key': [info]}, 'key') == (
+        _dump_yaml({'other': 1, 'key': [info]}), _dump_yaml([info]))
+    assert (tmp_path / 'bag' / 'metadata.yaml').read_text(encoding='utf-8') == _dump_yaml(meta)
+    with open(tmp_path / 'bag' / 'bag_0.mcap', 'rb') as f:
+        record, = make_reader(f).iter_metadata()
+    assert record.metadata == {'serialized_metadata': _dump_yaml(info).strip()}
+
+
 @pytest.mark.parametrize('how', ['messages', 'columns'])
 @pytest.mark.parametrize('signum', ['SIGINT', 'SIGTERM'])
 def test_a_signal_during_a_batch_is_handled_after_it_and_the_bag_tells_the_truth(tmp_path, monkeypatch,

@@ -137,9 +137,21 @@ class _NoAliasDumper(getattr(yaml, 'CSafeDumper', yaml.SafeDumper)):
         return True
 
 
+_YAML_WIDTH = 1 << 16        # no line folding
+
+
 def _dump_yaml(data):
     return yaml.dump(data, Dumper=_NoAliasDumper, default_flow_style=False, sort_keys=True,
-                     width=1 << 16)
+                     width=_YAML_WIDTH)
+
+
+def _dump_yaml_and_value(data, key):
+    """(_dump_yaml(data), _dump_yaml(data[key])) from one representation of ``data``: the
+    representer (Python) is a third of a dump, and a node's text does not depend on where
+    it hangs (close() writes metadata.yaml and the rosbag2 metadata record, its value)."""
+    node = _NoAliasDumper(None, default_flow_style=False, sort_keys=True).represent_data(data)
+    value = next(v for k, v in node.value if k.value == key)
+    return tuple(yaml.serialize(n, Dumper=_NoAliasDumper, width=_YAML_WIDTH) for n in (node, value))
 
 
 _MESSAGE_HEAD = struct.Struct('<BQHIQQ')   # opcode, record length, channel, sequence, log, publish
@@ -693,12 +705,12 @@ class BagWriter:
         self._write_pending()
         try:
             self._status = status
-            info = self._metadata()['rosbag2_bagfile_information']
-            self._writer.add_metadata('rosbag2', {'serialized_metadata': _dump_yaml(info).strip()})
+            text, info = _dump_yaml_and_value(self._metadata(), 'rosbag2_bagfile_information')
+            self._writer.add_metadata('rosbag2', {'serialized_metadata': info.strip()})
             self._writer.finish()
             self._file.close()
             self._closed = True
-            self._write_metadata_yaml()
+            self._write_metadata_yaml(text=text)
         except OSError as exc:
             raise self._fail('close', exc) from None
 
@@ -758,11 +770,12 @@ class BagWriter:
         return rosbag2_metadata(self.mcap_name, self._topics, self._counts, self._t_min, self._t_max,
                                 custom or None)
 
-    def _write_metadata_yaml(self, in_place=False):
+    def _write_metadata_yaml(self, in_place=False, text=None):
         """Replace metadata.yaml atomically (temporary file + rename). ``in_place``: on a full
         disk (no room for the temporary file) overwrite the file where it is, which needs no
-        new blocks while it stays within the old file's last block."""
-        text = _dump_yaml(self._metadata()).encode('utf-8')
+        new blocks while it stays within the old file's last block. ``text``: the dump of
+        _metadata(), if already made."""
+        text = (text or _dump_yaml(self._metadata())).encode('utf-8')
         tmp = self.metadata_path.with_name('metadata.yaml.tmp')
         try:
             tmp.write_bytes(text)

@@ -27,6 +27,7 @@ key (its metadata.yaml counts are the file's); close(status='interrupted: ...') 
 that says a run was cut short although the bag itself is complete.
 """
 import functools
+import io
 import os
 import shutil
 import signal
@@ -189,7 +190,8 @@ ZSTD_LEVEL = 1
 class _Rosbag2ChunkWriter(McapWriter):
     """mcap.Writer whose zstd chunks are compressed at ZSTD_LEVEL by one reused context: the
     library's __finalize_chunk with that one call changed (the same records, indexes and
-    statistics). For the mcap versions of _FastMessages.VERSIONS only (writer_for)."""
+    statistics), and the chunk buffer's memory kept for the next chunk. For the mcap
+    versions of _FastMessages.VERSIONS only (writer_for)."""
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
@@ -201,6 +203,7 @@ class _Rosbag2ChunkWriter(McapWriter):
         if not builder or builder.num_messages == 0:
             return
         self._Writer__statistics.chunk_count += 1
+        builder.record_writer._buffer.truncate()    # a reused buffer: not what it held before
         chunk_data = builder.end()
         chunk = Chunk(compression='zstd', data=self._zstd.compress(chunk_data),
                       message_start_time=builder.message_start_time,
@@ -227,6 +230,10 @@ class _Rosbag2ChunkWriter(McapWriter):
         flush()
         self._Writer__chunk_indices.append(index)
         builder.reset()
+        # the next chunk's records are written over this one's memory (a BytesIO of bytes
+        # nobody else holds writes in place): fresh memory for every chunk cost ~1.5 ms of
+        # page faults per replayed bag
+        builder.record_writer._buffer = io.BytesIO(chunk_data)
 
 
 @functools.cache

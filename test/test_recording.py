@@ -367,6 +367,30 @@ def test_metadata_text_is_the_python_emitters(tmp_path):
                                                      sort_keys=True, width=1 << 16), key
 
 
+def test_metadata_and_its_record_text_from_one_representation_are_the_two_dumps(tmp_path):
+    """close() represents metadata.yaml once and writes it and its rosbag2_bagfile_information
+    (the MCAP rosbag2 metadata record) from that: the texts of the two dumps, also for keys
+    and values that YAML quotes, folds or writes over several lines."""
+    from vehicle_sim.recording.writer import _dump_yaml, _dump_yaml_and_value
+    w = BagWriter(tmp_path / 'bag')
+    w.add_topic('/vehicle/odom', 'nav_msgs/msg/Odometry', topics.QOS_RECORDED)
+    for key, value in {'a': 'é ü 中文', 'b': 'x: y', 'c': 'line1\nline2', 'd': "it's", 'e': 'x' * 70000,
+                       'f': '', 'i': '  lead', 'j': 'yes', 'k': '0.002', 'q': 'a\x00b', 'r': 'trailing ',
+                       's': '#c', 'v': '\u2028', 'w': 'x\r\ny', 'y' * 200: 'long key', 'z': '[1, 2]',
+                       'g': 'folded words ' * 6000}.items():
+        w.set_custom_data(key, value)
+    w.close()
+    meta = w._metadata()
+    info = meta['rosbag2_bagfile_information']
+    assert _dump_yaml_and_value(meta, 'rosbag2_bagfile_information') == (_dump_yaml(meta), _dump_yaml(info))
+    assert _dump_yaml_and_value({'other': 1, 'key': [info]}, 'key') == (
+        _dump_yaml({'other': 1, 'key': [info]}), _dump_yaml([info]))
+    assert (tmp_path / 'bag' / 'metadata.yaml').read_text(encoding='utf-8') == _dump_yaml(meta)
+    with open(tmp_path / 'bag' / 'bag_0.mcap', 'rb') as f:
+        record, = make_reader(f).iter_metadata()
+    assert record.metadata == {'serialized_metadata': _dump_yaml(info).strip()}
+
+
 @pytest.mark.parametrize('how', ['messages', 'columns'])
 @pytest.mark.parametrize('signum', ['SIGINT', 'SIGTERM'])
 def test_a_signal_during_a_batch_is_handled_after_it_and_the_bag_tells_the_truth(tmp_path, monkeypatch,
@@ -440,30 +464,51 @@ def test_columns_write_the_bytes_of_the_same_messages_one_by_one(tmp_path, monke
     """write_columns (replay and run --out: records laid out from arrays) against write_many
     of the merged messages and against mcap's own add_message: the same file, chunk
     boundaries included, between buffered writes and plain ones, odd mixes of channels."""
-    import numpy as np
     import vehicle_sim.recording.writer as writer_module
-
-    def write(path, columns):
-        rng = np.random.default_rng(61)
-        w = BagWriter(path, chunk_size=chunk_size, flush_every_ns=flush_every_ns)
-        handles = [w.add_topic(f'/t{i}', 'std_msgs/msg/Float64', topics.QOS_RECORDED) for i in range(4)]
-        put = w.buffered()
-        for round_ in range(3):
-            put(handles[0], round_, _float64(round_))            # pending when the columns come
-            parts = _column_parts(rng, handles[1:] if round_ == 1 else handles)
-            if columns:
-                w.write_columns(parts)
-            else:
-                w.write_many(_merged(parts))
-            w.write(handles[2], 5_000_000_000 + round_, _float64(-round_))
-        w.write_columns([])
-        w.close()
-        return (path / f'{path.name}_0.mcap').read_bytes(), (path / 'metadata.yaml').read_bytes()
-
-    columns = write(tmp_path / 'columns' / 'bag', True)
-    assert columns == write(tmp_path / 'messages' / 'bag', False)
+    columns = _write_column_sample(tmp_path / 'columns' / 'bag', True, chunk_size, flush_every_ns)
+    assert columns == _write_column_sample(tmp_path / 'messages' / 'bag', False, chunk_size, flush_every_ns)
     monkeypatch.setattr(writer_module._FastMessages, 'for_writer', classmethod(lambda cls, w, c: None))
-    assert write(tmp_path / 'library' / 'bag', True) == columns
+    assert _write_column_sample(tmp_path / 'library' / 'bag', True, chunk_size, flush_every_ns) == columns
+
+
+def _write_column_sample(path, columns, chunk_size=1 << 20, flush_every_ns=None):
+    """(.mcap bytes, metadata.yaml bytes) of a bag of _column_parts, written as columns or as
+    the merged messages, between buffered and plain writes."""
+    import numpy as np
+    rng = np.random.default_rng(61)
+    w = BagWriter(path, chunk_size=chunk_size, flush_every_ns=flush_every_ns)
+    handles = [w.add_topic(f'/t{i}', 'std_msgs/msg/Float64', topics.QOS_RECORDED) for i in range(4)]
+    put = w.buffered()
+    for round_ in range(3):
+        put(handles[0], round_, _float64(round_))            # pending when the columns come
+        parts = _column_parts(rng, handles[1:] if round_ == 1 else handles)
+        if columns:
+            w.write_columns(parts)
+        else:
+            w.write_many(_merged(parts))
+        w.write(handles[2], 5_000_000_000 + round_, _float64(-round_))
+    w.write_columns([])
+    w.close()
+    return (path / f'{path.name}_0.mcap').read_bytes(), (path / 'metadata.yaml').read_bytes()
+
+
+def test_columns_laid_out_uncompiled_are_the_compiled_bytes(tmp_path):
+    """The record layout's one source also runs as Python (NUMBA_DISABLE_JIT=1: the
+    payload copy a slice assignment instead of the compiled memcpy): the same file."""
+    child = textwrap.dedent('''
+        import sys
+        sys.path[:0] = [{root!r}, {test!r}]
+        import numba
+        assert numba.config.DISABLE_JIT
+        from pathlib import Path
+        from test_recording import _write_column_sample
+        _write_column_sample(Path(sys.argv[1]), True, 700)
+    ''').format(root=str(ROOT), test=str(ROOT / 'test'))
+    subprocess.run([sys.executable, '-c', child, str(tmp_path / 'python' / 'bag')], check=True,
+                   env=dict(os.environ, NUMBA_DISABLE_JIT='1'))
+    compiled = _write_column_sample(tmp_path / 'compiled' / 'bag', True, 700)
+    bag = tmp_path / 'python' / 'bag'
+    assert ((bag / 'bag_0.mcap').read_bytes(), (bag / 'metadata.yaml').read_bytes()) == compiled
 
 
 def test_a_time_the_file_cannot_hold_is_refused_by_columns_and_the_bag_stays_complete(tmp_path):
@@ -487,3 +532,22 @@ def test_a_time_the_file_cannot_hold_is_refused_by_columns_and_the_bag_stays_com
     assert bag_status(tmp_path / 'bag') is None
     assert readable_counts(tmp_path / 'bag' / 'bag_0.mcap', ['/a']) == ([301], 0, 2990)
     assert w.topic_counts() == {'/a': 301}
+
+
+def test_qos_texts_are_dumped_once_per_distinct_list_and_are_the_dump(monkeypatch):
+    """A channel's offered_qos_profiles text is cached per distinct QoS list: each list gets
+    its own dump's text, also lists that compare equal but dump differently (True and 1,
+    0.0 and -0.0), and a list dumped before is not dumped again."""
+    import vehicle_sim.recording.writer as writer_module
+    base = dict(topics.QOS_RECORDED)
+    variants = [[base], [dict(base, depth=True)], [dict(base, depth=1)], [dict(base, depth=0.0)],
+                [dict(base, depth=-0.0)], [dict(base, depth='1')], [base, base], []]
+    expected = [writer_module._dump_yaml(q).strip() if q else '' for q in variants]
+    assert len(set(expected)) == len(expected)
+    monkeypatch.setattr(writer_module, '_QOS_TEXTS', {})
+    dumps = []
+    real = writer_module._dump_yaml
+    monkeypatch.setattr(writer_module, '_dump_yaml', lambda data: dumps.append(1) or real(data))
+    for _ in range(2):
+        assert [writer_module._qos_text(q) for q in variants] == expected
+    assert len(dumps) == len(variants) - 1          # the empty list is '' without a dump

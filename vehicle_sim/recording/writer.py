@@ -777,9 +777,12 @@ SAFE_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
 
 def read_metadata(bag_dir):
     """metadata.yaml's rosbag2_bagfile_information ({} if missing or unreadable)."""
+    from .metadata_yaml import load as load_plain_block_yaml
     try:
-        meta = yaml.load((Path(bag_dir) / 'metadata.yaml').read_text(encoding='utf-8'),
-                         Loader=SAFE_LOADER)
+        text = (Path(bag_dir) / 'metadata.yaml').read_text(encoding='utf-8')
+        meta = load_plain_block_yaml(text)      # the recorders' subset of YAML, fast
+        if meta is None:
+            meta = yaml.load(text, Loader=SAFE_LOADER)
         return dict(meta['rosbag2_bagfile_information'])
     except (OSError, yaml.YAMLError, TypeError, KeyError, ValueError):
         return {}

@@ -265,9 +265,9 @@ def _struct_walk(f, data, channels, last):
 def _compiled_walk(f, data, channels, topics, last=None):
     """The same through McapFile._walk (walk_chunk and _record): {key: [(log ns, payload)]}."""
     last = last or mcap_native.LastLogTimes(topics)
-    pieces = []
-    f._walk(data, f.channel_keys({cid: topics.index(k) for cid, k in channels.items()}), last, pieces)
-    (first, log_ns, payloads, offsets), = pieces
+    stage = mcap_native.MessageStage()
+    f._walk(data, f.channel_keys({cid: topics.index(k) for cid, k in channels.items()}), last, stage)
+    first, log_ns, payloads, offsets = stage.by_topic(len(topics))
     out = {}
     for k, topic in enumerate(topics):
         for i in range(first[k], first[k + 1]):

@@ -29,7 +29,6 @@ _U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
 _FOOTER = struct.Struct('<BQQQI')       # opcode, length 20, summary start, offset start, crc
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
 OP_DATA_END = 0x0F
-_SKIPPED = frozenset((0x07, 0x08, 0x09, 0x0A, 0x0B, 0x0C, 0x0D, 0x0E))   # indexes, attachments, metadata
 QOS_KEYS = ('history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan',
             'liveliness', 'liveliness_lease_duration', 'avoid_ros_namespace_conventions')
 
@@ -89,6 +88,51 @@ class LastLogTimes:
         self.seen = np.zeros(len(topics), dtype=np.bool_)
 
 
+class MessageStage:
+    """The wanted messages of a scan so far, in recording order (over chunks and files):
+    found[:, :count] (walk_chunk's rows: key index, log ns, payload start, end) and the
+    payloads one after another in staged[:fill]. Sorted by topic once, at the end
+    (by_topic): a sort per chunk and a join of the pieces cost ~3 ms for the node sample.
+    The buffers go on to the next scan of the process (`done`): new ones cost a page
+    fault per 4 KiB written (~1600, ~2 ms, for the node sample)."""
+
+    _spare = []                 # (found, staged) of a finished scan
+
+    def __init__(self, size=0):
+        """``size``: the payload bytes to expect (the chunks' uncompressed sizes)."""
+        try:
+            self.found, self.staged = self._spare.pop()     # (atomic: scans in threads)
+        except IndexError:
+            self.found, self.staged = np.empty((4, 0), dtype=np.int64), np.empty(0, dtype=np.uint8)
+        self.count = self.fill = 0
+        self.make_room(size)
+
+    def make_room(self, size):
+        """Room for the messages of a chunk of ``size`` bytes (grown by half at least)."""
+        rows = self.count + size // _RECORD_MIN + 1
+        if rows > self.found.shape[1]:
+            found = np.empty((4, max(rows, self.found.shape[1] * 3 // 2)), dtype=np.int64)
+            found[:, :self.count] = self.found[:, :self.count]
+            self.found = found
+        if self.fill + size > len(self.staged):
+            staged = np.empty(max(self.fill + size, len(self.staged) * 3 // 2), dtype=np.uint8)
+            staged[:self.fill] = self.staged[:self.fill]
+            self.staged = staged
+
+    def by_topic(self, topics):
+        return by_topic(self.staged, self.found, self.count, topics)
+
+    def done(self):
+        """Leave the buffers to the next scan (those of a scan of up to _SPARE_BYTES)."""
+        if self.found.nbytes + self.staged.nbytes <= _SPARE_BYTES and not self._spare:
+            self._spare.append((self.found, self.staged))
+        self.found = self.staged = None
+
+
+_SPARE_BYTES = 256 << 20
+_RECORD_MIN = 9 + _MESSAGE.size         # the shortest message record: rows a chunk can fill
+
+
 def _u64(data, at):
     """The little-endian uint64 at data[at:at + 8] (unaligned)."""
     value = np.uint64(0)
@@ -97,54 +141,91 @@ def _u64(data, at):
     return value
 
 
-def walk_chunk(data, at, keys, last_ns, seen, found, count):
+def walk_chunk(data, at, keys, last_ns, seen, found, count, staged, fill):
     """Walk the records of a decompressed chunk (uint8) from offset ``at``: each message on
-    a wanted channel (``keys[channel id]`` >= 0, its key index) is put in column ``count``
-    of ``found`` (int64 rows: key, log ns, payload start, end), count + 1, and its log time
+    a wanted channel (``keys[channel id]`` >= 0, its key index) has its payload copied to
+    ``staged`` at ``fill`` (fill + its length) and is put in column ``count`` of ``found``
+    (int64 rows: key, log ns, payload start, end in staged), count + 1, and its log time
     checked against the topic's last (last_ns/seen, updated). Stops at the first record
     that is not a plain message on a channel of the summary (in log-time order, if wanted),
-    a schema or a known channel: returns (its offset, or len(data) at the end; count). What
-    such a record means is for McapFile._record to say, in the words it always had."""
+    a schema or a known channel: returns (its offset, or len(data) at the end; count; fill).
+    What such a record means is for McapFile._record to say, in the words it always had.
+    The caller leaves room for every record of the chunk (MessageStage.make_room)."""
     n = len(data)
     while at < n:
         if at + 9 > n:
-            return at, count
+            return at, count, fill
         op = data[at]
         length = _u64(data, at + 1)
         body = at + 9
         if length > np.uint64(n - body):
-            return at, count
+            return at, count, fill
         end = body + np.int64(length)
         if op == 5:                                        # OP_MESSAGE
             if end - body < 22:                            # _MESSAGE.size
-                return at, count
+                return at, count, fill
             channel = keys[np.int64(data[body]) | (np.int64(data[body + 1]) << 8)]
             if channel == -2:                              # NOT_IN_SUMMARY
-                return at, count
+                return at, count, fill
             if channel >= 0:
                 t = _u64(data, body + 6)
                 if (t >> np.uint64(63)) != np.uint64(0) or \
                         (seen[channel] and np.int64(t) < last_ns[channel]):
-                    return at, count
+                    return at, count, fill
                 seen[channel] = True
                 last_ns[channel] = np.int64(t)
+                size = end - body - 22
+                source, target = data[body + 22:end], staged[fill:fill + size]
+                for b in range(size):            # a loop over two views: vectorised, where a
+                    target[b] = source[b]        # slice assignment was 4 times slower
                 found[0, count], found[1, count] = channel, np.int64(t)
-                found[2, count], found[3, count] = body + 22, end
+                found[2, count], found[3, count] = fill, fill + size
                 count += 1
+                fill += size
         elif op == 4:                                      # OP_CHANNEL
             if end - body < 2 or \
                     keys[np.int64(data[body]) | (np.int64(data[body + 1]) << 8)] == -2:
-                return at, count
+                return at, count, fill
         elif op != 3:                                      # OP_SCHEMA
-            return at, count
+            return at, count, fill
         at = end
-    return at, count
+    return at, count, fill
+
+
+def data_records(data, at, end, heads):
+    """The records of the data section data[at:end] (uint8) that McapFile.scan looks at,
+    as _records walks them: opcode, body start and end in the columns of ``heads`` (int64,
+    3 rows), index records, attachments and metadata (0x07 - 0x0E) left out, up to the data
+    end record. Returns (how many there are: more than fit in heads means call again with
+    room for them; why the walk stopped: 0 at a data end record or data[end], 1 at a
+    record head past the end, 2 at a record past the end; the uncompressed sizes that the
+    chunks say, summed: what their messages need at most)."""
+    count, declared = 0, np.uint64(0)
+    while at < end:
+        if at + 9 > end:
+            return count, 1, declared
+        op = data[at]
+        length = _u64(data, at + 1)
+        body = at + 9
+        if length > np.uint64(end - body):
+            return count, 2, declared
+        if op < 0x07 or op > 0x0E:
+            if count < heads.shape[1]:
+                heads[0, count], heads[1, count], heads[2, count] = op, body, body + np.int64(length)
+            count += 1
+            if op == 0x0F:                                 # OP_DATA_END
+                return count, 0, declared
+            if op == 6 and length >= np.uint64(24):        # OP_CHUNK: its uncompressed size
+                declared += min(_u64(data, body + 16), np.uint64(1) << np.uint64(40))
+        at = body + np.int64(length)
+    return count, 0, declared
 
 
 def by_topic(data, found, count, topics):
-    """The messages of found[:, :count] (walk_chunk) topic by topic, in recording order
-    within one: (first message of each key index and one past the last, topics + 1; log ns;
-    the payloads one after another; their offsets, count + 1)."""
+    """The messages of found[:, :count] (walk_chunk: payloads in ``data``, the staged
+    payloads of every chunk) topic by topic, in recording order within one: (first message
+    of each key index and one past the last, topics + 1; log ns; the payloads one after
+    another; their offsets, count + 1)."""
     first = np.zeros(topics + 1, dtype=np.int64)
     for i in range(count):
         first[found[0, i] + 1] += 1
@@ -171,10 +252,11 @@ def _compiled():
     """Compile the walk's functions (in place of these names: walk_chunk calls _u64) at the
     first walk, not when a bag is opened (`vehicle-sim play` opens bags without the model's
     compiler; numba's import alone is ~1 s)."""
-    global _COMPILED, _u64, walk_chunk, by_topic
+    global _COMPILED, _u64, walk_chunk, data_records, by_topic
     if not _COMPILED:
         from vehicle_sim.model.jit import jit
         _u64, walk_chunk, by_topic = jit(_u64), jit(walk_chunk), jit(by_topic)
+        data_records = jit(data_records)
         _COMPILED = True
 
 
@@ -235,23 +317,37 @@ class McapFile:
             buf.release()
             self._map.close()
 
-    def scan(self, keys, last, pieces):
-        """Collect the messages on the wanted channels in the order they were written: for
-        each chunk, append to ``pieces`` its messages by topic (by_topic: the bounds of each
-        key index, log ns, payloads, their offsets). ``keys``: channel_keys(); ``last``
-        (LastLogTimes) carries the order check across chunks and files. Raises Backwards or
-        Unsupported."""
+    def scan(self, keys, last, stage=None):
+        """Collect the messages on the wanted channels in the order they were written into
+        ``stage`` (a MessageStage; by default one sized by this file's chunks), returned.
+        ``keys``: channel_keys(); ``last`` (LastLogTimes) carries the order check across
+        chunks and files. Raises Backwards or Unsupported."""
         buf, decompressors = self.buf, {}
-        for op, body, rec_end in _records(buf, self.data_start, self.summary_start):
+        records, stopped, declared = self._data_records()
+        if stage is None:                 # (a chunk may lie about its size: it is checked)
+            stage = MessageStage(min(declared, 16 * len(buf)))
+        for op, body, rec_end in records:
             if op == OP_CHUNK:
-                self._walk(self._chunk_data(body, rec_end, decompressors), keys, last, pieces)
+                self._walk(self._chunk_data(body, rec_end, decompressors), keys, last, stage)
             elif op == OP_DATA_END:
-                return
+                return stage
             elif op == OP_CHANNEL:
                 self._known_channel(buf, body)
-            elif op != OP_SCHEMA and op not in _SKIPPED:
+            elif op != OP_SCHEMA:
                 raise Unsupported(f'record {op:#x} in the data section')   # e.g. unchunked messages
-        raise Unsupported('no data end record')
+        raise Unsupported(('no data end record', 'record head past the end',
+                           'record past the end')[stopped])
+
+    def _data_records(self):
+        """data_records() of the data section: ([(opcode, body, end)], why it stopped, the
+        chunks' uncompressed sizes summed)."""
+        _compiled()
+        data, heads = np.frombuffer(self.buf, dtype=np.uint8), np.empty((3, 256), dtype=np.int64)
+        while True:
+            count, stopped, declared = data_records(data, self.data_start, self.summary_start, heads)
+            if count <= heads.shape[1]:
+                return list(zip(*heads[:, :count].tolist())), int(stopped), int(declared)
+            heads = np.empty((3, count), dtype=np.int64)
 
     def channel_keys(self, channels):
         """walk_chunk's channel table of this file: ``channels`` {id: key index} of the
@@ -285,20 +381,20 @@ class McapFile:
             raise Unsupported('chunk size or checksum')
         return data
 
-    def _walk(self, data, keys, last, pieces):
+    def _walk(self, data, keys, last, stage):
         """walk_chunk over the records of a decompressed chunk, and _record over those it
-        leaves; the chunk's payloads gathered by topic (by_topic) into ``pieces``."""
+        leaves; the chunk's messages staged (MessageStage)."""
         _compiled()
         data = np.frombuffer(data, dtype=np.uint8)
-        found = np.empty((4, len(data) // (9 + _MESSAGE.size) + 1), dtype=np.int64)
-        at = count = 0                                       # (messages the chunk can hold)
+        stage.make_room(len(data))
+        at, count, fill = 0, stage.count, stage.fill
         while True:
-            at, count = walk_chunk(data, at, keys, last.ns, last.seen, found, count)
+            at, count, fill = walk_chunk(data, at, keys, last.ns, last.seen, stage.found, count,
+                                         stage.staged, fill)
             if at >= len(data):
                 break
             at = self._record(data, at, keys, last)          # raises, but for odd channel records
-        first, *piece = by_topic(data, found, count, len(last.ns))
-        pieces.append((first.tolist(), *piece))
+        stage.count, stage.fill = int(count), int(fill)
 
     def _record(self, data, at, keys, last):
         """The record at ``at`` of a chunk that walk_chunk left: raise what it is (or, for a
@@ -460,36 +556,28 @@ class NativeIndex:
 
     def scan(self, wanted):
         """{topic: (log ns int64 array, msg_adapters.cdr.PayloadColumn)} of the wanted topics,
-        in recording order (which is log-time order within a topic, else Backwards)."""
+        in recording order (which is log-time order within a topic, else Backwards). Every
+        topic's payloads are in one buffer, each topic's a slice of it: numpy gives an
+        allocation of 4 MiB or more huge pages (madvise), where one per topic took ~2 us per
+        new 4 KiB page (3 ms for the 4.5 MB of the node sample)."""
         from msg_adapters.cdr import PayloadColumn
         wanted = list(dict.fromkeys(wanted))
-        last, pieces = LastLogTimes(wanted), []
+        last, stage = LastLogTimes(wanted), None
         index = {topic: k for k, topic in enumerate(wanted)}
         for f in self.files:
             channels = self.channels_of(f, set(wanted))
             if channels:
-                f.scan(f.channel_keys({cid: index[t] for cid, t in channels.items()}), last, pieces)
-        # every topic's payloads in one buffer, each topic's a slice of it: numpy gives an
-        # allocation of 4 MiB or more huge pages (madvise), where one per topic took ~2 us
-        # per new 4 KiB page (3 ms for the 4.5 MB of the node sample)
-        buffer = np.empty(sum(len(piece[2]) for piece in pieces), dtype=np.uint8)
-        out, end = {}, 0
+                stage = f.scan(f.channel_keys({cid: index[t] for cid, t in channels.items()}),
+                               last, stage)
+        stage = stage or MessageStage()
+        first, log_ns, payloads, offsets = stage.by_topic(len(wanted))
+        stage.done()
+        first = first.tolist()
+        out = {}
         for k, topic in enumerate(wanted):
-            times, payloads, offsets, size = [], [], [np.zeros(1, np.int64)], 0
-            for at, log_ns, chunk, bounds in pieces:
-                a, b = at[k], at[k + 1]
-                if a == b:
-                    continue
-                times.append(log_ns[a:b])
-                payloads.append(chunk[bounds[a]:bounds[b]])
-                offsets.append(bounds[a + 1:b + 1] - bounds[a] + size)
-                size += int(bounds[b] - bounds[a])
-            column = buffer[end:end + size]
-            if payloads:
-                np.concatenate(payloads, out=column)
-            end += size
-            out[topic] = (_joined(times, np.int64),
-                          PayloadColumn(column, _joined(offsets, np.int64)))
+            a, b = first[k], first[k + 1]
+            out[topic] = (log_ns[a:b], PayloadColumn(payloads[offsets[a]:offsets[b]],
+                                                     offsets[a:b + 1] - offsets[a]))
         return out
 
     def close(self):
@@ -498,12 +586,6 @@ class NativeIndex:
                 f.close()
             except BufferError:       # a view still alive: the map goes with it
                 pass
-
-
-def _joined(arrays, dtype):
-    """np.concatenate, without a copy of one array."""
-    arrays = [a for a in arrays if len(a)]
-    return arrays[0] if len(arrays) == 1 else np.concatenate(arrays or [np.empty(0, dtype)])
 
 
 def _parsed_qos(qos):

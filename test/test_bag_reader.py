@@ -99,6 +99,16 @@ def _damaged(tmp_path, how):
         data = bytearray(mcap.read_bytes())
         data[chunk.chunk_start_offset + chunk.chunk_length // 2] ^= 0xFF
         mcap.write_bytes(bytes(data))
+    elif how.startswith('zstd_'):         # a damaged zstd frame: its magic, its content size
+        from mcap.reader import make_reader
+        with open(mcap, 'rb') as f:
+            chunk = make_reader(f).get_summary().chunk_indexes[3]
+        data = bytearray(mcap.read_bytes())
+        body = chunk.chunk_start_offset + 9                 # opcode, record length
+        name_length = int.from_bytes(data[body + 28:body + 32], 'little')
+        frame = body + 32 + name_length + 8                 # 'zstd', the records' length
+        data[frame + (0 if how == 'zstd_magic' else 4)] ^= 0x55
+        mcap.write_bytes(bytes(data))
     elif how == 'type_hash':             # definitions that do not match their type hashes
         for t in info['topics_with_message_count']:
             t['topic_metadata']['type_description_hash'] = 'RIHS01_' + '0' * 64
@@ -114,8 +124,11 @@ def _damaged(tmp_path, how):
     return bag
 
 
-@pytest.mark.parametrize('how', ['chunk_byte', 'type_hash', 'qos', 'version', 'missing_file'])
+@pytest.mark.parametrize('how', ['chunk_byte', 'zstd_magic', 'zstd_content_size', 'type_hash', 'qos',
+                                 'version', 'missing_file'])
 def test_a_damaged_bag_gets_the_same_verdict_as_before(how, tmp_path, rosbags_only):
+    """... and a damaged zstd frame is a bag that cannot be read, not an internal error (a
+    frame header claiming a huge content size was a MemoryError: never allocated now)."""
     bag = _damaged(tmp_path, how)
 
     def verdict():
@@ -125,6 +138,8 @@ def test_a_damaged_bag_gets_the_same_verdict_as_before(how, tmp_path, rosbags_on
         return entry['status'], entry['error'], entry['signals_failed']
 
     now = verdict()
+    if how.startswith('zstd_'):
+        assert now[0] == 'error' and now[1].startswith('cannot read messages (truncated or corrupt?)')
     rosbags_only()
     assert now == verdict()
 

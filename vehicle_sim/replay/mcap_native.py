@@ -368,13 +368,23 @@ class McapFile:
         if at + 8 + length != end:
             raise Unsupported('chunk length')
         if compression == 'zstd':
+            import zstandard
             if 'zstd' not in decompressors:
-                import zstandard
                 decompressors['zstd'] = zstandard.ZstdDecompressor()
-            data = decompressors['zstd'].decompress(data, max_output_size=size)
+            try:
+                # a damaged frame header can claim any content size, which decompress()
+                # would allocate (MemoryError, or worse): only the size the chunk states
+                if zstandard.frame_content_size(data) not in (-1, size):
+                    raise Unsupported('chunk size')
+                data = decompressors['zstd'].decompress(data, max_output_size=size)
+            except zstandard.ZstdError:
+                raise Unsupported('chunk data') from None
         elif compression == 'lz4':
             import lz4.frame
-            data = lz4.frame.decompress(data)
+            try:
+                data = lz4.frame.decompress(data)
+            except RuntimeError:                  # lz4's error for a damaged frame
+                raise Unsupported('chunk data') from None
         elif compression != '':
             raise Unsupported(f'chunk compression {compression!r}')
         if len(data) != size or (crc and zlib.crc32(data) != crc):

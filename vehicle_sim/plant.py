@@ -192,7 +192,10 @@ class Plant:
         (the sensors measure after every step)."""
         return self.sensors is None and hasattr(self.model, 'step_block')
 
-    BATCH = 2048      # steps per OutputBatch of step_block (output rows: 1.3 MB, in cache)
+    # steps per OutputBatch of step_block (output rows: 5.4 MB): the per-batch numpy calls of
+    # forming, encoding and laying out the messages weigh ~5 ms per replayed bag less than
+    # at 2048 steps, whose rows stayed in cache (docs/PERFORMANCE.md)
+    BATCH = 8192
 
     def step_block(self, inputs, sink):
         """One step per row of ``inputs`` ((n, 3) float64: steering wheel angle, throttle,

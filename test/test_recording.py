@@ -551,3 +551,17 @@ def test_qos_texts_are_dumped_once_per_distinct_list_and_are_the_dump(monkeypatc
     for _ in range(2):
         assert [writer_module._qos_text(q) for q in variants] == expected
     assert len(dumps) == len(variants) - 1          # the empty list is '' without a dump
+
+
+def test_columns_refuse_payloads_that_are_not_one_uint8_row_per_message(tmp_path):
+    """The compiled layout copies each row with a memcpy: rows fewer than the log times, or
+    not uint8 (whose values a cast would change), are refused before anything is written."""
+    import numpy as np
+    w = BagWriter(tmp_path / 'bag')
+    h = w.add_topic('/a', 'std_msgs/msg/Float64')
+    for rows in (np.zeros((2, 12), np.uint8), np.zeros((3, 12)), np.zeros(36, np.uint8)):
+        with pytest.raises(ValueError, match='one uint8 row per message'):
+            w.write_columns([(h, np.arange(3), np.arange(3), rows)])
+    w.write_columns([(h, np.arange(3), np.arange(3), np.zeros((3, 12), np.uint8))])
+    w.close()
+    assert w.message_count == 3

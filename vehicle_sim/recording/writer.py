@@ -630,6 +630,11 @@ class BagWriter:
                  for h, o, t, rows in parts if len(t)]
         if not parts:
             return
+        for h, o, t, rows in parts:         # the compiled layout copies rows with memcpy
+            if not (isinstance(rows, np.ndarray) and rows.dtype == np.uint8 and rows.ndim == 2
+                    and len(rows) == len(t) == len(o)):
+                raise ValueError(f'write_columns: topic handle {h}: payloads must be one uint8 '
+                                 f'row per message ({len(t)} log times)')
         order = np.argsort(np.concatenate([o for _, o, _, _ in parts]), kind='stable')
         ids = np.concatenate([np.full(len(t), h, dtype=np.int64) for h, _, t, _ in parts])[order]
         times = np.concatenate([t for _, _, t, _ in parts])[order]

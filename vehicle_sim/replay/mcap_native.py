@@ -175,9 +175,7 @@ def walk_chunk(data, at, keys, last_ns, seen, found, count, staged, fill):
                 seen[channel] = True
                 last_ns[channel] = np.int64(t)
                 size = end - body - 22
-                source, target = data[body + 22:end], staged[fill:fill + size]
-                for b in range(size):            # a loop over two views: vectorised, where a
-                    target[b] = source[b]        # slice assignment was 4 times slower
+                copy_bytes(staged, fill, data, body + 22, size)
                 found[0, count], found[1, count] = channel, np.int64(t)
                 found[2, count], found[3, count] = fill, fill + size
                 count += 1
@@ -242,25 +240,27 @@ def by_topic(data, found, count, topics):
         offsets[j + 1] = offsets[j] + found[3, i] - found[2, i]
     out = np.empty(offsets[-1], dtype=np.uint8)
     for j in range(count):
-        source, target = data[found[2, order[j]]:found[3, order[j]]], out[offsets[j]:offsets[j + 1]]
-        for b in range(len(source)):         # a loop over two views: vectorised, where a
-            target[b] = source[b]            # slice assignment was 4 times slower
+        i = order[j]
+        copy_bytes(out, offsets[j], data, found[2, i], found[3, i] - found[2, i])
     return first, log_ns, out, offsets
 
 
 def _compiled():
-    """Compile the walk's functions (in place of these names: walk_chunk calls _u64) at the
-    first walk, not when a bag is opened (`vehicle-sim play` opens bags without the model's
-    compiler; numba's import alone is ~1 s)."""
-    global _COMPILED, _u64, walk_chunk, data_records, by_topic
+    """Compile the walk's functions (in place of these names: walk_chunk calls _u64 and
+    copy_bytes, the writer's one-memcpy copy of recording.layout) at the first walk, not when
+    a bag is opened (`vehicle-sim play` opens bags without the model's compiler; numba's
+    import alone is ~1 s)."""
+    global _COMPILED, _u64, walk_chunk, data_records, by_topic, copy_bytes
     if not _COMPILED:
         from vehicle_sim.model.jit import jit
+        from vehicle_sim.recording.layout import copy_bytes    # one memcpy a payload
         _u64, walk_chunk, by_topic = jit(_u64), jit(walk_chunk), jit(by_topic)
         data_records = jit(data_records)
         _COMPILED = True
 
 
 _COMPILED = False
+copy_bytes = None          # recording.layout.copy_bytes, bound by _compiled()
 
 
 class McapFile:

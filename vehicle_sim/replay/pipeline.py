@@ -773,21 +773,20 @@ class _ReferenceCapture:
     def result(self):
         """(type name, times (a list of int ns), payloads (msg_adapters.cdr.PayloadColumn)) of
         the kept samples, in time order: rows kept as they are, no bytes object per sample."""
-        from msg_adapters.cdr import PayloadColumn
+        from msg_adapters.cdr import PayloadColumn, payload_rows
         self._select_queue()
         if self._pending is not None and np.searchsorted(self.ref, self._pending[0], 'left') < len(self.ref):
             self._kept.append(([self._pending[0]], [self._pending[1]]))
         self._pending = None
         times = [t for part, _ in self._kept for t in np.asarray(part, dtype=np.int64).tolist()]
-        rows = [np.asarray(kept, dtype=np.uint8).reshape(len(kept), -1) if isinstance(kept, np.ndarray)
-                else np.frombuffer(b''.join(map(bytes, kept)), np.uint8).reshape(len(kept), -1)
-                if len(set(map(len, kept))) == 1 else None for _, kept in self._kept]
-        if rows and all(r is not None for r in rows) and len({r.shape[1] for r in rows}) == 1:
-            size = rows[0].shape[1]
+        size = len(self._kept[0][1][0]) if self._kept else 0
+        rows = [kept if isinstance(kept, np.ndarray) else payload_rows(kept, size)
+                for _, kept in self._kept]
+        if rows and all(r is not None and r.shape[1] == size for r in rows):
             column = PayloadColumn(np.concatenate(rows).ravel(),
                                    np.arange(len(times) + 1, dtype=np.int64) * size)
-        else:                               # payloads of more than one length
-            column = PayloadColumn.of([bytes(p) for _, kept in self._kept for p in kept])
+        else:                               # none, or payloads of more than one length
+            column = PayloadColumn.of([p for _, kept in self._kept for p in kept])
         self._kept = [(times, column)]
         return self.type_name, times, column
 

@@ -242,7 +242,7 @@ def report_json(report, indent='  '):
             inner = pad + indent
             items = (f'{inner}{json.dumps(str(k))}: {text(v, inner, k)}' for k, v in value.items())
             return '{\n' + ',\n'.join(items) + f'\n{pad}}}'
-        if isinstance(value, list) and value and (key in ('bags', 'signals') or pad == ''):
+        if isinstance(value, list) and value and key in ('bags', 'signals'):
             inner = pad + indent
             rows = (f'{inner}{text(v, inner) if key == "bags" else _one_line(v)}' for v in value)
             return '[\n' + ',\n'.join(rows) + f'\n{pad}]'

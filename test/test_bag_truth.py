@@ -120,7 +120,7 @@ def test_full_disk_bag_is_marked_incomplete_with_the_counts_the_file_holds(tmp_p
 def test_run_on_a_full_disk_is_one_line_exit_2_and_the_bag_is_marked(tmp_path, disk_of, capsys):
     bag = tmp_path / 'bump'
     disk_of(300_000)
-    rc = cli.main(['run', 'bump', '--out', str(bag)])
+    rc = cli.main(['run', 'bump', '--decimate', '1', '--out', str(bag)])
     assert rc == 2
     line = _stderr_line(capsys)
     match = re.fullmatch('vehicle-sim run: error: ' + FAILED_LINE.format(bag=re.escape(str(bag))), line)

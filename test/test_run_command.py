@@ -108,3 +108,60 @@ def test_batched_outputs_write_the_bag_of_the_per_step_path(tmp_path, monkeypatc
     per_step, per_step_cut, batched, batched_cut = bags
     assert batched == per_step and batched_cut == per_step_cut
     assert len(per_step_cut[0]) < len(per_step[0]) and b"interrupted" in per_step_cut[1]
+
+
+@pytest.mark.parametrize("name, periods", [("step-steer", 1), ("launch-and-stop", "node"), ("bump", 7)])
+def test_a_compiled_driver_writes_the_bag_of_the_python_driver(tmp_path, monkeypatch, name, periods):
+    """`vehicle-sim run` runs the scenario's driver compiled in blocks (run_scenario's on_block:
+    the output rows and the driver's commands of each block); its bag is the one the Python
+    driver called before every step writes (on_step), byte for byte. Blocks of 250 steps and
+    batches of 333, so that block, batch and command-change boundaries fall apart and
+    together; the step-steer's commands change every step, launch-and-stop's twice."""
+    import argparse
+
+    from vehicle_sim.commands.run import BagSink, output_periods
+    from vehicle_sim.model import VehicleModel, scenarios
+    from vehicle_sim.model.scenarios import make_scenario, run_scenario
+    from vehicle_sim.plant import Plant
+    monkeypatch.setattr(Plant, "BATCH", 333)
+    monkeypatch.setattr(scenarios, "DRIVEN_BLOCK", 250)
+    if periods == "node":
+        periods = output_periods(argparse.Namespace(step=0.002, rates={}, decimate=None))
+        assert set(periods.values()) == {5}
+    bags = []
+    for compiled in (True, False):
+        scenario = make_scenario(name, steering_wheel_angle=0.4)
+        model = VehicleModel("sedan_macpherson", initial_speed=scenario.initial_speed, road=scenario.road)
+        path = tmp_path / f"{compiled}" / "bag"
+        sink = BagSink(path, model, periods)
+        sink.write_initial()
+        if compiled:
+            assert "on_block" in sink.callback()
+            run_scenario(scenario, model=model, **sink.callback())
+        else:
+            run_scenario(scenario, model=model, on_step=sink.on_step)
+        sink.close()
+        bags.append(((path / "bag_0.mcap").read_bytes(), (path / "metadata.yaml").read_bytes()))
+    assert bags[0] == bags[1]
+
+
+def test_a_run_bag_holds_the_outputs_at_the_node_rates_unless_rate_says_otherwise(tmp_path, capsys):
+    """The one output schedule: by default odom, imu, wheel_states and tire_states at the
+    node's shipped publish rate (100 Hz: every 5th step at 2 ms, and the initial state), the
+    applied inputs every step; --rate TOPIC=HZ changes one; a rate that does not divide the
+    step rate is refused in one line."""
+    from vehicle_sim import cli
+    from vehicle_sim.recording.writer import read_metadata
+    bag = tmp_path / "bump"
+    assert cli.main(["run", "bump", "--out", str(bag), "--rate", "imu=50"]) == 0
+    counts = {t["topic_metadata"]["name"]: t["message_count"]
+              for t in read_metadata(bag)["topics_with_message_count"]}
+    steps = int(round(2.5 / 0.002))
+    assert counts["/vehicle/applied_inputs"] == steps
+    assert counts["/vehicle/odom"] == counts["/vehicle/wheel_states"] == counts["/vehicle/tire_states"] \
+        == steps // 5 + 1
+    assert counts["/vehicle/imu"] == steps // 10 + 1
+    capsys.readouterr()
+    assert cli.main(["run", "bump", "--rate", "odom=300"]) == 2
+    assert capsys.readouterr().err == ("vehicle-sim run: error: --rate odom=300 does not divide the "
+                                       "step rate 500 Hz (--step 0.002)\n")

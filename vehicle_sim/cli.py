@@ -55,6 +55,26 @@ def check_step(step, option='--step', max_step=0.05):
     return float(step)
 
 
+def output_rates(items):
+    """--rate TOPIC=HZ items (run, replay) -> {output key: Hz}; UsageError for an unknown
+    topic or a rate that is not a number > 0."""
+    from vehicle_sim.recording.topics import STATE_KEYS as keys
+    rates = {}
+    for item in items:
+        key, sep, value = item.partition('=')
+        key = key.strip()
+        if not sep or key not in keys:
+            raise UsageError(f'--rate {item!r}: expected TOPIC=HZ with TOPIC one of {", ".join(keys)}')
+        try:
+            hz = float(value)
+        except ValueError:
+            hz = float('nan')
+        if not hz > 0 or hz == float('inf'):
+            raise UsageError(f'--rate {item!r}: HZ must be a number > 0')
+        rates[key] = hz
+    return rates
+
+
 def positive_int(value, option):
     """An option that counts something: an int >= 1."""
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:

@@ -50,6 +50,17 @@ def stream(key, period, name=None, **options):
     return Stream(name or key, key, int(period), **options)
 
 
+def rate_period(rate, step_rate):
+    """(steps between samples for ``rate`` Hz at ``step_rate`` steps per s, whether that is
+    exact): 0 for a rate <= 0 (off); else the nearest whole number of steps >= 1, exact when
+    the rate divides the step rate (to 1e-6). The node, run and replay schedules' one rule."""
+    if rate <= 0.0:
+        return 0, True
+    ratio = step_rate / rate
+    period = max(1, int(round(ratio)))
+    return period, abs(ratio - period) <= 1e-6 * ratio
+
+
 def live_streams(divisors, publish_tf=True, publish_clock=True, log_applied=True):
     """The node's schedule. divisors: {key: steps between publications, 0 = off} for odom,
     imu, wheel_states, tire_states, applied_inputs, clock. /tf goes with odom (the odom pose
@@ -70,9 +81,11 @@ def live_streams(divisors, publish_tf=True, publish_clock=True, log_applied=True
 
 def state_streams(keys, period=1, phase=0, initial=True, log_applied=True):
     """An offline run's schedule: the applied inputs every step, the state keys every
-    `period` steps (and the initial state at t0)."""
+    `period` steps ({key: period} or one for all; 0 = off) and the initial state at t0."""
+    periods = period if isinstance(period, dict) else dict.fromkeys(keys, period)
     applied = (stream(APPLIED_LOG, 1, at_start=True),) if log_applied else ()
-    return applied + tuple(stream(key, period, phase=phase, initial=initial) for key in keys)
+    return applied + tuple(stream(key, periods[key], phase=phase, initial=initial)
+                           for key in keys if periods[key])
 
 
 class BlockFailed(RuntimeError):

@@ -121,24 +121,6 @@ def _road(text):
         raise ValueError(f'--road {text!r}: not a road spec ({one_line(err)})') from None
 
 
-def _rates(items):
-    from vehicle_sim.recording.topics import STATE_KEYS as keys
-    rates = {}
-    for item in items:
-        key, sep, value = item.partition('=')
-        key = key.strip()
-        if not sep or key not in keys:
-            raise ValueError(f'--rate {item!r}: expected TOPIC=HZ with TOPIC one of {", ".join(keys)}')
-        try:
-            hz = float(value)
-        except ValueError:
-            hz = float('nan')
-        if not hz > 0 or hz == float('inf'):
-            raise ValueError(f'--rate {item!r}: HZ must be a number > 0')
-        rates[key] = hz
-    return rates
-
-
 def _labels(bags):
     """Unique, stable names for the bags of a batch (output dir and plot dir names)."""
     from vehicle_sim.replay.report import safe_name
@@ -167,7 +149,7 @@ def _say(text, stream=None):
 
 
 def main(args):
-    from vehicle_sim.cli import check_step, positive_int
+    from vehicle_sim.cli import check_step, output_rates, positive_int
     from vehicle_sim.replay.errors import one_line
     from vehicle_sim.replay.tolerances import ToleranceError, default_tolerances_path, load_tolerances
     try:
@@ -178,7 +160,7 @@ def main(args):
         from vehicle_sim.replay.pipeline import _parse_convention
         for ch, value in conventions.items():
             _parse_convention(ch, value)
-        rates = _rates(args.rate)
+        rates = output_rates(args.rate)
         from vehicle_sim.sensors import parse_options
         sensor_settings = parse_options(args.sensor)
         pose = _pose(args.initial_pose)

@@ -3,8 +3,8 @@
 The bag carries the live node's topics and types (vehicle_sim.recording.topics):
 the commands the scenario driver sent (`/vehicle/cmd/*`, std_msgs/Float64), the
 inputs the model applied each step (`/vehicle/applied_inputs`) and the outputs
-(`odom`, `imu`, `wheel_states`, `tire_states`), one message per step unless
-``--decimate N``. Exit codes (vehicle_sim.cli): 0 done, 1 the run diverged (the bag holds
+(`odom`, `imu`, `wheel_states`, `tire_states`) at the node's publish rates (its shipped
+parameter file: 100 Hz) unless ``--rate TOPIC=HZ`` / ``--decimate N`` say otherwise. Exit codes (vehicle_sim.cli): 0 done, 1 the run diverged (the bag holds
 the messages up to the last good step), 2 bad input (an option, the vehicle file, a run too
 long for memory, a bag that cannot be written), 130 interrupted (the bag is closed with the
 steps run so far and says so in custom_data ``vehicle_sim.bag_status``).
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import UsageError, check_step, positive_int
+from ..cli import UsageError, check_step, output_rates, positive_int
 from ..model.integrators import INTEGRATORS
 from ..recording.topics import STATE_KEYS, run_setup
 from ..model.scenarios import SCENARIOS, find_step_steer_angle, make_scenario, run_scenario
@@ -39,8 +39,14 @@ def add_arguments(p):
                    help="tire: transient (carcass states) or steady (the paper's steady-slip Gim); "
                         "default: the vehicle file's tire_model (transient)")
     p.add_argument("--out", type=Path, default=None, help="bag directory to write (default: no bag)")
-    p.add_argument("--decimate", type=int, default=1,
-                   help="write the outputs every N steps (default 1: every step)")
+    p.add_argument("--rate", action="append", default=[], metavar="TOPIC=HZ",
+                   help="rate of an output (odom, imu, wheel_states, tire_states) in the bag, a "
+                        "divisor of the step rate; repeatable; default: the node's publish rate "
+                        "(its shipped parameter file, 100 Hz; the nearest whole number of steps). "
+                        "The applied inputs are written every step")
+    p.add_argument("--decimate", type=int, default=None,
+                   help="write the outputs every N steps (1: every step), where --rate does not "
+                        "say; default: the node's rates")
     p.add_argument("--steering-wheel-angle", type=float, default=None,
                    help="step-steer: final steering-wheel angle, rad (default: solve for 4 m/s^2)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
@@ -53,7 +59,7 @@ class BagSink:
     """Writes one offline run with the node's topic table; the outputs are what the
     plant (vehicle_sim.plant) says is due after each step of ``model``."""
 
-    def __init__(self, path: Path, model, decimate: int = 1, namespace: str = "/vehicle",
+    def __init__(self, path: Path, model, periods=1, namespace: str = "/vehicle",
                  sensors=None):
         from msg_adapters.cdr import float64_message
         from msg_adapters.encode import OutputEncoder
@@ -66,10 +72,11 @@ class BagSink:
         self._float64 = float64_message
         self.writer = BagWriter(path)
         self.write = self.writer.buffered()      # appended in batches; close() writes the rest
-        decimate = max(1, int(decimate))
-        streams = state_streams(STATE_KEYS, period=decimate)
+        # steps between the outputs of each key (output_periods; one number: every key)
+        periods = periods if isinstance(periods, dict) else dict.fromkeys(STATE_KEYS, int(periods))
+        streams = state_streams(STATE_KEYS, period=periods)
         # SENSOR HOOK (issue 15): noise and delays of the outputs (None: the exact outputs)
-        self.sensors = (SensorModel(sensors, model.step_size, dict.fromkeys(STATE_KEYS, (decimate, 0)))
+        self.sensors = (SensorModel(sensors, model.step_size, {k: (n, 0) for k, n in periods.items()})
                         if sensors is not None and sensors.enabled else None)
         encoder = OutputEncoder(OutputMessages(covariances=self.sensors and self.sensors.covariances()))
         self.plant = Plant(model, encoder, streams, int(round(model.step_size * NS_PER_S)),
@@ -108,6 +115,11 @@ class BagSink:
                                     sensors=self.sensors and self.sensors.settings).items():
             setter(key, value)
 
+    def callback(self):
+        """run_scenario's keyword for this sink: on_block (the outputs in batches, a compiled
+        driver runs in blocks), or on_step where the sensor model measures after each step."""
+        return {"on_block": self.on_block} if self._batched else {"on_step": self.on_step}
+
     def write_initial(self):
         self._write(self.plant.initial())
 
@@ -130,6 +142,28 @@ class BagSink:
             for key, value in zip(("cmd_steering", "cmd_throttle", "cmd_brake"), cmd):
                 self.write(self.cmd[key], t_start, self._float64(value))
         self._write(self.plant.due())
+
+    def on_block(self, rows, commands):
+        """run_scenario's callback after a block of steps (a compiled driver): the output rows
+        after each step and the driver's commands of each, written as on_step would (the
+        batched sink only: callback())."""
+        cmds = commands.tolist()
+        changed = np.flatnonzero(np.any(commands[1:] != commands[:-1], axis=1)) + 1
+        if self._prev_cmd is None or tuple(cmds[0]) != self._prev_cmd:
+            changed = np.concatenate(([0], changed))
+        changed = changed.tolist()
+        start, c = 0, 0
+        while start < len(rows):
+            m = min(len(rows) - start, len(self._rows) - self._filled)
+            self._rows[self._filled:self._filled + m] = rows[start:start + m]
+            while c < len(changed) and changed[c] < start + m:
+                self._commands.append((self._filled + changed[c] - start, tuple(cmds[changed[c]])))
+                c += 1
+            self._filled += m
+            start += m
+            if self._filled == len(self._rows):
+                self._write_batch()
+        self._prev_cmd = tuple(cmds[-1])
 
     def _write_batch(self):
         """The steps collected since the last batch: the plant's outputs, the commands at
@@ -161,10 +195,30 @@ class BagSink:
             self.writer.close(status)
 
 
+def output_periods(args):
+    """{output key: steps between its messages in the bag}: --rate (exact divisors of the step
+    rate), else --decimate, else the node's publish rate (replay's default too: its shipped
+    parameter file), as the node rounds it to whole steps."""
+    from ..plant import rate_period
+    from ..replay.node_params import shipped_rates
+    step_rate = 1.0 / args.step
+    periods = {}
+    for key, hz in dict(shipped_rates(), **args.rates).items():
+        period, exact = rate_period(hz, step_rate)
+        if key in args.rates and not exact:
+            raise UsageError(f"--rate {key}={hz:g} does not divide the step rate {step_rate:g} Hz "
+                             f"(--step {args.step:g})")
+        periods[key] = args.decimate if args.decimate and key not in args.rates else period
+    return {key: periods[key] for key in STATE_KEYS}
+
+
 def check_arguments(args, scenario):
     """Refuse, up front and in one line (UsageError), what the run cannot do."""
     check_step(args.step)
-    positive_int(args.decimate, "--decimate")
+    if args.decimate is not None:
+        positive_int(args.decimate, "--decimate")
+    args.rates = output_rates(args.rate)
+    args.periods = output_periods(args)
     try:
         args.sensor_settings = parse_options(args.sensor)
     except ValueError as err:
@@ -192,14 +246,14 @@ def main(args) -> int:
                          initial_speed=scenario.initial_speed, tire_model=args.tire_model)
     if args.out is not None:
         try:
-            sink = BagSink(args.out, model, args.decimate, sensors=args.sensor_settings)
+            sink = BagSink(args.out, model, args.periods, sensors=args.sensor_settings)
         except (FileExistsError, OSError) as exc:
             print(f"vehicle-sim run: error: cannot write {args.out}: {exc}", file=sys.stderr)
             return 2
         sink.describe_run(model, args.vehicle, scenario.road)
         sink.write_initial()
     try:
-        res = run_scenario(scenario, model=model, on_step=sink.on_step if sink else None)
+        res = run_scenario(scenario, model=model, **sink.callback() if sink else {})
     except BaseException as exc:       # Ctrl-C, a full disk: the bag says the run was cut short
         if sink is not None:
             sink.close(f"interrupted: {type(exc).__name__} at t = {model.time:.6g} s of "

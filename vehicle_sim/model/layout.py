@@ -21,6 +21,7 @@ import numpy as np
 from numba.core import config as numba_config
 
 from .actuators import N_DELAY
+from .drivers import N_DRIVER_PARAMS, N_DRIVER_STATE
 from .outputs import OUTPUT_FIELDS, OUTPUT_SIZE
 
 N_BODIES = 10
@@ -198,6 +199,9 @@ DATA = (
     ("block_out", (BLOCK_CAPACITY, OUTPUT_SIZE), "the out_* fields after each step run (OUTPUT_COLUMNS)"),
     ("block_done", (), "steps of the block run (all, or those before the failed one)", I8),
     ("block_gear", (), "engaged gear after the last step run", I8),
+    ("driver_kind", (), "the block's driver (drivers.DRIVER_*); DRIVER_NONE: the rows of block_inputs", I8),
+    ("driver_params", (N_DRIVER_PARAMS,), "its numbers (drivers.DRIVER_PARAMS order)"),
+    ("driver_state", (N_DRIVER_STATE,), "its state: PI integral, launch phase"),
     # corner kinematics (super-element surrogates)
     ("A", (3, 3), "chassis -> world rotation"),
     ("qx", ("nq1",), "q with the dummy (zero) coordinate appended"),

@@ -13,26 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .drivers import DriverProgram, SpeedController  # noqa: F401 (SpeedController: validation)
 from .vehicle import ModelDiverged, VehicleModel
 
 KMH = 1.0 / 3.6
-
-
-class SpeedController:
-    """PI cruise control on forward speed -> (throttle, brake) pedals."""
-
-    def __init__(self, target: float, kp: float = 0.6, ki: float = 0.15, brake_gain: float = 0.15):
-        self.target = float(target)
-        self.kp, self.ki, self.brake_gain = kp, ki, brake_gain
-        self.integral = 0.0
-
-    def __call__(self, speed: float, h: float):
-        err = self.target - speed
-        self.integral = min(1.0, max(-0.3, self.integral + self.ki * err * h))
-        u = self.kp * err + self.integral
-        if u >= 0.0:
-            return min(1.0, u), 0.0
-        return 0.0, min(1.0, -self.brake_gain * u / max(self.kp, 1e-9))
 
 
 @dataclass
@@ -44,48 +28,27 @@ class Scenario:
     road: object
     initial_speed: float
     duration: float
-    make_driver: object                      # (model) -> driver(t, outputs, h) -> (sw, th, br)
+    make_driver: object                      # (model) -> driver(t, outputs, h) -> (sw, th, br);
+                                             # a drivers.DriverProgram runs compiled
     params: dict = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------- drivers
+# (drivers.py: each a DriverProgram, run compiled in the model's block of steps by
+# run_scenario, or as Python where a caller watches every step)
 def cruise_driver(speed):
     """Driver factory: straight ahead, PI cruise control at ``speed`` m/s."""
-    def make(model):
-        pi = SpeedController(speed)
-
-        def drive(t, out, h):
-            th, br = pi(float(out.velocity[0]), h)
-            return 0.0, th, br
-        return drive
-    return make
+    return DriverProgram.speed_steer(speed)
 
 
 def _step_steer_driver(speed, angle, t_start=1.0, rate=math.radians(200.0)):
-    def make(model):
-        pi = SpeedController(speed)
-
-        def drive(t, out, h):
-            th, br = pi(float(out.velocity[0]), h)
-            sw = 0.0 if t < t_start else min(angle, rate * (t - t_start)) if angle >= 0 else \
-                max(angle, -rate * (t - t_start))
-            return sw, th, br
-        return drive
-    return make
+    """PI cruise control at ``speed``; from t_start the steering wheel ramps at ``rate`` to ``angle``."""
+    return DriverProgram.speed_steer(speed, t_start=t_start, rate=rate, angle=angle)
 
 
 def _launch_and_stop_driver(top_speed=60.0 * KMH, brake_pedal=0.6):
-    def make(model):
-        state = {"phase": "launch"}
-
-        def drive(t, out, h):
-            if state["phase"] == "launch" and float(out.velocity[0]) >= top_speed:
-                state["phase"] = "brake"
-            if state["phase"] == "launch":
-                return 0.0, 1.0, 0.0
-            return 0.0, 0.0, brake_pedal
-        return drive
-    return make
+    """Full throttle until ``top_speed``, then the brake pedal at ``brake_pedal``."""
+    return DriverProgram.launch_stop(top_speed, brake_pedal)
 
 
 # ---------------------------------------------------------------------- catalogue
@@ -151,20 +114,74 @@ def _signal_columns():
 
 
 def run_scenario(scenario: Scenario, vehicle="sedan_macpherson", integrator="ab2", step=0.002,
-                 on_step=None, model: VehicleModel | None = None) -> RunResult:
-    """Integrate a scenario; ``on_step(model, driver_inputs)`` is called after every step."""
+                 on_step=None, model: VehicleModel | None = None, on_block=None) -> RunResult:
+    """Integrate a scenario. ``on_step(model, driver_inputs)`` is called after every step;
+    ``on_block(outputs, commands)`` after every block of steps instead (the model's output
+    rows after each step, outputs.OUTPUT_COLUMNS, and the driver's commands of each step).
+    A scenario whose driver is a drivers.DriverProgram runs it compiled, in blocks (no Python
+    per step; the same run bit for bit) unless on_step watches every step."""
     import time as _time
     if model is None:
         model = VehicleModel(vehicle, integrator=integrator, step=step, road=scenario.road,
                              initial_speed=scenario.initial_speed)
-    drive = scenario.make_driver(model)
-    h, k0 = model.step_size, model.step_count
+    h = model.step_size
     n = int(round(scenario.duration / h))
-    out, row, columns = model.outputs, model.output_row, _signal_columns()
-    kept = np.empty((n + 1, len(columns)))       # the signals after each step: one take a step
-    np.take(row, columns, out=kept[0])
-    diverged = None
+    columns = _signal_columns()
+    kept = np.empty((n + 1, len(columns)))       # the signals after each step
+    np.take(model.output_row, columns, out=kept[0])
     wall0 = _time.perf_counter()
+    if isinstance(scenario.make_driver, DriverProgram) and on_step is None:
+        last, diverged = _run_compiled_driver(scenario.make_driver, model, n, kept, columns, on_block)
+    else:
+        last, diverged = _run_python_driver(scenario.make_driver(model), model, n, kept, columns,
+                                            on_step, on_block)
+    wall = _time.perf_counter() - wall0
+    k0 = model.step_count - last
+    t = (k0 + np.arange(last + 1)) * h          # model.time after each step, bit for bit
+    sig = {name: kept[:last + 1, j].copy() for j, name in enumerate(_SIGNALS)}
+    sig["fz"] = kept[:last + 1, len(_SIGNALS):].copy()
+    res = RunResult(scenario.name, model.integrator_name, model.step_size, t, sig, {}, diverged, wall)
+    res.metrics = scenario_metrics(scenario, res, model)
+    return res
+
+
+#: steps per block of a compiled driver's run (the rows handed to on_block)
+DRIVEN_BLOCK = 4096
+
+
+def _run_compiled_driver(program, model, n, kept, columns, on_block):
+    """run_scenario with the driver compiled into the model's block (drive_block): the kept
+    signals are columns of the blocks' output rows. Returns (steps run, divergence or None)."""
+    from .outputs import OUTPUT_SIZE
+    rows = np.empty((min(n, DRIVEN_BLOCK), OUTPUT_SIZE))
+    commands = np.empty((len(rows), 3))
+    model.set_driver(program)
+    last, diverged = 0, None
+    try:
+        while last < n and diverged is None:
+            m = min(len(rows), n - last)
+            try:
+                model.drive_block(m, rows[:m], commands[:m])
+                done = m
+            except ModelDiverged as exc:
+                diverged, done = str(exc), exc.steps
+            np.take(rows[:done], columns, axis=1, out=kept[last + 1:last + 1 + done])
+            last += done
+            if on_block is not None and done:
+                on_block(rows[:done], commands[:done])
+    finally:
+        model.set_driver(None)
+    return last, diverged
+
+
+def _run_python_driver(drive, model, n, kept, columns, on_step, on_block):
+    """run_scenario with a Python driver called before every step. Returns (steps run,
+    divergence or None)."""
+    h, k0 = model.step_size, model.step_count
+    out, row = model.outputs, model.output_row
+    rows = commands = None
+    if on_block is not None:
+        rows, commands = np.empty((1, len(row))), np.empty((1, 3))
     last = 0
     for i in range(1, n + 1):
         cmd = drive((k0 + i - 1) * h, out, h)    # model.time at the step's start
@@ -172,19 +189,15 @@ def run_scenario(scenario: Scenario, vehicle="sedan_macpherson", integrator="ab2
         try:
             model.step()
         except ModelDiverged as exc:
-            diverged = str(exc)
-            break
+            return last, str(exc)
         np.take(row, columns, out=kept[i])
         last = i
         if on_step is not None:
             on_step(model, cmd)
-    wall = _time.perf_counter() - wall0
-    t = (k0 + np.arange(last + 1)) * h          # model.time after each step, bit for bit
-    sig = {name: kept[:last + 1, j].copy() for j, name in enumerate(_SIGNALS)}
-    sig["fz"] = kept[:last + 1, len(_SIGNALS):].copy()
-    res = RunResult(scenario.name, model.integrator_name, model.step_size, t, sig, {}, diverged, wall)
-    res.metrics = scenario_metrics(scenario, res, model)
-    return res
+        if on_block is not None:
+            rows[0], commands[0] = row, cmd
+            on_block(rows, commands)
+    return last, None
 
 
 def scenario_metrics(scenario: Scenario, res: RunResult, model: VehicleModel) -> dict:

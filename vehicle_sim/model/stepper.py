@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 from .actuators import actuate, actuators_reset
+from .drivers import DRIVER_NONE, driver_stage
 from .jit import jit, jit_inline
 from .powertrain import gear_update
 from .stages import GRAVITY, derivative, quat_matrix
@@ -349,7 +350,8 @@ def block_inputs(p, d, row):
 def model_call(P, D, table, mode):
     """The model's one compiled entry point from Python: MODE_STEP -> model_step (returns
     its code), MODE_BLOCK -> D.block_n steps, each after the inputs of its row of
-    D.block_inputs, its outputs then in that row of D.block_out (stops at the first failed
+    D.block_inputs (with D.driver_kind set: the driver's commands, written into that row
+    first), its outputs then in that row of D.block_out (stops at the first failed
     step: its code, D.block_done steps run),
     MODE_RESET -> reset_step, MODE_DERIVATIVE -> D.f_query = f(D.x_query).
     numba optimises a compiled entry point together with everything it calls: one entry
@@ -364,6 +366,8 @@ def model_call(P, D, table, mode):
         d.block_gear = d.gear
         for k in range(n):
             if block:
+                if d.driver_kind != DRIVER_NONE:      # a scenario's driver: its commands
+                    driver_stage(P[0], d, k)
                 block_inputs(P[0], d, k)
             code = model_step(P, D, table)
             if code != OK:

@@ -37,6 +37,7 @@ import numpy as np
 from . import actuators
 from .brakes import Brakes
 from .defects import defect_mask
+from .drivers import DRIVER_NONE
 from .config import load_vehicle_config
 from .force_elements import AntiRollBar, SuspensionForces
 from .integrators import AB_COEFFICIENTS, AM3_COEFFICIENTS, check_method
@@ -458,6 +459,7 @@ class VehicleModel:
         self._sw_rate = 0.0
         self._dv.steering_wheel_rate = 0.0
         self._command[:] = self._inputs_t
+        self.set_driver(None)
         # the first gear update picks the gear for the initial speed: done here, so that
         # the outputs at t = 0 already show the torque of that gear
         self._model_call(self._P, self._D, self._road_table, MODE_RESET)
@@ -478,18 +480,46 @@ class VehicleModel:
         force as out_applied_*; ModelOutputs.of_rows names them). On divergence raises
         ModelDiverged as step() would, with ``steps``: the rows run before the failed one
         (their ``outputs`` rows filled)."""
+        if self._dv.driver_kind != DRIVER_NONE:
+            raise RuntimeError("step_block with a driver set: set_driver(None) first")
         inputs = np.asarray(inputs, dtype=np.float64).reshape(-1, 3)
+        self._blocks(len(inputs), outputs, inputs=inputs)
+
+    def set_driver(self, program) -> None:
+        """The driver of drive_block: a drivers.DriverProgram, its state from zero; None: none
+        (step_block's rows). reset() clears it."""
+        dv = self._dv
+        dv.driver_state[:] = 0.0
+        dv.driver_params[:] = 0.0
+        if program is None:
+            dv.driver_kind = DRIVER_NONE
+            return
+        dv.driver_params[:len(program.params)] = program.params
+        dv.driver_kind = program.kind
+
+    def drive_block(self, n: int, outputs=None, commands=None) -> None:
+        """``n`` steps, each after the commands of the driver (set_driver) as set_inputs(*cmd)
+        + step() after ``driver(t, self.outputs, h)`` would be (drivers.py: bit for bit),
+        compiled, no Python call per step. ``outputs`` as step_block's; ``commands`` ((n, 3) or
+        None) receives the driver's commands of each step. Divergence as step_block."""
+        if self._dv.driver_kind == DRIVER_NONE:
+            raise RuntimeError("drive_block without a driver: set_driver(program) first")
+        self._blocks(int(n), outputs, commands=commands)
+
+    def _blocks(self, n, outputs, inputs=None, commands=None) -> None:
         dv = self._dv
         block_in, block_out = dv.block_inputs, dv.block_out
-        n = len(inputs)
         for i in range(0, n, BLOCK_CAPACITY):
             m = min(BLOCK_CAPACITY, n - i)
-            block_in[:m] = inputs[i:i + m]
+            if inputs is not None:
+                block_in[:m] = inputs[i:i + m]
             dv.block_n = m
             code = self._model_call(self._P, self._D, self._road_table, MODE_BLOCK)
             done = int(dv.block_done)
             if outputs is not None:
                 outputs[i:i + done] = block_out[:done]
+            if commands is not None:
+                commands[i:i + done] = block_in[:done]
             # the Python mirrors of what the block set (set_inputs, step)
             self._inputs_t = tuple(self._command.tolist())
             self._sw_rate = float(dv.steering_wheel_rate)

@@ -46,7 +46,7 @@ from msg_adapters import outputs as mo
 from msg_adapters.encode import OutputEncoder
 from msg_adapters.inputs import CommandInputs, JoyMapping
 from vehicle_sim import discovery, sensors
-from vehicle_sim.plant import APPLIED_LOG, PUBLISHED_APPLIED, Plant, live_streams
+from vehicle_sim.plant import APPLIED_LOG, PUBLISHED_APPLIED, Plant, live_streams, rate_period
 from vehicle_sim.recording import topics as tp
 from vehicle_sim.stepper import LockstepClock, ScaledClock, Stepper, VirtualClock, WallClock
 from vehicle_sim.vehicle_geometry import motion_options
@@ -248,11 +248,8 @@ class VehicleSimNode(Node):
         """Steps between publications for `rate` Hz (0 = off). A rate that does not divide the
         step rate is refused at run time (strict: ValueError) and rounded to the nearest one
         that does at start-up (warning), so a non-default step_size still starts."""
-        if rate <= 0.0:
-            return 0
-        ratio = self.step_rate / rate
-        div = max(1, int(round(ratio)))
-        if abs(ratio - div) > 1e-6 * ratio:
+        div, exact = rate_period(rate, self.step_rate)
+        if not exact:
             if strict:
                 raise ValueError(f'rate {rate:g} Hz does not divide the step rate {self.step_rate:g} Hz '
                                  f'(use {self.step_rate:g}/n)')

@@ -173,10 +173,10 @@ def _schedule_for(path, key, reference, t0_ns, h_ns, rates, forced=None, by_log_
     """The plant.Stream of output ``key``: ``forced`` Hz if given, else the reference's own
     step grid (period, phase) if it has one (by_log_time: its log times, not its stamps -- a
     delayed sensor output is stamped with its measurement time), else the default rate."""
-    from vehicle_sim.plant import stream
+    from vehicle_sim.plant import rate_period, stream
     if forced is not None:
-        period = int(round(NS / (forced * h_ns)))
-        if period < 1 or abs(period * h_ns * forced - NS) > 1e-6 * NS:
+        period, exact = rate_period(forced, NS / h_ns)
+        if not exact:
             raise BagError(path, f'--rate {key}={forced:g} does not divide the step rate '
                                  f'{NS / h_ns:g} Hz')
         return stream(key, period, initial=True)
@@ -192,8 +192,7 @@ def _schedule_for(path, key, reference, t0_ns, h_ns, rates, forced=None, by_log_
                 if period >= 1:
                     return stream(key, period, phase=int(steps[0] % period),
                                   initial=bool(steps[0] == 0))
-    rate = rates.get(key, 100.0)
-    return stream(key, max(1, int(round(NS / (rate * h_ns)))), initial=True)
+    return stream(key, rate_period(rates.get(key, 100.0), NS / h_ns)[0], initial=True)
 
 
 def _prepare_output_dir(path):

@@ -31,6 +31,7 @@
     command_timeout: 0.5           # s without any valid command -> throttle 0, brake timeout_brake; 0 = off
     timeout_brake: 0.5             # 0..1
     record: ""                     # bag directory; "" = no recording (read-only)
+    storage_preset_profile: none   # none (rosbag2's default: uncompressed) | zstd_fast | zstd_small
     input_convention: float64      # float64 | float32 | float64_normalized | float32_normalized | joy | twist | twist_stamped | ackermann | autoware (read-only)
     out_of_range: clamp            # clamp | reject (read-only)
     max_command_rate: 1000.0       # messages/s per command topic before rejection (read-only)

@@ -103,32 +103,56 @@ def test_fast_message_path_writes_the_bytes_of_mcaps_own_add_message(tmp_path, m
     assert write(tmp_path / 'library' / 'bag') == fast
 
 
-@pytest.mark.parametrize('chunk_size', [1 << 20, 700], ids=['default chunks', 'many chunks'])
-def test_chunks_are_compressed_at_rosbag2s_zstd_level_with_the_librarys_records(tmp_path, monkeypatch,
-                                                                               chunk_size):
-    """The bag's chunks are zstd level 1, rosbag2's (mcap C++ CompressionLevel Default); the
-    writer that does it is the library's chunk logic with one call changed: at the library's
-    level 3 it writes mcap.Writer's file byte for byte, flushes and many chunks included."""
+def _chunks(path):
+    return [r for r in StreamReader(str(path), emit_chunks=True).records if type(r).__name__ == 'Chunk']
+
+
+@pytest.mark.parametrize('chunk_size', [None, 700], ids=['default chunks', 'many chunks'])
+def test_chunks_are_written_as_rosbag2s_presets_with_the_librarys_records(tmp_path, monkeypatch,
+                                                                           chunk_size):
+    """The chunks are what rosbag2's MCAP plugin writes (mcap_storage.cpp): by default (preset
+    'none') uncompressed and without a chunk CRC (the summary keeps its CRC); zstd_fast each
+    chunk's records at zstd -5, zstd_small at 19 in chunks of 4 MiB, no chunk CRC either. The
+    writer that does it is the library's chunk logic with those calls changed: with the
+    library's zstd level 3 and chunk CRCs it writes mcap.Writer's file byte for byte, flushes
+    and many chunks included."""
     import zstandard
+    from mcap.reader import make_reader
     import vehicle_sim.recording.writer as writer_module
 
-    def sample(name):
-        _write_sample(tmp_path / name / 'bag', n=300, chunk_size=chunk_size, flush_every_ns=70_000_000)
-        return (tmp_path / name / 'bag' / 'bag_0.mcap').read_bytes()
+    def sample(name, **kw):
+        _write_sample(tmp_path / name / 'bag', n=300, chunk_size=chunk_size, flush_every_ns=70_000_000, **kw)
+        return tmp_path / name / 'bag' / 'bag_0.mcap'
 
-    ours = sample('ours')
-    chunks = [r for r in StreamReader(str(tmp_path / 'ours' / 'bag' / 'bag_0.mcap'), emit_chunks=True).records
-              if type(r).__name__ == 'Chunk']
-    assert len(chunks) > 1 and {c.compression for c in chunks} == {'zstd'}
-    level1 = zstandard.ZstdCompressor(level=1)
-    for c in chunks:
-        raw = zstandard.ZstdDecompressor().decompress(c.data, max_output_size=c.uncompressed_size)
-        assert c.data == level1.compress(raw) != zstandard.compress(raw)    # level 3 differs
-    monkeypatch.setattr(writer_module, 'ZSTD_LEVEL', 3)
-    at_3 = sample('at_3')
-    monkeypatch.setattr(writer_module, '_mcap_writer', lambda f, size, comp: writer_module.McapWriter(
+    plain = _chunks(sample('default'))
+    assert len(plain) > 1 and {(c.compression, c.uncompressed_crc) for c in plain} == {('', 0)}
+    assert all(len(c.data) == c.uncompressed_size for c in plain)
+    with open(sample('none', storage_preset='none'), 'rb') as f:
+        assert make_reader(f).get_summary() is not None
+    assert (tmp_path / 'none/bag/bag_0.mcap').read_bytes() == (tmp_path / 'default/bag/bag_0.mcap').read_bytes()
+    for preset, level in (('zstd_fast', -5), ('zstd_small', 19)):
+        chunks = _chunks(sample(preset, storage_preset=preset))
+        assert {(c.compression, c.uncompressed_crc) for c in chunks} == {('zstd', 0)}
+        compressor = zstandard.ZstdCompressor(level=level)
+        for c, records in zip(chunks, plain):      # the same records, chunked alike
+            assert c.data == compressor.compress(records.data) != zstandard.compress(records.data)
+    w = BagWriter(tmp_path / 'small' / 'bag', storage_preset='zstd_small')
+    assert w._fast._chunk_size == 4 << 20               # where a chunk closes
+    w.close()
+
+    real = writer_module._mcap_writer
+    monkeypatch.setattr(writer_module, '_mcap_writer', lambda f, size, comp, **kw: real(
+        f, size, comp, zstd_level=3, chunk_crc=True))
+    at_3 = sample('at_3', compression='zstd').read_bytes()
+    monkeypatch.setattr(writer_module, '_mcap_writer', lambda f, size, comp, **kw: writer_module.McapWriter(
         f, chunk_size=size, compression=comp))
-    assert sample('library') == at_3 != ours
+    assert sample('library', compression='zstd').read_bytes() == at_3
+
+
+def test_an_unknown_storage_preset_is_refused_in_one_line(tmp_path):
+    with pytest.raises(ValueError, match="storage preset profile 'fastwrite': expected one of none, "
+                                         "zstd_fast, zstd_small"):
+        BagWriter(tmp_path / 'bag', storage_preset='fastwrite')
 
 
 def test_process_writer_same_bytes_as_sync(tmp_path):

@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
 """CPU time per step of `vehicle-sim run SCENARIO` in a warm process (docs/PERFORMANCE.md,
-"Bag I/O"): with --out (every step written, or --decimate 5) and without a bag.
+"Bag I/O"): with --out (the outputs at the node's rates, or every step) and without a bag.
 
     PYTHONPATH=SOURCE_DIR python tools/bench_run.py [--scenario launch-and-stop] [--repeat 5]
 
 Runs `vehicle-sim run` in this process once to warm up (compiled model loaded, files
-parsed), then --repeat rounds of each variant (no bag, --out, --out --decimate 5) at
+parsed), then --repeat rounds of each variant (no bag, --out at the node's rates written as
+--decimate 5, the same bag at 2 ms; --out --decimate 1) at
 --step 0.002 and 0.0005, alternated; the least CPU time of each. The marginal cost per step
 is the difference of the two over the steps they differ by: it leaves out what a run costs
 once (the model build, the bag's set-up and close), as tools/bench_io.sh does across
@@ -34,7 +35,11 @@ def main():
     steps = int(round(make_scenario(args.scenario).duration / 0.002))
     tmp = Path(tempfile.mkdtemp())
     bag = str(tmp / 'bag')
-    variants = {'no bag': [], '--out': ['--out', bag], '--out --decimate 5': ['--out', bag, '--decimate', '5']}
+    # --out writes the outputs at the node's rates: 100 Hz, every 5th step at 2 ms. At 0.5 ms
+    # that is every 20th step, which would leave the outputs out of the marginal cost: the
+    # variant runs both steps with --decimate 5, its 2 ms bag the default one byte for byte
+    variants = {'no bag': [], '--out (node rates)': ['--out', bag, '--decimate', '5'],
+                '--out --decimate 1': ['--out', bag, '--decimate', '1']}
 
     def run(extra):
         shutil.rmtree(bag, ignore_errors=True)
@@ -44,7 +49,7 @@ def main():
             return time.process_time() - t
 
     try:
-        run(variants['--out'])                              # warm
+        run(variants['--out --decimate 1'])                 # warm
         best = {}
         for _ in range(args.repeat):
             for name, extra in variants.items():

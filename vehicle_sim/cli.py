@@ -55,6 +55,16 @@ def check_step(step, option='--step', max_step=0.05):
     return float(step)
 
 
+def add_storage_preset_argument(parser):
+    """--storage-preset-profile of the commands that write bags (run, replay, sweep)."""
+    from vehicle_sim.recording.presets import DEFAULT_STORAGE_PRESET, STORAGE_PRESETS
+    parser.add_argument('--storage-preset-profile', dest='storage_preset',
+                        default=DEFAULT_STORAGE_PRESET, choices=tuple(STORAGE_PRESETS),
+                        help="how the bag's MCAP chunks are written, as rosbag2's presets: none "
+                             "(rosbag2's default: uncompressed, fastest), zstd_fast (zstd -5, "
+                             "~4x smaller), zstd_small (zstd 19, smallest, slow)")
+
+
 def output_rates(items):
     """--rate TOPIC=HZ items (run, replay) -> {output key: Hz}; UsageError for an unknown
     topic or a rate that is not a number > 0."""

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from msg_adapters.inputs import CHANNELS as CHANNEL_NAMES   # steering .. joy, twist, ackermann, control
+from vehicle_sim.cli import add_storage_preset_argument
 
 
 def add_arguments(parser):
@@ -52,6 +53,7 @@ def add_arguments(parser):
     parser.add_argument('--inputs', choices=('auto', 'applied', 'commands'), default='auto',
                         help='auto (default): the recorded /vehicle/applied_inputs if present and '
                              'no --map/--convention is given, else the command topics')
+    add_storage_preset_argument(parser)
     parser.add_argument('--rate', action='append', default=[], metavar='TOPIC=HZ',
                         help='publish rate of an output (odom, imu, wheel_states, tire_states) in '
                              'the response bag; default: the reference\'s own rate where the input '
@@ -214,7 +216,7 @@ def main(args):
                       tolerances=tolerances, plots=args.plots if plots_ok else 'none',
                       duration=args.duration, rates=rates,
                       sensors=_first(sensor_settings, node.get('sensors')),
-                      model_factory=args.model_factory,
+                      model_factory=args.model_factory, storage_preset=args.storage_preset,
                       progress=(args.jobs or 1) == 1 and args.backend == 'local' and sys.stderr.isatty())
             for bag, label in zip(args.bags, _labels(args.bags))]
 

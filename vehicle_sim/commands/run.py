@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import UsageError, check_step, output_rates, positive_int
+from ..cli import UsageError, add_storage_preset_argument, check_step, output_rates, positive_int
 from ..model.integrators import INTEGRATORS
 from ..recording.topics import STATE_KEYS, run_setup
 from ..model.scenarios import SCENARIOS, find_step_steer_angle, make_scenario, run_scenario
@@ -44,6 +44,7 @@ def add_arguments(p):
                         "divisor of the step rate; repeatable; default: the node's publish rate "
                         "(its shipped parameter file, 100 Hz; the nearest whole number of steps). "
                         "The applied inputs are written every step")
+    add_storage_preset_argument(p)
     p.add_argument("--decimate", type=int, default=None,
                    help="write the outputs every N steps (1: every step), where --rate does not "
                         "say; default: the node's rates")
@@ -60,7 +61,7 @@ class BagSink:
     plant (vehicle_sim.plant) says is due after each step of ``model``."""
 
     def __init__(self, path: Path, model, periods=1, namespace: str = "/vehicle",
-                 sensors=None):
+                 sensors=None, storage_preset="none"):
         from msg_adapters.cdr import float64_message
         from msg_adapters.encode import OutputEncoder
         from msg_adapters.outputs import OutputMessages
@@ -70,7 +71,7 @@ class BagSink:
         from ..recording.writer import BagWriter
         from ..sensors import SensorModel
         self._float64 = float64_message
-        self.writer = BagWriter(path)
+        self.writer = BagWriter(path, storage_preset=storage_preset)
         self.write = self.writer.buffered()      # appended in batches; close() writes the rest
         # steps between the outputs of each key (output_periods; one number: every key)
         periods = periods if isinstance(periods, dict) else dict.fromkeys(STATE_KEYS, int(periods))
@@ -246,7 +247,8 @@ def main(args) -> int:
                          initial_speed=scenario.initial_speed, tire_model=args.tire_model)
     if args.out is not None:
         try:
-            sink = BagSink(args.out, model, args.periods, sensors=args.sensor_settings)
+            sink = BagSink(args.out, model, args.periods, sensors=args.sensor_settings,
+                           storage_preset=args.storage_preset)
         except (FileExistsError, OSError) as exc:
             print(f"vehicle-sim run: error: cannot write {args.out}: {exc}", file=sys.stderr)
             return 2

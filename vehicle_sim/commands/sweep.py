@@ -12,6 +12,8 @@ import json
 import sys
 from pathlib import Path
 
+from vehicle_sim.cli import add_storage_preset_argument
+
 
 def add_arguments(parser):
     parser.add_argument('bags', nargs='+', metavar='BAG', help='as for replay (paths, @FILE, globs)')
@@ -26,6 +28,7 @@ def add_arguments(parser):
     parser.add_argument('--duration', type=float, default=None, metavar='S',
                         help='replay only the first S s of each bag')
     parser.add_argument('--tolerances', metavar='FILE', default=None)
+    add_storage_preset_argument(parser)
     parser.add_argument('--backend', choices=('local', 'ray'), default='local')
     parser.add_argument('--address', default=None, metavar='auto|ray://HOST:PORT')
     parser.add_argument('--jobs', type=int, default=None, metavar='N',
@@ -70,7 +73,8 @@ def main(args):
     names = [f'{i:02d}_{safe_name(name)}' for i, (name, _) in enumerate(variants)]   # unique
     jobs = [ReplayJob(input=bag, output=str(out / vname / f'{label}_replay'), label=label,
                       report_dir=str(out / vname), vehicle=args.vehicle, vehicle_config=cfg,
-                      tolerances=tolerances, plots='none', duration=args.duration)
+                      tolerances=tolerances, plots='none', duration=args.duration,
+                      storage_preset=args.storage_preset)
             for vname, (_, cfg) in zip(names, variants) for bag, label in zip(bags, labels)]
 
     from vehicle_sim.replay.progress import Progress

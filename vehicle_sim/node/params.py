@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from msg_adapters.inputs import CONVENTIONS
 from vehicle_sim import sensors
+from vehicle_sim.recording.presets import DEFAULT_STORAGE_PRESET, STORAGE_PRESETS
 
 RATE_KEYS = ('odom', 'imu', 'wheel_states', 'tire_states', 'applied_inputs', 'clock')
 
@@ -85,6 +86,9 @@ SPECS = (
     S('timeout_brake', 0.5, 'brake pedal applied on command timeout (and Joy deadman release), 0..1',
       range=(0.0, 1.0), dynamic=True),
     S('record', '', 'bag directory to record to (rosbag2 MCAP); empty = no recording'),
+    S('storage_preset_profile', DEFAULT_STORAGE_PRESET, "how the recording's MCAP chunks are "
+      "written, as rosbag2's presets: none (its default: uncompressed), zstd_fast, zstd_small",
+      choices=tuple(STORAGE_PRESETS)),
     S('input_convention', 'float64', 'command message convention', choices=tuple(CONVENTIONS)),
     S('out_of_range', 'clamp', "out-of-range commands: 'clamp' (apply the limit) or 'reject'",
       choices=('clamp', 'reject')),

@@ -199,7 +199,8 @@ class VehicleSimNode(Node):
 
     def _open_recording(self, s):
         from vehicle_sim.recording.process_writer import ProcessBagWriter
-        self.recorder = ProcessBagWriter(os.path.expanduser(s.record))
+        self.recorder = ProcessBagWriter(os.path.expanduser(s.record),
+                                         storage_preset=s.storage_preset_profile)
         # the run setup, so `vehicle-sim replay` rebuilds the same plant
         for key, value in tp.run_setup(
                 s.vehicle, s.integrator, self.step_size, s.initial_speed,

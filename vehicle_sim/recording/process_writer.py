@@ -52,7 +52,7 @@ class ProcessBagWriter:
     for the ~/pause events, from the executor.
     """
 
-    def __init__(self, path, storage='mcap', flush_period=0.5, compression='zstd',
+    def __init__(self, path, storage='mcap', flush_period=0.5, storage_preset='none',
                  max_buffer=16 << 20, nice=19, start_timeout=60.0):
         if storage != 'mcap':
             raise ValueError(f"storage {storage!r} not supported (only 'mcap')")
@@ -61,7 +61,7 @@ class ProcessBagWriter:
         env['PYTHONPATH'] = _PACKAGE_PARENT + (os.pathsep + env['PYTHONPATH'] if env.get('PYTHONPATH') else '')
         self._proc = subprocess.Popen(
             [sys.executable, '-m', 'vehicle_sim.recording.process_writer', str(self.path),
-             '--flush-period', repr(float(flush_period)), '--compression', compression,
+             '--flush-period', repr(float(flush_period)), '--storage-preset-profile', storage_preset,
              '--nice', str(int(nice))],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env, process_group=0)
         self._fd = self._proc.stdin.fileno()
@@ -428,14 +428,14 @@ def _child_main(argv):
     parser = argparse.ArgumentParser(prog='vehicle_sim.recording.process_writer')
     parser.add_argument('path')
     parser.add_argument('--flush-period', type=float, default=0.5)
-    parser.add_argument('--compression', default='zstd')
+    parser.add_argument('--storage-preset-profile', default='none')
     parser.add_argument('--nice', type=int, default=19)
     args = parser.parse_args(argv)
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, signal.SIG_IGN)     # the bag ends when the pipe does
     try:
         from vehicle_sim.recording.writer import BagWriter
-        bag = BagWriter(args.path, compression=args.compression,
+        bag = BagWriter(args.path, storage_preset=args.storage_preset_profile,
                         flush_every_ns=int(args.flush_period * 1e9))
     except Exception as exc:  # noqa: BLE001 -- reported to the parent, which raises it
         _reply({'error': str(exc), 'type': type(exc).__name__})

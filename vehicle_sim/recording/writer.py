@@ -42,10 +42,11 @@ from mcap.records import Channel, Chunk, ChunkIndex, Footer, Message, MessageInd
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, IndexType, Writer as McapWriter
 
+from .presets import CHUNK_SIZE, DEFAULT_STORAGE_PRESET, STORAGE_PRESETS, ZSTD_DEFAULT_LEVEL, preset_named  # noqa: F401
+
 
 ROSBAG2_VERSION = 9          # rosbag2 Jazzy metadata version
 ROS_DISTRO = 'jazzy'         # message definitions are Jazzy's (rosbags Stores.ROS2_JAZZY)
-_CHUNK_SIZE = 1 << 20        # bytes; chunks also close on every flush()
 
 _TYPESTORE = None
 
@@ -180,23 +181,20 @@ class _PackedIndex:
         stream.finish_record()
 
 
-# rosbag2's own chunk compression: its mcap storage plugin leaves mcap C++'s CompressionLevel
-# Default, zstd level 1 (ZStdCompressionLevel). python-mcap's zstandard.compress() is level 3
-# with a new context per chunk: at level 1 with one context per writer a replay's output
-# chunks compress in half the time to within 0.2 % of the size (docs/PERFORMANCE.md).
-ZSTD_LEVEL = 1
-
-
 class _Rosbag2ChunkWriter(McapWriter):
-    """mcap.Writer whose zstd chunks are compressed at ZSTD_LEVEL by one reused context: the
-    library's __finalize_chunk with that one call changed (the same records, indexes and
-    statistics), and the chunk buffer's memory kept for the next chunk. For the mcap
-    versions of _FastMessages.VERSIONS only (writer_for)."""
+    """mcap.Writer whose chunks are written as rosbag2's plugin writes them: uncompressed or
+    zstd at the preset's level by one reused context, the chunk CRC only where the preset
+    asks for it; the library's __finalize_chunk with those calls changed (the same records,
+    indexes and statistics), and the chunk buffer's memory kept for the next chunk. For the
+    mcap versions of _FastMessages.VERSIONS only (writer_for)."""
 
-    def __init__(self, *args, **kwargs):
+    def __init__(self, *args, zstd_level=ZSTD_DEFAULT_LEVEL, chunk_crc=False, **kwargs):
         super().__init__(*args, **kwargs)
-        import zstandard
-        self._zstd = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
+        self._zstd = None
+        if kwargs.get('compression') == CompressionType.ZSTD:
+            import zstandard
+            self._zstd = zstandard.ZstdCompressor(level=zstd_level)
+        self._chunk_crc = chunk_crc
 
     def _Writer__finalize_chunk(self):            # the name the library's methods call
         builder = self._Writer__chunk_builder
@@ -205,10 +203,12 @@ class _Rosbag2ChunkWriter(McapWriter):
         self._Writer__statistics.chunk_count += 1
         builder.record_writer._buffer.truncate()    # a reused buffer: not what it held before
         chunk_data = builder.end()
-        chunk = Chunk(compression='zstd', data=self._zstd.compress(chunk_data),
+        zstd = self._zstd
+        chunk = Chunk(compression='zstd' if zstd else '',
+                      data=zstd.compress(chunk_data) if zstd else chunk_data,
                       message_start_time=builder.message_start_time,
                       message_end_time=builder.message_end_time,
-                      uncompressed_crc=zlib.crc32(chunk_data) if self._Writer__enable_crcs else 0,
+                      uncompressed_crc=zlib.crc32(chunk_data) if self._chunk_crc else 0,
                       uncompressed_size=len(chunk_data))
         flush, records = self._Writer__flush, self._Writer__record_builder
         flush()
@@ -247,12 +247,15 @@ def _mcap_version():
         return None
 
 
-def _mcap_writer(file, chunk_size, compression):
-    """The bag's mcap.Writer: _Rosbag2ChunkWriter for zstd where the library's internals are
-    the ones it was written against, else the library's own."""
+def _mcap_writer(file, chunk_size, compression, zstd_level=ZSTD_DEFAULT_LEVEL, chunk_crc=False):
+    """The bag's mcap.Writer: _Rosbag2ChunkWriter (uncompressed or zstd chunks) where the
+    library's internals are the ones it was written against, else the library's own (its
+    zstd level 3 and chunk CRCs)."""
     known = _mcap_version() in _FastMessages.VERSIONS
-    cls = _Rosbag2ChunkWriter if known and compression == CompressionType.ZSTD else McapWriter
-    return cls(file, chunk_size=chunk_size, compression=compression)
+    if known and compression in (CompressionType.ZSTD, CompressionType.NONE):
+        return _Rosbag2ChunkWriter(file, chunk_size=chunk_size, compression=compression,
+                                   zstd_level=zstd_level, chunk_crc=chunk_crc)
+    return McapWriter(file, chunk_size=chunk_size, compression=compression)
 
 
 class _FastMessages:
@@ -494,16 +497,21 @@ class BagWriter:
 
     path: bag directory to create (must not exist, or be an empty directory). The MCAP file is
       ``<path>/<dirname>_0.mcap`` as rosbag2 names it.
-    compression: 'zstd' (chunk compression, default; deterministic) or 'none'.
+    storage_preset: rosbag2's storage preset profile (STORAGE_PRESETS): 'none' (its default:
+      uncompressed chunks of 1 MiB, no chunk CRC), 'zstd_fast', 'zstd_small'.
+    compression, chunk_size: instead of the preset's ('zstd', 'lz4' or 'none'; bytes).
     flush_every_ns: if set, write() calls flush() whenever the message time has advanced this
       much since the last flush. Chunk boundaries then depend on message times only, so the
       file stays deterministic while a crash loses at most that much (message) time.
     """
 
-    def __init__(self, path, storage='mcap', compression='zstd', chunk_size=_CHUNK_SIZE,
-                 file_name=None, flush_every_ns=None):
+    def __init__(self, path, storage='mcap', compression=None, chunk_size=None,
+                 file_name=None, flush_every_ns=None, storage_preset=DEFAULT_STORAGE_PRESET):
         if storage != 'mcap':
             raise ValueError(f"storage {storage!r} not supported (only 'mcap')")
+        preset = preset_named(storage_preset)
+        compression = preset.compression if compression is None else compression
+        chunk_size = preset.chunk_size if chunk_size is None else chunk_size
         comp = {'zstd': CompressionType.ZSTD, 'none': CompressionType.NONE,
                 '': CompressionType.NONE, 'lz4': CompressionType.LZ4}
         if compression not in comp:
@@ -516,7 +524,9 @@ class BagWriter:
         self.mcap_path = self.path / self.mcap_name
         self.metadata_path = self.path / 'metadata.yaml'
         self._file = open(self.mcap_path, 'xb')
-        self._writer = _mcap_writer(self._file, chunk_size, comp[compression])
+        self._writer = _mcap_writer(
+            self._file, chunk_size, comp[compression], chunk_crc=preset.chunk_crc,
+            zstd_level=preset.zstd_level if preset.compression == 'zstd' else ZSTD_DEFAULT_LEVEL)
         self._writer.start(profile='ros2', library=_library_id())
         self._fast = _FastMessages.for_writer(self._writer, chunk_size)
         self._pending = []          # messages of buffered(), not yet appended
@@ -906,13 +916,14 @@ def readable_counts(mcap_path, topic_names):
     return counts, t_min, t_max
 
 
-def repair(path, compression='zstd'):
+def repair(path, compression=None):
     """Make a bag left by a crash or a full disk complete and true for every reader.
 
     Reads the records that are complete (everything up to the last flush), rewrites the MCAP
     file with summary, footer and rosbag2 metadata record, and rewrites metadata.yaml with
     the counts the file holds and the old custom_data (the run setup) minus the status.
     `path` is the bag directory (or its .mcap file). Returns the number of messages kept.
+    The file is written as BagWriter writes it by default (``compression``: instead).
     A complete bag is left untouched (returns its count from metadata.yaml). Needs free
     space for one copy of the file.
     """

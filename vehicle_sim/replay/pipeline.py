@@ -59,6 +59,7 @@ class ReplayJob:
     command_options: dict = field(default_factory=dict)   # CommandInputs keywords (same source)
     model_factory: str = None        # 'module:callable' or 'file.py:callable' (tests)
     vehicle_config: dict = None      # a vehicle config dict to use as is (sweep variants)
+    storage_preset: str = 'none'     # the response bag's (recording.writer.STORAGE_PRESETS)
     sensors: object = None           # vehicle_sim.sensors.SensorSettings; None: the bag's
     progress: bool = False
 
@@ -604,7 +605,7 @@ def _run(job, plan, model, step_inputs, entry):
     rates = default_rates()
     out_path = Path(job.output)
     _prepare_output_dir(out_path)
-    writer = BagWriter(out_path)
+    writer = BagWriter(out_path, storage_preset=job.storage_preset)
     captured, route = {}, {}     # route: stream name -> (writer handle, reference capture)
     streams = [stream(APPLIED_LOG, 1, at_start=True)]    # the inputs each step used, at its start
     sensors = _sensor_settings(job, plan)

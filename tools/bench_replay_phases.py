@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Where a warm replay worker's time goes, per bag (docs/PERFORMANCE.md, "Bag I/O").
 
-    PYTHONPATH=SOURCE_DIR python tools/bench_replay_phases.py [--bags 5] [--repeat 3]
+    PYTHONPATH=SOURCE_DIR python tools/bench_replay_phases.py [--bags 5] [--repeat 3] [--bag DIR]
+                                                              [-- REPLAY OPTIONS]
 
-Replays copies of bags/node_closed_loop in one process (one bag first to warm up, then
+Replays copies of bags/node_closed_loop (or --bag) in one process (one bag first to warm up, then
 --bags bags in one `vehicle-sim replay` call, --repeat times), CPU time per bag, the least
 of the repeats: the whole replay, reading the bag, the lockstep (model, schedule, encoding,
 writing), the comparison; then, on the inputs of that bag, the lockstep with a sink that
@@ -14,6 +15,8 @@ measure it with the same script. A benchmark, not a test: compare figures of one
 """
 import argparse
 import collections
+import contextlib
+import io
 import shutil
 import sys
 import tempfile
@@ -36,6 +39,9 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--bags', type=int, default=5)
     ap.add_argument('--repeat', type=int, default=3)
+    ap.add_argument('--bag', type=Path, default=BAG, help='the bag to copy (default %(default)s)')
+    ap.add_argument('options', nargs='*', help='after --: more `vehicle-sim replay` options, '
+                                               'e.g. --storage-preset-profile zstd_fast')
     args = ap.parse_args()
     import numpy as np
     from vehicle_sim.cli import main as cli
@@ -67,13 +73,13 @@ def main():
     try:
         bags = []
         for i in range(args.bags + 1):
-            shutil.copytree(BAG, tmp / f'b{i}')
+            shutil.copytree(args.bag, tmp / f'b{i}')
             bags.append(str(tmp / f'b{i}'))
 
         def replay(paths):
             shutil.rmtree(tmp / 'out', ignore_errors=True)
             t = time.process_time()
-            cli(['replay', *paths, '--plots', 'none', '--out', str(tmp / 'out')])
+            cli(['replay', *paths, '--plots', 'none', '--out', str(tmp / 'out'), *args.options])
             return time.process_time() - t
 
         replay(bags[:1])                       # warm: compiled model loaded, files parsed
@@ -121,6 +127,14 @@ def main():
         if hasattr(model, 'step_block'):
             t = least(in_blocks, args.repeat)
             print(f'  model, step_block {t:.4f} ({t / steps * 1e6:.2f} us per step)')
+        out = io.StringIO()                    # the stepping-only rate, in the same minutes
+        with contextlib.redirect_stdout(out):
+            cli(['bench', '--integrator', 'ab2', '--steps', '5000'])
+        median = next(float(line.split()[2]) for line in out.getvalue().splitlines()
+                      if line.split()[:1] == ['ab2'])
+        only = model.step_size / (median * 1e-6)
+        print(f'  vehicle-sim bench ab2 median {median:.2f} us: stepping-only {only:.1f} simulated s '
+              f'per s; the replay at {sim_s / whole / only * 100:.0f} % of it')
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -74,11 +74,10 @@ def per_file_version(loader, path, *args):
     parameter file (parsing them was ~0.1 s per bag). A deep copy each time; a file that
     cannot be stat'ed is left to the loader (its error)."""
     import copy
-    try:
-        st = os.stat(path)
-        key = (loader, os.path.realpath(path), st.st_mtime_ns, st.st_size, args)
-    except (OSError, TypeError, ValueError):
+    version = file_version(path)
+    if version is None:
         return loader(*args)
+    key = (loader, version, args)
     if key not in _FILES:
         if len(_FILES) >= 64:
             _FILES.clear()
@@ -86,13 +85,28 @@ def per_file_version(loader, path, *args):
     return copy.deepcopy(_FILES[key])
 
 
+def file_version(path):
+    """(real path, mtime ns, size) of the file at ``path``, None if it cannot be stat'ed."""
+    try:
+        st = os.stat(path)
+        return os.path.realpath(path), st.st_mtime_ns, st.st_size
+    except (OSError, TypeError, ValueError):
+        return None
+
+
+def _vehicle_file(vehicle):
+    from vehicle_sim.paths import vehicle_config_path
+    try:
+        return vehicle_config_path(vehicle)
+    except (OSError, ValueError):           # unknown name: the loader says so
+        return None
+
+
 def vehicle_config(vehicle):
     """load_vehicle_config(vehicle), per_file_version."""
     from vehicle_sim.model import load_vehicle_config
-    from vehicle_sim.paths import vehicle_config_path
-    try:
-        path = vehicle_config_path(vehicle)
-    except (OSError, ValueError):           # unknown name: the loader says so
+    path = _vehicle_file(vehicle)
+    if path is None:
         return load_vehicle_config(vehicle)
     return per_file_version(load_vehicle_config, path, vehicle)
 
@@ -101,23 +115,34 @@ _MODELS = {}          # per process: setup -> (model, lock), the models a worker
 _MODELS_KEPT = 4
 
 
-def cached_model(vehicle, integrator, step, road, initial_speed, initial_pose, config=None):
+def cached_model(vehicle, integrator, step, road, initial_speed, initial_pose, config=None,
+                 tire_model=None):
     """build_model with the default factory, once per process and setup: a later bag with the
     same vehicle config, integrator, step, road and initial state gets the same model, reset()
     (back to the state its constructor left: the replay then runs bit for bit as on a fresh
     model, test_replay.py). Saves the static equilibrium (~1 s) per bag of a batch.
-    ``config``: a vehicle config dict to use instead of loading ``vehicle`` (sweeps)."""
+    ``config``: a vehicle config dict to use instead of loading ``vehicle`` (sweeps);
+    ``tire_model``: instead of the config's. A vehicle file is known by its version
+    (file_version): a hit neither loads nor copies it."""
     import json
     from vehicle_sim.model import VehicleModel, road_from_spec
+    vehicle_id = config
     if config is None:
-        config = vehicle_config(vehicle)
-    key = json.dumps([config, integrator, float(step), road, float(initial_speed),
+        path = _vehicle_file(vehicle)
+        vehicle_id = None if path is None else ['file', file_version(path)]
+        if vehicle_id is None or vehicle_id[1] is None:
+            vehicle_id = config = vehicle_config(vehicle)
+    key = json.dumps([vehicle_id, tire_model, integrator, float(step), road, float(initial_speed),
                       [float(v) for v in initial_pose]], sort_keys=True,
                      default=lambda o: o.tolist() if hasattr(o, 'tolist') else repr(o))
     hit = _MODELS.pop(key, None)
     if hit is not None:
         hit[0].reset()
     else:
+        if config is None:
+            config = vehicle_config(vehicle)
+        if tire_model:
+            config = dict(config, tire_model=str(tire_model))
         model = VehicleModel(config, integrator=integrator, step=step,
                              road=road_from_spec(road) if road else None,
                              initial_speed=initial_speed, initial_pose=initial_pose)
@@ -528,14 +553,11 @@ def _build_model(job, plan, entry):
         if job.model_factory:
             return build_model(job.model_factory, plan.vehicle, plan.integrator, plan.step, road,
                                speed, pose)
-        config = job.vehicle_config
         tire_model = job.tire_model or plan.meta.get('tire_model')
         if tire_model:
-            from vehicle_sim.model import load_vehicle_config
-            config = dict(config or load_vehicle_config(plan.vehicle), tire_model=str(tire_model))
             entry['setup']['tire_model'] = str(tire_model)
         return cached_model(plan.vehicle, plan.integrator, plan.step, road, speed, pose,
-                            config=config)
+                            config=job.vehicle_config, tire_model=tire_model)
     except (FileNotFoundError, ValueError, KeyError, TypeError) as err:
         raise BagError(job.input, f'cannot build the model (vehicle {plan.vehicle!r}): '
                                   f'{describe_exception(err)}') from None

@@ -68,11 +68,12 @@ class ReplayJob:
 _FILES = {}           # per process: (loader, file, its mtime and size) -> what the loader made
 
 
-def per_file_version(loader, path, *args):
+def per_file_version(loader, path, *args, shared=False):
     """loader(*args), whose result depends only on the file at ``path``, once per version of
     that file and process: a batch replays many bags against one vehicle, tolerance and
-    parameter file (parsing them was ~0.1 s per bag). A deep copy each time; a file that
-    cannot be stat'ed is left to the loader (its error)."""
+    parameter file (parsing them was ~0.1 s per bag). A deep copy each time, or with
+    ``shared`` the one result itself (for callers that never change it); a file that cannot
+    be stat'ed is left to the loader (its error)."""
     import copy
     version = file_version(path)
     if version is None:
@@ -82,7 +83,7 @@ def per_file_version(loader, path, *args):
         if len(_FILES) >= 64:
             _FILES.clear()
         _FILES[key] = loader(*args)
-    return copy.deepcopy(_FILES[key])
+    return _FILES[key] if shared else copy.deepcopy(_FILES[key])
 
 
 def file_version(path):
@@ -192,7 +193,7 @@ def default_rates():
     """{key: Hz} for the output topics: the node's defaults (its shipped parameter file)."""
     from vehicle_sim.paths import config_dir
     from .node_params import shipped_rates
-    return per_file_version(shipped_rates, config_dir() / 'node_params.yaml')
+    return dict(per_file_version(shipped_rates, config_dir() / 'node_params.yaml', shared=True))
 
 
 def _schedule_for(path, key, reference, t0_ns, h_ns, rates, forced=None, by_log_time=False):
@@ -433,7 +434,7 @@ class _Plan:
 def _replay(job, entry):
     from .tolerances import default_tolerances_path, load_tolerances
     tolerances = per_file_version(load_tolerances, job.tolerances or default_tolerances_path(),
-                                  job.tolerances)
+                                  job.tolerances, shared=True)    # read only (frozen rules)
     plan = _read_bag(job, entry)
     _time_base(job, plan)
     if job.duration is not None:

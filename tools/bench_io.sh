@@ -45,10 +45,12 @@ w6=$(least "$T/r6" $PY -m vehicle_sim.cli replay "$T"/ncl[1-6] --plots none --ou
 # last message: more than the metadata's duration)
 sim=$($PY -c 'import json, sys; print(json.load(open(sys.argv[1]))["bags"][0]["sim_duration_s"])' "$T/r6/report.json")
 echo "replay 2 bags ${w2} s, 6 bags ${w6} s (${sim} s each): end to end $(calc "6 * $sim / $w6"), marginal $(calc "4 * $sim / ($w6 - $w2)") sim s/s"
-# run: 25 s simulated at 2 ms (12 500 steps) and at 0.5 ms (50 000): marginal cost per step
-r1=$(least "$T/run" $PY -m vehicle_sim.cli run launch-and-stop --out "$T/run")
-r4=$(least "$T/run" $PY -m vehicle_sim.cli run launch-and-stop --step 0.0005 --out "$T/run")
+# run: 25 s simulated at 2 ms (12 500 steps) and at 0.5 ms (50 000): marginal cost per step;
+# --out writes the outputs at the node's rates (every 5th step at 2 ms): --decimate 5 at both
+# steps, so that the outputs scale with the steps (the 2 ms bag is the default one)
+r1=$(least "$T/run" $PY -m vehicle_sim.cli run launch-and-stop --decimate 5 --out "$T/run")
+r4=$(least "$T/run" $PY -m vehicle_sim.cli run launch-and-stop --decimate 5 --step 0.0005 --out "$T/run")
 n1=$(least "$T/none" $PY -m vehicle_sim.cli run launch-and-stop)
 n4=$(least "$T/none" $PY -m vehicle_sim.cli run launch-and-stop --step 0.0005)
-echo "run launch-and-stop --out (25 s, every step written): ${r1} s at 2 ms, ${r4} s at 0.5 ms: end to end $(calc "25 / $r1"), marginal $(calc "0.002 * 37500 / ($r4 - $r1)") sim s/s at 2 ms"
+echo "run launch-and-stop --out (25 s, the node's rates): ${r1} s at 2 ms, ${r4} s at 0.5 ms: end to end $(calc "25 / $r1"), marginal $(calc "0.002 * 37500 / ($r4 - $r1)") sim s/s at 2 ms"
 echo "run launch-and-stop without a bag: ${n1} s at 2 ms, ${n4} s at 0.5 ms: end to end $(calc "25 / $n1"), marginal $(calc "0.002 * 37500 / ($n4 - $n1)") sim s/s at 2 ms"

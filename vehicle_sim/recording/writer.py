@@ -38,7 +38,8 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from mcap.records import Channel, Chunk, ChunkIndex, Footer, Message, MessageIndex, Schema
+from mcap.opcode import Opcode
+from mcap.records import Channel, ChunkIndex, Footer, Message, MessageIndex, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, IndexType, Writer as McapWriter
 
@@ -157,6 +158,11 @@ def _dump_yaml_and_value(data, key):
 
 
 _MESSAGE_HEAD = struct.Struct('<BQHIQQ')   # opcode, record length, channel, sequence, log, publish
+# a Chunk record's head: opcode, record length, start and end time, uncompressed size and CRC,
+# the compression string's length (then the string, and the records' u64 length)
+_CHUNK_HEAD = struct.Struct('<BQQQQII')
+_CHUNK_FIXED = 8 + 8 + 8 + 4 + 4 + 8
+_U64 = struct.Struct('<Q')
 _MESSAGE_OPCODE = 0x05
 _MESSAGE_FIXED = 2 + 4 + 8 + 8
 
@@ -173,7 +179,6 @@ class _PackedIndex:
         self.channel_id, self.packed = channel_id, bytearray()
 
     def write(self, stream):
-        from mcap.opcode import Opcode
         stream.start_record(Opcode.MESSAGE_INDEX)
         stream.write2(self.channel_id)
         stream.write4(len(self.packed))
@@ -204,24 +209,29 @@ class _Rosbag2ChunkWriter(McapWriter):
         builder.record_writer._buffer.truncate()    # a reused buffer: not what it held before
         chunk_data = builder.end()
         zstd = self._zstd
-        chunk = Chunk(compression='zstd' if zstd else '',
-                      data=zstd.compress(chunk_data) if zstd else chunk_data,
-                      message_start_time=builder.message_start_time,
-                      message_end_time=builder.message_end_time,
-                      uncompressed_crc=zlib.crc32(chunk_data) if self._chunk_crc else 0,
-                      uncompressed_size=len(chunk_data))
-        flush, records = self._Writer__flush, self._Writer__record_builder
+        compression = b'zstd' if zstd else b''
+        data = zstd.compress(chunk_data) if zstd else chunk_data
+        crc = zlib.crc32(chunk_data) if self._chunk_crc else 0
+        # the Chunk record (mcap.records.Chunk.write's bytes) written straight to the file:
+        # its data is not copied into the record builder and out of it again
+        head = _CHUNK_HEAD.pack(Opcode.CHUNK, _CHUNK_FIXED + len(compression) + len(data),
+                                builder.message_start_time, builder.message_end_time,
+                                len(chunk_data), crc, len(compression))
+        head += compression + _U64.pack(len(data))
+        flush, records, stream = self._Writer__flush, self._Writer__record_builder, self._Writer__stream
         flush()
-        chunk_start_offset = self._Writer__stream.tell()
-        chunk.write(records)
-        index = ChunkIndex(message_start_time=chunk.message_start_time,
-                           message_end_time=chunk.message_end_time,
-                           chunk_start_offset=chunk_start_offset, chunk_length=records.count,
+        chunk_start_offset = stream.tell()
+        stream.write(head)
+        stream.write(data)
+        if self._Writer__enable_data_crcs:
+            self._Writer__data_section_crc = zlib.crc32(data, zlib.crc32(head, self._Writer__data_section_crc))
+        index = ChunkIndex(message_start_time=builder.message_start_time,
+                           message_end_time=builder.message_end_time,
+                           chunk_start_offset=chunk_start_offset, chunk_length=len(head) + len(data),
                            message_index_offsets={}, message_index_length=0,
-                           compression=chunk.compression, compressed_size=len(chunk.data),
-                           uncompressed_size=chunk.uncompressed_size)
-        flush()
-        message_index_start_offset = self._Writer__stream.tell()
+                           compression=compression.decode(), compressed_size=len(data),
+                           uncompressed_size=len(chunk_data))
+        message_index_start_offset = stream.tell()
         if self._Writer__index_types & IndexType.MESSAGE:
             for channel_id, message_index in builder.message_indices.items():
                 index.message_index_offsets[channel_id] = message_index_start_offset + records.count

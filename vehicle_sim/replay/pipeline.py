@@ -745,8 +745,12 @@ class _ReferenceCapture:
         from .signals import message_times
         self.type_name = type_name
         # int64 each (a union of int64 and uint64 arrays would be float64: ns lost)
-        self.ref = np.union1d(np.asarray(message_times(reference)).astype(np.int64),
-                              np.asarray(reference.log_ns).astype(np.int64))
+        stamps = np.asarray(message_times(reference)).astype(np.int64)
+        logged = np.asarray(reference.log_ns).astype(np.int64)
+        if np.array_equal(stamps, logged) and np.all(stamps[1:] > stamps[:-1]):
+            self.ref = stamps               # the union already: sorted, each time once
+        else:
+            self.ref = np.union1d(stamps, logged)
         self._kept = []              # (times (n,) int64, payloads: (n, size) uint8 or n bytes)
         self._pending = None         # the newest sample, not kept (yet)
         self._right = 0              # searchsorted(ref, time of the newest sample, 'right')

@@ -211,11 +211,12 @@ def test_ctrl_c_in_a_command_is_exit_130_with_one_line(tmp_path, monkeypatch, ca
 
 def test_ctrl_c_twice_during_a_run_is_exit_130_and_the_bag_is_closed(tmp_path):
     """SIGINT twice while `run` steps: no traceback, one line, and the bag is complete and says
-    the run was cut short (the second Ctrl-C does not break the close)."""
+    the run was cut short at the time of its last step (the second Ctrl-C does not break the
+    close). At 0.1 ms steps (250 000: ~2 s of stepping) the signals land while it steps."""
     from vehicle_sim.recording.writer import STATUS_KEY, bag_status
     bag = tmp_path / 'bag'
     proc = subprocess.Popen([sys.executable, '-m', 'vehicle_sim.cli', 'run', 'launch-and-stop',
-                             '--out', str(bag)], stderr=subprocess.PIPE, text=True)
+                             '--step', '0.0001', '--out', str(bag)], stderr=subprocess.PIPE, text=True)
     def stepping():          # the bag's MCAP file grows once the run steps (chunks of 1 MiB)
         mcap = bag / 'bag_0.mcap'
         return (bag / 'metadata.yaml').exists() and mcap.exists() and mcap.stat().st_size > 100_000
@@ -235,7 +236,12 @@ def test_ctrl_c_twice_during_a_run_is_exit_130_and_the_bag_is_closed(tmp_path):
     assert err == 'vehicle-sim run: interrupted\n'
     assert bag_status(bag) is None
     custom = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']['custom_data']
-    assert re.fullmatch(r'interrupted: KeyboardInterrupt at t = [0-9.e+-]+ s of 25 s', custom[STATUS_KEY])
+    cut = re.fullmatch(r'interrupted: KeyboardInterrupt at t = ([0-9.e+-]+) s of 25 s', custom[STATUS_KEY])
+    assert cut and 0.0 < float(cut.group(1)) < 25.0
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    applied = next(t['message_count'] for t in info['topics_with_message_count']
+                   if t['topic_metadata']['name'] == '/vehicle/applied_inputs')
+    assert applied == round(float(cut.group(1)) / 0.0001)      # one a step: the steps it holds
 
 
 # -- memory follows the work -------------------------------------------------------------------

@@ -4,7 +4,9 @@ The bag carries the live node's topics and types (vehicle_sim.recording.topics):
 the commands the scenario driver sent (`/vehicle/cmd/*`, std_msgs/Float64), the
 inputs the model applied each step (`/vehicle/applied_inputs`) and the outputs
 (`odom`, `imu`, `wheel_states`, `tire_states`) at the node's publish rates (its shipped
-parameter file: 100 Hz) unless ``--rate TOPIC=HZ`` / ``--decimate N`` say otherwise. Exit codes (vehicle_sim.cli): 0 done, 1 the run diverged (the bag holds
+parameter file: 100 Hz) unless ``--rate TOPIC=HZ`` / ``--decimate N`` say otherwise,
+written as `ros2 bag record` writes (``--storage-preset-profile``). Exit codes
+(vehicle_sim.cli): 0 done, 1 the run diverged (the bag holds
 the messages up to the last good step), 2 bad input (an option, the vehicle file, a run too
 long for memory, a bag that cannot be written), 130 interrupted (the bag is closed with the
 steps run so far and says so in custom_data ``vehicle_sim.bag_status``).
@@ -21,6 +23,7 @@ import numpy as np
 
 from ..cli import UsageError, add_storage_preset_argument, check_step, output_rates, positive_int
 from ..model.integrators import INTEGRATORS
+from ..recording.presets import DEFAULT_STORAGE_PRESET
 from ..recording.topics import STATE_KEYS, run_setup
 from ..model.scenarios import SCENARIOS, find_step_steer_angle, make_scenario, run_scenario
 from ..sensors import parse_options
@@ -61,7 +64,7 @@ class BagSink:
     plant (vehicle_sim.plant) says is due after each step of ``model``."""
 
     def __init__(self, path: Path, model, periods=1, namespace: str = "/vehicle",
-                 sensors=None, storage_preset="none"):
+                 sensors=None, storage_preset=DEFAULT_STORAGE_PRESET):
         from msg_adapters.cdr import float64_message
         from msg_adapters.encode import OutputEncoder
         from msg_adapters.outputs import OutputMessages
@@ -168,9 +171,16 @@ class BagSink:
 
     def _write_batch(self):
         """The steps collected since the last batch: the plant's outputs, the commands at
-        the start of their step before them (OutputBatch.key_before)."""
+        the start of their step before them (OutputBatch.key_before). With Ctrl-C held back
+        until the batch is written and counted: a signal handled between the two had the
+        batch written twice (by close())."""
         if not self._batched or not self._filled:
             return
+        from ..recording.writer import signals_deferred
+        with signals_deferred():
+            self._write_collected()
+
+    def _write_collected(self):
         plant, k0 = self.plant, self._k0
         batch = plant.batch(self._rows[:self._filled], k0)
         parts = []
@@ -188,6 +198,13 @@ class BagSink:
         write, out = self.write, self.out
         for name, t_ns, payload in outputs:
             write(out[name], t_ns, payload)
+
+    @property
+    def time_written(self):
+        """Simulation time (s) after the last step the sink was handed: what the bag holds (a
+        compiled driver hands a block at a time; the model may be a block further)."""
+        steps = self._k0 + self._filled if self._batched else self.plant.steps
+        return steps * self.plant.step_ns / NS_PER_S
 
     def close(self, status=None):
         try:
@@ -258,7 +275,7 @@ def main(args) -> int:
         res = run_scenario(scenario, model=model, **sink.callback() if sink else {})
     except BaseException as exc:       # Ctrl-C, a full disk: the bag says the run was cut short
         if sink is not None:
-            sink.close(f"interrupted: {type(exc).__name__} at t = {model.time:.6g} s of "
+            sink.close(f"interrupted: {type(exc).__name__} at t = {sink.time_written:.6g} s of "
                        f"{scenario.duration:g} s")
         raise
     if sink is not None:

@@ -474,7 +474,7 @@ def _lay_topic_records():
     return lay_topic_records
 
 
-class _signals_deferred:
+class signals_deferred:
     """Python signal handlers of SIGINT/SIGTERM held back while a batch is appended: a batch
     is thousands of messages whose file records, indexes and counts must all be there or all
     not (a Ctrl-C in the middle left counts without times, and no footer). A signal that
@@ -634,7 +634,7 @@ class BagWriter:
             raise self._fail('write', exc) from None
 
     def _add_run(self, messages):
-        with _signals_deferred():
+        with signals_deferred():
             self._add_run_now(messages)
 
     def write_columns(self, parts):
@@ -671,7 +671,7 @@ class BagWriter:
         topics = [(h, t, np.ascontiguousarray(rows, dtype=np.uint8), position[end - len(t):end])
                   for (h, _, t, rows), end in zip(parts, ends.tolist())]
         try:
-            with _signals_deferred():
+            with signals_deferred():
                 self._note(*self._fast.add_columns(ids, times, sizes, topics, self._counts))
         except BagWriteError:
             raise

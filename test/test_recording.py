@@ -165,6 +165,19 @@ def test_process_writer_same_bytes_as_sync(tmp_path):
         assert (tmp_path / 'a/bag' / name).read_bytes() == (tmp_path / 's/bag' / name).read_bytes()
 
 
+@pytest.mark.parametrize('preset, compression', [(None, ''), ('zstd_fast', 'zstd')])
+def test_the_recorder_process_writes_its_storage_preset(tmp_path, preset, compression):
+    """The node's recorder writes the chunks of its storage_preset_profile: by default as
+    rosbag2 does, uncompressed without chunk CRCs; zstd_fast compressed; the same bytes as the
+    writer in this process with that preset."""
+    kw = {} if preset is None else {'storage_preset': preset}
+    _write_sample(tmp_path / 's' / 'bag', flush_every_ns=100_000_000, **kw)
+    _write_sample(tmp_path / 'a' / 'bag', cls=ProcessBagWriter, flush_period=0.1, **kw)
+    chunks = _chunks(tmp_path / 'a' / 'bag' / 'bag_0.mcap')
+    assert chunks and {(c.compression, c.uncompressed_crc) for c in chunks} == {(compression, 0)}
+    assert (tmp_path / 'a/bag/bag_0.mcap').read_bytes() == (tmp_path / 's/bag/bag_0.mcap').read_bytes()
+
+
 def test_process_writer_drops_instead_of_blocking(tmp_path):
     w = ProcessBagWriter(tmp_path / 'q', max_buffer=1000)
     h = w.add_topic('/x', 'std_msgs/msg/Float64')

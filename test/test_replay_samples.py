@@ -88,6 +88,31 @@ def test_step_steer_sample_replays_exactly(tmp_path):
     _assert_pass(entry)
 
 
+def test_a_response_bag_holds_the_same_messages_in_every_storage_preset(tmp_path):
+    """--storage-preset-profile changes how the chunks are written, nothing else: by default
+    (rosbag2's) uncompressed, zstd_fast and zstd_small compressed; the messages, metadata.yaml
+    and report the same."""
+    from mcap.reader import make_reader
+    from mcap.stream_reader import StreamReader
+    bag = _require('step_steer')
+    seen = {}
+    for preset in ('none', 'zstd_fast', 'zstd_small'):
+        out = tmp_path / preset
+        assert cli_main(['replay', str(bag), '--plots', 'none', '--out', str(out),
+                         '--storage-preset-profile', preset]) == 0
+        mcap = next((out / 'step_steer_replay').glob('*.mcap'))
+        chunks = {r.compression for r in StreamReader(str(mcap), emit_chunks=True).records
+                  if type(r).__name__ == 'Chunk'}
+        assert chunks == ({''} if preset == 'none' else {'zstd'})
+        with open(mcap, 'rb') as f:
+            messages = [(c.topic, m.log_time, bytes(m.data))
+                        for _, c, m in make_reader(f).iter_messages(log_time_order=False)]
+        report = json.loads((out / 'report.json').read_text())['bags'][0]
+        seen[preset] = (messages, (out / 'step_steer_replay' / 'metadata.yaml').read_bytes(),
+                        report['signals'], report['identical_payloads'])
+    assert seen['none'] == seen['zstd_fast'] == seen['zstd_small']
+
+
 def test_node_sample_first_seconds(tmp_path):
     bag = _require('node_closed_loop')
     rc, entry = _replay(bag, tmp_path, '--duration', '3')

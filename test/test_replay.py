@@ -568,3 +568,34 @@ def test_a_bag_list_that_yields_no_bag_is_exit_2_in_one_line(tmp_path, capsys, a
     rc = cli_main(['replay', arg.format(tmp=tmp_path), '--out', str(tmp_path / 'o')])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and 'Traceback' not in err[0]
+
+
+def test_an_interrupted_replay_leaves_a_complete_response_bag_that_says_so(reference_bag, tmp_path,
+                                                                            monkeypatch, capsys):
+    """Ctrl-C while the lockstep writes (here: at the second batch of outputs) is exit 130 with
+    one line; the response bag is closed, complete for every reader, and its metadata says it
+    was cut short and after how many messages, which are those in the file."""
+    from vehicle_sim.plant import Plant
+    from vehicle_sim.recording.writer import STATUS_KEY, bag_status, read_metadata
+    from vehicle_sim.replay import pipeline
+    monkeypatch.setattr(Plant, 'BATCH', 100)
+    batch, calls = pipeline._Sink.batch, []
+
+    def interrupted(self, b):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        batch(self, b)
+    monkeypatch.setattr(pipeline._Sink, 'batch', interrupted)
+    assert cli_main(['replay', str(reference_bag), '--plots', 'none', '--out', str(tmp_path / 'out')]) == 130
+    assert capsys.readouterr().err.strip().splitlines()[-1] == 'vehicle-sim replay: interrupted'
+    bag = next((tmp_path / 'out').glob('*_replay'))
+    info = read_metadata(bag)
+    assert bag_status(bag) is None
+    assert info['custom_data'][STATUS_KEY] == f"interrupted: KeyboardInterrupt after {info['message_count']} messages"
+    assert 0 < info['message_count'] == sum(len(v) for v in _read_all(bag).values())
+
+
+def _read_all(bag):
+    with open_bag(bag) as b:
+        return {topic: b.read([topic])[topic].messages for topic in b.topics}

@@ -669,8 +669,16 @@ def _run(job, plan, model, step_inputs, entry):
             if progress is not None:
                 progress.close()
         run_wall = time.perf_counter() - t_run
-    finally:
+    except BaseException as exc:       # Ctrl-C, a full disk: the response bag says it is cut short
+        status = f'interrupted: {type(exc).__name__} after {sum(writer.topic_counts().values())} messages'
+        try:
+            writer.close(status)
+        except Exception:              # noqa: BLE001 -- the first error is the one to report
+            pass
+        raise
+    else:
         writer.close()
+    finally:
         entry['output'] = str(out_path)
         entry['output_messages'] = writer.topic_counts()
     sim_s = plan.n_steps * plan.h_ns / NS

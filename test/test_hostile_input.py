@@ -2,7 +2,6 @@
 input gets one line on stderr and exit 2 (exit 1 stays 'diverged' / 'comparison failed'),
 Ctrl-C gives exit 130 without a traceback, and memory follows the work, not the time span."""
 import math
-import os
 import re
 import resource
 import signal
@@ -261,23 +260,31 @@ def _gap_bag(path, inputs):
 
 MEMORY_LIMIT = 1 << 30      # address-space data limit of the replay process: a per-step array
                             # over the 5e8 steps of the gap (4 GB) fails at once, not after minutes
-PEAK_RSS_LIMIT_MB = 300     # measured 79 MB (imports, fake model, 2 s replay)
+PEAK_RSS_LIMIT_MB = 300     # measured 190 MB (imports, fake model, 2 s replay)
+# `vehicle-sim replay ...` that writes its own peak resident memory (VmHWM, kB) as the last line
+# of stderr: the rusage of a child (ru_maxrss) keeps the peak of the process it was forked
+# from across exec, i.e. the pytest worker's, which grows with the tests run before
+_PEAK_OF_MAIN = ('import sys\n'
+                 'from vehicle_sim.cli import main\n'
+                 'rc = main(sys.argv[1:])\n'
+                 'hwm = next(l for l in open("/proc/self/status") if l.startswith("VmHWM:"))\n'
+                 'print(hwm.split()[1], file=sys.stderr)\n'
+                 'sys.exit(rc)\n')
 
 
 @pytest.mark.parametrize('inputs', ['commands', 'applied'])
 def test_replay_of_a_huge_gap_with_duration_stays_small(tmp_path, inputs):
     bag = _gap_bag(tmp_path / 'gap', inputs)
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'vehicle_sim.cli', 'replay', str(bag), '--duration', '2', '--out',
+        [sys.executable, '-c', _PEAK_OF_MAIN, 'replay', str(bag), '--duration', '2', '--out',
          str(tmp_path / 'out'), '--plots', 'none', '--model-factory', FAKE],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_DATA, (MEMORY_LIMIT, MEMORY_LIMIT)))
-    out, err = proc.stdout.read(), proc.stderr.read()
-    _, status, usage = os.wait4(proc.pid, 0)
-    assert os.waitstatus_to_exitcode(status) == 0, err
+    out, err = proc.communicate()
+    assert proc.returncode == 0, err
     assert out.splitlines()[0].startswith(f'NO_REFERENCE {bag} -> {tmp_path / "out" / "gap_replay"} '
                                           '[2.000 s simulated'), out
-    assert usage.ru_maxrss / 1024 < PEAK_RSS_LIMIT_MB
+    assert int(err.splitlines()[-1]) / 1024 < PEAK_RSS_LIMIT_MB
 
 
 def test_per_step_inputs_are_made_block_by_block():

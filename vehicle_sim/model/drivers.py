@@ -35,6 +35,7 @@ DRIVER_PARAMS = {
 }
 INTEGRAL_LO, INTEGRAL_HI = -0.3, 1.0     # the PI integral's clamp (pedal fraction)
 KP_FLOOR = 1e-9                           # the brake mapping divides by kp
+KP, KI, BRAKE_GAIN = 0.6, 0.15, 0.15      # the cruise control's gains (1/(m/s), 1/m, -)
 
 
 def speed_pi(target, kp, ki, brake_gain, integral, speed, h):
@@ -108,8 +109,8 @@ class DriverProgram:
     params: tuple
 
     @classmethod
-    def speed_steer(cls, target_speed, t_start=0.0, rate=0.0, angle=0.0, kp=0.6, ki=0.15,
-                    brake_gain=0.15):
+    def speed_steer(cls, target_speed, t_start=0.0, rate=0.0, angle=0.0, kp=KP, ki=KI,
+                    brake_gain=BRAKE_GAIN):
         return cls(DRIVER_SPEED_STEER, tuple(float(v) for v in (target_speed, kp, ki, brake_gain,
                                                                   t_start, rate, angle)))
 
@@ -141,7 +142,7 @@ class ProgramDriver:
 class SpeedController:
     """PI cruise control on forward speed -> (throttle, brake) pedals (speed_pi)."""
 
-    def __init__(self, target: float, kp: float = 0.6, ki: float = 0.15, brake_gain: float = 0.15):
+    def __init__(self, target: float, kp: float = KP, ki: float = KI, brake_gain: float = BRAKE_GAIN):
         self.target = float(target)
         self.kp, self.ki, self.brake_gain = kp, ki, brake_gain
         self.integral = 0.0

@@ -4,6 +4,7 @@ the node's parameter table and the commands' options take their names from here)
 from dataclasses import dataclass
 
 CHUNK_SIZE = 1 << 20         # bytes, mcap C++'s DefaultChunkSize; chunks also close on every flush()
+ZSTD_DEFAULT_LEVEL = 1       # compression='zstd' without a zstd preset: mcap C++'s Default
 
 
 @dataclass(frozen=True)
@@ -24,12 +25,11 @@ class StoragePreset:
 # (zstd_small 4 MiB). Not offered: 'fastwrite' (an unchunked file). The summary's CRC is
 # written in every preset, as there.
 STORAGE_PRESETS = {
-    'none': StoragePreset('none', 1, CHUNK_SIZE, False),
+    'none': StoragePreset('none', ZSTD_DEFAULT_LEVEL, CHUNK_SIZE, False),   # the level: compression='zstd'
     'zstd_fast': StoragePreset('zstd', -5, CHUNK_SIZE, False),
     'zstd_small': StoragePreset('zstd', 19, 4 << 20, False),
 }
 DEFAULT_STORAGE_PRESET = 'none'
-ZSTD_DEFAULT_LEVEL = 1      # compression='zstd' without a zstd preset: mcap C++'s Default
 
 
 def preset_named(name):

@@ -36,6 +36,8 @@ import threading
 import time
 from pathlib import Path
 
+from vehicle_sim.recording.presets import DEFAULT_STORAGE_PRESET
+
 _FRAME = struct.Struct('<BHqI')
 _MESSAGE, _TOPIC, _CUSTOM = 0, 1, 2
 _PIPE_SIZE = 1 << 20          # bytes the kernel buffers (Linux default max for unprivileged)
@@ -52,7 +54,7 @@ class ProcessBagWriter:
     for the ~/pause events, from the executor.
     """
 
-    def __init__(self, path, storage='mcap', flush_period=0.5, storage_preset='none',
+    def __init__(self, path, storage='mcap', flush_period=0.5, storage_preset=DEFAULT_STORAGE_PRESET,
                  max_buffer=16 << 20, nice=19, start_timeout=60.0):
         if storage != 'mcap':
             raise ValueError(f"storage {storage!r} not supported (only 'mcap')")
@@ -428,7 +430,7 @@ def _child_main(argv):
     parser = argparse.ArgumentParser(prog='vehicle_sim.recording.process_writer')
     parser.add_argument('path')
     parser.add_argument('--flush-period', type=float, default=0.5)
-    parser.add_argument('--storage-preset-profile', default='none')
+    parser.add_argument('--storage-preset-profile', default=DEFAULT_STORAGE_PRESET)
     parser.add_argument('--nice', type=int, default=19)
     args = parser.parse_args(argv)
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):

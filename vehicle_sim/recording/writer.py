@@ -43,7 +43,7 @@ from mcap.records import Channel, ChunkIndex, Footer, Message, MessageIndex, Sch
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, IndexType, Writer as McapWriter
 
-from .presets import CHUNK_SIZE, DEFAULT_STORAGE_PRESET, STORAGE_PRESETS, ZSTD_DEFAULT_LEVEL, preset_named  # noqa: F401
+from .presets import DEFAULT_STORAGE_PRESET, ZSTD_DEFAULT_LEVEL, preset_named
 
 
 ROSBAG2_VERSION = 9          # rosbag2 Jazzy metadata version
@@ -535,8 +535,8 @@ class BagWriter:
         self.metadata_path = self.path / 'metadata.yaml'
         self._file = open(self.mcap_path, 'xb')
         self._writer = _mcap_writer(
-            self._file, chunk_size, comp[compression], chunk_crc=preset.chunk_crc,
-            zstd_level=preset.zstd_level if preset.compression == 'zstd' else ZSTD_DEFAULT_LEVEL)
+            self._file, chunk_size, comp[compression], zstd_level=preset.zstd_level,
+            chunk_crc=preset.chunk_crc)
         self._writer.start(profile='ros2', library=_library_id())
         self._fast = _FastMessages.for_writer(self._writer, chunk_size)
         self._pending = []          # messages of buffered(), not yet appended

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vehicle_sim.recording.presets import DEFAULT_STORAGE_PRESET
+
 from .errors import BagError, describe_exception, one_line
 from .lockstep import (NS, ModelDivergedDuringReplay, applied_input_blocks,
                        command_input_blocks, event_step, reset_steps, run_lockstep, step_blocks,
@@ -59,7 +61,7 @@ class ReplayJob:
     command_options: dict = field(default_factory=dict)   # CommandInputs keywords (same source)
     model_factory: str = None        # 'module:callable' or 'file.py:callable' (tests)
     vehicle_config: dict = None      # a vehicle config dict to use as is (sweep variants)
-    storage_preset: str = 'none'     # the response bag's (recording.writer.STORAGE_PRESETS)
+    storage_preset: str = DEFAULT_STORAGE_PRESET   # the response bag's (recording.presets)
     sensors: object = None           # vehicle_sim.sensors.SensorSettings; None: the bag's
     progress: bool = False
 
@@ -127,12 +129,13 @@ def cached_model(vehicle, integrator, step, road, initial_speed, initial_pose, c
     (file_version): a hit neither loads nor copies it."""
     import json
     from vehicle_sim.model import VehicleModel, road_from_spec
-    vehicle_id = config
+    version = None
     if config is None:
         path = _vehicle_file(vehicle)
-        vehicle_id = None if path is None else ['file', file_version(path)]
-        if vehicle_id is None or vehicle_id[1] is None:
-            vehicle_id = config = vehicle_config(vehicle)
+        version = None if path is None else file_version(path)
+        if version is None:                 # no file to know it by: by its contents
+            config = vehicle_config(vehicle)
+    vehicle_id = config if version is None else ['file', version]
     key = json.dumps([vehicle_id, tire_model, integrator, float(step), road, float(initial_speed),
                       [float(v) for v in initial_pose]], sort_keys=True,
                      default=lambda o: o.tolist() if hasattr(o, 'tolist') else repr(o))
@@ -670,7 +673,7 @@ def _run(job, plan, model, step_inputs, entry):
                 progress.close()
         run_wall = time.perf_counter() - t_run
     except BaseException as exc:       # Ctrl-C, a full disk: the response bag says it is cut short
-        status = f'interrupted: {type(exc).__name__} after {sum(writer.topic_counts().values())} messages'
+        status = f'interrupted: {type(exc).__name__} after {writer.message_count} messages'
         try:
             writer.close(status)
         except Exception:              # noqa: BLE001 -- the first error is the one to report
